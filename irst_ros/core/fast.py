@@ -1,0 +1,112 @@
+"""Scalar RK4 for one gimbal, for the plant's hot loop.
+
+:mod:`irst_ros.core.dynamics` is the reference (vectorized, written for reading);
+numpy's per-call overhead on three-element arrays costs tens of microseconds per
+derivative, so the plant node steps with this plain-float transcription of the
+same equations. Tests hold the two equal to rounding.
+"""
+
+from __future__ import annotations
+
+from math import cos, sin
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from irst_ros.core.params import GimbalParams, check_model
+
+
+class FastPlant:
+    """RK4 of ``M(q) q'' + N(q, q') + P(q) = F`` on Python floats.
+
+    Parameters
+    ----------
+    p : GimbalParams
+    model : {'paper', 'exact'}
+    """
+
+    def __init__(self, p: GimbalParams, model: str = 'paper') -> None:
+        self.params = p
+        self.model = check_model(model)
+        self._exact = model == 'exact' and p.I2C != p.I3C
+
+    def derivative(self, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """Return dx/dt for state ``x`` (6,) and torques ``u`` (3,), as floats."""
+        return list(self._deriv(x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2]))
+
+    def _deriv(self, q2: float, q3: float, w1: float, w2: float, w3: float,
+               u1: float, u2: float, u3: float) -> tuple[float, ...]:
+        p = self.params
+        s, c = sin(q2), cos(q2)
+        if self._exact:
+            s3, c3 = sin(q3), cos(q3)
+            e = p.I2C - p.I3C
+            cb3 = p.I2C * s3 * s3 + p.I3C * c3 * c3
+            m22 = p.I2B + p.I2C * c3 * c3 + p.I3C * s3 * s3
+            m12 = e * c * s3 * c3
+            m11_3 = c * c * e * 2.0 * s3 * c3
+            m12_2 = -e * s * s3 * c3
+            m12_3 = e * c * (c3 * c3 - s3 * s3)
+            m22_3 = -e * 2.0 * s3 * c3
+        else:
+            cb3 = p.I3C
+            m22 = p.I2B + p.I2C
+            m12 = m11_3 = m12_2 = m12_3 = m22_3 = 0.0
+        m11 = p.I3A + (p.I1B + p.I1C) * s * s + (p.I3B + cb3) * c * c
+        m13 = -p.I1C * s
+        m33 = p.I1C
+        m11_2 = (p.I1B + p.I1C - p.I3B - cb3) * 2.0 * s * c
+        m13_2 = -p.I1C * c
+        dm11 = m11_2 * w2 + m11_3 * w3
+        dm12 = m12_2 * w2 + m12_3 * w3
+        dm13 = m13_2 * w2
+        dm22 = m22_3 * w3
+        b1 = u1 - (dm11 * w1 + dm12 * w2 + dm13 * w3) - p.c1 * w1
+        b2 = (u2 - (dm12 * w1 + dm22 * w2 - 0.5 * m11_2 * w1 * w1 - m12_2 * w1 * w2
+                    - m13_2 * w1 * w3) - p.c2 * w2 - p.k2 * q2)
+        b3 = (u3 - (dm13 * w1 - 0.5 * m11_3 * w1 * w1 - m12_3 * w1 * w2
+                    - 0.5 * m22_3 * w2 * w2) - p.c3 * w3 - p.k3 * q3)
+        det = m11 * m22 * m33 - m12 * m12 * m33 - m13 * m13 * m22
+        a1 = (m22 * m33 * b1 - m12 * m33 * b2 - m13 * m22 * b3) / det
+        a2 = (-m12 * m33 * b1 + (m11 * m33 - m13 * m13) * b2 + m12 * m13 * b3) / det
+        a3 = (-m13 * m22 * b1 + m12 * m13 * b2 + (m11 * m22 - m12 * m12) * b3) / det
+        return w1, w2, w3, a1, a2, a3
+
+    def integrate_period(self, x: Sequence[float], u: Sequence[float], dt: float,
+                         substeps: int) -> NDArray[np.float64]:
+        """Advance one control period ``dt`` (s) with torques ``u`` (N m) held.
+
+        Parameters
+        ----------
+        x : sequence of float, shape (6,)
+            State [q, q'] (rad, rad/s).
+        u : sequence of float, shape (3,)
+        dt : float
+        substeps : int
+            RK4 steps in the period.
+
+        Returns
+        -------
+        ndarray, shape (6,)
+        """
+        f = self._deriv
+        u1, u2, u3 = float(u[0]), float(u[1]), float(u[2])
+        x0, x1, x2, x3, x4, x5 = (float(v) for v in x)
+        h = dt / substeps
+        h2, h6 = 0.5 * h, h / 6.0
+        for _ in range(substeps):
+            k1 = f(x1, x2, x3, x4, x5, u1, u2, u3)
+            k2 = f(x1 + h2 * k1[1], x2 + h2 * k1[2], x3 + h2 * k1[3], x4 + h2 * k1[4],
+                   x5 + h2 * k1[5], u1, u2, u3)
+            k3 = f(x1 + h2 * k2[1], x2 + h2 * k2[2], x3 + h2 * k2[3], x4 + h2 * k2[4],
+                   x5 + h2 * k2[5], u1, u2, u3)
+            k4 = f(x1 + h * k3[1], x2 + h * k3[2], x3 + h * k3[3], x4 + h * k3[4],
+                   x5 + h * k3[5], u1, u2, u3)
+            x0 += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+            x1 += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+            x2 += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+            x3 += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+            x4 += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+            x5 += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+        return np.array([x0, x1, x2, x3, x4, x5])

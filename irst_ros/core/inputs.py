@@ -1,0 +1,97 @@
+"""Plant input handling as pure functions: refusing garbage, saturation, lockstep gating."""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from irst_ros.core.state import AXES
+
+INPUT_KINDS = ('torque_cmd', 'disturbance')
+ALL_INPUTS: tuple[str, ...] = tuple(f'{a}/{k}' for k in INPUT_KINDS for a in AXES)
+"""The six plant input topics, relative to the stack namespace."""
+
+
+def check_input(value: float, max_magnitude: float) -> str | None:
+    """Return why a torque input (N m) is refused, or None if it may be applied."""
+    if not math.isfinite(value):
+        return f'non-finite torque {value}'
+    if abs(value) > max_magnitude:
+        return f'torque {value:.6g} N*m exceeds the sanity bound {max_magnitude:g} N*m'
+    return None
+
+
+def applied_torque(torque_cmd: NDArray[np.float64], disturbance: NDArray[np.float64],
+                   torque_limit: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Return the torque the gimbal feels and which motors saturated.
+
+    Parameters
+    ----------
+    torque_cmd : ndarray, shape (3,)
+        Motor torque commands (N m).
+    disturbance : ndarray, shape (3,)
+        External torques (N m); not limited by the motors.
+    torque_limit : float
+        Motor limit of each axis (N m).
+
+    Returns
+    -------
+    applied : ndarray, shape (3,)
+        clip(torque_cmd, -limit, limit) + disturbance (N m).
+    saturated : ndarray of bool, shape (3,)
+    """
+    motor = np.clip(torque_cmd, -torque_limit, torque_limit)
+    return motor + disturbance, np.abs(torque_cmd) > torque_limit
+
+
+def check_wait_for(topics: Iterable[str]) -> tuple[str, ...]:
+    """Return ``topics`` if each names a plant input, else raise ValueError."""
+    topics = tuple(topics)
+    bad = [t for t in topics if t not in ALL_INPUTS]
+    if bad:
+        raise ValueError(f'lockstep.wait_for names unknown input(s) {", ".join(bad)}; '
+                         f'choose among {", ".join(ALL_INPUTS)}')
+    if len(set(topics)) != len(topics):
+        raise ValueError('lockstep.wait_for lists an input twice')
+    return topics
+
+
+class LockstepGate:
+    """Collects one message per expected input for the current step.
+
+    The first message on each expected topic after a step is opened is that
+    step's input; further ones before the step closes are counted as duplicates
+    and dropped (with transient-local answers they can only be stale).
+    """
+
+    def __init__(self, expected: Iterable[str]) -> None:
+        self.expected = frozenset(expected)
+        self._arrived: set[str] = set()
+        self.duplicates = 0
+
+    def offer(self, topic: str) -> bool:
+        """Record a message on ``topic``; return True if it is this step's input."""
+        if topic not in self.expected:
+            return True
+        if topic in self._arrived:
+            self.duplicates += 1
+            return False
+        self._arrived.add(topic)
+        return True
+
+    @property
+    def complete(self) -> bool:
+        """True once every expected input has arrived for this step."""
+        return self._arrived >= self.expected
+
+    @property
+    def missing(self) -> list[str]:
+        """Expected inputs not yet received for this step, sorted."""
+        return sorted(self.expected - self._arrived)
+
+    def open_step(self) -> None:
+        """Start collecting for the next step."""
+        self._arrived.clear()

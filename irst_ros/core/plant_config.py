@@ -1,0 +1,111 @@
+"""The plant's validated configuration, built from its ROS parameters."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from irst_ros.core.inputs import check_wait_for
+from irst_ros.core.params import GimbalParams, check_model
+from irst_ros.errors import ParameterError
+
+MODES = ('lockstep', 'realtime')
+
+
+def check_mode(mode: str) -> str:
+    """Return ``mode`` if it is a time mode, else raise ParameterError."""
+    if mode not in MODES:
+        raise ParameterError(f'mode must be one of {", ".join(MODES)}, got {mode!r}')
+    return mode
+
+
+def period_ns(rate_hz: float) -> int:
+    """Return the control period in whole nanoseconds for ``rate_hz`` (Hz).
+
+    Simulated time advances by exactly this many nanoseconds per step, so stamps
+    and the integration step agree to the nanosecond.
+    """
+    if not (math.isfinite(rate_hz) and 0.0 < rate_hz <= 1.0e5):
+        raise ParameterError(f'rate_hz must be in (0, 100000] Hz, got {rate_hz}')
+    return int(round(1.0e9 / rate_hz))
+
+
+def _vector(name: str, value: Any) -> tuple[float, float, float]:
+    try:
+        v = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise ParameterError(f'{name} must be three numbers, got {value!r}') from None
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise ParameterError(f'{name} must be three finite numbers [azimuth, pitch, roll], '
+                             f'got {list(value)!r}')
+    return v  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant needs to step, validated as a whole.
+
+    Attributes are SI: inertias kg m^2, torques N m, angles rad, rates rad/s,
+    times s (``stop_after``, ``warn_after``) except ``period_ns``.
+    """
+
+    gimbal: GimbalParams
+    model: str
+    mode: str
+    rate_hz: float
+    period_ns: int
+    substeps: int
+    torque_limit: float
+    initial_position: tuple[float, float, float]
+    initial_velocity: tuple[float, float, float]
+    max_input_magnitude: float
+    stop_after: float
+    wait_for: tuple[str, ...]
+    warn_after: float
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        return self.period_ns * 1e-9
+
+    @property
+    def initial_state(self) -> list[float]:
+        """x0 = [q, q'] (rad, rad/s)."""
+        return [*self.initial_position, *self.initial_velocity]
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> PlantConfig:
+        """Build from the plant's ``{parameter name: value}``; raise ParameterError."""
+        gimbal = GimbalParams.from_mapping(
+            {k: v for k, v in values.items() if k.startswith('gimbal.')})
+        substeps = values['substeps']
+        if isinstance(substeps, bool) or int(substeps) != substeps or not 1 <= substeps <= 1000:
+            raise ParameterError(f'substeps must be a whole number in [1, 1000], got {substeps}')
+        limit = float(values['torque_limit'])
+        if not (math.isfinite(limit) and limit > 0.0):
+            raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
+        bound = float(values['max_input_magnitude'])
+        if not (math.isfinite(bound) and bound >= limit):
+            raise ParameterError(
+                f'max_input_magnitude ({bound} N*m) must be finite and at least torque_limit '
+                f'({limit} N*m)')
+        stop_after = float(values['stop_after'])
+        if not (math.isfinite(stop_after) and stop_after >= 0.0):
+            raise ParameterError(f'stop_after must be >= 0 s (0: never), got {stop_after}')
+        warn_after = float(values['lockstep.warn_after'])
+        if not (math.isfinite(warn_after) and warn_after > 0.0):
+            raise ParameterError(f'lockstep.warn_after must be > 0 s, got {warn_after}')
+        try:
+            wait_for = check_wait_for(values['lockstep.wait_for'])
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        rate_hz = float(values['rate_hz'])
+        return cls(
+            gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
+            rate_hz=rate_hz, period_ns=period_ns(rate_hz), substeps=int(substeps),
+            torque_limit=limit,
+            initial_position=_vector('initial_position', values['initial_position']),
+            initial_velocity=_vector('initial_velocity', values['initial_velocity']),
+            max_input_magnitude=bound, stop_after=stop_after, wait_for=wait_for,
+            warn_after=warn_after)

@@ -1,0 +1,229 @@
+"""Plant simulator node: integrates the gimbal's equation of motion (paper eq 13).
+
+Subscribes ``<axis>/torque_cmd`` and ``<axis>/disturbance`` (std_msgs/Float64, N m)
+and publishes ``joint_states`` (sensor_msgs/JointState) every control period.
+In ``lockstep`` mode it also publishes ``/clock`` and advances one period only when
+every input in ``lockstep.wait_for`` has answered the current state.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from irst_ros.core.fast import FastPlant
+from irst_ros.core.inputs import ALL_INPUTS, LockstepGate, applied_torque, check_input
+from irst_ros.core.plant_config import PlantConfig
+from irst_ros.core.state import AXES, axis_index
+from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
+from irst_ros.ros.runtime import NodeFinished, main_for
+
+PLANT_SPECS = [
+    *SHARED_SPECS,
+    ParamSpec('substeps', 'RK4 steps per control period', 1, 1000, kind='integer'),
+    ParamSpec('initial_position', 'q(0) = [azimuth, pitch, roll] (rad); used by reset',
+              kind='double_array'),
+    ParamSpec('initial_velocity', "q'(0) (rad/s); used by reset", kind='double_array'),
+    ParamSpec('max_input_magnitude', 'inputs larger than this (N*m) are refused as garbage',
+              1e-6, 1.0e9),
+    ParamSpec('stop_after', 'simulated time (s) after which the plant exits; 0 runs forever',
+              0.0, 1.0e9),
+    ParamSpec('lockstep.wait_for', 'input topics the plant waits for each lockstep step',
+              read_only=True, kind='string_array'),
+    ParamSpec('lockstep.warn_after', 'wall time (s) waiting for an input before it is reported',
+              1e-3, 1.0e6),
+]
+
+FINISH_GRACE_S = 0.5
+"""Wall time between the last step and exit, so the last messages leave the process."""
+
+
+def _stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class Plant(Node):
+    """Holds the gimbal state and steps it; all physics is in :mod:`irst_ros.core`."""
+
+    def __init__(self) -> None:
+        super().__init__('plant', namespace='/irst')
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
+                                     self._configure)
+        cfg = self._guard.config
+        self._x = np.array(cfg.initial_state, dtype=float)
+        self._effort = np.zeros(3)
+        self._latest = {topic: 0.0 for topic in ALL_INPUTS}
+        self._step = 0
+        self._reset_pending = False
+        self._finished = False
+        self._t0_ns = 0 if cfg.mode == 'lockstep' else self.get_clock().now().nanoseconds
+        self._gate = LockstepGate(cfg.wait_for)
+        self._stats_reset()
+        self._refused = {topic: 0 for topic in ALL_INPUTS}
+        self._msg = JointState(name=list(AXES))
+
+        self._js_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
+        self._diag_pub = self.create_publisher(
+            diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
+                           if cfg.mode == 'lockstep' else None)
+        for topic in ALL_INPUTS:
+            self.create_subscription(Float64, topic, self._input_callback(topic),
+                                     qos.COMMAND_SUBSCRIPTION)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        self._waiting_since = self._steady.now()
+        if cfg.mode == 'realtime':
+            self.create_timer(cfg.dt, self._realtime_tick, clock=self._steady)
+        self._publish_state()
+        self.get_logger().info(
+            f'{cfg.mode} plant, {cfg.model} model, {cfg.rate_hz:g} Hz x {cfg.substeps} '
+            f'substeps, torque limit {cfg.torque_limit:g} N*m; x0 = {cfg.initial_state}')
+
+    def _configure(self, cfg: PlantConfig) -> None:
+        self._cfg = cfg
+        self._integrator = FastPlant(cfg.gimbal, cfg.model)
+
+    def _stats_reset(self) -> None:
+        self._window_steps = 0
+        self._window_saturated = np.zeros(3, dtype=int)
+        self._window_compute = 0.0
+        self._window_compute_max = 0.0
+        self._late = 0
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _input_callback(self, topic: str):  # type: ignore[no-untyped-def]
+        def callback(msg: Float64) -> None:
+            self._on_input(topic, msg.data)
+        return callback
+
+    def _on_input(self, topic: str, value: float) -> None:
+        reason = check_input(value, self._cfg.max_input_magnitude)
+        if reason is not None:
+            self._refused[topic] += 1
+            self.get_logger().warning(
+                f'{topic}: refused {reason}; applying 0 N*m for this step '
+                f'({self._refused[topic]} refused so far)', throttle_duration_sec=1.0)
+            value = 0.0
+        if self._cfg.mode == 'realtime' or self._finished:
+            self._latest[topic] = value
+            return
+        if self._gate.offer(topic):
+            self._latest[topic] = value
+        if self._gate.complete:
+            self._advance()
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self._reset_pending = True
+        response.success = True
+        response.message = f'state returns to {self._cfg.initial_state} at the next step'
+        return response
+
+    # -- stepping -------------------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        if self._finished:
+            return
+        lag_ns = (self.get_clock().now().nanoseconds - self._t0_ns
+                  - self._step * self._cfg.period_ns)
+        if lag_ns > self._cfg.period_ns:
+            self._late += 1
+        self._advance()
+
+    def _advance(self) -> None:
+        cfg = self._cfg
+        cmd = np.array([self._latest[f'{a}/torque_cmd'] for a in AXES])
+        dist = np.array([self._latest[f'{a}/disturbance'] for a in AXES])
+        u, saturated = applied_torque(cmd, dist, cfg.torque_limit)
+        start = time.perf_counter()  # compute-time statistic only, not node time
+        self._x = self._integrator.integrate_period(self._x, u, cfg.dt, cfg.substeps)
+        elapsed = time.perf_counter() - start
+        self._window_compute += elapsed
+        self._window_compute_max = max(self._window_compute_max, elapsed)
+        self._window_steps += 1
+        self._window_saturated += saturated
+        self._effort = u
+        self._step += 1
+        if self._reset_pending:
+            self._x = np.array(cfg.initial_state, dtype=float)
+            self._reset_pending = False
+            self.get_logger().info(f'reset to x0 at step {self._step}')
+        self._gate.open_step()
+        self._publish_state()
+        if cfg.stop_after > 0.0 and self._step * cfg.period_ns >= cfg.stop_after * 1e9 - 1:
+            self._finish()
+
+    def _publish_state(self) -> None:
+        stamp = _stamp(self._t0_ns + self._step * self._cfg.period_ns)
+        if self._clock_pub is not None:
+            self._clock_pub.publish(ClockMsg(clock=stamp))
+        msg = self._msg
+        msg.header.stamp = stamp
+        msg.position = self._x[0:3].tolist()
+        msg.velocity = self._x[3:6].tolist()
+        msg.effort = self._effort.tolist()
+        self._js_pub.publish(msg)
+        self._waiting_since = self._steady.now()
+
+    def _finish(self) -> None:
+        self._finished = True
+        self.get_logger().info(
+            f'stop_after reached: {self._step} steps, t = {self._step * self._cfg.dt:.6g} s')
+        self._publish_diagnostics()
+        self.create_timer(FINISH_GRACE_S, self._exit, clock=self._steady)
+
+    def _exit(self) -> None:
+        raise NodeFinished
+
+    # -- health ---------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        cfg = self._cfg
+        level, problems = diagnostics.OK, []
+        refused = sum(self._refused.values())
+        if refused:
+            level = diagnostics.WARN
+            problems.append(f'{refused} inputs refused')
+        waited = (self._steady.now() - self._waiting_since).nanoseconds * 1e-9
+        missing = self._gate.missing if cfg.mode == 'lockstep' and not self._finished else []
+        if missing and waited > cfg.warn_after:
+            level = diagnostics.WARN
+            problems.append(f'waiting {waited:.1f} s for {", ".join(missing)}')
+            self.get_logger().warning(problems[-1], throttle_duration_sec=5.0)
+        steps = max(self._window_steps, 1)
+        share = self._window_saturated / steps
+        if share.max() > 0.0:
+            problems.append('saturating ' + ', '.join(
+                f'{a} {100 * s:.0f}%' for a, s in zip(AXES, share) if s > 0))
+        values = {
+            'mode': cfg.mode, 'model': cfg.model, 'step': self._step,
+            'sim_time_s': self._step * cfg.dt, 'steps_last_window': self._window_steps,
+            'inputs_refused': refused,
+            **{f'refused.{t}': n for t, n in self._refused.items() if n},
+            'duplicate_inputs': self._gate.duplicates,
+            **{f'saturation_share.{a}': s for a, s in zip(AXES, share)},
+            'step_compute_mean_us': 1e6 * self._window_compute / steps,
+            'step_compute_max_us': 1e6 * self._window_compute_max,
+            'late_cycles': self._late, 'waiting_for': ', '.join(missing),
+            'finished': self._finished,
+        }
+        self._diag_pub.publish(diagnostics.array(
+            self.get_clock().now().to_msg() if cfg.mode == 'realtime' else
+            _stamp(self._step * cfg.period_ns),
+            diagnostics.status(f'{self.get_fully_qualified_name()}', level,
+                               '; '.join(problems) or 'ok', values)))
+        self._stats_reset()
+
+
+main = main_for(Plant, 'plant')
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,119 @@
+"""Starting and stopping node processes with their own ROS domain (no rclpy here).
+
+Used by the ``irst`` command and by the tests: every node is its own process,
+started as ``python -m irst_ros.nodes.<exe> --ros-args ...``, and stopped by its
+PID with SIGINT, then SIGTERM, then SIGKILL, each with a bound.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from irst_ros.config import defaults_file, write_overrides
+
+NODE_MODULES = {
+    'plant': 'irst_ros.nodes.plant',
+}
+
+
+def ros_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Return an environment for a run isolated on ``domain_id`` and on localhost."""
+    env = dict(os.environ if base is None else base)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
+
+
+def pick_domain_id() -> int:
+    """Return a domain id in 1..100 unlikely to be used by another run on this machine."""
+    return random.Random(os.getpid() ^ time.time_ns()).randint(1, 100)
+
+
+def node_command(exe: str, *, work_dir: Path, params_files: Sequence[str | Path] = (),
+                 overrides: dict[str, Any] | None = None, namespace: str = '/irst',
+                 name: str | None = None, remaps: Sequence[str] = ()) -> list[str]:
+    """Return the argv that runs node ``exe`` with parameter files and overrides.
+
+    The defaults file comes first, then ``params_files``, then ``overrides`` written
+    to ``work_dir`` as a section for exactly this node, so they win over every file
+    (a ``-p`` would lose to a node-specific file section).
+    """
+    node_name = name or exe
+    cmd = [sys.executable, '-m', NODE_MODULES[exe], '--ros-args', '-r', f'__ns:={namespace}']
+    if name:
+        cmd += ['-r', f'__node:={name}']
+    for remap in remaps:
+        cmd += ['-r', remap]
+    files = [defaults_file(), *params_files]
+    if overrides:
+        fqn = f'{namespace.rstrip("/")}/{node_name}'
+        files.append(write_overrides(Path(work_dir) / f'{node_name}.overrides.yaml', fqn,
+                                     overrides))
+    for path in files:
+        cmd += ['--params-file', str(path)]
+    return cmd
+
+
+@dataclass
+class NodeProcess:
+    """One running node: its name, the Popen, where its output goes."""
+
+    label: str
+    popen: subprocess.Popen[bytes]
+    log_path: Path | None = None
+    _log: Any = field(default=None, repr=False)
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def poll(self) -> int | None:
+        return self.popen.poll()
+
+    def stop(self, interrupt_s: float = 5.0, terminate_s: float = 3.0) -> int:
+        """Stop the process by its PID: SIGINT, then SIGTERM, then SIGKILL; return the code."""
+        for sig, bound in ((signal.SIGINT, interrupt_s), (signal.SIGTERM, terminate_s),
+                           (signal.SIGKILL, 5.0)):
+            if self.popen.poll() is not None:
+                break
+            try:
+                self.popen.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.popen.wait(timeout=bound)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.popen.wait()
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+        return code
+
+    def output(self) -> str:
+        """Return what the process wrote so far (when it logs to a file)."""
+        if self.log_path is None or not self.log_path.exists():
+            return ''
+        return self.log_path.read_text(errors='replace')
+
+
+def start_node(label: str, argv: list[str], env: dict[str, str],
+               log_path: Path | None = None) -> NodeProcess:
+    """Start ``argv`` as its own process group, output to ``log_path`` (or inherited)."""
+    log = open(log_path, 'wb') if log_path is not None else None
+    popen = subprocess.Popen(argv, env=env, stdin=subprocess.DEVNULL,
+                             stdout=log if log else None,
+                             stderr=subprocess.STDOUT if log else None,
+                             start_new_session=True)
+    return NodeProcess(label, popen, log_path, log)

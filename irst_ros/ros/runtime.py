@@ -1,0 +1,62 @@
+"""Running one node as a process: Jazzy start-up and shutdown, one-line errors."""
+
+from __future__ import annotations
+
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.exceptions import (
+    InvalidParameterTypeException, InvalidParameterValueException,
+    ParameterUninitializedException)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from irst_ros.errors import IrstError
+
+STARTUP_ERRORS = (IrstError, InvalidParameterValueException, InvalidParameterTypeException,
+                  ParameterUninitializedException)
+
+EXIT_CONFIG = 2
+
+
+class NodeFinished(Exception):
+    """Raised from a callback when a node has done its job and the process should end."""
+
+
+def run(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
+    """Create the node with ``factory`` and spin it until shutdown; return the exit code.
+
+    A configuration error while the node starts prints one line naming it and
+    returns 2, never a traceback. Ctrl-C ends quietly with 0.
+    """
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except STARTUP_ERRORS as exc:
+        print(f'{name}: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_CONFIG
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rclpy.try_shutdown()
+        return 0
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except NodeFinished:
+        pass
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main_for(factory: Callable[[], Node], name: str) -> Callable[[list[str] | None], None]:
+    """Return a console-script ``main(args=None)`` that runs ``factory``'s node."""
+    def main(args: list[str] | None = None) -> None:
+        sys.exit(run(factory, name, args))
+    return main

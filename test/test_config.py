@@ -1,0 +1,66 @@
+"""Parameter files: rcl's precedence and wildcards, and clear errors for bad files."""
+
+from __future__ import annotations
+
+import pytest
+
+from irst_ros.config import node_pattern_matches, parameters_for, read_parameter_file
+from irst_ros.core.plant_config import PlantConfig
+from irst_ros.errors import ConfigError, ParameterError
+
+from conftest import default_values
+
+
+@pytest.mark.parametrize('pattern, fqn, expected', [
+    ('/**', '/irst/plant', True), ('/**/plant', '/plant', True),
+    ('/**/plant', '/irst/plant', True), ('/**/plant', '/irst/roll_controller', False),
+    ('/irst/*', '/irst/plant', True), ('/irst/*', '/a/irst/plant', False),
+    ('plant', '/plant', True), ('/irst/plant', '/irst2/plant', False),
+])
+def test_node_patterns(pattern, fqn, expected):
+    assert node_pattern_matches(pattern, fqn) is expected
+
+
+def test_specific_sections_outrank_general_ones_whatever_the_order(tmp_path):
+    a = tmp_path / 'a.yaml'
+    a.write_text('/**/plant:\n  ros__parameters:\n    x: 1\n'
+                 '/**:\n  ros__parameters:\n    x: 2\n    y: 2\n')
+    b = tmp_path / 'b.yaml'
+    b.write_text('/irst/plant:\n  ros__parameters:\n    y: 3\n    g: {k: 4}\n')
+    assert parameters_for([a, b], '/irst/plant') == {'x': 1, 'y': 3, 'g.k': 4}
+    assert parameters_for([a, b], '/irst/other') == {'x': 2, 'y': 2}
+
+
+@pytest.mark.parametrize('text, match', [
+    ('[1, 2', 'not valid YAML'), ('- 1\n', 'not a ROS 2 parameter file'),
+    ('/**:\n  params: {}\n', 'has no ros__parameters'),
+])
+def test_bad_files_are_named(tmp_path, text, match):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        read_parameter_file(path)
+    with pytest.raises(ConfigError, match='cannot read'):
+        read_parameter_file(tmp_path / 'missing.yaml')
+
+
+def test_default_plant_config_is_valid():
+    cfg = PlantConfig.from_values(default_values())
+    assert cfg.period_ns == 1_000_000 and cfg.dt == 1e-3
+    assert len(cfg.wait_for) == 6
+
+
+@pytest.mark.parametrize('key, value, match', [
+    ('substeps', 0, 'substeps'), ('torque_limit', -1.0, 'torque_limit'),
+    ('mode', 'fast', 'mode must be one of'), ('model', 'lumped', 'model must be one of'),
+    ('initial_position', [0.0, 1.0], 'three finite numbers'),
+    ('initial_velocity', [0.0, float('nan'), 0.0], 'three finite numbers'),
+    ('lockstep.wait_for', ['yaw/torque_cmd'], 'unknown input'),
+    ('max_input_magnitude', 1.0, 'at least torque_limit'),
+    ('gimbal.I3B', 5.0, 'gimbal.I3B'),
+])
+def test_bad_plant_values_are_named(key, value, match):
+    values = default_values()
+    values[key] = value
+    with pytest.raises(ParameterError, match=match):
+        PlantConfig.from_values(values)
