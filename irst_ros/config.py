@@ -119,7 +119,14 @@ def parameters_for(files: Iterable[str | Path], fqn: str) -> dict[str, Any]:
 
 def write_overrides(path: str | Path, fqn: str, values: dict[str, Any]) -> Path:
     """Write ``values`` as a parameter file section for exactly node ``fqn``; return path."""
+    def normal(value: Any) -> Any:
+        # rcl refuses sequences that mix integers and floats.
+        if isinstance(value, (list, tuple)) and any(isinstance(v, float) for v in value):
+            return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                    for v in value]
+        return list(value) if isinstance(value, tuple) else value
     path = Path(path)
-    path.write_text(yaml.safe_dump({fqn: {'ros__parameters': dict(values)}},
+    body = {k: normal(v) for k, v in values.items()}
+    path.write_text(yaml.safe_dump({fqn: {'ros__parameters': body}},
                                    default_flow_style=None, sort_keys=False))
     return path

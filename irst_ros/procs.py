@@ -58,8 +58,8 @@ def node_command(exe: str, *, work_dir: Path, params_files: Sequence[str | Path]
     files = [defaults_file(), *params_files]
     if overrides:
         fqn = f'{namespace.rstrip("/")}/{node_name}'
-        files.append(write_overrides(Path(work_dir) / f'{node_name}.overrides.yaml', fqn,
-                                     overrides))
+        path = Path(work_dir) / f'{fqn.strip("/").replace("/", ".")}.overrides.yaml'
+        files.append(write_overrides(path, fqn, overrides))
     for path in files:
         cmd += ['--params-file', str(path)]
     return cmd

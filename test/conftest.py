@@ -20,3 +20,13 @@ def default_gimbal() -> GimbalParams:
 @pytest.fixture
 def gimbal() -> GimbalParams:
     return default_gimbal()
+
+
+@pytest.fixture
+def harness(tmp_path):
+    from rosutil import Harness
+    h = Harness(tmp_path)
+    try:
+        yield h
+    finally:
+        h.close()

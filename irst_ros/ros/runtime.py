@@ -11,6 +11,7 @@ from rclpy.exceptions import (
     ParameterUninitializedException)
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from irst_ros.errors import IrstError
 
@@ -18,6 +19,7 @@ STARTUP_ERRORS = (IrstError, InvalidParameterValueException, InvalidParameterTyp
                   ParameterUninitializedException)
 
 EXIT_CONFIG = 2
+RCLError = _rclpy.RCLError
 
 
 class NodeFinished(Exception):
@@ -30,7 +32,12 @@ def run(factory: Callable[[], Node], name: str, args: list[str] | None = None) -
     A configuration error while the node starts prints one line naming it and
     returns 2, never a traceback. Ctrl-C ends quietly with 0.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RCLError as exc:
+        # A parameter file rcl cannot parse: its message names the file and the line.
+        print(f'{name}: {str(exc).split(", at /")[0]}', file=sys.stderr)
+        return EXIT_CONFIG
     try:
         node = factory()
     except STARTUP_ERRORS as exc:

@@ -1,0 +1,222 @@
+"""The plant node across real processes and DDS."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from irst_ros.core.fast import FastPlant
+from irst_ros.core.inputs import applied_torque
+from irst_ros.procs import node_command
+from irst_ros.ros import qos
+
+from conftest import default_gimbal, default_values
+from rosutil import Harness
+
+pytestmark = pytest.mark.ros
+
+TORQUES = ('azimuth/torque_cmd', 'pitch/torque_cmd', 'roll/torque_cmd')
+LOCKSTEP_TORQUES_ONLY = {'lockstep.wait_for': list(TORQUES)}
+
+
+def law(x):
+    """A test controller: spin the turret up, hold pitch and roll with PD."""
+    return [2.0 - 0.5 * x[3], -8.0 * x[1] - 1.0 * x[4], -3.0 * x[2] - 0.2 * x[5]]
+
+
+class Responder:
+    """Answers every new joint_states with one torque per axis, as a controller would."""
+
+    def __init__(self, h: Harness, torque=law, corrupt: dict[int, tuple[int, float]] = {}):
+        self.states: list[JointState] = []
+        self._pubs = [h.node.create_publisher(Float64, t, qos.COMMAND) for t in TORQUES]
+        self._torque = torque
+        self._corrupt = corrupt
+        self._last_stamp = None
+        h.node.create_subscription(JointState, 'joint_states', self._on_state,
+                                   qos.STATE_SUBSCRIPTION)
+
+    def _on_state(self, msg: JointState) -> None:
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if stamp == self._last_stamp:
+            return
+        self._last_stamp = stamp
+        self.states.append(msg)
+        u = self._torque([*msg.position, *msg.velocity])
+        if len(self.states) - 1 in self._corrupt:
+            axis, value = self._corrupt[len(self.states) - 1]
+            u[axis] = value
+        for pub, value in zip(self._pubs, u):
+            pub.publish(Float64(data=float(value)))
+
+
+def as_array(states: list[JointState]) -> np.ndarray:
+    return np.array([[*m.position, *m.velocity, *m.effort] for m in states])
+
+
+def core_run(x0, steps: int) -> np.ndarray:
+    """The same loop in the core: what the plant must publish."""
+    values = default_values()
+    fast = FastPlant(default_gimbal(), values['model'])
+    x, rows, effort = np.array(x0, float), [], np.zeros(3)
+    for _ in range(steps):
+        rows.append([*x, *effort])
+        effort, _ = applied_torque(np.array(law(x)), np.zeros(3), values['torque_limit'])
+        x = fast.integrate_period(x, effort, 1e-3, values['substeps'])
+    return np.array(rows)
+
+
+X0 = [0.0, 0.2, -0.1, 0.0, 0.0, 0.0]
+
+
+def test_lockstep_states_match_the_core_integration(harness):
+    harness.start('plant', {**LOCKSTEP_TORQUES_ONLY, 'initial_position': X0[:3]})
+    responder = Responder(harness)
+    harness.spin_until(lambda: len(responder.states) >= 300, 60, '300 lockstep states')
+    got = as_array(responder.states[:300])
+    assert [m.name for m in responder.states[:3]] == [['azimuth', 'pitch', 'roll']] * 3
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in responder.states]
+    assert np.all(np.diff(stamps[:300]) == 1_000_000)  # one 1 ms step per message
+    np.testing.assert_allclose(got, core_run(X0, 300), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize('plant_first', [True, False])
+def test_lockstep_sequence_does_not_depend_on_start_order(tmp_path, plant_first):
+    sequences = []
+    for run in range(2):
+        h = Harness(tmp_path / f'{plant_first}-{run}')
+        (tmp_path / f'{plant_first}-{run}').mkdir()
+        try:
+            if plant_first:
+                h.start('plant', LOCKSTEP_TORQUES_ONLY | {'initial_position': X0[:3]})
+                h.spin_for(2.0)  # the plant publishes state 0 long before anyone listens
+                responder = Responder(h)
+            else:
+                responder = Responder(h)
+                h.spin_for(1.0)
+                h.start('plant', LOCKSTEP_TORQUES_ONLY | {'initial_position': X0[:3]})
+            h.spin_until(lambda: len(responder.states) >= 200, 60, '200 states')
+            sequences.append(as_array(responder.states[:200]))
+        finally:
+            h.close()
+    np.testing.assert_array_equal(sequences[0], sequences[1])
+    np.testing.assert_allclose(sequences[0], core_run(X0, 200), rtol=0, atol=1e-12)
+
+
+def test_non_finite_torque_is_refused_counted_and_not_integrated(harness):
+    from diagnostic_msgs.msg import DiagnosticArray
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 10)
+    harness.start('plant', LOCKSTEP_TORQUES_ONLY | {'initial_position': X0[:3]})
+    responder = Responder(harness, corrupt={10: (1, math.nan), 20: (2, math.inf),
+                                            30: (0, 1e12)})
+    harness.spin_until(lambda: len(responder.states) >= 60, 60, '60 states')
+    got = as_array(responder.states[:60])
+    assert np.all(np.isfinite(got))
+    # The refused command is replaced by 0 N*m for exactly that step.
+    assert got[11, 7] == 0.0 and got[21, 8] == 0.0 and got[31, 6] == 0.0
+    assert got[12, 7] != 0.0
+
+    def counted():
+        values = [{kv.key: kv.value for kv in s.values} for s in diags
+                  if s.name == '/irst/plant']
+        return any(v.get('inputs_refused') == '3' for v in values)
+    harness.spin_until(counted, 10, 'diagnostics counting 3 refused inputs')
+    last = [s for s in diags if s.name == '/irst/plant'][-1]
+    keys = {kv.key: kv.value for kv in last.values}
+    assert keys['refused.pitch/torque_cmd'] == '1' and keys['refused.azimuth/torque_cmd'] == '1'
+    assert last.level == b'\x01' and 'inputs refused' in last.message
+
+
+def _double(name: str, value: float) -> ParameterMsg:
+    return ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                        double_value=value))
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('gimbal.I3A', -1.0, 'out of range|must be positive'),
+    ('gimbal.I1C', 0.9, 'no rigid body'),
+    ('gimbal.k2', math.nan, 'out of range|must be finite'),
+    ('torque_limit', 0.0, 'out of range|torque_limit'),
+])
+def test_impossible_parameter_is_refused_and_the_old_value_stays(harness, name, value, reason):
+    import re
+    harness.start('plant', {'mode': 'realtime'})
+    setter = harness.node.create_client(SetParameters, '/irst/plant/set_parameters')
+    getter = harness.node.create_client(GetParameters, '/irst/plant/get_parameters')
+    before = harness.call(getter, GetParameters.Request(names=[name])).values[0].double_value
+    result = harness.call(setter, SetParameters.Request(parameters=[_double(name, value)]))
+    assert not result.results[0].successful
+    assert re.search(reason, result.results[0].reason), result.results[0].reason
+    after = harness.call(getter, GetParameters.Request(names=[name])).values[0].double_value
+    assert after == before
+    ok = harness.call(setter, SetParameters.Request(parameters=[_double('gimbal.c2', 0.7)]))
+    assert ok.results[0].successful
+
+
+@pytest.mark.parametrize('override, names', [
+    ({'gimbal.I1B': 5.0}, 'gimbal.I1B'),
+    ({'gimbal.c1': -2.0}, 'gimbal.c1'),
+    ({'substeps': 0}, 'substeps'),
+    ({'mode': 'sometimes'}, 'mode'),
+    ({'gimbal.I3A': 'heavy'}, 'gimbal.I3A'),
+])
+def test_bad_startup_config_stops_with_one_line(tmp_path, override, names):
+    argv = node_command('plant', work_dir=tmp_path, overrides=override)
+    from irst_ros.procs import ros_env
+    done = subprocess.run(argv, env=ros_env(99), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    lines = [ln for ln in done.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and names in lines[0], done.stderr
+    assert 'Traceback' not in done.stderr + done.stdout
+
+
+def test_realtime_steps_on_the_wall_clock_with_newest_inputs(harness):
+    harness.start('plant', {'mode': 'realtime'})
+    states: list[JointState] = []
+    harness.node.create_subscription(JointState, 'joint_states', states.append,
+                                     qos.STATE_SUBSCRIPTION)
+    pub = harness.node.create_publisher(Float64, 'azimuth/torque_cmd', qos.COMMAND)
+    harness.spin_until(lambda: len(states) > 50, 30, 'realtime states')
+    pub.publish(Float64(data=25.0))  # above the 20 N*m limit: saturates
+    harness.spin_until(lambda: states[-1].velocity[0] > 0.05, 30, 'the turret to spin up')
+    assert states[-1].effort[0] == pytest.approx(20.0)
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states]
+    assert set(np.diff(stamps)) == {1_000_000}  # simulated time: exact 1 ms steps
+
+
+def test_reset_returns_to_the_initial_state(harness):
+    harness.start('plant', {'mode': 'realtime', 'initial_velocity': [3.0, 0.0, 0.0]})
+    states: list[JointState] = []
+    harness.node.create_subscription(JointState, 'joint_states', states.append,
+                                     qos.STATE_SUBSCRIPTION)
+    harness.spin_until(lambda: states and states[-1].position[0] > 0.5, 30, 'the turret to turn')
+    client = harness.node.create_client(Trigger, '/irst/plant/reset')
+    assert harness.call(client, Trigger.Request()).success
+    n = len(states)
+    harness.spin_until(lambda: len(states) > n + 20, 30, 'states after reset')
+    assert min(m.position[0] for m in states[n:]) < 0.05
+
+
+def test_two_plants_in_two_namespaces_do_not_hear_each_other(harness):
+    harness.start('plant', {'mode': 'realtime', 'initial_velocity': [1.0, 0, 0]},
+                  label='g1', namespace='/g1')
+    harness.start('plant', {'mode': 'realtime', 'initial_velocity': [-1.0, 0, 0]},
+                  label='g2', namespace='/g2')
+    got = {'/g1': [], '/g2': []}
+    for ns in got:
+        harness.node.create_subscription(JointState, f'{ns}/joint_states', got[ns].append,
+                                         qos.STATE_SUBSCRIPTION)
+    harness.spin_until(lambda: len(got['/g1']) > 20 and len(got['/g2']) > 20, 30, 'both')
+    assert all(m.velocity[0] > 0 for m in got['/g1'])
+    assert all(m.velocity[0] < 0 for m in got['/g2'])
