@@ -9,6 +9,8 @@ PACKAGE = 'irst_ros'
 # Executables of DESIGN §4, as they exist.
 EXECUTABLES = {
     'plant': 'irst_ros.nodes.plant:main',
+    'controller': 'irst_ros.nodes.controller:main',
+    'disturbance': 'irst_ros.nodes.disturbance:main',
 }
 
 setup(

@@ -22,6 +22,20 @@
     mode: lockstep          # lockstep | realtime
     rate_hz: 1000.0         # control and publish rate (Hz)
     torque_limit: 20.0      # motor torque limit of each axis (N*m)
+    # Controller defaults for any axis (open loop); scenario files give per-axis laws
+    # in sections /**/<axis>_controller. They sit here because rcl has no partial
+    # wildcard such as /**/*_controller; nodes that do not declare them ignore them.
+    axis: ''                # set per node below, or with -p axis:=pitch
+    law: velocity_feedback  # velocity_feedback | rate_pi | position_pd
+    k_v: 0.0                # eq 30 gain, torque = k_v * q' (N*m*s/rad)
+    kp: 0.0
+    ki: 0.0
+    kd: 0.0
+    setpoint: 0.0           # position_pd angle (rad)
+    rate_setpoint: 0.0      # rate_pi rate (rad/s)
+    feedforward: 0.0        # constant torque added to the law (N*m)
+    tuning_enabled: true    # accept <axis>/tune/<gain> topics
+    allow_unstable: false   # refuse gains whose predicted closed loop is unstable
 
 /**/plant:
   ros__parameters:
@@ -34,3 +48,42 @@
       wait_for: [azimuth/torque_cmd, pitch/torque_cmd, roll/torque_cmd,
                  azimuth/disturbance, pitch/disturbance, roll/disturbance]
       warn_after: 1.0       # wall seconds waiting for an input before it is reported
+      min_subscribers: 0    # hold state 0 until this many joint_states readers match
+
+/**/azimuth_controller:
+  ros__parameters:
+    axis: azimuth
+/**/pitch_controller:
+  ros__parameters:
+    axis: pitch
+/**/roll_controller:
+  ros__parameters:
+    axis: roll
+
+/**/disturbance:
+  ros__parameters:
+    enabled: true
+    azimuth:
+      scale: 1.0
+      constant: {enabled: false, value: 0.0}
+      step: {enabled: false, amplitude: 0.0, start: 0.0}
+      sine: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, phase: 0.0, start: 0.0}
+      chirp: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, frequency_end_hz: 10.0, start: 0.0, duration: 10.0}
+      noise: {enabled: false, std: 0.0, bandwidth_hz: 20.0, seed: 1}
+      pulse: {enabled: false, amplitude: 0.0, period: 1.0, width: 0.01, start: 0.0}
+    pitch:
+      scale: 1.0
+      constant: {enabled: false, value: 0.0}
+      step: {enabled: false, amplitude: 0.0, start: 0.0}
+      sine: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, phase: 0.0, start: 0.0}
+      chirp: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, frequency_end_hz: 10.0, start: 0.0, duration: 10.0}
+      noise: {enabled: false, std: 0.0, bandwidth_hz: 20.0, seed: 1}
+      pulse: {enabled: false, amplitude: 0.0, period: 1.0, width: 0.01, start: 0.0}
+    roll:
+      scale: 1.0
+      constant: {enabled: false, value: 0.0}
+      step: {enabled: false, amplitude: 0.0, start: 0.0}
+      sine: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, phase: 0.0, start: 0.0}
+      chirp: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, frequency_end_hz: 10.0, start: 0.0, duration: 10.0}
+      noise: {enabled: false, std: 0.0, bandwidth_hz: 20.0, seed: 1}
+      pulse: {enabled: false, amplitude: 0.0, period: 1.0, width: 0.01, start: 0.0}

@@ -23,6 +23,20 @@ PACKAGE = 'irst_ros'
 DEFAULTS_FILE = 'gimbal.yaml'
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A SafeLoader that refuses a repeated key instead of keeping only the last."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'key {key!r} appears twice', key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
 def config_dir() -> Path:
     """Return the directory of the package's parameter files.
 
@@ -73,7 +87,7 @@ def read_parameter_file(path: str | Path) -> list[tuple[str, dict[str, Any]]]:
     except OSError as exc:
         raise ConfigError(f'cannot read parameter file {path}: {exc.strerror}') from None
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
         raise ConfigError(f'{path} is not valid YAML: {exc}') from None
     if not isinstance(doc, dict):

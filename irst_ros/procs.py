@@ -21,6 +21,8 @@ from irst_ros.config import defaults_file, write_overrides
 
 NODE_MODULES = {
     'plant': 'irst_ros.nodes.plant',
+    'controller': 'irst_ros.nodes.controller',
+    'disturbance': 'irst_ros.nodes.disturbance',
 }
 
 

@@ -74,3 +74,51 @@ class Harness:
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+
+def record_states(h: Harness) -> list:
+    """Subscribe to joint_states now (before anything runs) and return the growing list."""
+    from sensor_msgs.msg import JointState
+    from irst_ros.ros import qos
+    states: list = []
+    h.node.create_subscription(JointState, 'joint_states', states.append,
+                               qos.STATE_RECORDING)
+    return states
+
+
+def start_stack(h: Harness, scenario_name: str, **plan_kwargs: Any):
+    """Start every node of a scenario's plan in ``h``; return (scenario, plant process)."""
+    from irst_ros.scenario import Scenario, plan
+    scenario = Scenario.load(scenario_name)
+    plant = None
+    for launch in plan(scenario, **plan_kwargs):
+        proc = h.start(launch.exe, launch.overrides, label=launch.label, name=launch.label,
+                       params_files=[scenario.path])
+        if launch.label == 'plant':
+            plant = proc
+    return scenario, plant
+
+
+def run_stack(h: Harness, scenario_name: str, timeout: float = 240.0, **plan_kwargs: Any):
+    """Run a scenario to its end (the plant exits); return (t, x, effort) arrays.
+
+    The plant holds state 0 until every node and this harness read joint_states,
+    so the harness sees every step.
+    """
+    from irst_ros.scenario import Scenario
+    readers = len(Scenario.load(scenario_name).nodes) - 1 - len(plan_kwargs.get('leave_out', ()))
+    overrides = plan_kwargs.setdefault('overrides', {})
+    overrides.setdefault('plant', {})['lockstep.min_subscribers'] = readers + 1
+    states = record_states(h)
+    scenario, plant = start_stack(h, scenario_name, **plan_kwargs)
+    h.spin_until(lambda: plant.poll() == 0, timeout, f'{scenario_name} to finish')
+    h.spin_for(0.3)
+    return as_arrays(states)
+
+
+def as_arrays(states: list):
+    import numpy as np
+    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in states])
+    x = np.array([[*m.position, *m.velocity] for m in states])
+    effort = np.array([list(m.effort) for m in states])
+    return t, x, effort

@@ -14,6 +14,10 @@ INPUT_KINDS = ('torque_cmd', 'disturbance')
 ALL_INPUTS: tuple[str, ...] = tuple(f'{a}/{k}' for k in INPUT_KINDS for a in AXES)
 """The six plant input topics, relative to the stack namespace."""
 
+SYNC_TOPICS: tuple[str, ...] = ('stability/max_real',)
+"""Answers the plant may wait for in lockstep without applying them: with the monitor
+in the loop, its eigenvalues for a state arrive before the next state is made."""
+
 
 def check_input(value: float, max_magnitude: float) -> str | None:
     """Return why a torque input (N m) is refused, or None if it may be applied."""
@@ -50,10 +54,10 @@ def applied_torque(torque_cmd: NDArray[np.float64], disturbance: NDArray[np.floa
 def check_wait_for(topics: Iterable[str]) -> tuple[str, ...]:
     """Return ``topics`` if each names a plant input, else raise ValueError."""
     topics = tuple(topics)
-    bad = [t for t in topics if t not in ALL_INPUTS]
+    bad = [t for t in topics if t not in ALL_INPUTS + SYNC_TOPICS]
     if bad:
         raise ValueError(f'lockstep.wait_for names unknown input(s) {", ".join(bad)}; '
-                         f'choose among {", ".join(ALL_INPUTS)}')
+                         f'choose among {", ".join(ALL_INPUTS + SYNC_TOPICS)}')
     if len(set(topics)) != len(topics):
         raise ValueError('lockstep.wait_for lists an input twice')
     return topics
@@ -95,3 +99,53 @@ class LockstepGate:
     def open_step(self) -> None:
         """Start collecting for the next step."""
         self._arrived.clear()
+
+
+class StampFilter:
+    """Decides whether a node answers a state, from its stamp (simulated ns).
+
+    A controller answers each state exactly once: a repeated stamp is a duplicate
+    (ignored); an older stamp means the plant restarted, so the answering law's
+    state should be reset.
+    """
+
+    NEW, DUPLICATE, RESTART = 'new', 'duplicate', 'restart'
+    MAX_GAP_PERIODS = 100
+
+    def __init__(self) -> None:
+        self.last: int | None = None
+
+    def classify(self, stamp_ns: int, nominal_dt: float) -> tuple[str, float]:
+        """Classify a state's stamp and return it with the time since the previous one.
+
+        Returns
+        -------
+        kind : str
+            NEW, DUPLICATE or RESTART.
+        dt : float
+            Seconds since the previous state, or ``nominal_dt`` for the first state,
+            after a restart or after a gap of more than 100 periods.
+        """
+        last = self.last
+        if last is not None and stamp_ns == last:
+            return self.DUPLICATE, 0.0
+        self.last = stamp_ns
+        if last is not None and stamp_ns < last:
+            return self.RESTART, nominal_dt
+        if last is None or stamp_ns - last > self.MAX_GAP_PERIODS * nominal_dt * 1e9:
+            return self.NEW, nominal_dt
+        return self.NEW, (stamp_ns - last) * 1e-9
+
+
+def check_joint_state(names: list[str], position: list[float], velocity: list[float],
+                      axis: str) -> str | None:
+    """Return why a JointState cannot drive ``axis``'s law, or None if it can."""
+    if axis not in names:
+        return f'joint_states has no joint {axis!r} (names: {names})'
+    if len(position) != len(names) or len(velocity) != len(names):
+        return (f'joint_states lengths disagree: {len(names)} names, {len(position)} '
+                f'positions, {len(velocity)} velocities')
+    i = names.index(axis)
+    if not (math.isfinite(position[i]) and math.isfinite(velocity[i])):
+        return f'joint_states {axis} is not finite (q={position[i]}, qd={velocity[i]})'
+    return None

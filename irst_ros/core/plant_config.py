@@ -63,6 +63,7 @@ class PlantConfig:
     stop_after: float
     wait_for: tuple[str, ...]
     warn_after: float
+    min_subscribers: int
 
     @property
     def dt(self) -> float:
@@ -100,6 +101,11 @@ class PlantConfig:
             wait_for = check_wait_for(values['lockstep.wait_for'])
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
+        min_subscribers = values['lockstep.min_subscribers']
+        if isinstance(min_subscribers, bool) or int(min_subscribers) != min_subscribers \
+                or min_subscribers < 0:
+            raise ParameterError(f'lockstep.min_subscribers must be a whole number >= 0, '
+                                 f'got {min_subscribers}')
         rate_hz = float(values['rate_hz'])
         return cls(
             gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
@@ -108,4 +114,4 @@ class PlantConfig:
             initial_position=_vector('initial_position', values['initial_position']),
             initial_velocity=_vector('initial_velocity', values['initial_velocity']),
             max_input_magnitude=bound, stop_after=stop_after, wait_for=wait_for,
-            warn_after=warn_after)
+            warn_after=warn_after, min_subscribers=int(min_subscribers))

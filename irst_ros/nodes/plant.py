@@ -20,7 +20,8 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from irst_ros.core.fast import FastPlant
-from irst_ros.core.inputs import ALL_INPUTS, LockstepGate, applied_torque, check_input
+from irst_ros.core.inputs import (
+    ALL_INPUTS, SYNC_TOPICS, LockstepGate, applied_torque, check_input)
 from irst_ros.core.plant_config import PlantConfig
 from irst_ros.core.state import AXES, axis_index
 from irst_ros.ros import diagnostics, qos
@@ -39,6 +40,9 @@ PLANT_SPECS = [
               0.0, 1.0e9),
     ParamSpec('lockstep.wait_for', 'input topics the plant waits for each lockstep step',
               read_only=True, kind='string_array'),
+    ParamSpec('lockstep.min_subscribers', 'hold state 0 until this many joint_states readers '
+              'are matched, so a recorder sees every step', 0, 1000, read_only=True,
+              kind='integer'),
     ParamSpec('lockstep.warn_after', 'wall time (s) waiting for an input before it is reported',
               1e-3, 1.0e6),
 ]
@@ -80,15 +84,33 @@ class Plant(Node):
         for topic in ALL_INPUTS:
             self.create_subscription(Float64, topic, self._input_callback(topic),
                                      qos.COMMAND_SUBSCRIPTION)
+        for topic in SYNC_TOPICS:
+            if topic in cfg.wait_for:
+                self.create_subscription(Float64, topic, self._sync_callback(topic),
+                                         qos.COMMAND_SUBSCRIPTION)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._waiting_since = self._steady.now()
+        self._started = False
         if cfg.mode == 'realtime':
             self.create_timer(cfg.dt, self._realtime_tick, clock=self._steady)
-        self._publish_state()
+            self._start()
+        else:
+            self._start_timer = self.create_timer(0.02, self._start_when_subscribed,
+                                                  clock=self._steady)
         self.get_logger().info(
             f'{cfg.mode} plant, {cfg.model} model, {cfg.rate_hz:g} Hz x {cfg.substeps} '
             f'substeps, torque limit {cfg.torque_limit:g} N*m; x0 = {cfg.initial_state}')
+
+    def _start_when_subscribed(self) -> None:
+        have = self._js_pub.get_subscription_count()
+        if have >= self._cfg.min_subscribers:
+            self._start_timer.cancel()
+            self._start()
+
+    def _start(self) -> None:
+        self._started = True
+        self._publish_state()
 
     def _configure(self, cfg: PlantConfig) -> None:
         self._cfg = cfg
@@ -105,6 +127,13 @@ class Plant(Node):
     def _input_callback(self, topic: str):  # type: ignore[no-untyped-def]
         def callback(msg: Float64) -> None:
             self._on_input(topic, msg.data)
+        return callback
+
+    def _sync_callback(self, topic: str):  # type: ignore[no-untyped-def]
+        def callback(msg: Float64) -> None:
+            if self._cfg.mode == 'lockstep' and not self._finished and self._gate.offer(topic) \
+                    and self._gate.complete:
+                self._advance()
         return callback
 
     def _on_input(self, topic: str, value: float) -> None:
@@ -194,6 +223,9 @@ class Plant(Node):
             problems.append(f'{refused} inputs refused')
         waited = (self._steady.now() - self._waiting_since).nanoseconds * 1e-9
         missing = self._gate.missing if cfg.mode == 'lockstep' and not self._finished else []
+        if not self._started:
+            missing = [f'{cfg.min_subscribers - self._js_pub.get_subscription_count()} more '
+                       f'joint_states readers']
         if missing and waited > cfg.warn_after:
             level = diagnostics.WARN
             problems.append(f'waiting {waited:.1f} s for {", ".join(missing)}')

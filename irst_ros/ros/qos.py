@@ -38,3 +38,9 @@ DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 """``/diagnostics``."""
+
+STATE_RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Readers that must see every state (recorder, tests, the monitor's observer): the
+DDS layer queues without bound while Python catches up, so nothing is overwritten."""

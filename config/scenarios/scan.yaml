@@ -1,0 +1,29 @@
+# The IRST duty: azimuth scanning at 1 Hz (2 pi rad/s) held by a rate PI loop with
+# viscous feed-forward, pitch and roll held at 0 by PD+I loops (a stabilized line
+# of sight), and a disturbance on every axis (vibration tones plus broadband noise).
+/**/stack:
+  ros__parameters:
+    description: "Scan: azimuth at 1 Hz, pitch/roll stabilized, disturbances on every axis"
+    duration: 20.0
+    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, disturbance]
+/**/azimuth_controller:
+  ros__parameters:
+    law: rate_pi
+    rate_setpoint: 6.283185307179586   # 1 Hz scan (rad/s)
+    kp: 10.0                           # N*m*s/rad
+    ki: 10.0                           # N*m/rad
+/**/pitch_controller:
+  ros__parameters: {law: position_pd, setpoint: 0.0, kp: 20.0, kd: 6.0, ki: 5.0}
+/**/roll_controller:
+  ros__parameters: {law: position_pd, setpoint: 0.0, kp: 8.0, kd: 1.0, ki: 2.0}
+/**/disturbance:
+  ros__parameters:
+    azimuth:
+      sine: {enabled: true, amplitude: 1.0, frequency_hz: 2.0}
+      noise: {enabled: true, std: 0.3, bandwidth_hz: 20.0, seed: 11}
+    pitch:
+      sine: {enabled: true, amplitude: 0.5, frequency_hz: 1.5}
+      noise: {enabled: true, std: 0.1, bandwidth_hz: 20.0, seed: 12}
+    roll:
+      sine: {enabled: true, amplitude: 0.2, frequency_hz: 3.0}
+      noise: {enabled: true, std: 0.05, bandwidth_hz: 20.0, seed: 13}

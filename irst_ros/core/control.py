@@ -1,0 +1,182 @@
+"""Per-axis (SISO) control laws as pure step functions.
+
+Each law maps one axis' measured angle and rate, its gains and its own state
+(an integrator) to a torque, saturated at the motor limit:
+
+``velocity_feedback``
+    The paper's eq 30, ``torque = k_v * q'`` (positive feedback: the axis' net
+    damping becomes c - k_v; case I/II/III for k_v =, <, > c).
+``rate_pi``
+    Hold the axis rate at ``rate_setpoint``: viscous feed-forward ``c * rate_setpoint``
+    plus ``kp * e + ki * integral(e)`` with ``e = rate_setpoint - q'``; conditional
+    integration stops the integrator winding up while the output is saturated.
+``position_pd``
+    Hold the angle at ``setpoint``: ``kp * e - kd * q' + ki * integral(e)`` with
+    ``e = setpoint - q``, the same anti-windup.
+
+Every law adds ``feedforward`` (a constant torque, N m), which also makes an open-loop
+axis: ``velocity_feedback`` with ``k_v = 0``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Mapping
+
+from irst_ros.errors import ParameterError
+
+LAWS = ('velocity_feedback', 'rate_pi', 'position_pd')
+
+GAIN_MAX = 1.0e4
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains and setpoints of one axis (SI).
+
+    Attributes
+    ----------
+    law : str
+        One of :data:`LAWS`.
+    k_v : float
+        Velocity feedback gain of eq 30 (N m s/rad); may be negative (damping).
+    kp, ki, kd : float
+        PI/PD gains: for ``rate_pi`` kp in N m s/rad and ki in N m/rad; for
+        ``position_pd`` kp in N m/rad, ki in N m/(rad s), kd in N m s/rad. >= 0.
+    setpoint : float
+        Angle setpoint of ``position_pd`` (rad).
+    rate_setpoint : float
+        Rate setpoint of ``rate_pi`` (rad/s).
+    feedforward : float
+        Constant torque added to the law's output (N m).
+    """
+
+    law: str
+    k_v: float
+    kp: float
+    ki: float
+    kd: float
+    setpoint: float
+    rate_setpoint: float
+    feedforward: float
+
+    def __post_init__(self) -> None:
+        if self.law not in LAWS:
+            raise ParameterError(f'law must be one of {", ".join(LAWS)}, got {self.law!r}')
+        for f in fields(self):
+            if f.name == 'law':
+                continue
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f'{f.name} must be a number, got {value!r}')
+            if not math.isfinite(value):
+                raise ParameterError(f'{f.name} must be finite, got {value}')
+            if abs(value) > GAIN_MAX:
+                raise ParameterError(f'{f.name} = {value} is beyond +/-{GAIN_MAX:g}')
+            if f.name in ('kp', 'ki', 'kd') and value < 0.0:
+                raise ParameterError(f'{f.name} must be >= 0 (it is a magnitude), got {value}')
+            object.__setattr__(self, f.name, float(value))
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> Gains:
+        """Build from a controller's parameters (extra keys are ignored)."""
+        try:
+            return cls(**{f.name: values[f.name] for f in fields(cls)})
+        except KeyError as exc:
+            raise ParameterError(f'missing controller parameter {exc.args[0]!r}') from None
+
+    def with_values(self, **changes: Any) -> Gains:
+        """Return a validated copy with some values changed."""
+        return Gains(**{**{f.name: getattr(self, f.name) for f in fields(self)}, **changes})
+
+
+@dataclass(frozen=True)
+class LawState:
+    """State a law carries between samples: the integral of its error."""
+
+    integral: float = 0.0
+
+
+def control_step(gains: Gains, state: LawState, q: float, qd: float, dt: float,
+                 damping: float, torque_limit: float) -> tuple[float, LawState, bool]:
+    """Compute one axis' torque for one sample.
+
+    Parameters
+    ----------
+    gains : Gains
+    state : LawState
+        The law's state after the previous sample.
+    q, qd : float
+        Measured angle (rad) and rate (rad/s) of this axis.
+    dt : float
+        Time since the previous sample (s), used by the integrator.
+    damping : float
+        The axis' viscous damping c_i (N m s/rad), for ``rate_pi``'s feed-forward.
+    torque_limit : float
+        Motor limit (N m).
+
+    Returns
+    -------
+    torque : float
+        Saturated torque command (N m).
+    state : LawState
+        The state to pass to the next sample.
+    saturated : bool
+        True when the unsaturated output exceeded the limit.
+    """
+    integral = state.integral
+    if gains.law == 'velocity_feedback':
+        raw, error, ki = gains.k_v * qd, 0.0, 0.0
+    elif gains.law == 'rate_pi':
+        error, ki = gains.rate_setpoint - qd, gains.ki
+        raw = damping * gains.rate_setpoint + gains.kp * error + ki * integral
+    else:
+        error, ki = gains.setpoint - q, gains.ki
+        raw = gains.kp * error - gains.kd * qd + ki * integral
+    raw += gains.feedforward
+    torque = min(max(raw, -torque_limit), torque_limit)
+    saturated = torque != raw
+    # Conditional integration: do not integrate an error that pushes further into the limit.
+    if ki > 0.0 and not (saturated and error * raw > 0.0):
+        integral += error * dt
+    return torque, LawState(integral), saturated
+
+
+TUNABLE = ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward')
+"""Gains a ``<axis>/tune/<gain>`` topic may set."""
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """One axis controller's validated configuration (SI units as in :class:`Gains`)."""
+
+    axis: str
+    gains: Gains
+    damping: float
+    torque_limit: float
+    period: float
+    tuning_enabled: bool
+    allow_unstable: bool
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> ControllerConfig:
+        """Build from a controller node's ``{parameter: value}``; raise ParameterError."""
+        from irst_ros.core.params import GimbalParams
+        from irst_ros.core.plant_config import period_ns
+        from irst_ros.core.state import AXES, axis_index
+        axis = values['axis']
+        if axis not in AXES:
+            raise ParameterError(
+                f'axis must be one of {", ".join(AXES)}, got {axis!r} (pass -p axis:=pitch, '
+                f'or name the node <axis>_controller)')
+        gimbal = GimbalParams.from_mapping(
+            {k: v for k, v in values.items() if k.startswith('gimbal.')})
+        limit = float(values['torque_limit'])
+        if not (math.isfinite(limit) and limit > 0.0):
+            raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
+        return cls(axis=axis, gains=Gains.from_mapping(values),
+                   damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
+                   period=period_ns(float(values['rate_hz'])) * 1e-9,
+                   tuning_enabled=bool(values['tuning_enabled']),
+                   allow_unstable=bool(values['allow_unstable']))

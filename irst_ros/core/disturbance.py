@@ -1,0 +1,168 @@
+"""Disturbance torques as pure functions of simulation time.
+
+An axis' disturbance is ``scale * sum(enabled components)``. Every component is a
+function of the simulated time alone (no hidden state), so a lockstep run is the
+same whatever the machine load, and a signal can be evaluated at any instant:
+
+=========  =========================================================================
+constant   ``value``
+step       ``amplitude`` for ``t >= start``
+sine       ``amplitude * sin(2 pi frequency_hz (t - start) + phase)`` for ``t >= start``
+chirp      linear sweep ``frequency_hz`` -> ``frequency_end_hz`` over ``duration`` from
+           ``start``, amplitude ``amplitude``, zero outside the sweep
+noise      band-limited noise of standard deviation ``std`` up to ``bandwidth_hz``: a
+           sum of ``NOISE_TONES`` sines with seeded random frequencies and phases
+           (Gaussian by the central limit theorem; reproducible from ``seed``)
+pulse      ``amplitude`` during the first ``width`` s of every ``period`` from ``start``;
+           ``period = 0`` gives one pulse (an impulse of area amplitude * width)
+=========  =========================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any, Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from irst_ros.errors import ParameterError
+
+NOISE_TONES = 64
+
+COMPONENT_FIELDS: dict[str, dict[str, tuple[str, float, float]]] = {
+    # component: {field: (unit, lo, hi)}
+    'constant': {'value': ('N*m', -1e4, 1e4)},
+    'step': {'amplitude': ('N*m', -1e4, 1e4), 'start': ('s', 0.0, 1e9)},
+    'sine': {'amplitude': ('N*m', -1e4, 1e4), 'frequency_hz': ('Hz', 0.0, 1e4),
+             'phase': ('rad', -1e3, 1e3), 'start': ('s', 0.0, 1e9)},
+    'chirp': {'amplitude': ('N*m', -1e4, 1e4), 'frequency_hz': ('Hz', 0.0, 1e4),
+              'frequency_end_hz': ('Hz', 0.0, 1e4), 'start': ('s', 0.0, 1e9),
+              'duration': ('s', 1e-6, 1e9)},
+    'noise': {'std': ('N*m', 0.0, 1e4), 'bandwidth_hz': ('Hz', 1e-3, 1e4),
+              'seed': ('', 0, 2**31 - 1)},
+    'pulse': {'amplitude': ('N*m', -1e4, 1e4), 'period': ('s', 0.0, 1e9),
+              'width': ('s', 0.0, 1e9), 'start': ('s', 0.0, 1e9)},
+}
+"""Every component's fields with unit and admissible range; ROS descriptors come from here."""
+
+
+@dataclass(frozen=True)
+class Component:
+    """One enabled term of an axis' disturbance: its kind and its field values."""
+
+    kind: str
+    values: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class AxisDisturbance:
+    """The disturbance of one axis: a scale and its enabled components."""
+
+    scale: float
+    components: tuple[Component, ...]
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], prefix: str) -> AxisDisturbance:
+        """Build from flat parameters ``<prefix>.scale``, ``<prefix>.<kind>.enabled``, ...
+
+        Raises
+        ------
+        ParameterError
+            Naming the parameter that is missing, not finite or out of range.
+        """
+        def get(name: str) -> Any:
+            key = f'{prefix}.{name}'
+            if key not in values:
+                raise ParameterError(f'missing disturbance parameter {key!r}')
+            return values[key]
+
+        scale = _number(f'{prefix}.scale', get('scale'), -1e4, 1e4)
+        components = []
+        for kind, spec in COMPONENT_FIELDS.items():
+            if not get(f'{kind}.enabled'):
+                continue
+            comp = {name: _number(f'{prefix}.{kind}.{name}', get(f'{kind}.{name}'), lo, hi)
+                    for name, (_, lo, hi) in spec.items()}
+            if kind == 'pulse' and comp['period'] > 0 and comp['width'] > comp['period']:
+                raise ParameterError(f'{prefix}.pulse.width ({comp["width"]} s) exceeds its '
+                                     f'period ({comp["period"]} s)')
+            components.append(Component(kind, comp))
+        return cls(scale, tuple(components))
+
+    def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
+        """Return the disturbance torque (N m) at simulated time(s) ``t`` (s)."""
+        t = np.asarray(t, dtype=float)
+        total = np.zeros_like(t)
+        for comp in self.components:
+            total = total + _SIGNALS[comp.kind](t, comp.values)
+        return self.scale * total
+
+
+def _number(name: str, value: Any, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f'{name} must be a number, got {value!r}')
+    if not math.isfinite(value) or not lo <= value <= hi:
+        raise ParameterError(f'{name} = {value} is outside [{lo:g}, {hi:g}]')
+    return float(value)
+
+
+def _constant(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64]:
+    return np.full_like(t, v['value'])
+
+
+def _step(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64]:
+    return np.where(t >= v['start'], v['amplitude'], 0.0)
+
+
+def _sine(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64]:
+    s = t - v['start']
+    return np.where(s >= 0.0, v['amplitude'] * np.sin(
+        2.0 * np.pi * v['frequency_hz'] * s + v['phase']), 0.0)
+
+
+def _chirp(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64]:
+    s = t - v['start']
+    rate = (v['frequency_end_hz'] - v['frequency_hz']) / v['duration']
+    phase = 2.0 * np.pi * (v['frequency_hz'] * s + 0.5 * rate * s * s)
+    inside = (s >= 0.0) & (s <= v['duration'])
+    return np.where(inside, v['amplitude'] * np.sin(phase), 0.0)
+
+
+@lru_cache(maxsize=64)
+def noise_tones(seed: int, bandwidth_hz: float) -> tuple[NDArray[np.float64],
+                                                          NDArray[np.float64]]:
+    """Return the seeded tone frequencies (Hz) and phases (rad) of the noise, shape (64,)."""
+    rng = np.random.default_rng(int(seed))
+    return rng.uniform(0.0, bandwidth_hz, NOISE_TONES), rng.uniform(0, 2 * np.pi, NOISE_TONES)
+
+
+def _noise(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64]:
+    freqs, phases = noise_tones(int(v['seed']), v['bandwidth_hz'])
+    amplitude = v['std'] * math.sqrt(2.0 / NOISE_TONES)
+    arg = 2.0 * np.pi * np.multiply.outer(t, freqs) + phases
+    return amplitude * np.sin(arg).sum(axis=-1)
+
+
+def _pulse(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64]:
+    s = t - v['start']
+    phase = np.mod(s, v['period']) if v['period'] > 0 else s
+    return np.where((s >= 0.0) & (phase < v['width']), v['amplitude'], 0.0)
+
+
+_SIGNALS = {'constant': _constant, 'step': _step, 'sine': _sine, 'chirp': _chirp,
+            'noise': _noise, 'pulse': _pulse}
+assert set(_SIGNALS) == set(COMPONENT_FIELDS)
+
+
+def component_names() -> list[str]:
+    """Return every flat parameter name below an axis prefix, e.g. ``sine.frequency_hz``."""
+    names = ['scale']
+    for kind, spec in COMPONENT_FIELDS.items():
+        names.append(f'{kind}.enabled')
+        names += [f'{kind}.{name}' for name in spec]
+    return names
+
+

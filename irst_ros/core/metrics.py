@@ -1,0 +1,54 @@
+"""Measurements on recorded signals: envelope rates, settling, RMS."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+
+def envelope_rate(t: ArrayLike, y: ArrayLike, min_peaks: int = 4) -> float:
+    """Return the exponential rate sigma (1/s) of an oscillation's envelope, |y| ~ e^(sigma t).
+
+    Fits a line to log|y| at the local maxima of |y| (least squares); a decaying
+    oscillation gives sigma < 0, a growing one sigma > 0, a sustained one ~ 0.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times (s), increasing.
+    y : array_like, shape (n,)
+        The signal (any unit), oscillating about zero.
+    min_peaks : int
+        Fewest peaks to fit; fewer gives NaN.
+
+    Returns
+    -------
+    float
+        sigma (1/s), or NaN when there are too few peaks.
+    """
+    t = np.asarray(t, dtype=float)
+    a = np.abs(np.asarray(y, dtype=float))
+    if a.size < 3:
+        return float('nan')
+    inner = (a[1:-1] > a[:-2]) & (a[1:-1] >= a[2:]) & (a[1:-1] > 0.0)
+    idx = np.flatnonzero(inner) + 1
+    if idx.size < min_peaks:
+        return float('nan')
+    slope, _ = np.polyfit(t[idx], np.log(a[idx]), 1)
+    return float(slope)
+
+
+def rms(y: ArrayLike) -> float:
+    """Return the root mean square of ``y`` (same unit as y)."""
+    y = np.asarray(y, dtype=float)
+    return float(np.sqrt(np.mean(y * y))) if y.size else float('nan')
+
+
+def settling_time(t: ArrayLike, y: ArrayLike, target: float, tolerance: float) -> float:
+    """Return the first time (s) after which |y - target| <= tolerance for good, or NaN."""
+    t = np.asarray(t, dtype=float)
+    outside = np.abs(np.asarray(y, dtype=float) - target) > tolerance
+    if not outside.any():
+        return float(t[0]) if t.size else float('nan')
+    last = int(np.flatnonzero(outside)[-1])
+    return float(t[last + 1]) if last + 1 < t.size else float('nan')

@@ -1,0 +1,199 @@
+"""Stability of the closed loop: eigenvalues, the Lyapunov test, cases I/II/III.
+
+The sound statement of the paper's section 3.2 (DESIGN erratum 6): the linear
+system x' = A x is asymptotically stable iff every eigenvalue of A has a negative
+real part, iff for Q = I the Lyapunov equation A^T P + P A = -Q has a unique
+symmetric solution P that is positive definite. When an eigenvalue lies on the
+imaginary axis (case I) the equation has no unique solution; we say so rather than
+return a meaningless matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import solve_continuous_lyapunov
+
+from irst_ros.core.control import Gains
+from irst_ros.core.linearize import (
+    OperatingPoint, closed_loop, decoupling_residual, paper_state_matrix, sampled_closed_loop)
+from irst_ros.core.params import GimbalParams
+from irst_ros.core.state import AXES
+
+CASE_TOLERANCE = 1e-6
+"""Relative tolerance on an axis' net damping below which it is case I (c = k)."""
+
+
+@dataclass(frozen=True)
+class LyapunovResult:
+    """Outcome of solving A^T P + P A = -I.
+
+    ``P`` is None when no unique solution exists (an eigenvalue pair sums to ~0,
+    e.g. a pair on the imaginary axis); ``positive_definite`` is then None too.
+    """
+
+    unique: bool
+    P: NDArray[np.float64] | None
+    positive_definite: bool | None
+    min_eigenvalue_P: float
+    residual: float
+    message: str
+
+
+def lyapunov_test(A: NDArray[np.float64], tol: float = 1e-9) -> LyapunovResult:
+    """Solve A^T P + P A = -I and tell whether P is symmetric positive definite.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    tol : float
+        Relative tolerance on lambda_i + lambda_j = 0 (the equation's singularity).
+    """
+    A = np.asarray(A, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f'A must be a square matrix, got shape {A.shape}')
+    lam = np.linalg.eigvals(A)
+    scale = max(1.0, float(np.abs(lam).max()) if lam.size else 1.0)
+    sums = np.abs(lam[:, None] + lam[None, :])
+    if sums.min() <= tol * scale:
+        i, j = np.unravel_index(np.argmin(sums), sums.shape)
+        return LyapunovResult(False, None, None, float('nan'), float('nan'),
+                              f'no unique solution: eigenvalues {lam[i]:.6g} and {lam[j]:.6g} '
+                              f'sum to ~0 (an eigenvalue on the imaginary axis: case I)')
+    n = A.shape[0]
+    P = solve_continuous_lyapunov(A.T, -np.eye(n))
+    P = 0.5 * (P + P.T)
+    residual = float(np.abs(A.T @ P + P @ A + np.eye(n)).max())
+    min_eig = float(np.linalg.eigvalsh(P).min())
+    pd = min_eig > 0.0
+    message = ('P is positive definite: asymptotically stable' if pd else
+               f'P is not positive definite (min eigenvalue {min_eig:.3g}): unstable')
+    return LyapunovResult(True, P, pd, min_eig, residual, message)
+
+
+def net_damping(p: GimbalParams, laws: Sequence[Gains]) -> tuple[float, float, float]:
+    """Return each axis' net damping (N m s/rad): c - k_v, c + kp (rate_pi), c + kd (PD)."""
+    out = []
+    for c, g in zip(p.damping, laws):
+        if g.law == 'velocity_feedback':
+            out.append(c - g.k_v)
+        elif g.law == 'rate_pi':
+            out.append(c + g.kp)
+        else:
+            out.append(c + g.kd)
+    return tuple(out)  # type: ignore[return-value]
+
+
+def axis_cases(p: GimbalParams, laws: Sequence[Gains],
+               tolerance: float = CASE_TOLERANCE) -> tuple[str, str, str]:
+    """Classify each axis as the paper's case I (c = k), II (c > k) or III (c < k).
+
+    From the axis' net damping d: |d| <= tolerance * max(c, k, 1e-12) is I, d > 0 II,
+    d < 0 III.
+    """
+    cases = []
+    for c, d, g in zip(p.damping, net_damping(p, laws), laws):
+        ref = max(abs(c), abs(g.k_v), 1e-12)
+        cases.append('I' if abs(d) <= tolerance * ref else ('II' if d > 0 else 'III'))
+    return tuple(cases)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """Everything the monitor publishes for one operating point and set of gains.
+
+    Eigenvalues are in 1/s; ``max_real`` is the largest real part (continuous);
+    ``sampled_max_rate`` the largest equivalent continuous rate ln|mu|/T of the
+    sampled-data loop; ``paper_gap`` the largest distance from an eq 33 eigenvalue
+    to the nearest live one.
+    """
+
+    op: OperatingPoint
+    states: tuple[str, ...]
+    eigenvalues: NDArray[np.complex128]
+    max_real: float
+    stable: bool
+    verdict: str
+    lyapunov: LyapunovResult
+    cases: tuple[str, str, str]
+    sampled_max_modulus: float
+    sampled_max_rate: float
+    paper_eigenvalues: NDArray[np.complex128] | None
+    paper_gap: float
+    decoupling_residual: float
+    pitch_stiffness: float
+
+    def summary(self) -> str:
+        """One line for logs and refusals."""
+        worst = self.eigenvalues[np.argmax(self.eigenvalues.real)]
+        return (f'{self.verdict}: max real part {self.max_real:.4g} 1/s (eigenvalue '
+                f'{worst.real:.4g}{worst.imag:+.4g}j) at pitch {self.op.theta:.3g} rad, '
+                f'azimuth rate {self.op.omega:.4g} rad/s')
+
+
+MARGINAL_TOLERANCE = 1e-9
+
+
+def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: float,
+            model: str = 'paper') -> StabilityReport:
+    """Return the stability report of the closed loop at ``op`` with ``laws``.
+
+    Parameters
+    ----------
+    p : GimbalParams
+    op : OperatingPoint
+    laws : sequence of Gains, one per axis (azimuth, pitch, roll)
+    period : float
+        Controller period (s) for the sampled-data eigenvalues.
+    model : {'paper', 'exact'}
+    """
+    cl = closed_loop(p, op, laws, model)
+    lam = np.linalg.eigvals(cl.A)
+    order = np.lexsort((lam.imag, -lam.real))
+    lam = lam[order]
+    max_real = float(lam.real.max())
+    scale = max(1.0, float(np.abs(lam).max()))
+    if max_real > MARGINAL_TOLERANCE * scale:
+        stable, verdict = False, 'unstable'
+    elif max_real >= -MARGINAL_TOLERANCE * scale:
+        stable, verdict = False, 'marginally stable'
+    else:
+        stable, verdict = True, 'asymptotically stable'
+    mu = np.linalg.eigvals(sampled_closed_loop(p, op, laws, period, model).A)
+    max_mod = float(np.abs(mu).max())
+    paper_lam, gap = None, float('nan')
+    if all(g.law == 'velocity_feedback' for g in laws):
+        paper_lam = np.linalg.eigvals(paper_state_matrix(p, [g.k_v for g in laws]))
+        gap = float(max(np.abs(lam - pl).min() for pl in paper_lam))
+    return StabilityReport(
+        op=op, states=cl.states, eigenvalues=lam, max_real=max_real, stable=stable,
+        verdict=verdict, lyapunov=lyapunov_test(cl.A), cases=axis_cases(p, laws),
+        sampled_max_modulus=max_mod, sampled_max_rate=float(np.log(max_mod) / period),
+        paper_eigenvalues=paper_lam, paper_gap=gap,
+        decoupling_residual=decoupling_residual(p),
+        pitch_stiffness=p.k2 - p.inertia_difference * op.omega ** 2)
+
+
+def gate(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: float,
+         model: str = 'paper') -> str | None:
+    """Return why these gains are refused (predicted unstable), or None to accept them.
+
+    Marginal (case I) loops are accepted: they neither grow nor decay. Both the
+    continuous and the sampled-data loop must not grow.
+    """
+    report = analyse(p, op, laws, period, model)
+    if report.verdict == 'unstable':
+        return f'predicted closed loop is unstable: {report.summary()}; ' \
+               f'set allow_unstable to true to accept it'
+    if report.sampled_max_modulus > 1.0 + 1e-9:
+        return (f'stable in continuous time but unstable when sampled every {period:g} s '
+                f'(|mu| = {report.sampled_max_modulus:.6g}, rate '
+                f'{report.sampled_max_rate:.4g} 1/s); set allow_unstable to true to accept it')
+    return None
+
+
+__all__ = ['AXES', 'LyapunovResult', 'StabilityReport', 'analyse', 'axis_cases', 'gate',
+           'lyapunov_test', 'net_damping']

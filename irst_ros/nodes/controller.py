@@ -1,0 +1,153 @@
+"""Per-axis SISO controller node: answers each ``joint_states`` with one ``torque_cmd``.
+
+Run once per axis (parameter ``axis``). Gains are ROS parameters; a Float64 on
+``<axis>/tune/<gain>`` becomes a parameter change through the same checks as
+``ros2 param set`` (so it shows in ``/parameter_events`` and a parameter get).
+"""
+
+from __future__ import annotations
+
+import math
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from irst_ros.core.control import GAIN_MAX, TUNABLE, ControllerConfig, LawState, control_step
+from irst_ros.core.inputs import StampFilter, check_joint_state
+from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
+from irst_ros.ros.runtime import main_for
+
+CONTROLLER_SPECS = [
+    *SHARED_SPECS,
+    ParamSpec('axis', 'axis this controller drives: azimuth, pitch or roll', read_only=True,
+              kind='string'),
+    ParamSpec('law', 'control law: velocity_feedback, rate_pi or position_pd', kind='string'),
+    ParamSpec('k_v', "velocity feedback gain of eq 30, torque = k_v * q' (N*m*s/rad)",
+              -GAIN_MAX, GAIN_MAX),
+    ParamSpec('kp', 'proportional gain (rate_pi: N*m*s/rad; position_pd: N*m/rad)',
+              0.0, GAIN_MAX),
+    ParamSpec('ki', 'integral gain (rate_pi: N*m/rad; position_pd: N*m/(rad*s))',
+              0.0, GAIN_MAX),
+    ParamSpec('kd', 'position_pd rate gain (N*m*s/rad)', 0.0, GAIN_MAX),
+    ParamSpec('setpoint', 'position_pd angle setpoint (rad)', -1e3, 1e3),
+    ParamSpec('rate_setpoint', 'rate_pi rate setpoint (rad/s)', -1e3, 1e3),
+    ParamSpec('feedforward', 'constant torque added to the law (N*m)', -GAIN_MAX, GAIN_MAX),
+    ParamSpec('tuning_enabled', 'accept gains on <axis>/tune/<gain> topics', kind='bool'),
+    ParamSpec('allow_unstable', 'accept gains whose predicted closed loop is unstable',
+              kind='bool'),
+]
+
+
+class Controller(Node):
+    """Holds one axis' law state; the law itself is :func:`irst_ros.core.control.control_step`."""
+
+    def __init__(self) -> None:
+        super().__init__('controller', namespace='/irst')
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._guard = ParameterGuard(self, CONTROLLER_SPECS, ControllerConfig.from_values,
+                                     self._configure)
+        axis = self._cfg.axis
+        self._state = LawState()
+        self._stamps = StampFilter()
+        self._answered = 0
+        self._bad_states = 0
+        self._tuning_refused = 0
+        self._last_refusal = ''
+        self._saturated = 0
+        self._window = 0
+        self._cmd = Float64()
+        self._pub = self.create_publisher(Float64, f'{axis}/torque_cmd', qos.COMMAND)
+        self._diag_pub = self.create_publisher(
+            diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self.create_subscription(JointState, 'joint_states', self._on_state,
+                                 qos.STATE_SUBSCRIPTION)
+        for gain in TUNABLE:
+            self.create_subscription(Float64, f'{axis}/tune/{gain}', self._tuner(gain),
+                                     qos.TUNING)
+        # Health is reported on wall time so it keeps coming while simulated time stands.
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        g = self._cfg.gains
+        self.get_logger().info(f'{axis}: {g.law}, k_v={g.k_v:g} kp={g.kp:g} ki={g.ki:g} '
+                               f'kd={g.kd:g}, limit {self._cfg.torque_limit:g} N*m')
+
+    def _configure(self, cfg: ControllerConfig) -> None:
+        self._cfg = cfg
+
+    def _on_state(self, msg: JointState) -> None:
+        cfg = self._cfg
+        reason = check_joint_state(list(msg.name), list(msg.position), list(msg.velocity),
+                                   cfg.axis)
+        if reason is not None:
+            self._bad_states += 1
+            self.get_logger().warning(f'ignored a state: {reason} ({self._bad_states} so far)',
+                                      throttle_duration_sec=1.0)
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        kind, dt = self._stamps.classify(stamp, cfg.period)
+        if kind == StampFilter.DUPLICATE:
+            return
+        if kind == StampFilter.RESTART:
+            self.get_logger().info('simulated time went back: the plant restarted; law reset')
+            self._state = LawState()
+        i = list(msg.name).index(cfg.axis)
+        torque, self._state, saturated = control_step(
+            cfg.gains, self._state, msg.position[i], msg.velocity[i], dt, cfg.damping,
+            cfg.torque_limit)
+        self._cmd.data = torque
+        self._pub.publish(self._cmd)
+        self._answered += 1
+        self._window += 1
+        self._saturated += saturated
+
+    def _tuner(self, gain: str):  # type: ignore[no-untyped-def]
+        def callback(msg: Float64) -> None:
+            self._tune(gain, msg.data)
+        return callback
+
+    def _tune(self, gain: str, value: float) -> None:
+        if not self._cfg.tuning_enabled:
+            reason = 'tuning topics are closed (set parameter tuning_enabled to true to open)'
+        elif not math.isfinite(value):
+            reason = f'{gain} must be finite, got {value}'
+        else:
+            result = self.set_parameters([Parameter(gain, Parameter.Type.DOUBLE, value)])[0]
+            if result.successful:
+                self.get_logger().info(f'tuned {gain} = {value:g} from the topic')
+                return
+            reason = result.reason
+        self._tuning_refused += 1
+        self._last_refusal = reason
+        self.get_logger().warning(f'tuning {gain} = {value} refused: {reason}')
+
+    def _publish_diagnostics(self) -> None:
+        cfg, g = self._cfg, self._cfg.gains
+        problems = []
+        if self._bad_states:
+            problems.append(f'{self._bad_states} bad states ignored')
+        if self._tuning_refused:
+            problems.append(f'{self._tuning_refused} tuning requests refused')
+        share = self._saturated / max(self._window, 1)
+        if share > 0:
+            problems.append(f'saturated {100 * share:.0f}% of the last second')
+        level = diagnostics.WARN if problems else diagnostics.OK
+        values = {'axis': cfg.axis, 'law': g.law, 'k_v': g.k_v, 'kp': g.kp, 'ki': g.ki,
+                  'kd': g.kd, 'setpoint': g.setpoint, 'rate_setpoint': g.rate_setpoint,
+                  'feedforward': g.feedforward, 'integral': self._state.integral,
+                  'answered': self._answered, 'bad_states': self._bad_states,
+                  'tuning_refused': self._tuning_refused, 'last_refusal': self._last_refusal,
+                  'saturation_share': share, 'tuning_enabled': cfg.tuning_enabled}
+        self._diag_pub.publish(diagnostics.array(
+            self.get_clock().now().to_msg(),
+            diagnostics.status(self.get_fully_qualified_name(), level,
+                               '; '.join(problems) or 'ok', values)))
+        self._saturated = self._window = 0
+
+
+main = main_for(Controller, 'controller')
+
+if __name__ == '__main__':
+    main()

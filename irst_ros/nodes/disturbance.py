@@ -1,0 +1,110 @@
+"""Disturbance injector node: answers each ``joint_states`` with one torque per axis.
+
+The torque on ``<axis>/disturbance`` (std_msgs/Float64, N m) is the axis' signal at
+the state's stamp (simulated time), so a lockstep run is reproducible. Components
+are parameters ``<axis>.<component>.<field>``, switchable (``.enabled``) and scalable
+(``<axis>.scale``, ``enabled``) at run time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from irst_ros.core.disturbance import COMPONENT_FIELDS, AxisDisturbance
+from irst_ros.core.inputs import StampFilter
+from irst_ros.core.state import AXES
+from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.params import ParameterGuard, ParamSpec
+from irst_ros.ros.runtime import main_for
+
+
+def disturbance_specs() -> list[ParamSpec]:
+    """Return the node's parameter specs, built from the core's component table."""
+    specs = [ParamSpec('enabled', 'publish the disturbances (false: publish 0 N*m)',
+                       kind='bool'),
+             ParamSpec('rate_hz', 'control rate (Hz), for the nominal period', 1.0, 1.0e5,
+                       read_only=True)]
+    for axis in AXES:
+        specs.append(ParamSpec(f'{axis}.scale', f'factor on every {axis} component',
+                               -1e4, 1e4))
+        for kind, fields in COMPONENT_FIELDS.items():
+            specs.append(ParamSpec(f'{axis}.{kind}.enabled', f'{axis}: add the {kind}',
+                                   kind='bool'))
+            for name, (unit, lo, hi) in fields.items():
+                integer = name == 'seed'
+                specs.append(ParamSpec(
+                    f'{axis}.{kind}.{name}', f'{axis} {kind} {name}' + (f' ({unit})' if unit
+                                                                        else ''),
+                    lo, hi, kind='integer' if integer else 'double'))
+    return specs
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """All three axes' signals and the master switch."""
+
+    enabled: bool
+    axes: tuple[AxisDisturbance, AxisDisturbance, AxisDisturbance]
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> DisturbanceConfig:
+        return cls(bool(values['enabled']),
+                   tuple(AxisDisturbance.from_mapping(values, a) for a in AXES))  # type: ignore
+
+
+class Disturbance(Node):
+    """Publishes each axis' disturbance at every state's simulated time."""
+
+    def __init__(self) -> None:
+        super().__init__('disturbance', namespace='/irst')
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._guard = ParameterGuard(self, disturbance_specs(), DisturbanceConfig.from_values,
+                                     self._configure)
+        self._nominal = 1.0 / float(self.get_parameter('rate_hz').value)
+        self._stamps = StampFilter()
+        self._answered = 0
+        self._pubs = [self.create_publisher(Float64, f'{a}/disturbance', qos.COMMAND)
+                      for a in AXES]
+        self._diag_pub = self.create_publisher(
+            diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self.create_subscription(JointState, 'joint_states', self._on_state,
+                                 qos.STATE_SUBSCRIPTION)
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        self._last = [0.0, 0.0, 0.0]
+
+    def _configure(self, cfg: DisturbanceConfig) -> None:
+        self._cfg = cfg
+
+    def _on_state(self, msg: JointState) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        kind, _ = self._stamps.classify(stamp, self._nominal)
+        if kind == StampFilter.DUPLICATE:
+            return
+        t = stamp * 1e-9
+        for i, (pub, signal) in enumerate(zip(self._pubs, self._cfg.axes)):
+            value = float(signal(t)) if self._cfg.enabled else 0.0
+            self._last[i] = value
+            pub.publish(Float64(data=value))
+        self._answered += 1
+
+    def _publish_diagnostics(self) -> None:
+        values: dict[str, Any] = {'enabled': self._cfg.enabled, 'answered': self._answered}
+        for axis, signal, last in zip(AXES, self._cfg.axes, self._last):
+            values[f'{axis}.components'] = ', '.join(c.kind for c in signal.components)
+            values[f'{axis}.last_torque'] = last
+        self._diag_pub.publish(diagnostics.array(
+            self.get_clock().now().to_msg(),
+            diagnostics.status(self.get_fully_qualified_name(), diagnostics.OK,
+                               'on' if self._cfg.enabled else 'off', values)))
+
+
+main = main_for(Disturbance, 'disturbance')
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,117 @@
+"""Following every controller's law and gains from ``/parameter_events``.
+
+The monitor and the gated controllers both need the three axes' current laws; they
+learn them the public way, from the parameter events the controllers emit and, at
+start, from each controller's ``get_parameters`` service. No private channel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from typing import Any, Callable
+
+from rcl_interfaces.msg import ParameterEvent
+from rcl_interfaces.srv import GetParameters
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+
+from irst_ros.core.control import Gains
+from irst_ros.core.state import AXES
+
+GAIN_NAMES = [f.name for f in fields(Gains)]
+
+
+class GainTracker:
+    """Holds the latest Gains of each axis' controller, by node name.
+
+    Parameters
+    ----------
+    node : Node
+    controllers : {axis: node name}, names relative to ``node``'s namespace
+    on_change : called with the axis whose gains changed
+    skip : an axis whose gains the caller owns (a controller tracks only the others)
+    """
+
+    def __init__(self, node: Node, controllers: dict[str, str],
+                 on_change: Callable[[str], None] | None = None, skip: str | None = None):
+        self._node = node
+        ns = node.get_namespace().rstrip('/')
+        self._fqn = {axis: f'{ns}/{name}' for axis, name in controllers.items() if axis != skip}
+        self._axis_of = {fqn: axis for axis, fqn in self._fqn.items()}
+        self._values: dict[str, dict[str, Any]] = {axis: {} for axis in self._fqn}
+        self.gains: dict[str, Gains | None] = {axis: None for axis in self._fqn}
+        self._on_change = on_change
+        self._pending: dict[str, Any] = {}
+        node.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
+        self._clients = {axis: node.create_client(GetParameters, f'{fqn}/get_parameters')
+                         for axis, fqn in self._fqn.items()}
+        self._timer = node.create_timer(0.1, self._ask)
+
+    @property
+    def complete(self) -> bool:
+        """True once every tracked axis' gains are known."""
+        return all(g is not None for g in self.gains.values())
+
+    def _ask(self) -> None:
+        for axis, client in self._clients.items():
+            if self.gains[axis] is None and axis not in self._pending and \
+                    client.service_is_ready():
+                future = client.call_async(GetParameters.Request(names=GAIN_NAMES))
+                future.add_done_callback(lambda f, a=axis: self._on_reply(a, f))
+                self._pending[axis] = future
+        if self.complete:
+            self._timer.cancel()
+
+    def _on_reply(self, axis: str, future: Any) -> None:
+        self._pending.pop(axis, None)
+        result = future.result()
+        if result is None or len(result.values) != len(GAIN_NAMES):
+            return
+        values = {n: parameter_value_to_python(v) for n, v in zip(GAIN_NAMES, result.values)}
+        # An event may have arrived meanwhile: it is newer than this reply.
+        self._values[axis] = {**values, **self._values[axis]}
+        self._update(axis)
+
+    def _on_event(self, event: ParameterEvent) -> None:
+        axis = self._axis_of.get(event.node)
+        if axis is None:
+            return
+        changed = {p.name: parameter_value_to_python(p.value)
+                   for p in [*event.new_parameters, *event.changed_parameters]
+                   if p.name in GAIN_NAMES}
+        if changed:
+            self._values[axis].update(changed)
+            self._update(axis)
+
+    def _update(self, axis: str) -> None:
+        values = self._values[axis]
+        if all(n in values for n in GAIN_NAMES):
+            gains = Gains.from_mapping(values)
+            if gains != self.gains[axis]:
+                self.gains[axis] = gains
+                if self._on_change is not None:
+                    self._on_change(axis)
+
+    def laws(self, own: tuple[str, Gains] | None = None,
+             unknown: Gains | None = None) -> list[Gains] | None:
+        """Return the three laws in axis order, ``own`` filled in; None if one is unknown.
+
+        ``unknown`` stands in for an axis not (yet) heard from, when given.
+        """
+        out = []
+        for axis in AXES:
+            if own is not None and axis == own[0]:
+                out.append(own[1])
+                continue
+            g = self.gains.get(axis)
+            if g is None:
+                if unknown is None:
+                    return None
+                g = unknown
+            out.append(g)
+        return out
+
+
+def default_controllers() -> dict[str, str]:
+    """Return ``{axis: '<axis>_controller'}``, the stack's node names."""
+    return {axis: f'{axis}_controller' for axis in AXES}

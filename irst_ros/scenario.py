@@ -1,0 +1,141 @@
+"""Scenarios: named parameter files, and the plan of node processes that runs one.
+
+A scenario is a ROS 2 parameter file in ``config/scenarios/``. Its ``/**/stack``
+section (a node that never runs; rcl ignores it) tells the runner what to start:
+``nodes`` (labels among :data:`NODE_LABELS`), ``duration`` (simulated s), a
+``description``, and optionally ``runs`` (for several runs with different plant
+initial states, e.g. fig2's q2(0) = 0, 10, 30 degrees, given as ``run_q2_deg``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from irst_ros.config import config_dir, parameters_for, read_parameter_file
+from irst_ros.core.state import AXES
+from irst_ros.errors import ConfigError
+
+NODE_LABELS = ('plant', 'azimuth_controller', 'pitch_controller', 'roll_controller',
+               'disturbance', 'stability_monitor', 'recorder')
+"""Node labels a scenario may list; a label is also the node's name."""
+
+EXE = {'plant': 'plant', 'disturbance': 'disturbance', 'stability_monitor': 'stability_monitor',
+       'recorder': 'recorder', **{f'{a}_controller': 'controller' for a in AXES}}
+
+
+def scenarios_dir() -> Path:
+    """Return the directory of the named scenarios."""
+    return config_dir() / 'scenarios'
+
+
+def available() -> list[str]:
+    """Return the names of the scenarios shipped in ``config/scenarios``."""
+    return sorted(p.stem for p in scenarios_dir().glob('*.yaml'))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scenario file and what its ``/**/stack`` section says."""
+
+    name: str
+    path: Path
+    description: str
+    duration: float
+    nodes: tuple[str, ...]
+    runs: tuple[dict[str, Any], ...] = field(default=({},))
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> Scenario:
+        """Load a scenario by name (``scan``) or by path to a parameter file.
+
+        Raises
+        ------
+        ConfigError
+            For an unknown name (listing the known ones) or a malformed stack section.
+        """
+        path = Path(name_or_path)
+        if path.suffix not in ('.yaml', '.yml'):
+            path = scenarios_dir() / f'{name_or_path}.yaml'
+            if not path.is_file():
+                raise ConfigError(f'unknown scenario {str(name_or_path)!r}; choose one of '
+                                  f'{", ".join(available())} or give a parameter file path')
+        elif not path.is_file():
+            raise ConfigError(f'scenario file {path} does not exist')
+        read_parameter_file(path)  # a clear error for a malformed file
+        stack = parameters_for([path], '/stack')
+        nodes = tuple(stack.get('nodes', ()))
+        bad = [n for n in nodes if n not in NODE_LABELS]
+        if bad or 'plant' not in nodes:
+            raise ConfigError(f'{path}: stack.nodes must list plant and labels among '
+                              f'{", ".join(NODE_LABELS)}; got {list(nodes)}')
+        duration = stack.get('duration')
+        if not isinstance(duration, (int, float)) or not duration > 0:
+            raise ConfigError(f'{path}: stack.duration must be a positive number of '
+                              f'simulated seconds, got {duration!r}')
+        runs: tuple[dict[str, Any], ...] = ({},)
+        if 'run_q2_deg' in stack:
+            runs = tuple({'q2_deg': float(v)} for v in stack['run_q2_deg'])
+        return cls(name=path.stem, path=path, description=str(stack.get('description', '')),
+                   duration=float(duration), nodes=nodes, runs=runs)
+
+
+@dataclass(frozen=True)
+class NodeLaunch:
+    """One process of a stack: label (= node name), executable, overrides."""
+
+    label: str
+    exe: str
+    overrides: dict[str, Any]
+
+
+def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str] = (),
+         overrides: dict[str, dict[str, Any]] | None = None,
+         run: dict[str, Any] | None = None) -> list[NodeLaunch]:
+    """Return the node processes that run ``scenario``.
+
+    The plant gets ``stop_after`` = the duration and, in lockstep, ``lockstep.wait_for``
+    = the inputs of the nodes that actually run, so leaving a node out never
+    deadlocks the loop. Other nodes follow ``/clock`` (``use_sim_time``) in lockstep.
+
+    Parameters
+    ----------
+    leave_out : labels of nodes not to start.
+    overrides : ``{label: {parameter: value}}``; ``'*'`` applies to every node.
+    run : one entry of ``scenario.runs`` (e.g. ``{'q2_deg': 10.0}``).
+    """
+    unknown = [n for n in leave_out if n not in scenario.nodes]
+    if unknown:
+        raise ConfigError(f'cannot leave out {", ".join(unknown)}: scenario {scenario.name} '
+                          f'runs {", ".join(scenario.nodes)}')
+    if 'plant' in leave_out:
+        raise ConfigError('the plant cannot be left out: it is the loop')
+    labels = [n for n in scenario.nodes if n not in leave_out]
+    overrides = overrides or {}
+    common = {'mode': mode, **overrides.get('*', {})}
+    wait_for = [f'{a}/torque_cmd' for a in AXES if f'{a}_controller' in labels]
+    if 'disturbance' in labels:
+        wait_for += [f'{a}/disturbance' for a in AXES]
+    if 'stability_monitor' in labels and mode == 'lockstep':
+        wait_for.append('stability/max_real')
+    if mode == 'lockstep' and not wait_for:
+        raise ConfigError('nothing would answer the plant: in lockstep at least one controller '
+                          'or the disturbance node must run')
+    launches = []
+    for label in labels:
+        values = dict(common)
+        if label == 'plant':
+            values.update({'stop_after': scenario.duration, 'lockstep.wait_for': wait_for})
+            if run and 'q2_deg' in run:
+                position = list(parameters_for(
+                    [config_dir() / 'gimbal.yaml', scenario.path], '/irst/plant')
+                    ['initial_position'])
+                position[1] = math.radians(run['q2_deg'])
+                values['initial_position'] = position
+        elif mode == 'lockstep':
+            values['use_sim_time'] = True
+        values.update(overrides.get(label, {}))
+        launches.append(NodeLaunch(label, EXE[label], values))
+    return launches

@@ -1,0 +1,162 @@
+"""The closed loop across real processes and DDS: cases I-III, the scan duty, tuning."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from std_msgs.msg import Float64
+
+from irst_ros.config import defaults_file, parameters_for
+from irst_ros.core.disturbance import AxisDisturbance
+from irst_ros.core.metrics import envelope_rate
+from irst_ros.ros import qos
+from irst_ros.scenario import Scenario
+
+from conftest import default_gimbal
+from rosutil import as_arrays, record_states, run_stack, start_stack
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def predicted_rates(name: str) -> tuple[float, float]:
+    """-(c - k_v) / (2 I) for pitch (I = I2B + I2C) and roll (I = I1C), DESIGN §1."""
+    p = default_gimbal()
+    path = Scenario.load(name).path
+    k = [parameters_for([defaults_file(), path], f'/irst/{a}_controller')['k_v']
+         for a in ('pitch', 'roll')]
+    return (-(p.c2 - k[0]) / (2 * p.pitch_inertia), -(p.c3 - k[1]) / (2 * p.I1C))
+
+
+@pytest.mark.parametrize('name', ['case2', 'case3'])
+def test_case_envelope_rates_match_the_prediction(harness, name):
+    t, x, _ = run_stack(harness, name)
+    assert len(t) == round(Scenario.load(name).duration * 1000) + 1  # every step seen
+    pitch, roll = predicted_rates(name)
+    assert envelope_rate(t, x[:, 1]) == pytest.approx(pitch, rel=0.05)
+    assert envelope_rate(t, x[:, 2]) == pytest.approx(roll, rel=0.05)
+    assert np.sign(pitch) == (1 if name == 'case3' else -1)
+
+
+def test_case1_keeps_its_amplitude(harness):
+    t, x, _ = run_stack(harness, 'case1')
+    assert t[-1] == pytest.approx(20.0)
+    for axis in (1, 2):
+        first = np.abs(x[t < 2.0, axis]).max()
+        last = np.abs(x[t > 18.0, axis]).max()
+        assert last == pytest.approx(first, rel=0.02), axis
+
+
+def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
+    disturbances = {a: [] for a in ('azimuth', 'pitch', 'roll')}
+    for axis, values in disturbances.items():
+        harness.node.create_subscription(Float64, f'{axis}/disturbance',
+                                         lambda m, v=values: v.append(m.data),
+                                         qos.STATE_RECORDING)
+    t, x, effort = run_stack(harness, 'scan')
+    omega = 2 * math.pi
+    settled = t > 8.0
+    assert np.abs(x[settled, 3] - omega).max() < 0.01 * omega   # within 1 % of 1 Hz
+    assert np.abs(x[t > 5.0, 1]).max() < 0.02                    # pitch within 20 mrad
+    assert np.abs(x[t > 5.0, 2]).max() < 0.02                    # roll within 20 mrad
+    # The disturbance node sent one value per state, equal to its definition at the
+    # state's simulated time (t_k, held over the step).
+    values = parameters_for([defaults_file(), Scenario.load('scan').path], '/irst/disturbance')
+    for axis, got in disturbances.items():
+        assert len(got) == len(t) - 1 or len(got) == len(t)
+        expected = AxisDisturbance.from_mapping(values, axis)(t[:len(got)])
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+        # ... and it is what the plant applied on top of the motor torque; the last
+        # state's answer is never applied (the run ends there).
+        n = len(t) - 1
+        motor = effort[1:, ('azimuth', 'pitch', 'roll').index(axis)] - np.asarray(got[:n])
+        assert np.all(np.abs(motor) <= 20.0 + 1e-9)
+
+
+def test_sine_disturbance_amplitude_and_frequency_from_the_recorded_torque(harness):
+    """With every controller at k_v = 0 the applied torque is the disturbance itself."""
+    overrides = {'disturbance': {'pitch.noise.enabled': False, 'pitch.sine.amplitude': 0.5,
+                                 'pitch.sine.frequency_hz': 1.5},
+                 'plant': {'stop_after': 4.0},
+                 **{f'{a}_controller': {'law': 'velocity_feedback', 'k_v': 0.0, 'kp': 0.0,
+                                        'ki': 0.0, 'kd': 0.0, 'feedforward': 0.0}
+                    for a in ('azimuth', 'pitch', 'roll')}}
+    t, _, effort = run_stack(harness, 'scan', overrides=overrides)
+    y, ts = effort[1:, 1], t[:-1]   # effort of state k+1 was applied from t_k
+    basis = np.column_stack([np.sin(2 * np.pi * 1.5 * ts), np.cos(2 * np.pi * 1.5 * ts)])
+    coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
+    assert np.hypot(*coef) == pytest.approx(0.5, rel=1e-6)
+    spectrum = np.abs(np.fft.rfft(y * np.hanning(y.size)))
+    peak_hz = np.fft.rfftfreq(y.size, 1e-3)[np.argmax(spectrum)]
+    assert peak_hz == pytest.approx(1.5, abs=0.25)   # resolution 1/4 s
+
+
+def test_seeded_noise_repeats_exactly(tmp_path):
+    from rosutil import Harness
+    runs = []
+    for i in range(2):
+        (tmp_path / str(i)).mkdir()
+        h = Harness(tmp_path / str(i))
+        try:
+            t, _, effort = run_stack(h, 'scan', overrides={'plant': {'stop_after': 1.5}})
+            runs.append(effort)
+        finally:
+            h.close()
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def _double(name: str, value: float) -> ParameterMsg:
+    return ParameterMsg(name=name, value=ParameterValue(
+        type=ParameterType.PARAMETER_DOUBLE, double_value=value))
+
+
+def test_gain_changes_take_effect_on_the_next_step_by_both_routes(harness):
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 50)
+    states = record_states(harness)
+    start_stack(harness, 'case2', overrides={'plant': {'stop_after': 60.0,
+                                                       'lockstep.min_subscribers': 4}})
+    setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
+    getter = harness.node.create_client(GetParameters, '/irst/pitch_controller/get_parameters')
+    tune = harness.node.create_publisher(Float64, 'pitch/tune/k_v', qos.TUNING)
+    harness.spin_until(lambda: len(states) > 500, 60, '500 states')
+
+    def uses_gain(k: int, k_v: float) -> bool:
+        # effort of state k is the torque computed from state k-1 (no disturbance here).
+        return states[k].effort[1] == pytest.approx(k_v * states[k - 1].velocity[1], abs=1e-15)
+
+    # 1) ros2 param set, through the parameter service.
+    assert harness.call(setter, SetParameters.Request(
+        parameters=[_double('k_v', 0.3)])).results[0].successful
+    n1 = len(states)
+    harness.spin_until(lambda: len(states) > n1 + 200, 60, 'states after the change')
+    assert all(uses_gain(k, 0.3) for k in range(n1 + 2, n1 + 200))
+    assert uses_gain(n1 - 5, 0.2)
+
+    # 2) the tuning topic: becomes the parameter.
+    tune.publish(Float64(data=0.35))
+    harness.spin_until(lambda: uses_gain(len(states) - 1, 0.35), 30, 'the tuned gain')
+    got = harness.call(getter, GetParameters.Request(names=['k_v'])).values[0].double_value
+    assert got == 0.35
+
+    # 3) an out-of-range gain is refused by both routes with the same reason.
+    refused = harness.call(setter, SetParameters.Request(parameters=[_double('k_v', 1e5)]))
+    assert not refused.results[0].successful
+    tune.publish(Float64(data=1e5))
+
+    def topic_reason() -> str | None:
+        for s in reversed(diags):
+            kv = {k.key: k.value for k in s.values}
+            if s.name == '/irst/pitch_controller' and kv.get('tuning_refused') == '1':
+                return kv['last_refusal']
+        return None
+    harness.spin_until(lambda: topic_reason() is not None, 30, 'the refusal in diagnostics')
+    assert topic_reason() == refused.results[0].reason
+    n2 = len(states)
+    harness.spin_until(lambda: len(states) > n2 + 100, 30, 'the loop to go on')
+    assert uses_gain(len(states) - 1, 0.35)
