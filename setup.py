@@ -11,6 +11,7 @@ EXECUTABLES = {
     'plant': 'irst_ros.nodes.plant:main',
     'controller': 'irst_ros.nodes.controller:main',
     'disturbance': 'irst_ros.nodes.disturbance:main',
+    'stability_monitor': 'irst_ros.nodes.stability_monitor:main',
 }
 
 setup(

@@ -36,6 +36,8 @@
     feedforward: 0.0        # constant torque added to the law (N*m)
     tuning_enabled: true    # accept <axis>/tune/<gain> topics
     allow_unstable: false   # refuse gains whose predicted closed loop is unstable
+    operating_point:
+      time_constant: 2.0    # s: lag of the operating point the monitor and gate use
 
 /**/plant:
   ros__parameters:
@@ -59,6 +61,14 @@
 /**/roll_controller:
   ros__parameters:
     axis: roll
+
+/**/stability_monitor:
+  ros__parameters:
+    observe:
+      window: 10.0          # simulated s of history for the observed rates
+    recompute:
+      every: 100            # states between recomputations at a steady point
+    controlled_axes: [azimuth, pitch, roll]   # the others are taken as open loop
 
 /**/disturbance:
   ros__parameters:

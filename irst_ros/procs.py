@@ -23,6 +23,7 @@ NODE_MODULES = {
     'plant': 'irst_ros.nodes.plant',
     'controller': 'irst_ros.nodes.controller',
     'disturbance': 'irst_ros.nodes.disturbance',
+    'stability_monitor': 'irst_ros.nodes.stability_monitor',
 }
 
 

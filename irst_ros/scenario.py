@@ -93,7 +93,7 @@ class NodeLaunch:
 
 def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str] = (),
          overrides: dict[str, dict[str, Any]] | None = None,
-         run: dict[str, Any] | None = None) -> list[NodeLaunch]:
+         run: dict[str, Any] | None = None, sync_monitor: bool = False) -> list[NodeLaunch]:
     """Return the node processes that run ``scenario``.
 
     The plant gets ``stop_after`` = the duration and, in lockstep, ``lockstep.wait_for``
@@ -105,6 +105,9 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     leave_out : labels of nodes not to start.
     overrides : ``{label: {parameter: value}}``; ``'*'`` applies to every node.
     run : one entry of ``scenario.runs`` (e.g. ``{'q2_deg': 10.0}``).
+    sync_monitor : in lockstep, make the plant wait for the monitor's answer to each
+        state too (its eigenvalues then follow a gain change within one period, at
+        the price of a slower loop); otherwise it follows on a KEEP_ALL reader.
     """
     unknown = [n for n in leave_out if n not in scenario.nodes]
     if unknown:
@@ -118,7 +121,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     wait_for = [f'{a}/torque_cmd' for a in AXES if f'{a}_controller' in labels]
     if 'disturbance' in labels:
         wait_for += [f'{a}/disturbance' for a in AXES]
-    if 'stability_monitor' in labels and mode == 'lockstep':
+    if 'stability_monitor' in labels and mode == 'lockstep' and sync_monitor:
         wait_for.append('stability/max_real')
     if mode == 'lockstep' and not wait_for:
         raise ConfigError('nothing would answer the plant: in lockstep at least one controller '
@@ -136,6 +139,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                 values['initial_position'] = position
         elif mode == 'lockstep':
             values['use_sim_time'] = True
+        if label == 'stability_monitor':
+            values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
         values.update(overrides.get(label, {}))
         launches.append(NodeLaunch(label, EXE[label], values))
     return launches

@@ -32,14 +32,31 @@ def predicted_rates(name: str) -> tuple[float, float]:
     return (-(p.c2 - k[0]) / (2 * p.pitch_inertia), -(p.c3 - k[1]) / (2 * p.I1C))
 
 
+def monitor_values(diags: list) -> dict[str, str]:
+    mine = [s for s in diags if s.name == '/irst/stability_monitor' and s.values]
+    return {kv.key: kv.value for kv in mine[-1].values} if mine else {}
+
+
 @pytest.mark.parametrize('name', ['case2', 'case3'])
 def test_case_envelope_rates_match_the_prediction(harness, name):
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 50)
     t, x, _ = run_stack(harness, name)
     assert len(t) == round(Scenario.load(name).duration * 1000) + 1  # every step seen
     pitch, roll = predicted_rates(name)
     assert envelope_rate(t, x[:, 1]) == pytest.approx(pitch, rel=0.05)
     assert envelope_rate(t, x[:, 2]) == pytest.approx(roll, rel=0.05)
     assert np.sign(pitch) == (1 if name == 'case3' else -1)
+    # The monitor saw the same: its observed rates agree with its predictions.
+    harness.spin_until(lambda: monitor_values(diags).get('answered') == str(len(t)), 30,
+                       'the monitor to catch up with the last state')
+    harness.spin_for(1.2)
+    v = monitor_values(diags)
+    assert v['case.pitch'] == v['case.roll'] == {'case2': 'II', 'case3': 'III'}[name]
+    for axis, rate in (('pitch', pitch), ('roll', roll)):
+        assert float(v[f'predicted_rate.{axis}']) == pytest.approx(rate, rel=1e-3)
+        assert float(v[f'observed_rate.{axis}']) == pytest.approx(rate, rel=0.05), axis
 
 
 def test_case1_keeps_its_amplitude(harness):

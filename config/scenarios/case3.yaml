@@ -7,8 +7,11 @@
   ros__parameters:
     description: "Case III: k = 1.5 c; the motion grows at (k - c)/(2 I) per axis (a short run: it diverges)"
     duration: 10.0
-    nodes: [plant, azimuth_controller, pitch_controller, roll_controller]
+    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor]
     damping_ratio: 1.5       # k_v / c on every axis, checked by the tests
+/**:
+  ros__parameters:
+    allow_unstable: true    # the point of case III: controllers would refuse these gains
 /**/plant:
   ros__parameters:
     initial_position: [0.0, 0.01, 0.005]

@@ -91,6 +91,10 @@ class Gains:
         return Gains(**{**{f.name: getattr(self, f.name) for f in fields(self)}, **changes})
 
 
+OPEN_LOOP = Gains('velocity_feedback', 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+"""An axis with no controller: zero torque."""
+
+
 @dataclass(frozen=True)
 class LawState:
     """State a law carries between samples: the integral of its error."""
@@ -153,6 +157,8 @@ class ControllerConfig:
 
     axis: str
     gains: Gains
+    gimbal: Any
+    model: str
     damping: float
     torque_limit: float
     period: float
@@ -162,7 +168,7 @@ class ControllerConfig:
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> ControllerConfig:
         """Build from a controller node's ``{parameter: value}``; raise ParameterError."""
-        from irst_ros.core.params import GimbalParams
+        from irst_ros.core.params import GimbalParams, check_model
         from irst_ros.core.plant_config import period_ns
         from irst_ros.core.state import AXES, axis_index
         axis = values['axis']
@@ -175,8 +181,8 @@ class ControllerConfig:
         limit = float(values['torque_limit'])
         if not (math.isfinite(limit) and limit > 0.0):
             raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
-        return cls(axis=axis, gains=Gains.from_mapping(values),
-                   damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
+        return cls(axis=axis, gains=Gains.from_mapping(values), gimbal=gimbal,
+                   model=check_model(values['model']), damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
                    period=period_ns(float(values['rate_hz'])) * 1e-9,
                    tuning_enabled=bool(values['tuning_enabled']),
                    allow_unstable=bool(values['allow_unstable']))

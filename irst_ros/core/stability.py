@@ -125,6 +125,9 @@ class StabilityReport:
     paper_gap: float
     decoupling_residual: float
     pitch_stiffness: float
+    mode_rates: dict[str, float]
+    """Real part (1/s) of the pitch and of the roll mode: the eigenvalue whose
+    eigenvector has the largest share in q2, resp. q3."""
 
     def summary(self) -> str:
         """One line for logs and refusals."""
@@ -151,9 +154,12 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
     model : {'paper', 'exact'}
     """
     cl = closed_loop(p, op, laws, model)
-    lam = np.linalg.eigvals(cl.A)
+    lam, vectors = np.linalg.eig(cl.A)
     order = np.lexsort((lam.imag, -lam.real))
-    lam = lam[order]
+    lam, vectors = lam[order], vectors[:, order]
+    share = np.abs(vectors) / np.linalg.norm(vectors, axis=0)
+    modes = {axis: float(lam[int(np.argmax(share[cl.states.index(name)]))].real)
+             for axis, name in (('pitch', 'q2'), ('roll', 'q3'))}
     max_real = float(lam.real.max())
     scale = max(1.0, float(np.abs(lam).max()))
     if max_real > MARGINAL_TOLERANCE * scale:
@@ -174,7 +180,7 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
         sampled_max_modulus=max_mod, sampled_max_rate=float(np.log(max_mod) / period),
         paper_eigenvalues=paper_lam, paper_gap=gap,
         decoupling_residual=decoupling_residual(p),
-        pitch_stiffness=p.k2 - p.inertia_difference * op.omega ** 2)
+        pitch_stiffness=p.k2 - p.inertia_difference * op.omega ** 2, mode_rates=modes)
 
 
 def gate(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: float,

@@ -15,8 +15,15 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from irst_ros.core.control import GAIN_MAX, TUNABLE, ControllerConfig, LawState, control_step
+from typing import Any
+
+from irst_ros.core.control import (
+    GAIN_MAX, OPEN_LOOP, TUNABLE, ControllerConfig, LawState, control_step)
 from irst_ros.core.inputs import StampFilter, check_joint_state
+from irst_ros.core.linearize import OperatingPointFilter
+from irst_ros.core.stability import gate
+from irst_ros.errors import ParameterError
+from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
@@ -39,6 +46,8 @@ CONTROLLER_SPECS = [
     ParamSpec('tuning_enabled', 'accept gains on <axis>/tune/<gain> topics', kind='bool'),
     ParamSpec('allow_unstable', 'accept gains whose predicted closed loop is unstable',
               kind='bool'),
+    ParamSpec('operating_point.time_constant',
+              'lag (s) of the operating point the stability gate predicts at', 1e-3, 1e3),
 ]
 
 
@@ -48,9 +57,12 @@ class Controller(Node):
     def __init__(self) -> None:
         super().__init__('controller', namespace='/irst')
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._guard = ParameterGuard(self, CONTROLLER_SPECS, ControllerConfig.from_values,
-                                     self._configure)
+        self._tracker: GainTracker | None = None
+        self._op = OperatingPointFilter(1.0)  # replaced by the parameter's lag below
+        self._guard = ParameterGuard(self, CONTROLLER_SPECS, self._build, self._configure)
         axis = self._cfg.axis
+        others = [a for a in ('azimuth', 'pitch', 'roll') if a != axis]
+        self._tracker = GainTracker(self, controllers_for(others))
         self._state = LawState()
         self._stamps = StampFilter()
         self._answered = 0
@@ -74,8 +86,23 @@ class Controller(Node):
         self.get_logger().info(f'{axis}: {g.law}, k_v={g.k_v:g} kp={g.kp:g} ki={g.ki:g} '
                                f'kd={g.kd:g}, limit {self._cfg.torque_limit:g} N*m')
 
+    def _build(self, values: dict[str, Any]) -> ControllerConfig:
+        """Validate a whole configuration, and refuse gains predicted to be unstable."""
+        cfg = ControllerConfig.from_values(values)
+        if not cfg.allow_unstable:
+            # Other axes not heard from yet count as open loop: they add no energy.
+            tracker = self._tracker
+            laws = (tracker.laws(own=(cfg.axis, cfg.gains), unknown=OPEN_LOOP) if tracker
+                    else [cfg.gains if a == cfg.axis else OPEN_LOOP
+                          for a in ('azimuth', 'pitch', 'roll')])
+            reason = gate(cfg.gimbal, self._op.point, laws, cfg.period, cfg.model)
+            if reason is not None:
+                raise ParameterError(f'{cfg.axis} {cfg.gains.law} gains refused: {reason}')
+        return cfg
+
     def _configure(self, cfg: ControllerConfig) -> None:
         self._cfg = cfg
+        self._op.tau = float(self.get_parameter('operating_point.time_constant').value)
 
     def _on_state(self, msg: JointState) -> None:
         cfg = self._cfg
@@ -93,7 +120,10 @@ class Controller(Node):
         if kind == StampFilter.RESTART:
             self.get_logger().info('simulated time went back: the plant restarted; law reset')
             self._state = LawState()
-        i = list(msg.name).index(cfg.axis)
+        names = list(msg.name)
+        i = names.index(cfg.axis)
+        if len(names) == 3 and names == ['azimuth', 'pitch', 'roll']:
+            self._op.update(msg.position[1], msg.position[2], msg.velocity[0], dt)
         torque, self._state, saturated = control_step(
             cfg.gains, self._state, msg.position[i], msg.velocity[i], dt, cfg.damping,
             cfg.torque_limit)

@@ -12,10 +12,11 @@ from typing import Any, Callable
 
 from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.srv import GetParameters
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 
-from irst_ros.core.control import Gains
+from irst_ros.core.control import OPEN_LOOP, Gains
 from irst_ros.core.state import AXES
 
 GAIN_NAMES = [f.name for f in fields(Gains)]
@@ -45,7 +46,10 @@ class GainTracker:
         node.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
         self._clients = {axis: node.create_client(GetParameters, f'{fqn}/get_parameters')
                          for axis, fqn in self._fqn.items()}
-        self._timer = node.create_timer(0.1, self._ask)
+        # Wall time: under use_sim_time a ROS-clock timer would wait on simulated time,
+        # which in lockstep may itself wait on the node that needs these gains.
+        self._timer = node.create_timer(0.1, self._ask,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @property
     def complete(self) -> bool:
@@ -96,22 +100,27 @@ class GainTracker:
              unknown: Gains | None = None) -> list[Gains] | None:
         """Return the three laws in axis order, ``own`` filled in; None if one is unknown.
 
-        ``unknown`` stands in for an axis not (yet) heard from, when given.
+        An axis with no tracked controller is open loop; ``unknown`` stands in for a
+        tracked one not heard from yet, when given.
         """
         out = []
         for axis in AXES:
             if own is not None and axis == own[0]:
                 out.append(own[1])
-                continue
-            g = self.gains.get(axis)
-            if g is None:
-                if unknown is None:
-                    return None
-                g = unknown
-            out.append(g)
+            elif axis not in self.gains:
+                out.append(OPEN_LOOP)
+            elif self.gains[axis] is not None:
+                out.append(self.gains[axis])  # type: ignore[arg-type]
+            elif unknown is not None:
+                out.append(unknown)
+            else:
+                return None
         return out
 
 
-def default_controllers() -> dict[str, str]:
-    """Return ``{axis: '<axis>_controller'}``, the stack's node names."""
-    return {axis: f'{axis}_controller' for axis in AXES}
+def controllers_for(axes: list[str]) -> dict[str, str]:
+    """Return ``{axis: '<axis>_controller'}``, the stack's node names, for ``axes``."""
+    bad = [a for a in axes if a not in AXES]
+    if bad:
+        raise ValueError(f'controlled_axes names unknown axes {bad}; choose among {AXES}')
+    return {axis: f'{axis}_controller' for axis in axes}

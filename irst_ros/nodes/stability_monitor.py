@@ -1,0 +1,205 @@
+"""Stability monitor: the closed loop's eigenvalues at the live operating point.
+
+Learns every controller's law from ``/parameter_events`` (and ``get_parameters`` at
+start), follows the operating point from ``joint_states``, and answers each state
+with ``stability/max_real`` (std_msgs/Float64, 1/s) and ``stability/eigenvalues``
+(std_msgs/Float64MultiArray: real parts, then imaginary parts). ``/diagnostics``
+carries the case of each axis, the Lyapunov verdict, the sampled-data rates, the
+eq 23 residual, the distance from eq 33, and the observed decay or growth rate of
+pitch and roll beside the predicted one.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import numpy as np
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+
+from irst_ros.core.inputs import StampFilter
+from irst_ros.core.linearize import OperatingPointFilter
+from irst_ros.core.metrics import envelope_rate
+from irst_ros.core.params import GimbalParams, check_model
+from irst_ros.core.plant_config import period_ns
+from irst_ros.core.stability import StabilityReport, analyse
+from irst_ros.core.state import AXES
+from irst_ros.errors import ParameterError
+from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.gains import GainTracker, controllers_for
+from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec, gimbal_from
+from irst_ros.ros.runtime import main_for
+
+MONITOR_SPECS = [
+    *SHARED_SPECS,
+    ParamSpec('operating_point.time_constant', 'lag (s) of the operating point estimate',
+              1e-3, 1e3),
+    ParamSpec('observe.window', 'simulated seconds of history for the observed rates',
+              0.5, 600.0),
+    ParamSpec('controlled_axes', 'axes with a running <axis>_controller; the rest are open loop',
+              read_only=True, kind='string_array'),
+    ParamSpec('recompute.every', 'states between recomputations at a steady point', 1, 1e6,
+              kind='integer'),
+]
+
+THETA_STEP = 1e-3   # rad: recompute when the operating point moves this much
+OMEGA_STEP = 1e-3   # relative change of the azimuth rate that triggers a recompute
+
+
+class MonitorConfig:
+    """The monitor's validated parameters."""
+
+    def __init__(self, values: dict[str, Any]) -> None:
+        self.gimbal: GimbalParams = gimbal_from(values)
+        self.model = check_model(values['model'])
+        self.period = period_ns(float(values['rate_hz'])) * 1e-9
+        self.tau = float(values['operating_point.time_constant'])
+        self.window = float(values['observe.window'])
+        self.every = int(values['recompute.every'])
+        try:
+            self.controllers = controllers_for(list(values['controlled_axes']))
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        if self.tau <= 0 or self.window <= 0 or self.every < 1:
+            raise ParameterError('time constant, window and recompute.every must be positive')
+
+
+class StabilityMonitor(Node):
+    """Thin adapter over :func:`irst_ros.core.stability.analyse`."""
+
+    def __init__(self) -> None:
+        super().__init__('stability_monitor', namespace='/irst')
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._dirty = True
+        self._guard = ParameterGuard(self, MONITOR_SPECS, MonitorConfig, self._configure)
+        self._tracker = GainTracker(self, self._cfg.controllers, on_change=self._gains_changed)
+        self._stamps = StampFilter()
+        self._held: JointState | None = None
+        self._report: StabilityReport | None = None
+        self._since = 0
+        self._history: deque[tuple[float, float, float]] = deque()
+        self._observed = {'pitch': float('nan'), 'roll': float('nan')}
+        self._answered = 0
+        self._recomputed = 0
+        self._max_real_pub = self.create_publisher(Float64, 'stability/max_real', qos.COMMAND)
+        self._eig_pub = self.create_publisher(Float64MultiArray, 'stability/eigenvalues',
+                                              qos.COMMAND)
+        self._diag_pub = self.create_publisher(
+            diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self.create_subscription(JointState, 'joint_states', self._on_state,
+                                 qos.STATE_RECORDING)
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+
+    def _configure(self, cfg: MonitorConfig) -> None:
+        self._cfg = cfg
+        self._filter = OperatingPointFilter(cfg.tau)
+        self._dirty = True
+
+    def _gains_changed(self, axis: str) -> None:
+        self._dirty = True
+        if self._held is not None and self._tracker.complete:
+            held, self._held = self._held, None
+            self._answer(held)
+
+    def _on_state(self, msg: JointState) -> None:
+        if len(msg.position) < 3 or len(msg.velocity) < 3 or list(msg.name)[:3] != list(AXES):
+            self.get_logger().warning('ignored a joint_states without azimuth, pitch, roll',
+                                      throttle_duration_sec=1.0)
+            return
+        if not self._tracker.complete:
+            self._held = msg  # answered as soon as every controller's law is known
+            return
+        self._answer(msg)
+
+    def _answer(self, msg: JointState) -> None:
+        cfg = self._cfg
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        kind, dt = self._stamps.classify(stamp, cfg.period)
+        if kind == StampFilter.DUPLICATE:
+            return
+        if kind == StampFilter.RESTART:
+            self._history.clear()
+            self._filter = OperatingPointFilter(cfg.tau)
+        t = stamp * 1e-9
+        op_before = self._filter.point
+        op = self._filter.update(msg.position[1], msg.position[2], msg.velocity[0], dt)
+        self._history.append((t, msg.position[1], msg.position[2]))
+        while self._history and self._history[0][0] < t - cfg.window:
+            self._history.popleft()
+        self._since += 1
+        moved = (abs(op.theta - op_before.theta) > THETA_STEP
+                 or abs(op.phi - op_before.phi) > THETA_STEP
+                 or abs(op.omega - op_before.omega) > OMEGA_STEP * max(1.0, abs(op.omega)))
+        if self._dirty or self._report is None or moved or self._since >= cfg.every:
+            self._recompute(op)
+        report = self._report
+        assert report is not None
+        self._max_real_pub.publish(Float64(data=report.max_real))
+        self._eig_pub.publish(Float64MultiArray(
+            data=[*report.eigenvalues.real.tolist(), *report.eigenvalues.imag.tolist()]))
+        self._answered += 1
+
+    def _recompute(self, op: Any) -> None:
+        laws = self._tracker.laws()
+        assert laws is not None
+        report = analyse(self._cfg.gimbal, op, laws, self._cfg.period, self._cfg.model)
+        if self._report is not None and report.verdict != self._report.verdict:
+            self.get_logger().info(f'closed loop now {report.summary()}')
+        self._report = report
+        self._dirty = False
+        self._since = 0
+        self._recomputed += 1
+
+    def _observe(self) -> None:
+        if len(self._history) < 10:
+            return
+        h = np.array(self._history)
+        for axis, col in (('pitch', 1), ('roll', 2)):
+            # The raw angle: a window mean or a lagged operating point biases the peaks.
+            self._observed[axis] = envelope_rate(h[:, 0], h[:, col])
+
+    def _publish_diagnostics(self) -> None:
+        self._observe()
+        report = self._report
+        if report is None:
+            missing = [a for a, g in self._tracker.gains.items() if g is None]
+            status = diagnostics.status(
+                self.get_fully_qualified_name(), diagnostics.WARN,
+                f'waiting for the laws of {", ".join(missing)}' if missing else
+                'waiting for joint_states', {'answered': self._answered})
+        else:
+            level = {'asymptotically stable': diagnostics.OK,
+                     'marginally stable': diagnostics.WARN}.get(report.verdict, diagnostics.ERROR)
+            lam = report.eigenvalues
+            values: dict[str, Any] = {
+                'verdict': report.verdict, 'max_real': report.max_real,
+                **{f'case.{a}': c for a, c in zip(AXES, report.cases)},
+                'lyapunov': report.lyapunov.message,
+                'lyapunov_min_eig_P': report.lyapunov.min_eigenvalue_P,
+                'sampled_max_modulus': report.sampled_max_modulus,
+                'sampled_max_rate': report.sampled_max_rate,
+                'eigenvalues': ', '.join(f'{z.real:.4g}{z.imag:+.4g}j' for z in lam),
+                'paper_eq33_gap': report.paper_gap,
+                'decoupling_residual_eq23': report.decoupling_residual,
+                'pitch_stiffness_eq21': report.pitch_stiffness,
+                'operating_point.theta': report.op.theta, 'operating_point.phi': report.op.phi,
+                'operating_point.omega': report.op.omega,
+                **{f'predicted_rate.{a}': r for a, r in report.mode_rates.items()},
+                **{f'observed_rate.{a}': r for a, r in self._observed.items()},
+                'answered': self._answered, 'recomputed': self._recomputed}
+            if report.paper_eigenvalues is not None:
+                values['paper_eq33_eigenvalues'] = ', '.join(
+                    f'{z.real:.4g}{z.imag:+.4g}j' for z in report.paper_eigenvalues)
+            status = diagnostics.status(self.get_fully_qualified_name(), level,
+                                        f'{report.verdict}; cases {"/".join(report.cases)}',
+                                        values)
+        self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), status))
+
+
+main = main_for(StabilityMonitor, 'stability_monitor')
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,98 @@
+"""The stability monitor and stability-gated tuning across real processes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from std_msgs.msg import Float64, Float64MultiArray
+
+from irst_ros.ros import qos
+
+from conftest import default_gimbal
+from rosutil import record_states, start_stack
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def _param(name: str, value) -> ParameterMsg:
+    if isinstance(value, bool):
+        v = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+    else:
+        v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    return ParameterMsg(name=name, value=v)
+
+
+def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
+    p = default_gimbal()
+    new_pitch = -(p.c2 - 0.3) / (2 * p.pitch_inertia)
+    latest = {'new': False}
+
+    def on_eigen(m: Float64MultiArray) -> None:
+        n = len(m.data) // 2
+        latest['new'] = bool(np.any(np.abs(np.array(m.data[:n]) - new_pitch) < 1e-6))
+    harness.node.create_subscription(Float64MultiArray, 'stability/eigenvalues', on_eigen,
+                                     qos.STATE_RECORDING)
+    from sensor_msgs.msg import JointState
+    states: list = []
+    seen_new: list = []   # for each state: had the newest eigenvalues the new gain?
+
+    def on_state(m: JointState) -> None:
+        states.append(m)
+        seen_new.append(latest['new'])
+    harness.node.create_subscription(JointState, 'joint_states', on_state, qos.STATE_RECORDING)
+    start_stack(harness, 'case2', sync_monitor=True,
+                overrides={'plant': {'stop_after': 60.0, 'lockstep.min_subscribers': 5}})
+    setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
+    harness.spin_until(lambda: len(states) > 300, 60, '300 states')
+    assert harness.call(setter, SetParameters.Request(
+        parameters=[_param('k_v', 0.3)])).results[0].successful
+    harness.spin_until(lambda: len(states) > 600, 60, 'more states')
+    # The first state whose torque used the new gain: effort_k = 0.3 * qd_{k-1}.
+    first = next(k for k in range(1, len(states)) if states[k].effort[1] ==
+                 pytest.approx(0.3 * states[k - 1].velocity[1], abs=1e-15)
+                 and states[k].effort[1] != pytest.approx(0.2 * states[k - 1].velocity[1],
+                                                          abs=1e-15))
+    # In sync mode the plant makes state k+1 only after the monitor answered state k:
+    # one control period after the new torque, the new eigenvalues are out (one more
+    # message of slack, since two writers' messages may arrive in either order).
+    assert not seen_new[first - 5]
+    assert seen_new[first + 2]
+
+
+def test_gated_tuning_refuses_unstable_gains_by_both_routes(harness):
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 50)
+    states = record_states(harness)
+    start_stack(harness, 'case2',
+                overrides={'plant': {'stop_after': 60.0, 'lockstep.min_subscribers': 5}})
+    setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
+    harness.spin_until(lambda: len(states) > 300, 60, '300 states')
+    # k_v = 1.5 c2: the pitch mode would grow at +0.125 1/s.
+    refused = harness.call(setter, SetParameters.Request(parameters=[_param('k_v', 0.6)]))
+    reason = refused.results[0].reason
+    assert not refused.results[0].successful
+    assert 'unstable' in reason and 'max real part 0.125' in reason, reason
+    tune = harness.node.create_publisher(Float64, 'pitch/tune/k_v', qos.TUNING)
+    tune.publish(Float64(data=0.6))
+
+    def topic_reason():
+        for s in reversed(diags):
+            kv = {k.key: k.value for k in s.values}
+            if s.name == '/irst/pitch_controller' and kv.get('tuning_refused') == '1':
+                return kv['last_refusal']
+    harness.spin_until(lambda: topic_reason() is not None, 30, 'the topic refusal')
+    # The same refusal; only the live operating point it names has moved on.
+    assert topic_reason().split(' at pitch')[0] == reason.split(' at pitch')[0]
+    # With allow_unstable the same gain goes through.
+    assert harness.call(setter, SetParameters.Request(
+        parameters=[_param('allow_unstable', True)])).results[0].successful
+    assert harness.call(setter, SetParameters.Request(
+        parameters=[_param('k_v', 0.6)])).results[0].successful
+    n = len(states)
+    harness.spin_until(lambda: len(states) > n + 50, 30, 'the loop to go on')
+    k = len(states) - 1
+    assert states[k].effort[1] == pytest.approx(0.6 * states[k - 1].velocity[1], abs=1e-15)
