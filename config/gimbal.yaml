@@ -69,6 +69,7 @@
     recompute:
       every: 100            # states between recomputations at a steady point
     controlled_axes: [azimuth, pitch, roll]   # the others are taken as open loop
+    answer_every_state: false   # true when the plant waits for the monitor (lockstep)
 
 /**/disturbance:
   ros__parameters:

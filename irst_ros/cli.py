@@ -7,15 +7,15 @@ non-zero; tracebacks are for bugs.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, Sequence
 
 from irst_ros.errors import IrstError
-from irst_ros.procs import node_command, pick_domain_id, ros_env, start_node
+import numpy as np
+
+from irst_ros.procs import pick_domain_id
 
 
 def _parse_set(items: Sequence[str]) -> dict[str, Any]:
@@ -31,86 +31,96 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def _split_overrides(items: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """``{'pitch_controller.k_v': 0.3, 'gimbal.k2': 6}`` -> per-node overrides ('*': all)."""
+    from irst_ros.scenario import NODE_LABELS
+    out: dict[str, dict[str, Any]] = {}
+    for key, value in items.items():
+        label, _, rest = key.partition('.')
+        if label in NODE_LABELS and rest:
+            out.setdefault(label, {})[rest] = value
+        else:
+            out.setdefault('*', {})[key] = value
+    return out
+
+
 def cmd_up(args: argparse.Namespace) -> int:
-    """Run the plant on the default parameters in real time and report what it does."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.node import Node
-    from sensor_msgs.msg import JointState
+    """Run a scenario end to end: every node its own process; a record and a report."""
+    from irst_ros.analysis.report import write_report
+    from irst_ros.config import parameters_for
+    from irst_ros.runner import run_scenario
+    from irst_ros.scenario import Scenario
 
-    from irst_ros.core.dynamics import total_energy
-    from irst_ros.core.params import GimbalParams
-    from irst_ros.config import defaults_file, parameters_for
-
-    overrides = {'mode': 'realtime', 'stop_after': args.duration,
-                 'initial_position': [0.0, 0.1, 0.05],
-                 'initial_velocity': [2.0 * math.pi, 0.0, 0.0], **_parse_set(args.set)}
+    scenario = Scenario.load(args.scenario)
+    overrides = _split_overrides(_parse_set(args.set))
+    if args.duration is not None:
+        overrides.setdefault('plant', {})['stop_after'] = args.duration
+    stamp = time.strftime('%Y%m%d-%H%M%S')
+    out = Path(args.output) if args.output else Path('runs') / f'{scenario.name}-{stamp}'
+    if out.exists() and any(out.iterdir()):
+        raise IrstError(f'output directory {out} is not empty; choose another with --output')
     domain = args.domain_id if args.domain_id is not None else pick_domain_id()
-    env = ros_env(domain)
-    log_dir = Path(tempfile.mkdtemp(prefix='irst-up-'))
-    plant = start_node('plant', node_command('plant', work_dir=log_dir, overrides=overrides), env,
-                       log_dir / 'plant.log')
-    print(f'irst up: plant (pid {plant.pid}) on ROS_DOMAIN_ID={domain}, realtime, '
-          f'{args.duration:g} s; logs in {log_dir}')
-    values = parameters_for([defaults_file()], '/irst/plant')
-    values.update({k: v for k, v in overrides.items() if k.startswith('gimbal.')})
-    gimbal = GimbalParams.from_mapping({k: v for k, v in values.items()
-                                        if k.startswith('gimbal.')})
-    model = overrides.get('model', values['model'])
+    print(f'irst up {scenario.name}: {scenario.description}')
+    print(f'  {args.mode}, ROS_DOMAIN_ID={domain} (localhost only), nodes: '
+          f'{", ".join(n for n in scenario.nodes if n not in args.leave_out)}; output {out}')
+    results = []
+    for i, run in enumerate(scenario.runs):
+        label = ', '.join(f'{k} = {v:g}' for k, v in run.items())
+        if label:
+            print(f'run {i + 1}/{len(scenario.runs)}: {label}')
+        directory = out / f'run{i + 1}' if len(scenario.runs) > 1 else out
+        results.append(run_scenario(scenario, directory, domain_id=domain, mode=args.mode,
+                                    leave_out=tuple(args.leave_out), overrides=overrides,
+                                    run=run))
+        r = results[-1]
+        print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
+              f'(real-time factor {r.real_time_factor:.2f})')
+    values = parameters_for([scenario.path], '/irst/azimuth_controller')
+    setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
+    report = write_report(out, scenario, results, setpoint)
+    for r in results:
+        m = r.monitor
+        if m:
+            print(f'  stability: {m.get("message", "")}; max real part {m.get("max_real")} 1/s'
+                  f'; pitch rate predicted {m.get("predicted_rate.pitch")} observed '
+                  f'{m.get("observed_rate.pitch")} 1/s')
+        rec = np.load(r.record)
+        print(f'  azimuth rate at the end {float(rec["x"][-1, 3]):.4f} rad/s; '
+              f'|pitch| <= {float(np.abs(rec["x"][len(rec["t"]) // 4:, 1]).max()):.4g} rad, '
+              f'|roll| <= {float(np.abs(rec["x"][len(rec["t"]) // 4:, 2]).max()):.4g} rad '
+              f'over the last three quarters')
+    print(f'record: {", ".join(str(r.record) for r in results)}')
+    print(f'report: {report}')
+    return 0
 
-    import os
-    os.environ['ROS_DOMAIN_ID'] = str(domain)
-    rclpy.init()
-    node = Node('irst_up', namespace='/irst')
-    latest: list[JointState] = []
-    count = [0]
 
-    def on_state(msg: JointState) -> None:
-        count[0] += 1
-        latest[:] = [msg]
-
-    from irst_ros.ros import qos
-    node.create_subscription(JointState, 'joint_states', on_state, qos.STATE_SUBSCRIPTION)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    print(f'{"t (s)":>7} {"q1 (rad)":>10} {"q2 (rad)":>10} {"q3 (rad)":>10} '
-          f"{'q1` (rad/s)':>11} {'q2`':>8} {'q3`':>8} {'E (J)':>8}")
-    next_print = time.monotonic()
-    code = 0
-    try:
-        while plant.poll() is None:
-            executor.spin_once(timeout_sec=0.05)
-            if latest and time.monotonic() >= next_print:
-                m = latest[0]
-                t = m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
-                x = [*m.position, *m.velocity]
-                print(f'{t % 1e4:7.2f} {x[0]:10.4f} {x[1]:10.4f} {x[2]:10.4f} {x[3]:11.4f} '
-                      f'{x[4]:8.4f} {x[5]:8.4f} {float(total_energy(x, gimbal, model)):8.4f}')
-                next_print += 1.0
-        code = plant.poll() or 0
-    except KeyboardInterrupt:
-        print('irst up: interrupted')
-    finally:
-        code = plant.stop() if plant.poll() is None else code
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    print(f'irst up: plant exited with status {code} after {count[0]} joint_states messages '
-          f'(damping c1 = {gimbal.c1} N*m*s/rad spins the turret down; no controllers yet)')
-    if code != 0:
-        print(plant.output()[-2000:], file=sys.stderr)
-    return 0 if code == 0 else 1
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    """List the named scenarios and what each shows."""
+    from irst_ros.scenario import Scenario, available
+    for name in available():
+        print(f'{name:10s} {Scenario.load(name).description}')
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='irst', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True)
-    up = sub.add_parser('up', help='run the main job')
-    up.add_argument('--duration', type=float, default=5.0, help='seconds to run (default 5)')
-    up.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
-                    help='override a plant parameter, e.g. --set gimbal.k2=6.0')
+    up = sub.add_parser('up', help='run a scenario end to end (default: scan)')
+    up.add_argument('scenario', nargs='?', default='scan',
+                    help='scenario name (config/scenarios) or parameter file; default scan')
+    up.add_argument('--duration', type=float, default=None,
+                    help='simulated seconds (default: the scenario\'s)')
+    up.add_argument('--mode', choices=['lockstep', 'realtime'], default='lockstep')
+    up.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
+                    help='override a parameter of one node (pitch_controller.k_v=0.3) or of '
+                         'all (gimbal.k2=6.0); repeatable')
+    up.add_argument('--leave-out', action='append', default=[], metavar='NODE',
+                    help='do not start this node (e.g. disturbance); repeatable')
+    up.add_argument('--output', default=None, help='run directory (default runs/<scenario>-<time>)')
     up.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID (default: random)')
     up.set_defaults(func=cmd_up)
+    ls = sub.add_parser('scenarios', help='list the scenarios')
+    ls.set_defaults(func=cmd_scenarios)
     return parser
 
 
@@ -119,9 +129,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = build_parser().parse_args(argv)
     try:
         sys.exit(args.func(args))
+    except KeyboardInterrupt:
+        print('irst: interrupted; every node was stopped', file=sys.stderr)
+        sys.exit(130)
     except IrstError as exc:
         print(f'irst: {exc}', file=sys.stderr)
-        sys.exit(2)
+        sys.exit(2 if not type(exc).__name__ == 'NodeDied' else 3)
 
 
 if __name__ == '__main__':

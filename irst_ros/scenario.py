@@ -141,6 +141,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             values['use_sim_time'] = True
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
+            values['answer_every_state'] = sync_monitor and mode == 'lockstep'
         values.update(overrides.get(label, {}))
         launches.append(NodeLaunch(label, EXE[label], values))
     return launches

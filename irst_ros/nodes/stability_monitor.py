@@ -43,6 +43,9 @@ MONITOR_SPECS = [
               read_only=True, kind='string_array'),
     ParamSpec('recompute.every', 'states between recomputations at a steady point', 1, 1e6,
               kind='integer'),
+    ParamSpec('answer_every_state', 'publish for every state (the plant waits for it in '
+              'lockstep); otherwise only when the eigenvalues are recomputed', read_only=True,
+              kind='bool'),
 ]
 
 THETA_STEP = 1e-3   # rad: recompute when the operating point moves this much
@@ -59,6 +62,7 @@ class MonitorConfig:
         self.tau = float(values['operating_point.time_constant'])
         self.window = float(values['observe.window'])
         self.every = int(values['recompute.every'])
+        self.answer_every_state = bool(values['answer_every_state'])
         try:
             self.controllers = controllers_for(list(values['controlled_axes']))
         except ValueError as exc:
@@ -77,7 +81,7 @@ class StabilityMonitor(Node):
         self._guard = ParameterGuard(self, MONITOR_SPECS, MonitorConfig, self._configure)
         self._tracker = GainTracker(self, self._cfg.controllers, on_change=self._gains_changed)
         self._stamps = StampFilter()
-        self._held: JointState | None = None
+        self._held: list[JointState] = []
         self._report: StabilityReport | None = None
         self._since = 0
         self._history: deque[tuple[float, float, float]] = deque()
@@ -100,9 +104,10 @@ class StabilityMonitor(Node):
 
     def _gains_changed(self, axis: str) -> None:
         self._dirty = True
-        if self._held is not None and self._tracker.complete:
-            held, self._held = self._held, None
-            self._answer(held)
+        if self._held and self._tracker.complete:
+            held, self._held = self._held, []
+            for msg in held:
+                self._answer(msg)
 
     def _on_state(self, msg: JointState) -> None:
         if len(msg.position) < 3 or len(msg.velocity) < 3 or list(msg.name)[:3] != list(AXES):
@@ -110,7 +115,7 @@ class StabilityMonitor(Node):
                                       throttle_duration_sec=1.0)
             return
         if not self._tracker.complete:
-            self._held = msg  # answered as soon as every controller's law is known
+            self._held.append(msg)  # answered as soon as every controller's law is known
             return
         self._answer(msg)
 
@@ -127,20 +132,23 @@ class StabilityMonitor(Node):
         op_before = self._filter.point
         op = self._filter.update(msg.position[1], msg.position[2], msg.velocity[0], dt)
         self._history.append((t, msg.position[1], msg.position[2]))
+        self._answered += 1
         while self._history and self._history[0][0] < t - cfg.window:
             self._history.popleft()
         self._since += 1
         moved = (abs(op.theta - op_before.theta) > THETA_STEP
                  or abs(op.phi - op_before.phi) > THETA_STEP
                  or abs(op.omega - op_before.omega) > OMEGA_STEP * max(1.0, abs(op.omega)))
-        if self._dirty or self._report is None or moved or self._since >= cfg.every:
+        recompute = self._dirty or self._report is None or moved or self._since >= cfg.every
+        if recompute:
             self._recompute(op)
+        if not (recompute or cfg.answer_every_state):
+            return
         report = self._report
         assert report is not None
         self._max_real_pub.publish(Float64(data=report.max_real))
         self._eig_pub.publish(Float64MultiArray(
             data=[*report.eigenvalues.real.tolist(), *report.eigenvalues.imag.tolist()]))
-        self._answered += 1
 
     def _recompute(self, op: Any) -> None:
         laws = self._tracker.laws()

@@ -1,0 +1,154 @@
+"""The whole stack through the ``irst`` command, as a user runs it."""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from irst_ros.procs import ros_env
+from irst_ros.scenario import Scenario, available
+
+from rosutil import fresh_domain_id
+
+REPO = Path(__file__).resolve().parent.parent
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+
+def irst(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'irst_ros.cli', *args], cwd=REPO,
+                          env=ros_env(fresh_domain_id()), capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL)
+
+
+def start_irst(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, '-m', 'irst_ros.cli', *args], cwd=REPO,
+                            env=ros_env(fresh_domain_id()), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL,
+                            start_new_session=True)
+
+
+@pytest.mark.parametrize('name', available())
+def test_every_scenario_runs_headless_to_completion(tmp_path, name):
+    out = tmp_path / name
+    done = irst('up', name, '--duration', '1.0', '--output', str(out))
+    assert done.returncode == 0, done.stdout + done.stderr
+    runs = len(Scenario.load(name).runs)
+    records = sorted(out.rglob('run.npz'))
+    assert len(records) == runs
+    for record in records:
+        with np.load(record) as rec:
+            assert rec['t'].size == 1001 and np.all(np.diff(rec['t']) > 0)
+            assert np.all(np.isfinite(rec['x']))
+        assert (record.parent / 'states.png').stat().st_size > 1000
+    report = (out / 'report.md').read_text()
+    assert 'Stability monitor' in report and f'report: {out / "report.md"}' in done.stdout
+
+
+def test_fig2_pitch_stays_at_zero_from_zero_and_swings_more_from_30_degrees(tmp_path):
+    done = irst('up', 'fig2', '--duration', '2.0', '--output', str(tmp_path / 'f'))
+    assert done.returncode == 0, done.stderr
+    swing = []
+    for i in (1, 2, 3):
+        with np.load(tmp_path / 'f' / f'run{i}' / 'run.npz') as rec:
+            q2 = rec['x'][:, 1]
+            swing.append(float(np.ptp(q2)))
+            assert rec['x'][-1, 3] > 5.0   # M_A = 10 N m spins the turret up
+    assert swing[0] < 1e-12 < swing[1] < swing[2]
+
+
+def test_a_lockstep_run_repeats_message_for_message(tmp_path):
+    arrays = []
+    for i in range(2):
+        done = irst('up', 'scan', '--duration', '1.0', '--output', str(tmp_path / str(i)))
+        assert done.returncode == 0, done.stderr
+        with np.load(tmp_path / str(i) / 'run.npz') as rec:
+            arrays.append((rec['t'], rec['x'], rec['effort']))
+    for a, b in zip(*arrays):
+        np.testing.assert_array_equal(a, b)
+
+
+def _wait_for_processes(out: Path, proc: subprocess.Popen, timeout: float = 60.0) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        path = out / 'processes.json'
+        if path.exists() and path.stat().st_size:
+            try:
+                return json.loads(path.read_text())
+            except json.JSONDecodeError:
+                pass
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.1)
+    raise AssertionError('the runner never started its nodes')
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def test_a_node_that_dies_stops_the_run_and_is_named(tmp_path):
+    out = tmp_path / 'killed'
+    proc = start_irst('up', 'case2', '--duration', '60', '--output', str(out))
+    pids = _wait_for_processes(out, proc)
+    time.sleep(6.0)   # well into the run
+    os.kill(pids['pitch_controller'], signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 3
+    assert 'pitch_controller' in stderr and 'status -9' in stderr
+    assert stderr.strip().count('\n') == 0   # one line, no traceback
+    time.sleep(0.5)
+    assert not [label for label, pid in pids.items() if _alive(pid)]
+
+
+def test_ctrl_c_stops_every_node_and_leaves_a_readable_record(tmp_path):
+    out = tmp_path / 'interrupted'
+    proc = start_irst('up', 'case2', '--duration', '60', '--output', str(out))
+    pids = _wait_for_processes(out, proc)
+    time.sleep(6.0)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and 'interrupted' in stderr and 'Traceback' not in stderr
+    time.sleep(0.5)
+    assert not [label for label, pid in pids.items() if _alive(pid)]
+    with np.load(out / 'run.npz') as rec:
+        assert rec['t'].size > 100 and np.all(np.diff(rec['t']) > 0)
+
+
+@pytest.mark.parametrize('args, message', [
+    (['up', 'warp'], 'unknown scenario'),
+    (['up', 'case2', '--leave-out', 'tracker'], 'cannot leave out tracker'),
+    (['up', 'case2', '--leave-out', 'plant'], 'plant cannot be left out'),
+    (['up', 'case2', '--set', 'k2'], 'NAME=VALUE'),
+])
+def test_user_mistakes_give_one_line_and_a_non_zero_exit(args, message):
+    done = irst(*args, timeout=60)
+    assert done.returncode == 2 and message in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_the_launch_file_names_only_what_exists():
+    path = REPO / 'launch' / 'irst.launch.py'
+    tree = ast.parse(path.read_text())   # syntactically valid
+    executables = {n.value for n in ast.walk(tree) if isinstance(n, ast.keyword)
+                   and n.arg == 'executable' for n in [n.value] if isinstance(n, ast.Constant)}
+    setup = (REPO / 'setup.py').read_text()
+    declared = set(re.findall(r"'(\w+)': 'irst_ros\.nodes\.\w+:main'", setup))
+    assert executables and executables <= declared, (executables, declared)
+    text = path.read_text()
+    assert "'config', 'gimbal.yaml'" in text and (REPO / 'config' / 'gimbal.yaml').is_file()
+    default = re.search(r"DeclareLaunchArgument\('scenario', default_value='(\w+)'", text)
+    assert default and (REPO / 'config' / 'scenarios' / f'{default.group(1)}.yaml').is_file()
+    assert "'config', 'scenarios'" in text
