@@ -109,14 +109,15 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument('scenario', nargs='?', default='scan',
                     help='scenario name (config/scenarios) or parameter file; default scan')
     up.add_argument('--duration', type=float, default=None,
-                    help='simulated seconds (default: the scenario\'s)')
+                    help="simulated seconds (default: the scenario's)")
     up.add_argument('--mode', choices=['lockstep', 'realtime'], default='lockstep')
     up.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
                     help='override a parameter of one node (pitch_controller.k_v=0.3) or of '
                          'all (gimbal.k2=6.0); repeatable')
     up.add_argument('--leave-out', action='append', default=[], metavar='NODE',
                     help='do not start this node (e.g. disturbance); repeatable')
-    up.add_argument('--output', default=None, help='run directory (default runs/<scenario>-<time>)')
+    up.add_argument('--output', default=None,
+                    help='run directory (default runs/<scenario>-<time>)')
     up.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID (default: random)')
     up.set_defaults(func=cmd_up)
     ls = sub.add_parser('scenarios', help='list the scenarios')

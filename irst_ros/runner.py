@@ -45,8 +45,9 @@ class RunResult:
         return self.sim_s / self.wall_s if self.wall_s > 0 else float('nan')
 
 
-def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int, mode: str = 'lockstep',
-                 leave_out: tuple[str, ...] = (), overrides: dict[str, dict[str, Any]] | None = None,
+def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
+                 mode: str = 'lockstep', leave_out: tuple[str, ...] = (),
+                 overrides: dict[str, dict[str, Any]] | None = None,
                  run: dict[str, Any] | None = None, progress: Callable[[str], None] = print,
                  timeout_s: float = 3600.0) -> RunResult:
     """Run one scenario run to completion; return what it left.

@@ -18,7 +18,7 @@ from irst_ros.ros import qos
 from irst_ros.scenario import Scenario
 
 from conftest import default_gimbal
-from rosutil import as_arrays, record_states, run_stack, start_stack
+from rosutil import record_states, run_stack, start_stack
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 

@@ -16,7 +16,7 @@ from irst_ros.core.metrics import envelope_rate, settling_time
 from irst_ros.errors import ParameterError
 from irst_ros.scenario import Scenario, available
 
-from conftest import default_gimbal, default_values
+from conftest import default_gimbal
 
 BASE = Gains(law='velocity_feedback', k_v=0.0, kp=0.0, ki=0.0, kd=0.0, setpoint=0.0,
              rate_setpoint=0.0, feedforward=0.0)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -36,11 +35,12 @@ def law(x):
 class Responder:
     """Answers every new joint_states with one torque per axis, as a controller would."""
 
-    def __init__(self, h: Harness, torque=law, corrupt: dict[int, tuple[int, float]] = {}):
+    def __init__(self, h: Harness, torque=law,
+                 corrupt: dict[int, tuple[int, float]] | None = None):
         self.states: list[JointState] = []
         self._pubs = [h.node.create_publisher(Float64, t, qos.COMMAND) for t in TORQUES]
         self._torque = torque
-        self._corrupt = corrupt
+        self._corrupt = corrupt or {}
         self._last_stamp = None
         h.node.create_subscription(JointState, 'joint_states', self._on_state,
                                    qos.STATE_SUBSCRIPTION)

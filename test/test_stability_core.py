@@ -10,11 +10,9 @@ from irst_ros.core.dynamics import accelerations
 from irst_ros.core.fast import FastPlant
 from irst_ros.core.linearize import (
     OperatingPoint, closed_loop, equilibrium_torques, paper_eigenvalues, paper_state_matrix,
-    plant_linearization, sampled_closed_loop)
-from irst_ros.core.metrics import envelope_rate
+    plant_linearization)
 from irst_ros.core.stability import analyse, axis_cases, gate, lyapunov_test
 
-from conftest import default_gimbal
 
 OFF = Gains('velocity_feedback', 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 

@@ -24,6 +24,8 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
+from irst_ros.core.params import GimbalParams, check_model
+from irst_ros.core.state import AXES, axis_index
 from irst_ros.errors import ParameterError
 
 LAWS = ('velocity_feedback', 'rate_pi', 'position_pd')
@@ -157,7 +159,7 @@ class ControllerConfig:
 
     axis: str
     gains: Gains
-    gimbal: Any
+    gimbal: GimbalParams
     model: str
     damping: float
     torque_limit: float
@@ -168,9 +170,7 @@ class ControllerConfig:
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> ControllerConfig:
         """Build from a controller node's ``{parameter: value}``; raise ParameterError."""
-        from irst_ros.core.params import GimbalParams, check_model
         from irst_ros.core.plant_config import period_ns
-        from irst_ros.core.state import AXES, axis_index
         axis = values['axis']
         if axis not in AXES:
             raise ParameterError(
@@ -182,7 +182,8 @@ class ControllerConfig:
         if not (math.isfinite(limit) and limit > 0.0):
             raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
         return cls(axis=axis, gains=Gains.from_mapping(values), gimbal=gimbal,
-                   model=check_model(values['model']), damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
+                   model=check_model(values['model']),
+                   damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
                    period=period_ns(float(values['rate_hz'])) * 1e-9,
                    tuning_enabled=bool(values['tuning_enabled']),
                    allow_unstable=bool(values['allow_unstable']))

@@ -23,7 +23,7 @@ from irst_ros.core.fast import FastPlant
 from irst_ros.core.inputs import (
     ALL_INPUTS, SYNC_TOPICS, LockstepGate, applied_torque, check_input)
 from irst_ros.core.plant_config import PlantConfig
-from irst_ros.core.state import AXES, axis_index
+from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
