@@ -12,6 +12,7 @@ EXECUTABLES = {
     'controller': 'irst_ros.nodes.controller:main',
     'disturbance': 'irst_ros.nodes.disturbance:main',
     'stability_monitor': 'irst_ros.nodes.stability_monitor:main',
+    'recorder': 'irst_ros.nodes.recorder:main',
 }
 
 setup(

@@ -71,6 +71,16 @@
     controlled_axes: [azimuth, pitch, roll]   # the others are taken as open loop
     answer_every_state: false   # true when the plant waits for the monitor (lockstep)
 
+/**/recorder:
+  ros__parameters:
+    output: ''              # bag directory to create (irst up sets it per run)
+    topics: ['']            # empty: every topic
+    regex: ''
+    exclude: ''
+    compression: zstd       # zstd | lz4 | none (MCAP chunk compression)
+    max_bag_size: 0         # bytes; 0 never splits
+    max_bag_duration: 0.0   # s; 0 never splits
+
 /**/disturbance:
   ros__parameters:
     enabled: true

@@ -89,6 +89,9 @@ def cmd_up(args: argparse.Namespace) -> int:
               f'|pitch| <= {float(np.abs(rec["x"][len(rec["t"]) // 4:, 1]).max()):.4g} rad, '
               f'|roll| <= {float(np.abs(rec["x"][len(rec["t"]) // 4:, 2]).max()):.4g} rad '
               f'over the last three quarters')
+    bags = [str(r.bag) for r in results if r.bag is not None]
+    if bags:
+        print(f'bag: {", ".join(bags)}')
     print(f'record: {", ".join(str(r.record) for r in results)}')
     print(f'report: {report}')
     return 0
@@ -99,6 +102,45 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     from irst_ros.scenario import Scenario, available
     for name in available():
         print(f'{name:10s} {Scenario.load(name).description}')
+    return 0
+
+
+def cmd_bag_info(args: argparse.Namespace) -> int:
+    """Print a bag's summary, as ``ros2 bag info`` does."""
+    from irst_ros.bag.reader import info
+    b = info(args.path)
+    print(f'Files:             {", ".join(b.files)}')
+    print(f'Bag size:          {b.size / 1024:.1f} KiB')
+    print(f'Storage id:        {b.storage} (chunk compression {b.compression or "none"})')
+    print(f'Duration:          {b.duration_ns * 1e-9:.3f} s')
+    print(f'Start:             {b.start_ns * 1e-9:.9f} s')
+    print(f'Messages:          {b.message_count}')
+    print('Topic information:')
+    for name, msgtype, count in b.topics:
+        print(f'  Topic: {name} | Type: {msgtype} | Count: {count} | Serialization: cdr')
+    return 0
+
+
+def cmd_bag_recover(args: argparse.Namespace) -> int:
+    """Rebuild a bag whose recorder died, in place."""
+    from irst_ros.bag.recover import recover
+    kept, files = recover(args.path)
+    print(f'recovered {kept} messages in {files} file(s); {args.path}/metadata.yaml rewritten')
+    return 0
+
+
+def cmd_bag_export(args: argparse.Namespace) -> int:
+    """Write a bag's joint_states as NumPy (.npz) or CSV."""
+    from irst_ros.bag.reader import read_joint_states
+    data = read_joint_states(args.path, args.topic)
+    out = Path(args.output)
+    if out.suffix == '.csv':
+        header = 't,q1,q2,q3,q1_dot,q2_dot,q3_dot,effort1,effort2,effort3'
+        np.savetxt(out, np.column_stack([data['t'], data['x'], data['effort']]),
+                   delimiter=',', header=header, comments='')
+    else:
+        np.savez_compressed(out, **data)
+    print(f'{len(data["t"])} states of {args.topic} written to {out}')
     return 0
 
 
@@ -120,6 +162,19 @@ def build_parser() -> argparse.ArgumentParser:
                     help='run directory (default runs/<scenario>-<time>)')
     up.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID (default: random)')
     up.set_defaults(func=cmd_up)
+    bag = sub.add_parser('bag', help='bag tools: info, recover, export')
+    bag_sub = bag.add_subparsers(dest='bag_command', required=True)
+    b_info = bag_sub.add_parser('info', help='summary of a bag')
+    b_info.add_argument('path')
+    b_info.set_defaults(func=cmd_bag_info)
+    b_rec = bag_sub.add_parser('recover', help='rebuild a bag whose recorder was killed')
+    b_rec.add_argument('path')
+    b_rec.set_defaults(func=cmd_bag_recover)
+    b_exp = bag_sub.add_parser('export', help='joint_states to .npz or .csv')
+    b_exp.add_argument('path')
+    b_exp.add_argument('output', help='a .npz or .csv file')
+    b_exp.add_argument('--topic', default='/irst/joint_states')
+    b_exp.set_defaults(func=cmd_bag_export)
     ls = sub.add_parser('scenarios', help='list the scenarios')
     ls.set_defaults(func=cmd_scenarios)
     return parser

@@ -24,6 +24,7 @@ NODE_MODULES = {
     'controller': 'irst_ros.nodes.controller',
     'disturbance': 'irst_ros.nodes.disturbance',
     'stability_monitor': 'irst_ros.nodes.stability_monitor',
+    'recorder': 'irst_ros.nodes.recorder',
 }
 
 

@@ -39,6 +39,7 @@ class RunResult:
     sim_s: float
     record: Path
     monitor: dict[str, str] = field(default_factory=dict)
+    bag: Path | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -73,6 +74,8 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     readers = sum(1 for launch in launches if launch.label != 'plant')
     duration = scenario.duration
     for launch in launches:
+        if launch.label == 'recorder':
+            launch.overrides['output'] = str(directory / 'bag')
         if launch.label == 'plant':
             duration = float(launch.overrides['stop_after'])
             if mode == 'lockstep':
@@ -147,8 +150,10 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         _save(record, states, eigen)
         (directory / 'monitor.json').write_text(json.dumps(monitor, indent=1))
     wall = time.monotonic() - start
+    bag = directory / 'bag'
     return RunResult(scenario.name, dict(run or {}), directory, len(states), wall,
-                     _sim_time(states[-1]) if states else 0.0, record, dict(monitor))
+                     _sim_time(states[-1]) if states else 0.0, record, dict(monitor),
+                     bag if bag.is_dir() else None)
 
 
 def _sim_time(msg: Any) -> float:

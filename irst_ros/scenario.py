@@ -23,7 +23,8 @@ NODE_LABELS = ('plant', 'azimuth_controller', 'pitch_controller', 'roll_controll
 """Node labels a scenario may list; a label is also the node's name."""
 
 EXE = {'plant': 'plant', 'disturbance': 'disturbance', 'stability_monitor': 'stability_monitor',
-       'recorder': 'recorder', **{f'{a}_controller': 'controller' for a in AXES}}
+       'recorder': 'recorder',
+       **{f'{a}_controller': 'controller' for a in AXES}}
 
 
 def scenarios_dir() -> Path:

@@ -177,3 +177,26 @@ def test_gain_changes_take_effect_on_the_next_step_by_both_routes(harness):
     n2 = len(states)
     harness.spin_until(lambda: len(states) > n2 + 100, 30, 'the loop to go on')
     assert uses_gain(len(states) - 1, 0.35)
+
+    # 4) tuning_enabled = false closes the topics; the parameter route stays open.
+    closed = ParameterMsg(name='tuning_enabled', value=ParameterValue(
+        type=ParameterType.PARAMETER_BOOL, bool_value=False))
+    assert harness.call(setter, SetParameters.Request(parameters=[closed])).results[0].successful
+    tune.publish(Float64(data=0.25))
+
+    def closed_reason() -> bool:
+        return any(s.name == '/irst/pitch_controller' and {k.key: k.value for k in s.values}
+                   .get('tuning_refused') == '2' for s in diags)
+    harness.spin_until(closed_reason, 30, 'the closed topic to refuse')
+    assert 'tuning topics are closed' in topic_reason_at(diags, '2')
+    n3 = len(states)
+    harness.spin_until(lambda: len(states) > n3 + 50, 30, 'more states')
+    assert uses_gain(len(states) - 1, 0.35)
+
+
+def topic_reason_at(diags: list, count: str) -> str:
+    for s in reversed(diags):
+        kv = {k.key: k.value for k in s.values}
+        if s.name == '/irst/pitch_controller' and kv.get('tuning_refused') == count:
+            return kv['last_refusal']
+    return ''

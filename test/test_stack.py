@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from irst_ros.bag.reader import info
 from irst_ros.procs import ros_env
 from irst_ros.scenario import Scenario, available
 
@@ -50,6 +51,8 @@ def test_every_scenario_runs_headless_to_completion(tmp_path, name):
             assert rec['t'].size == 1001 and np.all(np.diff(rec['t']) > 0)
             assert np.all(np.isfinite(rec['x']))
         assert (record.parent / 'states.png').stat().st_size > 1000
+        counts = {n: c for n, _, c in info(record.parent / 'bag').topics}
+        assert counts['/irst/joint_states'] == 1001
     report = (out / 'report.md').read_text()
     assert 'Stability monitor' in report and f'report: {out / "report.md"}' in done.stdout
 

@@ -7,7 +7,7 @@
   ros__parameters:
     description: "Case I: k = 1.0 c; pitch and roll oscillate with constant amplitude (eigenvalues on the imaginary axis, lambda1 = 0)"
     duration: 20.0
-    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor]
+    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor, recorder]
     damping_ratio: 1.0       # k_v / c on every axis, checked by the tests
 /**/plant:
   ros__parameters:

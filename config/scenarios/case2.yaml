@@ -7,7 +7,7 @@
   ros__parameters:
     description: "Case II: k = 0.5 c; the motion decays at -(c - k)/(2 I) per axis"
     duration: 20.0
-    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor]
+    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor, recorder]
     damping_ratio: 0.5       # k_v / c on every axis, checked by the tests
 /**/plant:
   ros__parameters:

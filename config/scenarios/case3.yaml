@@ -7,7 +7,7 @@
   ros__parameters:
     description: "Case III: k = 1.5 c; the motion grows at (k - c)/(2 I) per axis (a short run: it diverges)"
     duration: 10.0
-    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor]
+    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor, recorder]
     damping_ratio: 1.5       # k_v / c on every axis, checked by the tests
 /**:
   ros__parameters:

@@ -5,7 +5,7 @@
   ros__parameters:
     description: "Decoupled (eq 23, I1B = 0.65): the scan duty with pitch independent of the scan rate"
     duration: 20.0
-    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, disturbance, stability_monitor]
+    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, disturbance, stability_monitor, recorder]
 /**:
   ros__parameters:
     gimbal: {I1B: 0.65}     # eq 23: I3B + I3C = I1B + I1C = 0.75

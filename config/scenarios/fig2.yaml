@@ -6,7 +6,7 @@
   ros__parameters:
     description: "Paper figs 2-3: M_A = 10 N*m open loop, no damping or stiffness, q2(0) = 0, 10, 30 deg"
     duration: 10.0
-    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor]
+    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, stability_monitor, recorder]
     run_q2_deg: [0.0, 10.0, 30.0]
 /**:
   ros__parameters:

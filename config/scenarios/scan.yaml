@@ -5,7 +5,7 @@
   ros__parameters:
     description: "Scan: azimuth at 1 Hz, pitch/roll stabilized, disturbances on every axis"
     duration: 20.0
-    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, disturbance, stability_monitor]
+    nodes: [plant, azimuth_controller, pitch_controller, roll_controller, disturbance, stability_monitor, recorder]
 /**/azimuth_controller:
   ros__parameters:
     law: rate_pi

@@ -244,7 +244,7 @@ class Plant(Node):
             **{f'saturation_share.{a}': s for a, s in zip(AXES, share)},
             'step_compute_mean_us': 1e6 * self._window_compute / steps,
             'step_compute_max_us': 1e6 * self._window_compute_max,
-            'late_cycles': self._late, 'waiting_for': ', '.join(missing),
+            'late_cycles_last_window': self._late, 'waiting_for': ', '.join(missing),
             'finished': self._finished,
         }
         self._diag_pub.publish(diagnostics.array(

@@ -1,0 +1,127 @@
+"""Reading bags: summary information, raw messages, and joint_states into numpy arrays."""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import yaml
+
+from irst_ros.bag.errors import BagError
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    """What ``metadata.yaml`` says, plus the size on disk (bytes)."""
+
+    path: Path
+    storage: str
+    files: tuple[str, ...]
+    start_ns: int
+    duration_ns: int
+    message_count: int
+    topics: tuple[tuple[str, str, int], ...]   # (name, type, count)
+    size: int
+    compression: str
+
+
+def info(path: str | Path) -> BagInfo:
+    """Return the summary of the bag at ``path``.
+
+    Raises
+    ------
+    BagError
+        If ``path`` is not a bag directory or its metadata is unreadable.
+    """
+    path = Path(path)
+    meta = path / 'metadata.yaml'
+    if not path.is_dir():
+        raise BagError(f'{path} is not a bag: no such directory')
+    if not meta.is_file():
+        raise BagError(f'{path} is not a bag: it has no metadata.yaml (if a recording was '
+                       f'killed, try `irst bag recover {path}`)')
+    try:
+        doc = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+        topics = tuple((t['topic_metadata']['name'], t['topic_metadata']['type'],
+                        int(t['message_count'])) for t in doc['topics_with_message_count'])
+        files = tuple(doc['relative_file_paths'])
+        size = sum((path / f).stat().st_size for f in files if (path / f).exists())
+        return BagInfo(path, doc['storage_identifier'], files,
+                       int(doc['starting_time']['nanoseconds_since_epoch']),
+                       int(doc['duration']['nanoseconds']), int(doc['message_count']), topics,
+                       size, str((doc.get('custom_data') or {}).get('mcap_chunk_compression',
+                                                                     '')))
+    except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+        raise BagError(f'{meta} is not rosbag2 metadata: {exc}') from None
+
+
+def iter_raw(path: str | Path, topics: set[str] | None = None
+             ) -> Iterator[tuple[str, str, bytes, int]]:
+    """Yield ``(topic, type, cdr_bytes, log_time_ns)`` in log-time order per file."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    bag = info(path)
+    for name in bag.files:
+        file = Path(path) / name
+        try:
+            with open(file, 'rb') as stream:
+                reader = make_reader(stream)
+                for schema, channel, message in reader.iter_messages(
+                        topics=list(topics) if topics else None, log_time_order=True):
+                    yield (channel.topic, schema.name if schema else '', message.data,
+                           message.log_time)
+        except (McapError, OSError, struct.error, EOFError) as exc:
+            raise BagError(f'{file} is damaged ({exc}); `irst bag recover {path}` rebuilds '
+                           f'what can be read') from None
+
+
+def _string(buf: bytes, off: int) -> int:
+    (n,) = struct.unpack_from('<I', buf, off)
+    return off + 4 + n
+
+
+def decode_joint_state(buf: bytes) -> tuple[int, list[float], list[float], list[float]]:
+    """Decode a CDR sensor_msgs/JointState: (stamp ns, position, velocity, effort).
+
+    Little-endian CDR with the 4-byte encapsulation header; alignment counts from
+    the end of that header.
+    """
+    if len(buf) < 16 or buf[1] != 1:
+        raise BagError('not a little-endian CDR message')
+    sec, nsec = struct.unpack_from('<iI', buf, 4)
+    off = _string(buf, 12)                        # frame_id
+    off = 4 + ((off - 4 + 3) & ~3)
+    (n,) = struct.unpack_from('<I', buf, off)     # name: sequence<string>
+    off += 4
+    for _ in range(n):
+        off = _string(buf, off)
+        off = 4 + ((off - 4 + 3) & ~3)
+    arrays = []
+    for _ in range(3):
+        off = 4 + ((off - 4 + 3) & ~3)
+        (m,) = struct.unpack_from('<I', buf, off)
+        off += 4
+        if m:
+            off = 4 + ((off - 4 + 7) & ~7)
+        arrays.append(list(struct.unpack_from(f'<{m}d', buf, off)))
+        off += 8 * m
+    return sec * 1_000_000_000 + nsec, arrays[0], arrays[1], arrays[2]
+
+
+def read_joint_states(path: str | Path, topic: str = '/irst/joint_states'
+                      ) -> dict[str, np.ndarray]:
+    """Return a bag's joint_states as arrays: t (n,) s, x (n, 6), effort (n, 3), log_time."""
+    t, x, effort, log = [], [], [], []
+    for _, _, data, log_time in iter_raw(path, {topic}):
+        stamp, q, qd, e = decode_joint_state(data)
+        t.append(stamp * 1e-9)
+        x.append([*q[:3], *qd[:3]])
+        effort.append(e[:3] if len(e) >= 3 else [np.nan] * 3)
+        log.append(log_time)
+    if not t:
+        raise BagError(f'{path} holds no {topic} messages')
+    return {'t': np.array(t), 'x': np.array(x), 'effort': np.array(effort),
+            'log_time': np.array(log, dtype=np.int64)}

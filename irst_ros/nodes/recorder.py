@@ -1,0 +1,192 @@
+"""Recorder node: writes topics to a rosbag2-compatible MCAP bag, never deserializing.
+
+Subscribes in raw mode to the topics it is told to record (``topics``, a ``regex``,
+or all; minus ``exclude``), with QoS matched to what their publishers offer (KEEP_ALL,
+so nothing is overwritten while Python catches up), and writes the CDR bytes as they
+come. The bag is flushed at least every second; after ``kill -9``, ``irst bag recover``
+rebuilds it up to the last flush.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from typing import Any
+
+import yaml
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from irst_ros.bag.errors import BagError
+from irst_ros.bag.writer import BagWriter
+from irst_ros.errors import ParameterError
+from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.params import ParameterGuard, ParamSpec
+from irst_ros.ros.runtime import main_for
+
+RECORDER_SPECS = [
+    ParamSpec('output', 'bag directory to create (it must not exist)', read_only=True,
+              kind='string'),
+    ParamSpec('topics', 'topics to record; empty records every topic', read_only=True,
+              kind='string_array'),
+    ParamSpec('regex', 'also record topics matching this regular expression', read_only=True,
+              kind='string'),
+    ParamSpec('exclude', 'never record topics matching this regular expression',
+              read_only=True, kind='string'),
+    ParamSpec('compression', 'MCAP chunk compression: zstd, lz4 or none', read_only=True,
+              kind='string'),
+    ParamSpec('max_bag_size', 'split the bag past this many bytes (0: never)', 0, 1e15,
+              read_only=True, kind='integer'),
+    ParamSpec('max_bag_duration', 'split the bag past this many seconds (0: never)', 0.0, 1e9,
+              read_only=True),
+]
+
+
+class RecorderConfig:
+    """The recorder's validated parameters."""
+
+    def __init__(self, values: dict[str, Any]) -> None:
+        self.output = str(values['output'])
+        if not self.output:
+            raise ParameterError('output must name the bag directory to create '
+                                 '(-p output:=/path/to/bag)')
+        self.topics = [t for t in values['topics'] if t]
+        try:
+            self.regex = re.compile(values['regex']) if values['regex'] else None
+            self.exclude = re.compile(values['exclude']) if values['exclude'] else None
+        except re.error as exc:
+            raise ParameterError(f'regex/exclude is not a regular expression: {exc}') from None
+        self.compression = str(values['compression'])
+        self.max_bag_size = int(values['max_bag_size'])
+        self.max_bag_duration = float(values['max_bag_duration'])
+
+    def wants(self, topic: str, fqn_topics: set[str]) -> bool:
+        if self.exclude is not None and self.exclude.search(topic):
+            return False
+        if not self.topics and self.regex is None:
+            return True
+        return topic in fqn_topics or bool(self.regex and self.regex.search(topic))
+
+
+def _message_class(type_name: str) -> Any:
+    package, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+def _qos_yaml(infos: list[Any]) -> str:
+    """Render the publishers' offered QoS as rosbag2 (metadata v9) writes it."""
+    profiles = []
+    for info in infos:
+        q = info.qos_profile
+        profiles.append({
+            'history': q.history.name.lower(), 'depth': q.depth,
+            'reliability': q.reliability.name.lower(), 'durability': q.durability.name.lower(),
+            'deadline': {'sec': q.deadline.nanoseconds // 10**9,
+                         'nsec': q.deadline.nanoseconds % 10**9},
+            'lifespan': {'sec': q.lifespan.nanoseconds // 10**9,
+                         'nsec': q.lifespan.nanoseconds % 10**9},
+            'liveliness': q.liveliness.name.lower(),
+            'liveliness_lease_duration': {
+                'sec': q.liveliness_lease_duration.nanoseconds // 10**9,
+                'nsec': q.liveliness_lease_duration.nanoseconds % 10**9},
+            'avoid_ros_namespace_conventions': q.avoid_ros_namespace_conventions})
+    return yaml.safe_dump(profiles, sort_keys=False) if profiles else ''
+
+
+def matched_qos(infos: list[Any]) -> QoSProfile:
+    """Return a reader QoS every publisher can serve: reliable / transient-local only if
+    all offer it, KEEP_ALL always."""
+    reliable = bool(infos) and all(
+        i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+    transient = bool(infos) and all(
+        i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+
+
+class Recorder(Node):
+    """Subscribes raw and writes; the bag format lives in :mod:`irst_ros.bag`."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder', namespace='/irst')
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig, self._configure)
+        cfg = self._cfg
+        ns = self.get_namespace().rstrip('/')
+        self._wanted = {t if t.startswith('/') else f'{ns}/{t}' for t in cfg.topics}
+        try:
+            self._bag = BagWriter(cfg.output, compression=cfg.compression,
+                                  max_size=cfg.max_bag_size,
+                                  max_duration=cfg.max_bag_duration)
+        except BagError as exc:
+            raise ParameterError(str(exc)) from None
+        self._subs: dict[str, Any] = {}
+        self._errors = 0
+        self._diag_pub = self.create_publisher(
+            diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        # Wall time: discovery and flushing must go on while simulated time stands.
+        self.create_timer(0.2, self._discover, clock=self._steady)
+        self.create_timer(1.0, self._heartbeat, clock=self._steady)
+        self._discover()
+        self.get_logger().info(f'recording to {cfg.output}')
+
+    def _configure(self, cfg: RecorderConfig) -> None:
+        self._cfg = cfg
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or not types or not self._cfg.wants(topic, self._wanted):
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            type_name = types[0]
+            try:
+                msg_class = _message_class(type_name)
+                self._bag.add_topic(topic, type_name, _qos_yaml(infos))
+            except (BagError, ImportError, AttributeError, ValueError) as exc:
+                self._errors += 1
+                self.get_logger().warning(f'cannot record {topic} ({type_name}): {exc}')
+                self._subs[topic] = None
+                continue
+            self._subs[topic] = self.create_subscription(
+                msg_class, topic, self._writer_for(topic), matched_qos(infos), raw=True)
+
+    def _writer_for(self, topic: str):  # type: ignore[no-untyped-def]
+        def callback(data: bytes) -> None:
+            try:
+                self._bag.write(topic, data, self.get_clock().now().nanoseconds)
+            except (BagError, OSError) as exc:
+                self._errors += 1
+                self.get_logger().error(f'writing {topic} failed: {exc}',
+                                        throttle_duration_sec=1.0)
+        return callback
+
+    def _heartbeat(self) -> None:
+        try:
+            self._bag.flush()
+        except OSError as exc:
+            self._errors += 1
+            self.get_logger().error(f'flushing the bag failed: {exc}', throttle_duration_sec=5.0)
+        counts = {t.name: t.message_count for t in self._bag.topics.values()}
+        self._diag_pub.publish(diagnostics.array(
+            self.get_clock().now().to_msg(),
+            diagnostics.status(self.get_fully_qualified_name(),
+                               diagnostics.ERROR if self._errors else diagnostics.OK,
+                               f'{self._errors} errors' if self._errors else 'recording',
+                               {'output': self._cfg.output, 'topics': len(counts),
+                                'messages': sum(counts.values()), 'errors': self._errors})))
+
+    def destroy_node(self) -> None:
+        """Close the bag (summary and metadata) before the node goes."""
+        self._bag.close()
+        super().destroy_node()
+
+
+main = main_for(Recorder, 'recorder')
+
+if __name__ == '__main__':
+    main()

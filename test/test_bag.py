@@ -1,0 +1,179 @@
+"""Bags: written by irst_ros, read back with independent readers (rosbags, mcap)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from irst_ros.bag.errors import BagError
+from irst_ros.bag.reader import info, iter_raw, read_joint_states
+from irst_ros.bag.recover import recover
+from irst_ros.bag.writer import BagWriter
+from irst_ros.procs import ros_env
+
+from rosutil import fresh_domain_id
+
+REPO = Path(__file__).resolve().parent.parent
+JS = '/irst/joint_states'
+
+
+def joint_state(k: int) -> JointState:
+    m = JointState(name=['azimuth', 'pitch', 'roll'], position=[0.1 * k, 0.2, -0.3],
+                   velocity=[6.28, -0.01 * k, 0.5], effort=[1.0, 2.0, float(k)])
+    m.header.stamp.sec, m.header.stamp.nanosec = k // 1000, (k % 1000) * 1_000_000
+    return m
+
+
+def write_bag(path: Path, n: int = 500, **kwargs) -> None:
+    with BagWriter(path, **kwargs) as bag:
+        bag.add_topic(JS, 'sensor_msgs/msg/JointState', '')
+        bag.add_topic('/irst/pitch/torque_cmd', 'std_msgs/msg/Float64', '')
+        for k in range(n):
+            bag.write(JS, serialize_message(joint_state(k)), k * 1_000_000)
+            bag.write('/irst/pitch/torque_cmd', serialize_message(Float64(data=k * 0.5)),
+                      k * 1_000_000 + 1)
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4', 'none'])
+def test_round_trip_with_rosbags_and_mcap(tmp_path, compression):
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    path = tmp_path / 'bag'
+    write_bag(path, compression=compression)
+    assert dict((n, c) for n, _, c in info(path).topics) == {JS: 500,
+                                                             '/irst/pitch/torque_cmd': 500}
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(path) as reader:
+        assert reader.message_count == 1000
+        got = [store.deserialize_cdr(raw, c.msgtype) for c, _, raw in reader.messages()
+               if c.topic == JS]
+    assert [list(m.position) for m in got] == [joint_state(k).position.tolist() for k in
+                                               range(500)]
+    decoded = [m.ros_msg for m in read_ros2_messages(str(path / 'bag_0.mcap'), topics=[JS])]
+    assert [list(m.effort) for m in decoded] == [joint_state(k).effort.tolist() for k in
+                                                 range(500)]
+    ours = read_joint_states(path)
+    np.testing.assert_array_equal(ours['effort'][:, 2], np.arange(500.0))
+    np.testing.assert_allclose(ours['t'], np.arange(500) * 1e-3)
+
+
+def test_splitting_by_size_gives_files_every_reader_follows(tmp_path):
+    from rosbags.rosbag2 import Reader
+    path = tmp_path / 'bag'
+    write_bag(path, n=3000, max_size=20_000, chunk_size=4096)
+    assert len(info(path).files) > 1
+    with Reader(path) as reader:
+        assert sum(1 for c, _, _ in reader.messages() if c.topic == JS) == 3000
+    assert len(read_joint_states(path)['t']) == 3000
+
+
+def test_a_bag_is_never_overwritten_and_bad_paths_are_named(tmp_path):
+    path = tmp_path / 'bag'
+    write_bag(path, n=3)
+    with pytest.raises(BagError, match='never overwritten'):
+        BagWriter(path)
+    with pytest.raises(BagError, match='no such directory'):
+        info(tmp_path / 'nothing')
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BagError, match='no metadata.yaml'):
+        info(tmp_path / 'empty')
+    with pytest.raises(BagError, match='compression must be one of'):
+        BagWriter(tmp_path / 'b2', compression='gzip')
+
+
+def test_recover_after_a_crash_keeps_everything_flushed(tmp_path):
+    path = tmp_path / 'bag'
+    bag = BagWriter(path, flush_period=1e9)
+    bag.add_topic(JS, 'sensor_msgs/msg/JointState', '')
+    for k in range(400):
+        bag.write(JS, serialize_message(joint_state(k)), k * 1_000_000)
+    bag.flush()
+    for k in range(400, 450):   # written after the last flush: may be lost
+        bag.write(JS, serialize_message(joint_state(k)), k * 1_000_000)
+    # A crash: no summary, a torn tail.
+    mcap = path / 'bag_0.mcap'
+    bag._stream.flush()
+    with open(mcap, 'ab') as f:
+        f.write(b'\x05\x99torn record')
+    with pytest.raises(BagError, match='damaged'):
+        list(iter_raw(path))
+    kept, _ = recover(path)
+    assert 400 <= kept <= 450
+    assert np.all(np.diff(read_joint_states(path)['t']) > 0)
+    assert dict((n, c) for n, _, c in info(path).topics)[JS] == kept
+
+
+def test_cli_gives_one_line_for_a_path_that_is_not_a_bag(tmp_path):
+    for cmd in (['bag', 'info', str(tmp_path / 'x')], ['bag', 'recover', str(tmp_path)],
+                ['bag', 'export', str(tmp_path), str(tmp_path / 'o.npz')]):
+        done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', *cmd], cwd=REPO,
+                              capture_output=True, text=True, timeout=60)
+        assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+        assert 'Traceback' not in done.stderr
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_lockstep_run_records_every_state_once(tmp_path):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    out = tmp_path / 'run'
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
+                           '2.0', '--output', str(out)], cwd=REPO, capture_output=True,
+                          text=True, timeout=300, env=ros_env(fresh_domain_id()))
+    assert done.returncode == 0, done.stderr
+    bag = read_joint_states(out / 'bag')
+    assert len(bag['t']) == 2001
+    assert np.all(np.round(np.diff(bag['t']) * 1e9) == 1_000_000)   # none missing or repeated
+    with np.load(out / 'run.npz') as seen:   # what the runner received, deserialized by rclpy
+        np.testing.assert_array_equal(bag['x'], seen['x'])
+        np.testing.assert_array_equal(bag['effort'], seen['effort'])
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(out / 'bag') as reader:
+        torques = [store.deserialize_cdr(raw, c.msgtype).data for c, _, raw in
+                   reader.messages() if c.topic == '/irst/pitch/torque_cmd']
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts[JS] == 2001
+    # Each torque answered one state: effort of state k+1 = command sent for state k.
+    np.testing.assert_array_equal(np.array(torques[:2000]), bag['effort'][1:, 1])
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
+    out = tmp_path / 'run'
+    proc = subprocess.Popen([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
+                             '60', '--output', str(out)], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ros_env(fresh_domain_id()),
+                            start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not (out / 'processes.json').exists():
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.1)
+    time.sleep(0.5)
+    pids = json.loads((out / 'processes.json').read_text())
+    time.sleep(8.0)
+    os.kill(pids['recorder'], signal.SIGKILL)
+    killed_at = time.monotonic()
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 3 and 'recorder' in stderr
+    with np.load(out / 'run.npz') as seen:
+        n_seen, t_seen = len(seen['t']), seen['t']
+    kept, _ = recover(out / 'bag')
+    bag = read_joint_states(out / 'bag')
+    # The runner stopped the stack right after the recorder died; states per wall second:
+    rate = n_seen / (killed_at - (killed_at - 8.5))
+    assert len(bag['t']) >= n_seen - 1.5 * rate
+    np.testing.assert_array_equal(bag['t'], t_seen[:len(bag['t'])])
