@@ -13,6 +13,7 @@ EXECUTABLES = {
     'disturbance': 'irst_ros.nodes.disturbance:main',
     'stability_monitor': 'irst_ros.nodes.stability_monitor:main',
     'recorder': 'irst_ros.nodes.recorder:main',
+    'replay': 'irst_ros.nodes.replay:main',
 }
 
 setup(

@@ -81,6 +81,18 @@
     max_bag_size: 0         # bytes; 0 never splits
     max_bag_duration: 0.0   # s; 0 never splits
 
+/**/replay:
+  ros__parameters:
+    bag: ''                 # bag directory to replay
+    rate: 1.0               # speed factor
+    loop: false
+    start_offset: 0.0       # s of bag time to skip
+    duration: 0.0           # s of bag time to play; 0 plays to the end
+    topics: ['']            # empty: every topic
+    remap: ['']             # 'from:=to' entries
+    publish_clock: true     # /clock follows the bag (a recorded /clock is not replayed)
+    wait_for_subscribers: 0 # start once every replayed topic has this many readers
+
 /**/disturbance:
   ros__parameters:
     enabled: true

@@ -25,6 +25,7 @@ NODE_MODULES = {
     'disturbance': 'irst_ros.nodes.disturbance',
     'stability_monitor': 'irst_ros.nodes.stability_monitor',
     'recorder': 'irst_ros.nodes.recorder',
+    'replay': 'irst_ros.nodes.replay',
 }
 
 

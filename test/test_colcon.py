@@ -13,7 +13,7 @@ import pytest
 from irst_ros.procs import ros_env
 
 REPO = Path(__file__).resolve().parent.parent
-EXECUTABLES = ['plant', 'controller', 'disturbance', 'stability_monitor', 'recorder']
+EXECUTABLES = ['plant', 'controller', 'disturbance', 'stability_monitor', 'recorder', 'replay']
 
 
 def _tracked_files() -> list[str]:

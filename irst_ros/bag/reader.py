@@ -26,6 +26,7 @@ class BagInfo:
     topics: tuple[tuple[str, str, int], ...]   # (name, type, count)
     size: int
     compression: str
+    offered_qos: dict[str, str]   # topic -> offered_qos_profiles (rosbag2 YAML)
 
 
 def info(path: str | Path) -> BagInfo:
@@ -49,11 +50,13 @@ def info(path: str | Path) -> BagInfo:
                         int(t['message_count'])) for t in doc['topics_with_message_count'])
         files = tuple(doc['relative_file_paths'])
         size = sum((path / f).stat().st_size for f in files if (path / f).exists())
+        qos = {t['topic_metadata']['name']: str(t['topic_metadata'].get(
+            'offered_qos_profiles', '')) for t in doc['topics_with_message_count']}
         return BagInfo(path, doc['storage_identifier'], files,
                        int(doc['starting_time']['nanoseconds_since_epoch']),
                        int(doc['duration']['nanoseconds']), int(doc['message_count']), topics,
                        size, str((doc.get('custom_data') or {}).get('mcap_chunk_compression',
-                                                                     '')))
+                                                                     '')), qos)
     except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
         raise BagError(f'{meta} is not rosbag2 metadata: {exc}') from None
 

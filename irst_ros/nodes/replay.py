@@ -1,0 +1,178 @@
+"""Replay node: publishes a bag's serialized messages back, on the bag's own timing.
+
+Parameters: ``bag`` (directory), ``rate`` (time factor), ``loop``, ``start_offset`` and
+``duration`` (s of bag time), ``topics`` (empty: all), ``remap`` (``from:=to`` entries),
+``publish_clock`` (``/clock`` follows the bag's time; a recorded ``/clock`` is then not
+replayed). Each topic is published with the QoS recorded in the bag's metadata.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from typing import Any
+
+import yaml
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from irst_ros.bag.errors import BagError
+from irst_ros.bag.reader import info, iter_raw
+from irst_ros.errors import ParameterError
+from irst_ros.ros import qos
+from irst_ros.ros.params import ParameterGuard, ParamSpec
+from irst_ros.ros.runtime import NodeFinished, main_for
+
+REPLAY_SPECS = [
+    ParamSpec('bag', 'bag directory to replay', read_only=True, kind='string'),
+    ParamSpec('rate', 'playback speed factor (2: twice as fast)', 1e-3, 1e3, read_only=True),
+    ParamSpec('loop', 'start again at the end', read_only=True, kind='bool'),
+    ParamSpec('start_offset', 'bag seconds to skip at the start', 0.0, 1e9, read_only=True),
+    ParamSpec('duration', 'bag seconds to play (0: to the end)', 0.0, 1e9, read_only=True),
+    ParamSpec('topics', 'topics to replay (empty: all)', read_only=True, kind='string_array'),
+    ParamSpec('remap', "topic remappings 'from:=to'", read_only=True, kind='string_array'),
+    ParamSpec('publish_clock', 'publish /clock from the bag time', read_only=True, kind='bool'),
+    ParamSpec('wait_for_subscribers', 'start once every replayed topic has this many readers',
+              0, 1000, read_only=True, kind='integer'),
+]
+
+TICK_S = 5e-4
+REPLAY_DEPTH = 1000
+
+
+def recorded_qos(profiles: str) -> QoSProfile:
+    """Return the QoS a topic was offered with, from metadata's offered_qos_profiles."""
+    try:
+        first = (yaml.safe_load(profiles) or [{}])[0]
+    except (yaml.YAMLError, IndexError, TypeError):
+        first = {}
+    reliable = str(first.get('reliability', 'reliable')).lower() in ('reliable', '1')
+    transient = str(first.get('durability', 'volatile')).lower() in ('transient_local', '1')
+    # Reliability and durability as recorded; a deep history so that playing faster
+    # than readers acknowledge loses nothing (a late joiner may get up to REPLAY_DEPTH).
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST,
+                      depth=max(int(first.get('depth', 1) or 1), REPLAY_DEPTH),
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if transient
+                      else DurabilityPolicy.VOLATILE)
+
+
+class ReplayConfig:
+    """The replay node's validated parameters."""
+
+    def __init__(self, values: dict[str, Any]) -> None:
+        self.bag = str(values['bag'])
+        if not self.bag:
+            raise ParameterError('bag must name a bag directory (-p bag:=/path/to/bag)')
+        try:
+            self.info = info(self.bag)
+        except BagError as exc:
+            raise ParameterError(str(exc)) from None
+        self.rate = float(values['rate'])
+        self.loop = bool(values['loop'])
+        self.start_offset = float(values['start_offset'])
+        self.duration = float(values['duration'])
+        self.topics = {t for t in values['topics'] if t}
+        self.remap: dict[str, str] = {}
+        for item in values['remap']:
+            if not item:
+                continue
+            src, sep, dst = item.partition(':=')
+            if not sep or not src or not dst:
+                raise ParameterError(f"remap entries are 'from:=to', got {item!r}")
+            self.remap[src] = dst
+        self.publish_clock = bool(values['publish_clock'])
+        self.wait_for_subscribers = int(values['wait_for_subscribers'])
+
+
+class Replay(Node):
+    """Publishes due messages on a wall-clock tick; the bag reading is :mod:`irst_ros.bag`."""
+
+    def __init__(self) -> None:
+        super().__init__('replay', namespace='/irst')
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._guard = ParameterGuard(self, REPLAY_SPECS, ReplayConfig, self._configure)
+        cfg = self._cfg
+        self._pubs: dict[str, Any] = {}
+        for name, msgtype, _ in cfg.info.topics:
+            if cfg.topics and name not in cfg.topics:
+                continue
+            if name == '/clock' and cfg.publish_clock:
+                continue
+            package, kind, cls = msgtype.split('/')
+            msg_class = getattr(importlib.import_module(f'{package}.{kind}'), cls)
+            self._pubs[name] = self.create_publisher(
+                msg_class, cfg.remap.get(name, name),
+                recorded_qos(cfg.info.offered_qos.get(name, '')))
+        self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
+                           if cfg.publish_clock else None)
+        self._messages = self._load()
+        if not self._messages:
+            raise ParameterError(f'{cfg.bag} has nothing to replay in the chosen window')
+        self._published = 0
+        self._done = False
+        self._playing = False
+        self.create_timer(TICK_S, self._tick, clock=self._steady)
+        span = (self._messages[-1][0] - self._messages[0][0]) * 1e-9
+        self.get_logger().info(f'replaying {len(self._messages)} messages ({span:.3f} s of bag '
+                               f'time) at rate {cfg.rate:g}')
+
+    def _configure(self, cfg: ReplayConfig) -> None:
+        self._cfg = cfg
+
+    def _load(self) -> list[tuple[int, str, bytes]]:
+        cfg = self._cfg
+        start = cfg.info.start_ns + int(cfg.start_offset * 1e9)
+        end = start + int(cfg.duration * 1e9) if cfg.duration > 0 else None
+        out = [(log, topic, data)
+               for topic, _, data, log in iter_raw(cfg.bag, set(self._pubs))
+               if log >= start and (end is None or log <= end)]
+        out.sort(key=lambda m: m[0])
+        return out
+
+    def _restart(self) -> None:
+        self._index = 0
+        self._t0_bag = self._messages[0][0]
+        self._t0_wall = time.monotonic()  # playback pacing only; not node time
+
+    def _tick(self) -> None:
+        cfg = self._cfg
+        if not self._playing:
+            if any(p.get_subscription_count() < cfg.wait_for_subscribers
+                   for p in self._pubs.values()):
+                return
+            self._playing = True
+            self._restart()
+        now_bag = self._t0_bag + int((time.monotonic() - self._t0_wall) * cfg.rate * 1e9)
+        msgs = self._messages
+        while self._index < len(msgs) and msgs[self._index][0] <= now_bag:
+            log, topic, data = msgs[self._index]
+            if self._clock_pub is not None:
+                self._clock_pub.publish(ClockMsg(clock=_time(log)))
+            self._pubs[topic].publish(data)
+            self._index += 1
+            self._published += 1
+        if self._index >= len(msgs) and not self._done:
+            if cfg.loop:
+                self._restart()
+            else:
+                self._done = True
+                self.get_logger().info(f'replay done: {self._published} messages')
+                self.create_timer(0.5, self._exit, clock=self._steady)
+
+    def _exit(self) -> None:
+        raise NodeFinished
+
+
+def _time(ns: int) -> Any:
+    from builtin_interfaces.msg import Time
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+main = main_for(Replay, 'replay')
+
+if __name__ == '__main__':
+    main()
