@@ -144,6 +144,14 @@ def cmd_bag_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Metrics and plots of a bag, beside the monitor's predictions recorded in it."""
+    from irst_ros.analysis.bag_report import analyze
+    report = analyze(args.path, args.output, args.torque_limit)
+    print(f'report: {report}')
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='irst', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True)
@@ -175,6 +183,12 @@ def build_parser() -> argparse.ArgumentParser:
     b_exp.add_argument('output', help='a .npz or .csv file')
     b_exp.add_argument('--topic', default='/irst/joint_states')
     b_exp.set_defaults(func=cmd_bag_export)
+    an = sub.add_parser('analyze', help='metrics, plots and a report from a bag')
+    an.add_argument('path', help='bag directory')
+    an.add_argument('--output', default=None, help='report directory (default <bag>_analysis)')
+    an.add_argument('--torque-limit', type=float, default=None,
+                    help='motor limit (N*m) for the saturation share (default: config)')
+    an.set_defaults(func=cmd_analyze)
     ls = sub.add_parser('scenarios', help='list the scenarios')
     ls.set_defaults(func=cmd_scenarios)
     return parser

@@ -177,3 +177,38 @@ def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
     rate = n_seen / (killed_at - (killed_at - 8.5))
     assert len(bag['t']) >= n_seen - 1.5 * rate
     np.testing.assert_array_equal(bag['t'], t_seen[:len(bag['t'])])
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path):
+    from conftest import default_gimbal
+    out = tmp_path / 'run'
+    env = ros_env(fresh_domain_id())
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
+                           '10.0', '--output', str(out)], cwd=REPO, capture_output=True,
+                          text=True, timeout=400, env=env)
+    assert done.returncode == 0, done.stderr
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(out / 'bag'),
+                           '--output', str(tmp_path / 'analysis')], cwd=REPO,
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    m = json.loads((tmp_path / 'analysis' / 'metrics.json').read_text())
+    p = default_gimbal()
+    assert m['pitch_envelope_rate'] == pytest.approx(-(p.c2 - 0.5 * p.c2) / (2 * p.pitch_inertia),
+                                                     rel=0.05)
+    assert m['roll_envelope_rate'] == pytest.approx(-(p.c3 - 0.5 * p.c3) / (2 * p.I1C), rel=0.05)
+    assert float(m['predicted_rate.pitch']) == pytest.approx(m['pitch_envelope_rate'], rel=0.05)
+    assert (tmp_path / 'analysis' / 'states.png').stat().st_size > 1000
+    assert (tmp_path / 'analysis' / 'eigenvalues.png').stat().st_size > 1000
+    assert 'Measured beside predicted' in (tmp_path / 'analysis' / 'report.md').read_text()
+
+
+def test_analyze_a_corrupt_bag_gives_one_line(tmp_path):
+    path = tmp_path / 'bag'
+    write_bag(path, n=50)
+    (path / 'bag_0.mcap').write_bytes(b'\x89MCAP0\r\n' + b'\x00garbage' * 10)
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(path)],
+                          cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert 'damaged' in done.stderr and 'recover' in done.stderr

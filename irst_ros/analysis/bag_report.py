@@ -1,0 +1,105 @@
+"""``irst analyze``: a report from a bag alone (states, torques, the monitor's view)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from irst_ros.analysis.report import metrics, plot_eigenvalues, plot_run
+from irst_ros.bag.errors import BagError
+from irst_ros.bag.reader import decode_joint_state, info, iter_raw
+
+NS = '/irst'
+
+
+def _progress(done: int, total: int, state: dict[str, int]) -> None:
+    pct = int(100 * done / max(total, 1))
+    if pct >= state['next']:
+        bar = '#' * (pct // 5)
+        print(f'\r  reading [{bar:<20}] {pct:3d}%', end='' if pct < 100 else '\n',
+              file=sys.stderr, flush=True)
+        state['next'] = pct + 5
+
+
+def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Return the record arrays (as ``run.npz`` holds them) and the monitor's last status."""
+    from rclpy.serialization import deserialize_message
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Float64, Float64MultiArray
+    bag = info(path)
+    total = bag.message_count
+    tick = {'next': 0}
+    t, x, effort, eig, eig_index = [], [], [], [], []
+    commands: dict[str, list[float]] = {}
+    monitor: dict[str, Any] = {}
+    show = total > 50_000
+    for i, (topic, _type, data, _) in enumerate(iter_raw(path)):
+        if show and i % 5000 == 0:
+            _progress(i, total, tick)
+        if topic == f'{NS}/joint_states':
+            stamp, q, qd, e = decode_joint_state(data)
+            t.append(stamp * 1e-9)
+            x.append([*q[:3], *qd[:3]])
+            effort.append(list(e[:3]))
+        elif topic == f'{NS}/stability/eigenvalues':
+            eig.append(list(deserialize_message(data, Float64MultiArray).data))
+            eig_index.append(len(t))
+        elif topic.endswith('/torque_cmd'):
+            commands.setdefault(topic, []).append(deserialize_message(data, Float64).data)
+        elif topic == '/diagnostics':
+            for s in deserialize_message(data, DiagnosticArray).status:
+                if s.name.endswith('/stability_monitor') and s.values:
+                    monitor = {kv.key: kv.value for kv in s.values}
+                    monitor['message'] = s.message
+    if show:
+        _progress(total, total, tick)
+    if not t:
+        raise BagError(f'{path} holds no {NS}/joint_states: nothing to analyse')
+    n = max((len(e) for e in eig), default=0)
+    rec = {'t': np.array(t), 'x': np.array(x), 'effort': np.array(effort),
+           'eigenvalues': np.array([e + [np.nan] * (n - len(e)) for e in eig]).reshape(-1, n),
+           'eigenvalues_state_index': np.array(eig_index, dtype=int)}
+    for topic, values in commands.items():
+        axis = topic.split('/')[-2]
+        monitor[f'saturation_share.{axis}'] = float(np.mean(np.abs(values) >= torque_limit))
+    return rec, monitor
+
+
+def analyze(path: str | Path, output: str | Path | None = None,
+            torque_limit: float | None = None) -> Path:
+    """Write ``report.md`` and PNGs for the bag at ``path``; return the report's path.
+
+    ``torque_limit`` (N m) defaults to the one in ``config/gimbal.yaml``.
+    """
+    if torque_limit is None:
+        from irst_ros.config import defaults_file, parameters_for
+        torque_limit = float(parameters_for([defaults_file()], '/irst/plant')['torque_limit'])
+    path = Path(path)
+    out = Path(output) if output else path.parent / f'{path.name}_analysis'
+    out.mkdir(parents=True, exist_ok=True)
+    rec, monitor = read_bag(path, torque_limit)
+    m = metrics(rec, None)
+    plot_run(rec, f'{path.name}', out / 'states.png')
+    eig_png = plot_eigenvalues(rec, monitor.get('paper_eq33_eigenvalues'), out / 'eigenvalues.png')
+    lines = [f'# Analysis of {path}', '', f'{len(rec["t"])} states over '
+             f'{m["duration_s"]:.3f} s of simulated time.', '', '![states](states.png)', '']
+    if eig_png is not None:
+        lines += ['![eigenvalues](eigenvalues.png)', '']
+    lines += ['| metric | value |', '|---|---|']
+    lines += [f'| {k} | {v:.5g} |' for k, v in m.items()]
+    if monitor:
+        lines += ['', '## Measured beside predicted', '', '| axis | measured rate (1/s) | '
+                  'predicted by the monitor (1/s) |', '|---|---|---|']
+        for axis in ('pitch', 'roll'):
+            lines.append(f'| {axis} | {m[f"{axis}_envelope_rate"]:.5g} | '
+                         f'{monitor.get(f"predicted_rate.{axis}", "n/a")} |')
+        lines += ['', '| monitor (last report in the bag) | value |', '|---|---|']
+        lines += [f'| {k} | {v} |' for k, v in monitor.items()]
+    report = out / 'report.md'
+    report.write_text('\n'.join(lines) + '\n')
+    (out / 'metrics.json').write_text(__import__('json').dumps(
+        {**m, **{k: v for k, v in monitor.items()}}, indent=1, default=str))
+    return report
