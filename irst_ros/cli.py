@@ -44,11 +44,55 @@ def _split_overrides(items: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[str, ...],
+             overrides: dict[str, dict[str, Any]]) -> list[Any]:
+    """Run every run of ``scenario`` into ``out`` (``run<i>/`` when it has several)."""
+    from irst_ros.runner import run_scenario
+    results = []
+    for i, run in enumerate(scenario.runs):
+        label = ', '.join(f'{k} = {v:g}' for k, v in run.items())
+        if label:
+            print(f'run {i + 1}/{len(scenario.runs)}: {label}')
+        directory = out / f'run{i + 1}' if len(scenario.runs) > 1 else out
+        results.append(run_scenario(scenario, directory, domain_id=domain, mode=mode,
+                                    leave_out=leave_out, overrides=overrides, run=run))
+        r = results[-1]
+        print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
+              f'(real-time factor {r.real_time_factor:.2f})')
+    return results
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    """Run the paper's scenarios and write one report comparing each figure with the paper."""
+    from irst_ros.analysis.paper import PAPER_SCENARIOS, write_paper_report
+    from irst_ros.config import defaults_file, parameters_for
+    from irst_ros.core.params import GimbalParams
+    from irst_ros.core.plant_config import period_ns
+    from irst_ros.scenario import Scenario
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    domain = args.domain_id if args.domain_id is not None else pick_domain_id()
+    overrides: dict[str, dict[str, Any]] = {}
+    if args.duration is not None:
+        overrides['plant'] = {'stop_after': args.duration}
+    results = {}
+    for name in PAPER_SCENARIOS:
+        scenario = Scenario.load(name)
+        print(f'{name}: {scenario.description}')
+        results[name] = _run_all(scenario, out / 'runs' / name, domain, 'lockstep', (),
+                                 overrides)
+    values = parameters_for([defaults_file()], '/irst/plant')
+    gimbal = GimbalParams.from_mapping({k: v for k, v in values.items()
+                                        if k.startswith('gimbal.')})
+    report = write_paper_report(out, results, gimbal, period_ns(values['rate_hz']) * 1e-9)
+    print(f'report: {report}')
+    return 0
+
+
 def cmd_up(args: argparse.Namespace) -> int:
     """Run a scenario end to end: every node its own process; a record and a report."""
     from irst_ros.analysis.report import write_report
     from irst_ros.config import parameters_for
-    from irst_ros.runner import run_scenario
     from irst_ros.scenario import Scenario
 
     scenario = Scenario.load(args.scenario)
@@ -63,18 +107,7 @@ def cmd_up(args: argparse.Namespace) -> int:
     print(f'irst up {scenario.name}: {scenario.description}')
     print(f'  {args.mode}, ROS_DOMAIN_ID={domain} (localhost only), nodes: '
           f'{", ".join(n for n in scenario.nodes if n not in args.leave_out)}; output {out}')
-    results = []
-    for i, run in enumerate(scenario.runs):
-        label = ', '.join(f'{k} = {v:g}' for k, v in run.items())
-        if label:
-            print(f'run {i + 1}/{len(scenario.runs)}: {label}')
-        directory = out / f'run{i + 1}' if len(scenario.runs) > 1 else out
-        results.append(run_scenario(scenario, directory, domain_id=domain, mode=args.mode,
-                                    leave_out=tuple(args.leave_out), overrides=overrides,
-                                    run=run))
-        r = results[-1]
-        print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
-              f'(real-time factor {r.real_time_factor:.2f})')
+    results = _run_all(scenario, out, domain, args.mode, tuple(args.leave_out), overrides)
     values = parameters_for([scenario.path], '/irst/azimuth_controller')
     setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
     report = write_report(out, scenario, results, setpoint)
@@ -183,6 +216,12 @@ def build_parser() -> argparse.ArgumentParser:
     b_exp.add_argument('output', help='a .npz or .csv file')
     b_exp.add_argument('--topic', default='/irst/joint_states')
     b_exp.set_defaults(func=cmd_bag_export)
+    pp = sub.add_parser('paper', help="reproduce the paper's figures 2-7 and eigenvalues")
+    pp.add_argument('--output', default='runs/paper', help='report directory (default runs/paper)')
+    pp.add_argument('--duration', type=float, default=None,
+                    help="simulated seconds of every run (default: each scenario's)")
+    pp.add_argument('--domain-id', type=int, default=None)
+    pp.set_defaults(func=cmd_paper)
     an = sub.add_parser('analyze', help='metrics, plots and a report from a bag')
     an.add_argument('path', help='bag directory')
     an.add_argument('--output', default=None, help='report directory (default <bag>_analysis)')
