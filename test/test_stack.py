@@ -155,3 +155,19 @@ def test_the_launch_file_names_only_what_exists():
     default = re.search(r"DeclareLaunchArgument\('scenario', default_value='(\w+)'", text)
     assert default and (REPO / 'config' / 'scenarios' / f'{default.group(1)}.yaml').is_file()
     assert "'config', 'scenarios'" in text
+
+
+def test_paper_reproduction_writes_figures_and_eigenvalue_tables(tmp_path):
+    out = tmp_path / 'paper'
+    done = irst('paper', '--duration', '1.0', '--output', str(out), timeout=600)
+    assert done.returncode == 0, done.stderr
+    text = (out / 'paper.md').read_text()
+    for png in ('fig2_3.png', 'case1.png', 'case2.png', 'case3.png'):
+        assert (out / png).stat().st_size > 1000 and f'({png})' in text
+    # fig 2-3's claim is checked on the runs, and holds even in 1 s.
+    assert 'This agrees with the paper.' in text
+    # A 1 s run is too short for an envelope rate: the report says so, it does not pretend.
+    assert text.count('too short to measure a rate') == 3
+    # DESIGN §2's eigenvalues at rest, and erratum 7 at the spin.
+    assert '+0.0000+2.5000j' in text and '-0.1250+2.4969j' in text and '+0.2500+4.4651j' in text
+    assert 'erratum 7' in text and 'erratum 5' in text

@@ -115,7 +115,7 @@ def write_paper_report(out: Path, results: dict[str, list[Any]], p: GimbalParams
         if case == 'I':
             lines[-1] += (' The Lyapunov equation has no unique solution for this loop '
                           '(eigenvalues on the imaginary axis), so no P certifies it; the '
-                          'paper\'s section 3.2 mixes two statements here (erratum 6).')
+                          "paper's section 3.2 mixes two statements here (erratum 6).")
         if case == 'III':
             lines[-1] += (' Its figs 6 and 7 tell apart "positive" and "negative imaginary '
                           'part" cases, but complex eigenvalues come in conjugate pairs: the '
