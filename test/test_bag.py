@@ -79,6 +79,28 @@ def test_splitting_by_size_gives_files_every_reader_follows(tmp_path):
     assert len(read_joint_states(path)['t']) == 3000
 
 
+def test_splitting_by_duration(tmp_path):
+    path = tmp_path / 'bag'
+    write_bag(path, n=1000, max_duration=0.25)   # 1 s of messages
+    files = info(path).files
+    assert len(files) == 4, files
+    assert len(read_joint_states(path)['t']) == 1000
+
+
+def test_export_to_csv_and_npz(tmp_path):
+    path = tmp_path / 'bag'
+    write_bag(path, n=20)
+    for name in ('out.csv', 'out.npz'):
+        done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'bag', 'export', str(path),
+                               str(tmp_path / name)], cwd=REPO, capture_output=True, text=True,
+                              timeout=60)
+        assert done.returncode == 0, done.stderr
+    table = np.loadtxt(tmp_path / 'out.csv', delimiter=',', skiprows=1)
+    assert table.shape == (20, 10) and table[5, 9] == 5.0 and table[5, 1] == pytest.approx(0.5)
+    with np.load(tmp_path / 'out.npz') as data:
+        np.testing.assert_array_equal(data['x'], table[:, 1:7])
+
+
 def test_a_bag_is_never_overwritten_and_bad_paths_are_named(tmp_path):
     path = tmp_path / 'bag'
     write_bag(path, n=3)
@@ -199,6 +221,7 @@ def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path):
                                                      rel=0.05)
     assert m['roll_envelope_rate'] == pytest.approx(-(p.c3 - 0.5 * p.c3) / (2 * p.I1C), rel=0.05)
     assert float(m['predicted_rate.pitch']) == pytest.approx(m['pitch_envelope_rate'], rel=0.05)
+    assert 'azimuth_settling_1pct_s' not in m   # case2 holds no azimuth rate (no rate_pi)
     assert (tmp_path / 'analysis' / 'states.png').stat().st_size > 1000
     assert (tmp_path / 'analysis' / 'eigenvalues.png').stat().st_size > 1000
     assert 'Measured beside predicted' in (tmp_path / 'analysis' / 'report.md').read_text()

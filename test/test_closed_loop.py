@@ -42,8 +42,10 @@ def test_case_envelope_rates_match_the_prediction(harness, name):
     diags: list = []
     harness.node.create_subscription(DiagnosticArray, '/diagnostics',
                                      lambda m: diags.extend(m.status), 50)
-    t, x, _ = run_stack(harness, name)
-    assert len(t) == round(Scenario.load(name).duration * 1000) + 1  # every step seen
+    # 12 s of case II hold ~10 peaks per axis: plenty for a 5 % rate, and CI time counts.
+    duration = {'case2': 12.0, 'case3': Scenario.load('case3').duration}[name]
+    t, x, _ = run_stack(harness, name, overrides={'plant': {'stop_after': duration}})
+    assert len(t) == round(duration * 1000) + 1  # every step seen
     pitch, roll = predicted_rates(name)
     assert envelope_rate(t, x[:, 1]) == pytest.approx(pitch, rel=0.05)
     assert envelope_rate(t, x[:, 2]) == pytest.approx(roll, rel=0.05)
@@ -74,7 +76,7 @@ def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
         harness.node.create_subscription(Float64, f'{axis}/disturbance',
                                          lambda m, v=values: v.append(m.data),
                                          qos.STATE_RECORDING)
-    t, x, effort = run_stack(harness, 'scan')
+    t, x, effort = run_stack(harness, 'scan', overrides={'plant': {'stop_after': 14.0}})
     omega = 2 * math.pi
     settled = t > 8.0
     assert np.abs(x[settled, 3] - omega).max() < 0.01 * omega   # within 1 % of 1 Hz

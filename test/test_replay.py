@@ -68,3 +68,14 @@ def test_replay_window_and_remap(harness, tmp_path):
     harness.spin_until(lambda: harness.procs[0].poll() == 0, 60, 'the replay to finish')
     harness.spin_for(0.3)
     assert got[0] == 200.0 and got[-1] == 300.0 and len(got) == 101
+
+
+def test_replay_loops(harness, tmp_path):
+    make_bag(tmp_path / 'bag', n=50)
+    got = []
+    harness.node.create_subscription(Float64, 'x', lambda m: got.append(m.data), READ)
+    harness.spin_for(1.0)
+    harness.start('replay', {'bag': str(tmp_path / 'bag'), 'rate': 5.0, 'loop': True,
+                             'topics': ['/irst/x'], 'wait_for_subscribers': 1})
+    harness.spin_until(lambda: len(got) >= 120, 60, 'more than two passes')
+    assert got[:50] == got[50:100] == [float(k) for k in range(50)]

@@ -28,6 +28,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     """Return the record arrays (as ``run.npz`` holds them) and the monitor's last status."""
     from rclpy.serialization import deserialize_message
     from diagnostic_msgs.msg import DiagnosticArray
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.parameter import parameter_value_to_python
     from std_msgs.msg import Float64, Float64MultiArray
     bag = info(path)
     total = bag.message_count
@@ -35,6 +37,7 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     t, x, effort, eig, eig_index = [], [], [], [], []
     commands: dict[str, list[float]] = {}
     monitor: dict[str, Any] = {}
+    azimuth: dict[str, Any] = {}   # the azimuth controller's law, from /parameter_events
     show = total > 50_000
     for i, (topic, _type, data, _) in enumerate(iter_raw(path)):
         if show and i % 5000 == 0:
@@ -49,8 +52,20 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
             eig_index.append(len(t))
         elif topic.endswith('/torque_cmd'):
             commands.setdefault(topic, []).append(deserialize_message(data, Float64).data)
+        elif topic == '/parameter_events':
+            event = deserialize_message(data, ParameterEvent)
+            if event.node.endswith('/azimuth_controller'):
+                for p in [*event.new_parameters, *event.changed_parameters]:
+                    if p.name in ('law', 'rate_setpoint'):
+                        azimuth[p.name] = parameter_value_to_python(p.value)
         elif topic == '/diagnostics':
             for s in deserialize_message(data, DiagnosticArray).status:
+                if s.name.endswith('/azimuth_controller') and s.values:
+                    # Periodic, so present even when the start-up parameter events are not.
+                    kv = {k.key: k.value for k in s.values}
+                    azimuth.setdefault('law', kv.get('law'))
+                    if 'rate_setpoint' in kv:
+                        azimuth.setdefault('rate_setpoint', float(kv['rate_setpoint']))
                 if s.name.endswith('/stability_monitor') and s.values:
                     monitor = {kv.key: kv.value for kv in s.values}
                     monitor['message'] = s.message
@@ -62,6 +77,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     rec = {'t': np.array(t), 'x': np.array(x), 'effort': np.array(effort),
            'eigenvalues': np.array([e + [np.nan] * (n - len(e)) for e in eig]).reshape(-1, n),
            'eigenvalues_state_index': np.array(eig_index, dtype=int)}
+    if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
+        monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])
     for topic, values in commands.items():
         axis = topic.split('/')[-2]
         monitor[f'saturation_share.{axis}'] = float(np.mean(np.abs(values) >= torque_limit))
@@ -81,7 +98,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
     out = Path(output) if output else path.parent / f'{path.name}_analysis'
     out.mkdir(parents=True, exist_ok=True)
     rec, monitor = read_bag(path, torque_limit)
-    m = metrics(rec, None)
+    m = metrics(rec, monitor.get('azimuth_rate_setpoint'))
     plot_run(rec, f'{path.name}', out / 'states.png')
     eig_png = plot_eigenvalues(rec, monitor.get('paper_eq33_eigenvalues'), out / 'eigenvalues.png')
     lines = [f'# Analysis of {path}', '', f'{len(rec["t"])} states over '
