@@ -140,7 +140,9 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.05)
     finally:
-        for proc in reversed(procs):
+        # The plant first (nothing new is made), the recorder last (it keeps it all).
+        order = sorted(procs, key=lambda p: {'plant': 0, 'recorder': 2}.get(p.label, 1))
+        for proc in order:
             proc.stop()
         executor.shutdown()
         node.destroy_node()

@@ -186,7 +186,16 @@ def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
         time.sleep(0.1)
     time.sleep(0.5)
     pids = json.loads((out / 'processes.json').read_text())
-    time.sleep(8.0)
+    started = time.monotonic()
+    while True:   # well into the run: the flushed metadata counts 1000 states
+        try:
+            counts = {n: c for n, _, c in info(out / 'bag').topics}
+        except BagError:
+            counts = {}
+        if counts.get(JS, 0) >= 1000:
+            break
+        assert time.monotonic() - started < 120 and proc.poll() is None
+        time.sleep(0.2)
     os.kill(pids['recorder'], signal.SIGKILL)
     killed_at = time.monotonic()
     _, stderr = proc.communicate(timeout=60)
@@ -195,8 +204,9 @@ def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
         n_seen, t_seen = len(seen['t']), seen['t']
     kept, _ = recover(out / 'bag')
     bag = read_joint_states(out / 'bag')
-    # The runner stopped the stack right after the recorder died; states per wall second:
-    rate = n_seen / (killed_at - (killed_at - 8.5))
+    # The runner stopped the stack right after the recorder died; at most the last second
+    # of states (at the run's pace, plus the runner's reaction time) is missing.
+    rate = n_seen / (killed_at - started)
     assert len(bag['t']) >= n_seen - 1.5 * rate
     np.testing.assert_array_equal(bag['t'], t_seen[:len(bag['t'])])
 

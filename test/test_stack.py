@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from irst_ros.bag.reader import info
+from irst_ros.bag.reader import info, iter_raw, read_joint_states
 from irst_ros.procs import ros_env
 from irst_ros.scenario import Scenario, available
 
@@ -74,10 +74,15 @@ def test_a_lockstep_run_repeats_message_for_message(tmp_path):
     for i in range(2):
         done = irst('up', 'scan', '--duration', '1.0', '--output', str(tmp_path / str(i)))
         assert done.returncode == 0, done.stderr
-        with np.load(tmp_path / str(i) / 'run.npz') as rec:
-            arrays.append((rec['t'], rec['x'], rec['effort']))
+        bag = read_joint_states(tmp_path / str(i) / 'bag')
+        torques = [data for topic, _, data, _ in iter_raw(tmp_path / str(i) / 'bag')
+                   if topic == '/irst/roll/torque_cmd']
+        arrays.append((bag['t'], bag['x'], bag['effort'], torques))
     for a, b in zip(*arrays):
-        np.testing.assert_array_equal(a, b)
+        if isinstance(a, list):
+            assert a == b   # the serialized bytes, message for message
+        else:
+            np.testing.assert_array_equal(a, b)
 
 
 def _wait_for_processes(out: Path, proc: subprocess.Popen, timeout: float = 60.0) -> dict:
@@ -94,6 +99,20 @@ def _wait_for_processes(out: Path, proc: subprocess.Popen, timeout: float = 60.0
     raise AssertionError('the runner never started its nodes')
 
 
+def _wait_for_recorded_states(out: Path, n: int, timeout: float = 120.0) -> None:
+    """Wait until the bag's metadata (rewritten at every flush) counts n states."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            counts = {name: c for name, _, c in info(out / 'bag').topics}
+        except Exception:
+            counts = {}
+        if counts.get('/irst/joint_states', 0) >= n:
+            return
+        time.sleep(0.2)
+    raise AssertionError(f'the bag never held {n} states')
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -106,7 +125,7 @@ def test_a_node_that_dies_stops_the_run_and_is_named(tmp_path):
     out = tmp_path / 'killed'
     proc = start_irst('up', 'case2', '--duration', '60', '--output', str(out))
     pids = _wait_for_processes(out, proc)
-    time.sleep(6.0)   # well into the run
+    _wait_for_recorded_states(out, 500)   # well into the run
     os.kill(pids['pitch_controller'], signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 3
@@ -120,14 +139,33 @@ def test_ctrl_c_stops_every_node_and_leaves_a_readable_record(tmp_path):
     out = tmp_path / 'interrupted'
     proc = start_irst('up', 'case2', '--duration', '60', '--output', str(out))
     pids = _wait_for_processes(out, proc)
-    time.sleep(6.0)
+    _wait_for_recorded_states(out, 500)
     proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130 and 'interrupted' in stderr and 'Traceback' not in stderr
     time.sleep(0.5)
     assert not [label for label, pid in pids.items() if _alive(pid)]
     with np.load(out / 'run.npz') as rec:
-        assert rec['t'].size > 100 and np.all(np.diff(rec['t']) > 0)
+        seen = rec['t']
+    # The recorder was interrupted too, so it closed its bag: readable without recover.
+    # It holds what the runner saw, but for the few states still queued in DDS when the
+    # interrupt reached it (the plant is stopped first, so no more are made).
+    bag = read_joint_states(out / 'bag')
+    assert bag['t'].size >= 500 and np.all(np.diff(bag['t']) > 0)
+    assert seen.size - 50 <= bag['t'].size <= seen.size
+    np.testing.assert_array_equal(bag['t'], seen[:bag['t'].size])
+
+
+def test_a_realtime_run(tmp_path):
+    done = irst('up', 'scan', '--mode', 'realtime', '--duration', '2.0', '--output',
+                str(tmp_path / 'rt'))
+    assert done.returncode == 0, done.stderr
+    # Realtime does not wait for readers: one that joins late misses the start.
+    with np.load(tmp_path / 'rt' / 'run.npz') as rec:
+        # Stamps are simulated time from the wall clock's start: epoch-sized, so float
+        # seconds keep ~0.1 us; the steps are 1 ms to that precision.
+        steps = np.diff(rec['t']) * 1e9
+        assert rec['t'].size > 200 and np.abs(steps - 1e6).max() < 1e3
 
 
 @pytest.mark.parametrize('args, message', [
