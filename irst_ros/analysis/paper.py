@@ -90,8 +90,8 @@ def write_paper_report(out: Path, results: dict[str, list[Any]], p: GimbalParams
               out / f'{name}.png')
         t, x = rec['t'], rec['x']
         pitch, roll = envelope_rate(t, x[:, 1]), envelope_rate(t, x[:, 2])
-        pred_p = -(p.c2 - f * p.c2) / (2 * p.pitch_inertia)
-        pred_r = -(p.c3 - f * p.c3) / (2 * p.I1C)
+        pred_p = -(p.c2 - f * p.c2) / (2 * p.pitch_inertia) + 0.0   # + 0.0: no '-0'
+        pred_r = -(p.c3 - f * p.c3) / (2 * p.I1C) + 0.0
         lines += [f'## Case {case} ({fig})', '', f'![case {case}]({name}.png)', '',
                   f'Measured envelope rates: pitch {pitch:.4g} 1/s (predicted {pred_p:+.4g}), '
                   f'roll {roll:.4g} 1/s (predicted {pred_r:+.4g}). ']
@@ -103,7 +103,8 @@ def write_paper_report(out: Path, results: dict[str, list[Any]], p: GimbalParams
                 return abs(measured) < 5e-3
             return abs(measured - predicted) <= 0.05 * abs(predicted)
         ok = agrees(pitch, pred_p) and agrees(roll, pred_r)
-        verdict = ('Both are within 5 % of the prediction, as the paper says.' if ok else
+        verdict = ('Both agree with the prediction (within 5 %, or within 0.005 1/s of a zero '
+                   'rate), as the paper says.' if ok else
                    'This run does NOT show it: ' + ('it is too short to measure a rate.'
                                                     if not (math.isfinite(pitch)
                                                             and math.isfinite(roll))
