@@ -11,7 +11,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -27,6 +26,7 @@ from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
+from irst_ros.ros.types import stamp
 
 PLANT_SPECS = [
     *SHARED_SPECS,
@@ -49,10 +49,6 @@ PLANT_SPECS = [
 
 FINISH_GRACE_S = 0.5
 """Wall time between the last step and exit, so the last messages leave the process."""
-
-
-def _stamp(ns: int) -> Time:
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class Plant(Node):
@@ -192,11 +188,11 @@ class Plant(Node):
             self._finish()
 
     def _publish_state(self) -> None:
-        stamp = _stamp(self._t0_ns + self._step * self._cfg.period_ns)
+        now = stamp(self._t0_ns + self._step * self._cfg.period_ns)
         if self._clock_pub is not None:
-            self._clock_pub.publish(ClockMsg(clock=stamp))
+            self._clock_pub.publish(ClockMsg(clock=now))
         msg = self._msg
-        msg.header.stamp = stamp
+        msg.header.stamp = now
         msg.position = self._x[0:3].tolist()
         msg.velocity = self._x[3:6].tolist()
         msg.effort = self._effort.tolist()
@@ -249,7 +245,7 @@ class Plant(Node):
         }
         self._diag_pub.publish(diagnostics.array(
             self.get_clock().now().to_msg() if cfg.mode == 'realtime' else
-            _stamp(self._step * cfg.period_ns),
+            stamp(self._step * cfg.period_ns),
             diagnostics.status(f'{self.get_fully_qualified_name()}', level,
                                '; '.join(problems) or 'ok', values)))
         self._stats_reset()

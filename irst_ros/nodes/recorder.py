@@ -9,7 +9,6 @@ rebuilds it up to the last flush.
 
 from __future__ import annotations
 
-import importlib
 import re
 from typing import Any
 
@@ -24,6 +23,7 @@ from irst_ros.errors import ParameterError
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
+from irst_ros.ros.types import message_class
 
 RECORDER_SPECS = [
     ParamSpec('output', 'bag directory to create (it must not exist)', read_only=True,
@@ -67,11 +67,6 @@ class RecorderConfig:
         if not self.topics and self.regex is None:
             return True
         return topic in fqn_topics or bool(self.regex and self.regex.search(topic))
-
-
-def _message_class(type_name: str) -> Any:
-    package, kind, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
 def _qos_yaml(infos: list[Any]) -> str:
@@ -145,7 +140,7 @@ class Recorder(Node):
                 continue
             type_name = types[0]
             try:
-                msg_class = _message_class(type_name)
+                msg_class = message_class(type_name)
                 self._bag.add_topic(topic, type_name, _qos_yaml(infos))
             except (BagError, ImportError, AttributeError, ValueError) as exc:
                 self._errors += 1

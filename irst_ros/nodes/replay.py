@@ -8,7 +8,6 @@ replayed). Each topic is published with the QoS recorded in the bag's metadata.
 
 from __future__ import annotations
 
-import importlib
 import time
 from typing import Any
 
@@ -24,6 +23,7 @@ from irst_ros.errors import ParameterError
 from irst_ros.ros import qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
+from irst_ros.ros.types import message_class, stamp
 
 REPLAY_SPECS = [
     ParamSpec('bag', 'bag directory to replay', read_only=True, kind='string'),
@@ -102,10 +102,8 @@ class Replay(Node):
                 continue
             if name == '/clock' and cfg.publish_clock:
                 continue
-            package, kind, cls = msgtype.split('/')
-            msg_class = getattr(importlib.import_module(f'{package}.{kind}'), cls)
             self._pubs[name] = self.create_publisher(
-                msg_class, cfg.remap.get(name, name),
+                message_class(msgtype), cfg.remap.get(name, name),
                 recorded_qos(cfg.info.offered_qos.get(name, '')))
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.publish_clock else None)
@@ -151,7 +149,7 @@ class Replay(Node):
         while self._index < len(msgs) and msgs[self._index][0] <= now_bag:
             log, topic, data = msgs[self._index]
             if self._clock_pub is not None:
-                self._clock_pub.publish(ClockMsg(clock=_time(log)))
+                self._clock_pub.publish(ClockMsg(clock=stamp(log)))
             self._pubs[topic].publish(data)
             self._index += 1
             self._published += 1
@@ -165,11 +163,6 @@ class Replay(Node):
 
     def _exit(self) -> None:
         raise NodeFinished
-
-
-def _time(ns: int) -> Any:
-    from builtin_interfaces.msg import Time
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 main = main_for(Replay, 'replay')

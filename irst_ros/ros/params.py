@@ -141,6 +141,7 @@ class ParameterGuard(Generic[T]):
             raise ConfigError(f'invalid start-up parameters: {exc}') from None
         apply(self.config)
         self.refused = 0
+        self._pending: T | None = None
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._accepted)
 
@@ -150,24 +151,29 @@ class ParameterGuard(Generic[T]):
 
     def check(self, changes: dict[str, Any]) -> str | None:
         """Return why ``changes`` would be refused, or None if they are acceptable."""
+        return self._candidate(changes)[1]
+
+    def _candidate(self, changes: dict[str, Any]) -> tuple[T | None, str | None]:
         candidate = self.values()
         candidate.update(changes)
         try:
-            self._build(candidate)
+            return self._build(candidate), None
         except (IrstError, ValueError) as exc:
-            return str(exc)
-        return None
+            return None, str(exc)
 
     def _validate(self, params: list[Parameter]) -> SetParametersResult:
         changes = {p.name: p.value for p in params if p.name in self._names}
-        reason = self.check(changes) if changes else None
+        if not changes:
+            return SetParametersResult(successful=True)
+        config, reason = self._candidate(changes)
         if reason is not None:
             self.refused += 1
             self._node.get_logger().warning(f'parameter change refused: {reason}')
             return SetParametersResult(successful=False, reason=reason)
+        self._pending = config  # applied as validated, not rebuilt (a gate may move)
         return SetParametersResult(successful=True)
 
     def _accepted(self, params: list[Parameter]) -> None:
-        if any(p.name in self._names for p in params):
-            self.config = self._build(self.values())
+        if any(p.name in self._names for p in params) and self._pending is not None:
+            self.config, self._pending = self._pending, None
             self._apply(self.config)
