@@ -77,6 +77,7 @@
     topics: ['']            # empty: every topic
     regex: ''
     exclude: ''
+    expected_topics: ['']   # 'name=pkg/msg/Type' to subscribe before publishers exist
     compression: zstd       # zstd | lz4 | none (MCAP chunk compression)
     max_bag_size: 0         # bytes; 0 never splits
     max_bag_duration: 0.0   # s; 0 never splits

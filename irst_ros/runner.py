@@ -159,7 +159,8 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
 
 
 def _sim_time(msg: Any) -> float:
-    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    # As the bag reader does: whole nanoseconds, then seconds (so both agree exactly).
+    return (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) * 1e-9
 
 
 def _save(path: Path, states: list, eigen: list[tuple[int, list[float]]]) -> None:

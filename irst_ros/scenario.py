@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from irst_ros.config import config_dir, parameters_for, read_parameter_file
+from irst_ros.core.inputs import ALL_INPUTS
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError
 
@@ -140,6 +141,10 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                 values['initial_position'] = position
         elif mode == 'lockstep':
             values['use_sim_time'] = True
+        if label == 'recorder':
+            values['expected_topics'] = (
+                ['joint_states=sensor_msgs/msg/JointState']
+                + [f'{t}=std_msgs/msg/Float64' for t in wait_for if t in ALL_INPUTS])
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'

@@ -92,6 +92,8 @@ def start_stack(h: Harness, scenario_name: str, **plan_kwargs: Any):
     scenario = Scenario.load(scenario_name)
     plant = None
     for launch in plan(scenario, **plan_kwargs):
+        if launch.label == 'recorder':
+            launch.overrides['output'] = str(h.tmp_path / 'bag')
         proc = h.start(launch.exe, launch.overrides, label=launch.label, name=launch.label,
                        params_files=[scenario.path])
         if launch.label == 'plant':
@@ -118,7 +120,8 @@ def run_stack(h: Harness, scenario_name: str, timeout: float = 240.0, **plan_kwa
 
 def as_arrays(states: list):
     import numpy as np
-    t = np.array([m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in states])
+    t = np.array([(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec) * 1e-9
+                  for m in states])
     x = np.array([[*m.position, *m.velocity] for m in states])
     effort = np.array([list(m.effort) for m in states])
     return t, x, effort

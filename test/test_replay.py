@@ -36,9 +36,10 @@ def test_replay_keeps_the_bag_timing_scaled_by_rate(harness, tmp_path, rate):
     make_bag(tmp_path / 'bag')
     got, arrivals, clocks = [], [], []
 
-    def on_x(m):
+    def on_x(m, info):
+        # DDS's own receive time: the harness's Python pace stays out of the measurement.
         got.append(m.data)
-        arrivals.append(harness.node.get_clock().now().nanoseconds)
+        arrivals.append(info['received_timestamp'])
     harness.node.create_subscription(Float64, 'x', on_x, READ)
     harness.node.create_subscription(
         Clock, '/clock', lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec), 100)

@@ -152,8 +152,9 @@ def test_ctrl_c_stops_every_node_and_leaves_a_readable_record(tmp_path):
     # interrupt reached it (the plant is stopped first, so no more are made).
     bag = read_joint_states(out / 'bag')
     assert bag['t'].size >= 500 and np.all(np.diff(bag['t']) > 0)
-    assert seen.size - 50 <= bag['t'].size <= seen.size
-    np.testing.assert_array_equal(bag['t'], seen[:bag['t'].size])
+    assert abs(int(bag['t'].size) - int(seen.size)) <= 50   # either may hold a few more
+    n = min(bag['t'].size, seen.size)
+    np.testing.assert_array_equal(bag['t'][:n], seen[:n])
 
 
 def test_a_realtime_run(tmp_path):

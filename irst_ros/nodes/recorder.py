@@ -34,6 +34,9 @@ RECORDER_SPECS = [
               kind='string'),
     ParamSpec('exclude', 'never record topics matching this regular expression',
               read_only=True, kind='string'),
+    ParamSpec('expected_topics', "topics to subscribe before their publishers exist, as "
+              "'name=pkg/msg/Type' (the stack's state and commands)", read_only=True,
+              kind='string_array'),
     ParamSpec('compression', 'MCAP chunk compression: zstd, lz4 or none', read_only=True,
               kind='string'),
     ParamSpec('max_bag_size', 'split the bag past this many bytes (0: never)', 0, 1e15,
@@ -57,6 +60,15 @@ class RecorderConfig:
             self.exclude = re.compile(values['exclude']) if values['exclude'] else None
         except re.error as exc:
             raise ParameterError(f'regex/exclude is not a regular expression: {exc}') from None
+        self.expected: list[tuple[str, str]] = []
+        for item in values['expected_topics']:
+            if not item:
+                continue
+            name, sep, msgtype = item.partition('=')
+            if not sep or msgtype.count('/') != 2:
+                raise ParameterError(f"expected_topics entries are 'name=pkg/msg/Type', "
+                                     f"got {item!r}")
+            self.expected.append((name, msgtype))
         self.compression = str(values['compression'])
         self.max_bag_size = int(values['max_bag_size'])
         self.max_bag_duration = float(values['max_bag_duration'])
@@ -69,11 +81,10 @@ class RecorderConfig:
         return topic in fqn_topics or bool(self.regex and self.regex.search(topic))
 
 
-def _qos_yaml(infos: list[Any]) -> str:
-    """Render the publishers' offered QoS as rosbag2 (metadata v9) writes it."""
+def _qos_yaml(offered: list[QoSProfile]) -> str:
+    """Render offered QoS profiles as rosbag2 (metadata v9) writes them."""
     profiles = []
-    for info in infos:
-        q = info.qos_profile
+    for q in offered:
         profiles.append({
             'history': q.history.name.lower(), 'depth': q.depth,
             'reliability': q.reliability.name.lower(), 'durability': q.durability.name.lower(),
@@ -110,6 +121,7 @@ class Recorder(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig, self._configure)
         cfg = self._cfg
+        self._subs: dict[str, Any] = {}
         ns = self.get_namespace().rstrip('/')
         self._wanted = {t if t.startswith('/') else f'{ns}/{t}' for t in cfg.topics}
         try:
@@ -118,10 +130,14 @@ class Recorder(Node):
                                   max_duration=cfg.max_bag_duration)
         except BagError as exc:
             raise ParameterError(str(exc)) from None
-        self._subs: dict[str, Any] = {}
         self._errors = 0
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        # The stack's own state and commands: their publishers' QoS is known (qos.STATE),
+        # so the channel and metadata.yaml can say it before any publisher exists.
+        for name, msgtype in cfg.expected:
+            self._subscribe(name if name.startswith('/') else f'{ns}/{name}', msgtype,
+                            qos.STATE_RECORDING, _qos_yaml([qos.STATE]))
         # Wall time: discovery and flushing must go on while simulated time stands.
         self.create_timer(0.2, self._discover, clock=self._steady)
         self.create_timer(1.0, self._heartbeat, clock=self._steady)
@@ -133,22 +149,28 @@ class Recorder(Node):
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._subs or not types or not self._cfg.wants(topic, self._wanted):
+            if not types or not self._cfg.wants(topic, self._wanted):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
                 continue
-            type_name = types[0]
-            try:
-                msg_class = message_class(type_name)
-                self._bag.add_topic(topic, type_name, _qos_yaml(infos))
-            except (BagError, ImportError, AttributeError, ValueError) as exc:
-                self._errors += 1
-                self.get_logger().warning(f'cannot record {topic} ({type_name}): {exc}')
-                self._subs[topic] = None
+            if topic in self._subs:
                 continue
-            self._subs[topic] = self.create_subscription(
-                msg_class, topic, self._writer_for(topic), matched_qos(infos), raw=True)
+            self._subscribe(topic, types[0], matched_qos(infos),
+                            _qos_yaml([i.qos_profile for i in infos]))
+
+    def _subscribe(self, topic: str, type_name: str, profile: QoSProfile,
+                   offered: str) -> None:
+        try:
+            msg_class = message_class(type_name)
+            self._bag.add_topic(topic, type_name, offered)
+        except (BagError, ImportError, AttributeError, ValueError) as exc:
+            self._errors += 1
+            self.get_logger().warning(f'cannot record {topic} ({type_name}): {exc}')
+            self._subs[topic] = None
+            return
+        self._subs[topic] = self.create_subscription(
+            msg_class, topic, self._writer_for(topic), profile, raw=True)
 
     def _writer_for(self, topic: str):  # type: ignore[no-untyped-def]
         def callback(data: bytes) -> None:
