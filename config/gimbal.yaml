@@ -51,6 +51,7 @@
                  azimuth/disturbance, pitch/disturbance, roll/disturbance]
       warn_after: 1.0       # wall seconds waiting for an input before it is reported
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
+      start_delay: 0.5      # wall s after they match, so each reader has matched back too
 
 /**/azimuth_controller:
   ros__parameters:

@@ -54,7 +54,10 @@ def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[
         if label:
             print(f'run {i + 1}/{len(scenario.runs)}: {label}')
         directory = out / f'run{i + 1}' if len(scenario.runs) > 1 else out
-        results.append(run_scenario(scenario, directory, domain_id=domain, mode=mode,
+        # A domain of its own per run: the stopped run's readers linger in DDS discovery
+        # until their lease expires, and the next plant would count them as connected.
+        run_domain = 1 + (domain - 1 + i) % 100
+        results.append(run_scenario(scenario, directory, domain_id=run_domain, mode=mode,
                                     leave_out=leave_out, overrides=overrides, run=run))
         r = results[-1]
         print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
@@ -76,11 +79,12 @@ def cmd_paper(args: argparse.Namespace) -> int:
     if args.duration is not None:
         overrides['plant'] = {'stop_after': args.duration}
     results = {}
-    for name in PAPER_SCENARIOS:
+    for j, name in enumerate(PAPER_SCENARIOS):
         scenario = Scenario.load(name)
         print(f'{name}: {scenario.description}')
-        results[name] = _run_all(scenario, out / 'runs' / name, domain, 'lockstep', (),
-                                 overrides)
+        # Domains of their own (see _run_all): each scenario a block of ten.
+        results[name] = _run_all(scenario, out / 'runs' / name, 1 + (domain - 1 + 10 * j) % 100,
+                                 'lockstep', (), overrides)
     values = parameters_for([defaults_file()], '/irst/plant')
     gimbal = GimbalParams.from_mapping({k: v for k, v in values.items()
                                         if k.startswith('gimbal.')})

@@ -139,6 +139,12 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         settle = time.monotonic() + 1.2
         while time.monotonic() < settle:
             executor.spin_once(timeout_sec=0.05)
+        # The recorder too may be behind; its metadata (rewritten at every flush, once a
+        # second) says how many states it has written.
+        if any(p.label == 'recorder' for p in procs):
+            settle = time.monotonic() + 10.0
+            while time.monotonic() < settle and _recorded(directory / 'bag') < len(states):
+                executor.spin_once(timeout_sec=0.1)
     finally:
         # The plant first (nothing new is made), the recorder last (it keeps it all).
         order = sorted(procs, key=lambda p: {'plant': 0, 'recorder': 2}.get(p.label, 1))
@@ -156,6 +162,15 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     return RunResult(scenario.name, dict(run or {}), directory, len(states), wall,
                      _sim_time(states[-1]) if states else 0.0, record, dict(monitor),
                      bag if bag.is_dir() else None)
+
+
+def _recorded(bag: Path) -> int:
+    from irst_ros.bag.errors import BagError
+    from irst_ros.bag.reader import info
+    try:
+        return {name: n for name, _, n in info(bag).topics}.get('/irst/joint_states', 0)
+    except BagError:
+        return 0
 
 
 def _sim_time(msg: Any) -> float:

@@ -22,6 +22,9 @@ from rosutil import record_states, run_stack, start_stack
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
+LIGHT = ('recorder', 'stability_monitor')
+"""Nodes these tests do not look at (tested on their own), left out to save CI time."""
+
 
 def predicted_rates(name: str) -> tuple[float, float]:
     """-(c - k_v) / (2 I) for pitch (I = I2B + I2C) and roll (I = I1C), DESIGN §1."""
@@ -44,7 +47,8 @@ def test_case_envelope_rates_match_the_prediction(harness, name):
                                      lambda m: diags.extend(m.status), 50)
     # 12 s of case II hold ~10 peaks per axis: plenty for a 5 % rate, and CI time counts.
     duration = {'case2': 12.0, 'case3': Scenario.load('case3').duration}[name]
-    t, x, _ = run_stack(harness, name, overrides={'plant': {'stop_after': duration}})
+    t, x, _ = run_stack(harness, name, overrides={'plant': {'stop_after': duration}},
+                        leave_out=('recorder',))
     assert len(t) == round(duration * 1000) + 1  # every step seen
     pitch, roll = predicted_rates(name)
     assert envelope_rate(t, x[:, 1]) == pytest.approx(pitch, rel=0.05)
@@ -62,7 +66,7 @@ def test_case_envelope_rates_match_the_prediction(harness, name):
 
 
 def test_case1_keeps_its_amplitude(harness):
-    t, x, _ = run_stack(harness, 'case1')
+    t, x, _ = run_stack(harness, 'case1', leave_out=LIGHT)
     assert t[-1] == pytest.approx(20.0)
     for axis in (1, 2):
         first = np.abs(x[t < 2.0, axis]).max()
@@ -76,7 +80,8 @@ def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
         harness.node.create_subscription(Float64, f'{axis}/disturbance',
                                          lambda m, v=values: v.append(m.data),
                                          qos.STATE_RECORDING)
-    t, x, effort = run_stack(harness, 'scan', overrides={'plant': {'stop_after': 14.0}})
+    t, x, effort = run_stack(harness, 'scan', overrides={'plant': {'stop_after': 14.0}},
+                             leave_out=LIGHT)
     omega = 2 * math.pi
     settled = t > 8.0
     assert np.abs(x[settled, 3] - omega).max() < 0.01 * omega   # within 1 % of 1 Hz
@@ -86,13 +91,16 @@ def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
     # state's simulated time (t_k, held over the step).
     values = parameters_for([defaults_file(), Scenario.load('scan').path], '/irst/disturbance')
     for axis, got in disturbances.items():
-        assert len(got) == len(t) - 1 or len(got) == len(t)
-        expected = AxisDisturbance.from_mapping(values, axis)(t[:len(got)])
+        # One answer per state, the last included; this reader may have matched the
+        # disturbance node a few answers late, so align from the end.
+        offset = len(t) - len(got)
+        assert 0 <= offset < 50
+        expected = AxisDisturbance.from_mapping(values, axis)(t[offset:])
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
-        # ... and it is what the plant applied on top of the motor torque; the last
-        # state's answer is never applied (the run ends there).
-        n = len(t) - 1
-        motor = effort[1:, ('azimuth', 'pitch', 'roll').index(axis)] - np.asarray(got[:n])
+        # ... and it is what the plant applied on top of the motor torque (the answer
+        # to state k is in the effort of state k + 1; the last one is never applied).
+        motor = effort[offset + 1:, ('azimuth', 'pitch', 'roll').index(axis)] \
+            - np.asarray(got[:-1])
         assert np.all(np.abs(motor) <= 20.0 + 1e-9)
 
 
@@ -104,7 +112,7 @@ def test_sine_disturbance_amplitude_and_frequency_from_the_recorded_torque(harne
                  **{f'{a}_controller': {'law': 'velocity_feedback', 'k_v': 0.0, 'kp': 0.0,
                                         'ki': 0.0, 'kd': 0.0, 'feedforward': 0.0}
                     for a in ('azimuth', 'pitch', 'roll')}}
-    t, _, effort = run_stack(harness, 'scan', overrides=overrides)
+    t, _, effort = run_stack(harness, 'scan', overrides=overrides, leave_out=LIGHT)
     y, ts = effort[1:, 1], t[:-1]   # effort of state k+1 was applied from t_k
     basis = np.column_stack([np.sin(2 * np.pi * 1.5 * ts), np.cos(2 * np.pi * 1.5 * ts)])
     coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
@@ -121,7 +129,8 @@ def test_seeded_noise_repeats_exactly(tmp_path):
         (tmp_path / str(i)).mkdir()
         h = Harness(tmp_path / str(i))
         try:
-            t, _, effort = run_stack(h, 'scan', overrides={'plant': {'stop_after': 1.5}})
+            t, _, effort = run_stack(h, 'scan', overrides={'plant': {'stop_after': 1.5}},
+                                     leave_out=LIGHT)
             runs.append(effort)
         finally:
             h.close()
@@ -138,8 +147,8 @@ def test_gain_changes_take_effect_on_the_next_step_by_both_routes(harness):
     harness.node.create_subscription(DiagnosticArray, '/diagnostics',
                                      lambda m: diags.extend(m.status), 50)
     states = record_states(harness)
-    start_stack(harness, 'case2', overrides={'plant': {'stop_after': 60.0,
-                                                       'lockstep.min_subscribers': 4}})
+    start_stack(harness, 'case2', leave_out=LIGHT,
+                overrides={'plant': {'stop_after': 60.0, 'lockstep.min_subscribers': 4}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     getter = harness.node.create_client(GetParameters, '/irst/pitch_controller/get_parameters')
     tune = harness.node.create_publisher(Float64, 'pitch/tune/k_v', qos.TUNING)

@@ -43,7 +43,7 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
         states.append(m)
         seen_new.append(latest['new'])
     harness.node.create_subscription(JointState, 'joint_states', on_state, qos.STATE_RECORDING)
-    start_stack(harness, 'case2', sync_monitor=True,
+    start_stack(harness, 'case2', sync_monitor=True, leave_out=('recorder',),
                 overrides={'plant': {'stop_after': 60.0, 'lockstep.min_subscribers': 5}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     harness.spin_until(lambda: len(states) > 300, 60, '300 states')
@@ -67,7 +67,7 @@ def test_gated_tuning_refuses_unstable_gains_by_both_routes(harness):
     harness.node.create_subscription(DiagnosticArray, '/diagnostics',
                                      lambda m: diags.extend(m.status), 50)
     states = record_states(harness)
-    start_stack(harness, 'case2',
+    start_stack(harness, 'case2', leave_out=('recorder',),
                 overrides={'plant': {'stop_after': 60.0, 'lockstep.min_subscribers': 5}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     harness.spin_until(lambda: len(states) > 300, 60, '300 states')

@@ -80,7 +80,11 @@ def test_a_lockstep_run_repeats_message_for_message(tmp_path):
         arrays.append((bag['t'], bag['x'], bag['effort'], torques))
     for a, b in zip(*arrays):
         if isinstance(a, list):
-            assert a == b   # the serialized bytes, message for message
+            # The serialized bytes, message for message. Every state is guaranteed in a
+            # bag; a command topic may lose its first few answers if the recorder's reader
+            # matches late, so compare the common tail (both end at the last state).
+            n = min(len(a), len(b))
+            assert n > 900 and a[-n:] == b[-n:]
         else:
             np.testing.assert_array_equal(a, b)
 

@@ -42,6 +42,13 @@ def _vector(name: str, value: Any) -> tuple[float, float, float]:
     return v  # type: ignore[return-value]
 
 
+def _non_negative(name: str, value: Any) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v >= 0.0):
+        raise ParameterError(f'{name} must be a finite number >= 0, got {value}')
+    return v
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """Everything the plant needs to step, validated as a whole.
@@ -64,6 +71,7 @@ class PlantConfig:
     wait_for: tuple[str, ...]
     warn_after: float
     min_subscribers: int
+    start_delay: float
 
     @property
     def dt(self) -> float:
@@ -114,4 +122,5 @@ class PlantConfig:
             initial_position=_vector('initial_position', values['initial_position']),
             initial_velocity=_vector('initial_velocity', values['initial_velocity']),
             max_input_magnitude=bound, stop_after=stop_after, wait_for=wait_for,
-            warn_after=warn_after, min_subscribers=int(min_subscribers))
+            warn_after=warn_after, min_subscribers=int(min_subscribers),
+            start_delay=_non_negative('lockstep.start_delay', values['lockstep.start_delay']))

@@ -43,6 +43,9 @@ PLANT_SPECS = [
     ParamSpec('lockstep.min_subscribers', 'hold state 0 until this many joint_states readers '
               'are matched, so a recorder sees every step', 0, 1000, read_only=True,
               kind='integer'),
+    ParamSpec('lockstep.start_delay', 'wall time (s) between the readers matching and state 0 '
+              '(discovery is asymmetric: each reader must match the plant back)', 0.0, 60.0,
+              read_only=True),
     ParamSpec('lockstep.warn_after', 'wall time (s) waiting for an input before it is reported',
               1e-3, 1.0e6),
 ]
@@ -88,6 +91,7 @@ class Plant(Node):
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._waiting_since = self._steady.now()
         self._started = False
+        self._matched_at = None
         if cfg.mode == 'realtime':
             self.create_timer(cfg.dt, self._realtime_tick, clock=self._steady)
             self._start()
@@ -99,8 +103,13 @@ class Plant(Node):
             f'substeps, torque limit {cfg.torque_limit:g} N*m; x0 = {cfg.initial_state}')
 
     def _start_when_subscribed(self) -> None:
-        have = self._js_pub.get_subscription_count()
-        if have >= self._cfg.min_subscribers:
+        if self._js_pub.get_subscription_count() < self._cfg.min_subscribers:
+            self._matched_at = None
+            return
+        now = self._steady.now()
+        if self._matched_at is None:
+            self._matched_at = now
+        if (now - self._matched_at).nanoseconds * 1e-9 >= self._cfg.start_delay:
             self._start_timer.cancel()
             self._start()
 
