@@ -63,10 +63,22 @@ class Harness:
             self.executor.spin_once(timeout_sec=0.02)
 
     def call(self, client: Any, request: Any, timeout: float = 10.0) -> Any:
+        """Call a service; resend if the reply is lost.
+
+        A server may see the client's request reader before its reply reader is matched
+        (DDS discovery is asymmetric) and then drop the reply; a resend after a few
+        seconds gets through. The services called here are idempotent.
+        """
         self.spin_until(lambda: client.service_is_ready(), timeout, f'{client.srv_name}')
-        future = client.call_async(request)
-        self.spin_until(future.done, timeout, f'reply of {client.srv_name}')
-        return future.result()
+        for _ in range(3):
+            future = client.call_async(request)
+            deadline = time.monotonic() + timeout / 3
+            while not future.done() and time.monotonic() < deadline:
+                self.executor.spin_once(timeout_sec=0.02)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+        raise AssertionError(f'no reply from {client.srv_name} after 3 tries')
 
     def close(self) -> None:
         for p in self.procs:

@@ -28,38 +28,36 @@ def _param(name: str, value) -> ParameterMsg:
 def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     p = default_gimbal()
     new_pitch = -(p.c2 - 0.3) / (2 * p.pitch_inertia)
-    latest = {'new': False}
-
-    def on_eigen(m: Float64MultiArray) -> None:
-        n = len(m.data) // 2
-        latest['new'] = bool(np.any(np.abs(np.array(m.data[:n]) - new_pitch) < 1e-6))
-    harness.node.create_subscription(Float64MultiArray, 'stability/eigenvalues', on_eigen,
+    eigen: list = []
+    harness.node.create_subscription(Float64MultiArray, 'stability/eigenvalues',
+                                     lambda m: eigen.append(np.array(m.data)),
                                      qos.STATE_RECORDING)
-    from sensor_msgs.msg import JointState
-    states: list = []
-    seen_new: list = []   # for each state: had the newest eigenvalues the new gain?
-
-    def on_state(m: JointState) -> None:
-        states.append(m)
-        seen_new.append(latest['new'])
-    harness.node.create_subscription(JointState, 'joint_states', on_state, qos.STATE_RECORDING)
-    start_stack(harness, 'case2', sync_monitor=True, leave_out=('recorder',),
-                overrides={'plant': {'stop_after': 60.0, 'lockstep.min_subscribers': 5}})
+    states = record_states(harness)
+    _, plant = start_stack(harness, 'case2', sync_monitor=True, leave_out=('recorder',),
+                           overrides={'plant': {'stop_after': 1.5,
+                                                'lockstep.min_subscribers': 5}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     harness.spin_until(lambda: len(states) > 300, 60, '300 states')
     assert harness.call(setter, SetParameters.Request(
         parameters=[_param('k_v', 0.3)])).results[0].successful
-    harness.spin_until(lambda: len(states) > 600, 60, 'more states')
+    harness.spin_until(lambda: plant.poll() == 0, 120, 'the run to end')
+    harness.spin_for(1.5)
     # The first state whose torque used the new gain: effort_k = 0.3 * qd_{k-1}.
     first = next(k for k in range(1, len(states)) if states[k].effort[1] ==
                  pytest.approx(0.3 * states[k - 1].velocity[1], abs=1e-15)
                  and states[k].effort[1] != pytest.approx(0.2 * states[k - 1].velocity[1],
                                                           abs=1e-15))
-    # In sync mode the plant makes state k+1 only after the monitor answered state k:
-    # one control period after the new torque, the new eigenvalues are out (one more
-    # message of slack, since two writers' messages may arrive in either order).
-    assert not seen_new[first - 5]
-    assert seen_new[first + 2]
+    # In sync mode the monitor answers every state once, in order, the last one too; this
+    # reader may have missed the first few, so align from the end.
+    offset = len(states) - len(eigen)
+    assert 0 <= offset < first - 5
+
+    def shows_new_gain(k: int) -> bool:
+        e = eigen[k - offset]
+        return bool(np.any(np.abs(e[:e.size // 2] - new_pitch) < 1e-6))
+    # The answer to the state made with the new torque already has the new eigenvalues:
+    # the plant could not make the next state before the monitor had answered.
+    assert shows_new_gain(first) and not shows_new_gain(first - 5)
 
 
 def test_gated_tuning_refuses_unstable_gains_by_both_routes(harness):

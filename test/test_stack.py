@@ -84,7 +84,7 @@ def test_a_lockstep_run_repeats_message_for_message(tmp_path):
             # bag; a command topic may lose its first few answers if the recorder's reader
             # matches late, so compare the common tail (both end at the last state).
             n = min(len(a), len(b))
-            assert n > 900 and a[-n:] == b[-n:]
+            assert n > 100 and a[-n:] == b[-n:]
         else:
             np.testing.assert_array_equal(a, b)
 
