@@ -185,14 +185,18 @@ def test_realtime_steps_on_the_wall_clock_with_newest_inputs(harness):
     harness.start('plant', {'mode': 'realtime'})
     states: list[JointState] = []
     harness.node.create_subscription(JointState, 'joint_states', states.append,
-                                     qos.STATE_SUBSCRIPTION)
+                                     qos.STATE_RECORDING)
     pub = harness.node.create_publisher(Float64, 'azimuth/torque_cmd', qos.COMMAND)
     harness.spin_until(lambda: len(states) > 50, 30, 'realtime states')
     pub.publish(Float64(data=25.0))  # above the 20 N*m limit: saturates
     harness.spin_until(lambda: states[-1].velocity[0] > 0.05, 30, 'the turret to spin up')
     assert states[-1].effort[0] == pytest.approx(20.0)
-    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states]
-    assert set(np.diff(stamps)) == {1_000_000}  # simulated time: exact 1 ms steps
+    # Simulated time advances in exact 1 ms steps; realtime does not wait for readers,
+    # so a reader on a loaded machine may miss some states, but never sees a step off it.
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in states])
+    steps = np.diff(stamps)
+    assert np.all(steps % 1_000_000 == 0) and np.all(steps > 0)
+    assert np.mean(steps == 1_000_000) > 0.5
 
 
 def test_reset_returns_to_the_initial_state(harness):

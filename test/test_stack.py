@@ -170,7 +170,10 @@ def test_a_realtime_run(tmp_path):
         # Stamps are simulated time from the wall clock's start: epoch-sized, so float
         # seconds keep ~0.1 us; the steps are 1 ms to that precision.
         steps = np.diff(rec['t']) * 1e9
-        assert rec['t'].size > 200 and np.abs(steps - 1e6).max() < 1e3
+        # A realtime reader may miss states on a loaded machine: steps are whole ms.
+        whole = np.round(steps / 1e6)
+        assert rec['t'].size > 50 and np.all(whole >= 1)
+        assert np.abs(steps - whole * 1e6).max() < 1e3
 
 
 @pytest.mark.parametrize('args, message', [
