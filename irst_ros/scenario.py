@@ -100,7 +100,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
 
     The plant gets ``stop_after`` = the duration and, in lockstep, ``lockstep.wait_for``
     = the inputs of the nodes that actually run, so leaving a node out never
-    deadlocks the loop. Other nodes follow ``/clock`` (``use_sim_time``) in lockstep.
+    deadlocks the loop. In lockstep the recorder follows ``/clock`` (``use_sim_time``);
+    the other nodes take simulated time from the states they answer.
 
     Parameters
     ----------
@@ -139,8 +140,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                     ['initial_position'])
                 position[1] = math.radians(run['q2_deg'])
                 values['initial_position'] = position
-        elif mode == 'lockstep':
-            values['use_sim_time'] = True
+        elif mode == 'lockstep' and label == 'recorder':
+            values['use_sim_time'] = True  # log times in simulated time, as rosbag2 would
         if label == 'recorder':
             values['expected_topics'] = (
                 ['joint_states=sensor_msgs/msg/JointState']

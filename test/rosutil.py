@@ -10,10 +10,10 @@ from typing import Any, Callable
 
 import rclpy
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from irst_ros.procs import NodeProcess, node_command, ros_env, start_node
+from irst_ros.ros.executor import ALL_SUBSCRIPTIONS, LoopExecutor
 
 _domains = itertools.count()
 
@@ -33,7 +33,10 @@ class Harness:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)
         self.node = Node('test_harness', namespace='/irst', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # Every subscription drained at each wake-up: a reader that falls behind a KEEP_ALL
+        # queue's resource limits loses messages its KEEP_LAST writer no longer has.
+        self.node.hot_entities = ALL_SUBSCRIPTIONS
+        self.executor = LoopExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.procs: list[NodeProcess] = []
 
@@ -55,12 +58,12 @@ class Harness:
             for p in self.procs:
                 if p.poll() not in (None, 0):
                     raise AssertionError(f'{p.label} exited with {p.poll()}:\n{p.output()}')
-            self.executor.spin_once(timeout_sec=0.02)
+            self.executor.spin_for(0.02)
 
     def spin_for(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.02)
+            self.executor.spin_for(0.02)
 
     def call(self, client: Any, request: Any, timeout: float = 10.0) -> Any:
         """Call a service; resend if the reply is lost.
@@ -74,7 +77,7 @@ class Harness:
             future = client.call_async(request)
             deadline = time.monotonic() + timeout / 3
             while not future.done() and time.monotonic() < deadline:
-                self.executor.spin_once(timeout_sec=0.02)
+                self.executor.spin_for(0.02)
             if future.done():
                 return future.result()
             client.remove_pending_request(future)

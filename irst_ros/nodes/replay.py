@@ -113,7 +113,8 @@ class Replay(Node):
         self._published = 0
         self._done = False
         self._playing = False
-        self.create_timer(TICK_S, self._tick, clock=self._steady)
+        # Spun directly by irst_ros.ros.executor.LoopExecutor: this is the playback clock.
+        self.hot_entities = [self.create_timer(TICK_S, self._tick, clock=self._steady)]
         span = (self._messages[-1][0] - self._messages[0][0]) * 1e-9
         self.get_logger().info(f'replaying {len(self._messages)} messages ({span:.3f} s of bag '
                                f'time) at rate {cfg.rate:g}')

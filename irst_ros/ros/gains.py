@@ -43,7 +43,8 @@ class GainTracker:
         self.gains: dict[str, Gains | None] = {axis: None for axis in self._fqn}
         self._on_change = on_change
         self._pending: dict[str, Any] = {}
-        node.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
+        self.subscription = node.create_subscription(ParameterEvent, '/parameter_events',
+                                                     self._on_event, 100)
         self._clients = {axis: node.create_client(GetParameters, f'{fqn}/get_parameters')
                          for axis, fqn in self._fqn.items()}
         # Wall time: under use_sim_time a ROS-clock timer would wait on simulated time,

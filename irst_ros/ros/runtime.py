@@ -9,11 +9,12 @@ import rclpy
 from rclpy.exceptions import (
     InvalidParameterTypeException, InvalidParameterValueException,
     ParameterUninitializedException)
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from irst_ros.errors import IrstError
+from irst_ros.ros.executor import LoopExecutor
 
 STARTUP_ERRORS = (IrstError, InvalidParameterValueException, InvalidParameterTypeException,
                   ParameterUninitializedException)
@@ -47,7 +48,7 @@ def run(factory: Callable[[], Node], name: str, args: list[str] | None = None) -
     except (KeyboardInterrupt, ExternalShutdownException):
         rclpy.try_shutdown()
         return 0
-    executor = SingleThreadedExecutor()
+    executor = LoopExecutor()
     executor.add_node(node)
     try:
         executor.spin()

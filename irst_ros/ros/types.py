@@ -20,3 +20,15 @@ def message_class(type_name: str) -> Any:
 def stamp(ns: int) -> Time:
     """Return a builtin_interfaces/Time for ``ns`` nanoseconds."""
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def state_time(last_stamp_ns: int | None, node: Any) -> Time:
+    """Return the simulated time a node has reached: the stamp of the newest state it
+    handled, or its node clock before the first.
+
+    The stack's nodes take time from the states, not from ``/clock``: a lockstep
+    run then needs no ``/clock`` reader per node, and stays deterministic.
+    """
+    if last_stamp_ns is None:
+        return node.get_clock().now().to_msg()
+    return stamp(last_stamp_ns)
