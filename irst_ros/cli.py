@@ -61,7 +61,10 @@ def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[
                                     leave_out=leave_out, overrides=overrides, run=run))
         r = results[-1]
         print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
-              f'(real-time factor {r.real_time_factor:.2f})')
+              f'(real-time factor {r.real_time_factor:.2f} with start-up and shut-down)')
+        if r.loop:
+            cpu = ', '.join(f'{k} {100 * v:.0f}%' for k, v in r.loop['cpu'].items())
+            print(f'  loop: {r.loop["steps_per_s"]:.0f} steps/s of wall time; CPU: {cpu}')
     return results
 
 
@@ -131,6 +134,45 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(f'bag: {", ".join(bags)}')
     print(f'record: {", ".join(str(r.record) for r in results)}')
     print(f'report: {report}')
+    return 0
+
+
+def cmd_atlas(args: argparse.Namespace) -> int:
+    """Sweep pitch k_v against the azimuth rate: predicted and simulated growth, a PNG."""
+    from irst_ros.analysis.atlas import plot_atlas, stability_atlas
+    from irst_ros.config import defaults_file, parameters_for
+    from irst_ros.core.params import GimbalParams
+    from irst_ros.scenario import Scenario
+
+    for name in ('k_v', 'omega'):
+        lo, hi, n = getattr(args, name)
+        if not (hi > lo and n >= 2 and n == int(n)):
+            raise IrstError(f'--{name.replace("_", "-")} takes MIN MAX N with MAX > MIN and '
+                            f'N >= 2 whole, got {lo:g} {hi:g} {n:g}')
+    if not args.duration > 0:
+        raise IrstError(f'--duration must be positive, got {args.duration:g}')
+    scenario = Scenario.load(args.scenario)
+    values = parameters_for([defaults_file(), scenario.path], '/irst/plant')
+    p = GimbalParams.from_mapping({k: v for k, v in values.items() if k.startswith('gimbal.')})
+    k_v = np.linspace(args.k_v[0], args.k_v[1], int(args.k_v[2]))
+    omega = np.linspace(args.omega[0], args.omega[1], int(args.omega[2]))
+    start = time.monotonic()
+    atlas = stability_atlas(p, k_v, omega, k_v_roll=args.k_v_roll,
+                            azimuth_kp=args.azimuth_kp, duration=args.duration,
+                            rate_hz=float(values['rate_hz']), model=str(values['model']))
+    elapsed = time.monotonic() - start
+    out = Path(args.output) if args.output else Path('runs') / \
+        f'atlas-{time.strftime("%Y%m%d-%H%M%S")}.png'
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plot_atlas(atlas, out)
+    np.savez_compressed(out.with_suffix('.npz'), k_v=atlas.k_v, omega=atlas.omega,
+                        predicted=atlas.predicted, simulated=atlas.simulated)
+    print(f"stability atlas of {scenario.name}'s gimbal: {k_v.size} x {omega.size} cells, "
+          f'{args.duration:g} s simulated each, in {elapsed:.1f} s')
+    print(f'  largest |simulated - predicted| growth rate {atlas.agreement:.3g} 1/s')
+    print(f'  unstable cells: predicted {int((atlas.predicted > 0).sum())}, simulated '
+          f'{int((atlas.simulated > 0).sum())}')
+    print(f'plot: {out}\ndata: {out.with_suffix(".npz")}')
     return 0
 
 
@@ -232,6 +274,18 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument('--torque-limit', type=float, default=None,
                     help='motor limit (N*m) for the saturation share (default: config)')
     an.set_defaults(func=cmd_analyze)
+    at = sub.add_parser('atlas', help='stability atlas: pitch k_v against the azimuth rate')
+    at.add_argument('--scenario', default='case2', help="whose gimbal (default case2's)")
+    at.add_argument('--k-v', type=float, nargs=3, default=[-1.0, 1.5, 26],
+                    metavar=('MIN', 'MAX', 'N'), help='pitch gains (N*m*s/rad)')
+    at.add_argument('--omega', type=float, nargs=3, default=[0.0, 12.0, 25],
+                    metavar=('MIN', 'MAX', 'N'), help='azimuth rates (rad/s)')
+    at.add_argument('--k-v-roll', type=float, default=0.0, help='roll gain (N*m*s/rad)')
+    at.add_argument('--azimuth-kp', type=float, default=10.0,
+                    help='azimuth rate-loop gain holding the rate (N*m*s/rad)')
+    at.add_argument('--duration', type=float, default=10.0, help='simulated s per cell')
+    at.add_argument('--output', default=None, help='PNG path (default runs/atlas-<time>.png)')
+    at.set_defaults(func=cmd_atlas)
     ls = sub.add_parser('scenarios', help='list the scenarios')
     ls.set_defaults(func=cmd_scenarios)
     return parser

@@ -11,6 +11,8 @@ directory, from which the report is made.
 from __future__ import annotations
 
 import json
+import os
+import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +20,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from irst_ros.bag.reader import decode_joint_state
 from irst_ros.errors import IrstError
 from irst_ros.procs import NodeProcess, node_command, ros_env, start_node
 from irst_ros.scenario import NodeLaunch, Scenario, plan
@@ -40,6 +43,10 @@ class RunResult:
     record: Path
     monitor: dict[str, str] = field(default_factory=dict)
     bag: Path | None = None
+    loop: dict[str, Any] = field(default_factory=dict)
+    diagnostics: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """The steady loop (from the first state to the last report): ``steps_per_s`` and
+    ``cpu`` = {node: share of one core}; see :class:`LoopMeter`."""
 
     @property
     def real_time_factor(self) -> float:
@@ -60,13 +67,13 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     """
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
     from irst_ros.ros import qos
+    from irst_ros.ros.executor import LoopExecutor
 
     directory.mkdir(parents=True, exist_ok=True)
     launches: list[NodeLaunch] = plan(scenario, mode=mode, leave_out=leave_out,
@@ -78,28 +85,36 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
             launch.overrides['output'] = str(directory / 'bag')
         if launch.label == 'plant':
             duration = float(launch.overrides['stop_after'])
-            if mode == 'lockstep':
-                launch.overrides['lockstep.min_subscribers'] = readers + 1  # + this runner
+            # Both modes: state 0 waits for every reader (a realtime run then starts with
+            # its recorder and controllers connected, not part-way through discovery).
+            launch.overrides['lockstep.min_subscribers'] = readers + 1  # + this runner
     env = ros_env(domain_id)
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     node = Node('irst_runner', namespace='/irst', context=context)
-    states: list[JointState] = []
+    states: list[bytes] = []  # CDR, decoded at the end: the loop waits for no reader
     eigen: list[tuple[int, list[float]]] = []
     monitor: dict[str, str] = {}
+    health: dict[str, dict[str, Any]] = {}  # the newest diagnostics of every node
 
     def on_diag(msg: DiagnosticArray) -> None:
         for s in msg.status:
+            health[s.name] = {'level': int.from_bytes(s.level, 'little') if isinstance(
+                s.level, bytes) else int(s.level), 'message': s.message,
+                **{kv.key: kv.value for kv in s.values}}
             if s.name.endswith('/stability_monitor') and s.values:
                 monitor.clear()
                 monitor.update({kv.key: kv.value for kv in s.values})
                 monitor['message'] = s.message
-    node.create_subscription(JointState, 'joint_states', states.append, qos.STATE_RECORDING)
-    node.create_subscription(Float64MultiArray, 'stability/eigenvalues',
-                             lambda m: eigen.append((len(states), list(m.data))),
-                             qos.STATE_RECORDING)
+    node.hot_entities = [
+        node.create_subscription(JointState, 'joint_states', states.append,
+                                 qos.STATE_RECORDING, raw=True),
+        node.create_subscription(Float64MultiArray, 'stability/eigenvalues',
+                                 lambda m: eigen.append((len(states), list(m.data))),
+                                 qos.STATE_RECORDING)]
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
-    executor = SingleThreadedExecutor(context=context)
+    node.batch_period = 0.02  # a follower: take states many at a time
+    executor = LoopExecutor(context=context)
     executor.add_node(node)
     procs: list[NodeProcess] = []
     start = time.monotonic()
@@ -112,8 +127,9 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
             {p.label: p.pid for p in procs}, indent=1))
         plant = procs[0]
         next_report = time.monotonic() + 1.0
+        meter = LoopMeter()
         while True:
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_for(0.05)
             for proc in procs:
                 code = proc.poll()
                 if code is not None and (proc is not plant or code != 0):
@@ -124,9 +140,10 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
             if plant.poll() == 0:
                 break
             now = time.monotonic()
+            meter.sample(len(states), procs)
             if now >= next_report:
                 next_report = now + 1.0
-                sim = _sim_time(states[-1]) if states else 0.0
+                sim = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
                 verdict = monitor.get('message', '')
                 progress(f'  t = {sim:7.2f} / {duration:g} s   real-time factor '
                          f'{sim / (now - start):5.2f}   {verdict}')
@@ -135,16 +152,16 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         # The monitor may still be reading the last states (it follows asynchronously).
         settle = time.monotonic() + 5.0
         while time.monotonic() < settle and monitor.get('answered') != str(len(states)):
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_for(0.05)
         settle = time.monotonic() + 1.2
         while time.monotonic() < settle:
-            executor.spin_once(timeout_sec=0.05)
+            executor.spin_for(0.05)
         # The recorder too may be behind; its metadata (rewritten at every flush, once a
         # second) says how many states it has written.
         if any(p.label == 'recorder' for p in procs):
             settle = time.monotonic() + 10.0
             while time.monotonic() < settle and _recorded(directory / 'bag') < len(states):
-                executor.spin_once(timeout_sec=0.1)
+                executor.spin_for(0.1)
     finally:
         # The plant first (nothing new is made), the recorder last (it keeps it all).
         order = sorted(procs, key=lambda p: {'plant': 0, 'recorder': 2}.get(p.label, 1))
@@ -157,11 +174,52 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         record = directory / 'run.npz'
         _save(record, states, eigen)
         (directory / 'monitor.json').write_text(json.dumps(monitor, indent=1))
+        (directory / 'diagnostics.json').write_text(json.dumps(health, indent=1))
     wall = time.monotonic() - start
     bag = directory / 'bag'
-    return RunResult(scenario.name, dict(run or {}), directory, len(states), wall,
-                     _sim_time(states[-1]) if states else 0.0, record, dict(monitor),
-                     bag if bag.is_dir() else None)
+    loop = meter.result()
+    (directory / 'loop.json').write_text(json.dumps(loop, indent=1))
+    sim_s = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
+    return RunResult(scenario.name, dict(run or {}), directory, len(states), wall, sim_s,
+                     record, dict(monitor),
+                     bag if bag.is_dir() else None, loop, dict(health))
+
+
+class LoopMeter:
+    """Measures the loop between two instants while it runs: states per second of wall
+    time and each process's CPU time (from /proc, Linux) as a share of one core."""
+
+    def __init__(self) -> None:
+        self._first: tuple[float, int, dict[str, float]] | None = None
+        self._last: tuple[float, int, dict[str, float]] | None = None
+
+    def sample(self, steps: int, procs: list[NodeProcess]) -> None:
+        """Note the instant; only while states come (not during start-up or the end)."""
+        latest = self._last or self._first
+        if steps < 2 or (latest is not None and steps == latest[1]):
+            return
+        point = (time.monotonic(), steps, {p.label: _cpu_seconds(p.pid) for p in procs})
+        point[2]['runner'] = time.process_time()
+        if self._first is None:
+            self._first = point
+        else:
+            self._last = point
+
+    def result(self) -> dict[str, Any]:
+        if self._first is None or self._last is None or self._last[1] <= self._first[1]:
+            return {}
+        (t0, n0, c0), (t1, n1, c1) = self._first, self._last
+        return {'steps_per_s': (n1 - n0) / (t1 - t0), 'window_s': t1 - t0,
+                'cpu': {k: (c1[k] - c0[k]) / (t1 - t0) for k in c0 if k in c1}}
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of a process, or NaN where /proc cannot say."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except (OSError, IndexError):
+        return float('nan')
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def _recorded(bag: Path) -> int:
@@ -173,15 +231,17 @@ def _recorded(bag: Path) -> int:
         return 0
 
 
-def _sim_time(msg: Any) -> float:
+def _sim_time(cdr: bytes) -> float:
     # As the bag reader does: whole nanoseconds, then seconds (so both agree exactly).
-    return (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) * 1e-9
+    sec, nsec = struct.unpack_from('<iI', cdr, 4)
+    return (sec * 1_000_000_000 + nsec) * 1e-9
 
 
-def _save(path: Path, states: list, eigen: list[tuple[int, list[float]]]) -> None:
-    t = np.array([_sim_time(m) for m in states])
-    x = np.array([[*m.position, *m.velocity] for m in states]).reshape(-1, 6)
-    effort = np.array([list(m.effort) for m in states]).reshape(-1, 3)
+def _save(path: Path, states: list[bytes], eigen: list[tuple[int, list[float]]]) -> None:
+    decoded = [decode_joint_state(cdr) for cdr in states]
+    t = np.array([ns * 1e-9 for ns, _, _, _ in decoded])
+    x = np.array([[*q, *qd] for _, q, qd, _ in decoded]).reshape(-1, 6)
+    effort = np.array([e for _, _, _, e in decoded]).reshape(-1, 3)
     n = max((len(d) for _, d in eigen), default=0)
     eig = np.full((len(eigen), n), np.nan)
     for i, (_, d) in enumerate(eigen):

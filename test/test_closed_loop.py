@@ -163,8 +163,11 @@ def test_gain_changes_take_effect_on_the_next_step_by_both_routes(harness):
         parameters=[_double('k_v', 0.3)])).results[0].successful
     n1 = len(states)
     harness.spin_until(lambda: len(states) > n1 + 200, 60, 'states after the change')
-    assert all(uses_gain(k, 0.3) for k in range(n1 + 2, n1 + 200))
-    assert uses_gain(n1 - 5, 0.2)
+    # One switch, no later than the reply, and the new gain from then on. (The loop
+    # runs on while the reply travels, so the switch may be some states before n1.)
+    first = next(k for k in range(1, len(states)) if not uses_gain(k, 0.2))
+    assert 500 < first <= n1 + 2
+    assert all(uses_gain(k, 0.3) for k in range(first, n1 + 200))
 
     # 2) the tuning topic: becomes the parameter.
     tune.publish(Float64(data=0.35))

@@ -34,7 +34,7 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
                                      qos.STATE_RECORDING)
     states = record_states(harness)
     _, plant = start_stack(harness, 'case2', sync_monitor=True, leave_out=('recorder',),
-                           overrides={'plant': {'stop_after': 1.5,
+                           overrides={'plant': {'stop_after': 5.0,
                                                 'lockstep.min_subscribers': 5}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     harness.spin_until(lambda: len(states) > 300, 60, '300 states')

@@ -51,10 +51,10 @@ def test_every_scenario_runs_headless_to_completion(tmp_path, name):
             assert rec['t'].size == 1001 and np.all(np.diff(rec['t']) > 0)
             assert np.all(np.isfinite(rec['x']))
         assert (record.parent / 'states.png').stat().st_size > 1000
-        # A bag was written with the run's states; every-state completeness is
-        # test_bag.test_a_lockstep_run_records_every_state_once's job.
+        # Every state in the bag too: the state writer keeps enough history that a
+        # recorder that falls behind for a moment catches up (irst_ros.ros.qos).
         counts = {n: c for n, _, c in info(record.parent / 'bag').topics}
-        assert 990 <= counts['/irst/joint_states'] <= 1001
+        assert counts['/irst/joint_states'] == 1001
     report = (out / 'report.md').read_text()
     assert 'Stability monitor' in report and f'report: {out / "report.md"}' in done.stdout
 

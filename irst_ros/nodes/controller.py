@@ -27,6 +27,8 @@ from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
+from irst_ros.ros.settle import settled
+from irst_ros.ros.types import state_time
 
 CONTROLLER_SPECS = [
     *SHARED_SPECS,
@@ -75,8 +77,8 @@ class Controller(Node):
         self._pub = self.create_publisher(Float64, f'{axis}/torque_cmd', qos.COMMAND)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.create_subscription(JointState, 'joint_states', self._on_state,
-                                 qos.STATE_SUBSCRIPTION)
+        self.hot_entities = [self.create_subscription(
+            JointState, 'joint_states', settled(self, self._on_state), qos.STATE_SUBSCRIPTION)]
         for gain in TUNABLE:
             self.create_subscription(Float64, f'{axis}/tune/{gain}', self._tuner(gain),
                                      qos.TUNING)
@@ -171,7 +173,7 @@ class Controller(Node):
                   'tuning_refused': self._tuning_refused, 'last_refusal': self._last_refusal,
                   'saturation_share': share, 'tuning_enabled': cfg.tuning_enabled}
         self._diag_pub.publish(diagnostics.array(
-            self.get_clock().now().to_msg(),
+            state_time(self._stamps.last, self),
             diagnostics.status(self.get_fully_qualified_name(), level,
                                '; '.join(problems) or 'ok', values)))
         self._saturated = self._window = 0

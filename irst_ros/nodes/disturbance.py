@@ -22,6 +22,8 @@ from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
+from irst_ros.ros.settle import settled
+from irst_ros.ros.types import state_time
 
 
 def disturbance_specs() -> list[ParamSpec]:
@@ -73,8 +75,8 @@ class Disturbance(Node):
                       for a in AXES]
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.create_subscription(JointState, 'joint_states', self._on_state,
-                                 qos.STATE_SUBSCRIPTION)
+        self.hot_entities = [self.create_subscription(
+            JointState, 'joint_states', settled(self, self._on_state), qos.STATE_SUBSCRIPTION)]
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._last = [0.0, 0.0, 0.0]
 
@@ -99,7 +101,7 @@ class Disturbance(Node):
             values[f'{axis}.components'] = ', '.join(c.kind for c in signal.components)
             values[f'{axis}.last_torque'] = last
         self._diag_pub.publish(diagnostics.array(
-            self.get_clock().now().to_msg(),
+            state_time(self._stamps.last, self),
             diagnostics.status(self.get_fully_qualified_name(), diagnostics.OK,
                                'on' if self._cfg.enabled else 'off', values)))
 

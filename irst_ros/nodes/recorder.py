@@ -10,6 +10,7 @@ rebuilds it up to the last flush.
 from __future__ import annotations
 
 import re
+import struct
 from typing import Any
 
 import yaml
@@ -113,6 +114,18 @@ def matched_qos(infos: list[Any]) -> QoSProfile:
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
 
 
+BATCH_PERIOD_S = 0.005
+"""Wall time the recorder lets messages gather between takes: nothing waits on it."""
+
+
+def clock_ns(data: bytes, previous: int | None) -> int | None:
+    """Return the time (ns) in a CDR rosgraph_msgs/Clock, or ``previous`` if unreadable."""
+    if len(data) < 12 or data[1] != 1:
+        return previous
+    sec, nsec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
 class Recorder(Node):
     """Subscribes raw and writes; the bag format lives in :mod:`irst_ros.bag`."""
 
@@ -122,6 +135,12 @@ class Recorder(Node):
         self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig, self._configure)
         cfg = self._cfg
         self._subs: dict[str, Any] = {}
+        self.hot_entities: list[Any] = []
+        self.batch_period = BATCH_PERIOD_S  # see irst_ros.ros.executor
+        # Under use_sim_time the log time is the newest /clock this recorder received
+        # itself: the node clock follows /clock only when the executor's slow path runs.
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._clock_ns: int | None = None
         ns = self.get_namespace().rstrip('/')
         self._wanted = {t if t.startswith('/') else f'{ns}/{t}' for t in cfg.topics}
         try:
@@ -171,11 +190,20 @@ class Recorder(Node):
             return
         self._subs[topic] = self.create_subscription(
             msg_class, topic, self._writer_for(topic), profile, raw=True)
+        # /clock first, so a state and its /clock taken in one wake-up share a log time.
+        self.hot_entities.insert(0 if topic == '/clock' else len(self.hot_entities),
+                                 self._subs[topic])
 
     def _writer_for(self, topic: str):  # type: ignore[no-untyped-def]
+        follows_clock = topic == '/clock'
+
         def callback(data: bytes) -> None:
+            if follows_clock:
+                self._clock_ns = clock_ns(data, self._clock_ns)
+            now = self._clock_ns if self._sim_time and self._clock_ns is not None \
+                else self.get_clock().now().nanoseconds
             try:
-                self._bag.write(topic, data, self.get_clock().now().nanoseconds)
+                self._bag.write(topic, data, now)
             except (BagError, OSError) as exc:
                 self._errors += 1
                 self.get_logger().error(f'writing {topic} failed: {exc}',

@@ -32,6 +32,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec, gimbal_from
 from irst_ros.ros.runtime import main_for
+from irst_ros.ros.types import state_time
 
 MONITOR_SPECS = [
     *SHARED_SPECS,
@@ -48,8 +49,10 @@ MONITOR_SPECS = [
               kind='bool'),
 ]
 
-THETA_STEP = 1e-3   # rad: recompute when the operating point moves this much
-OMEGA_STEP = 1e-3   # relative change of the azimuth rate that triggers a recompute
+BATCH_PERIOD_S = 0.005
+"""Wall time states gather between takes when the plant does not wait for the monitor."""
+THETA_STEP = 1e-3   # rad: recompute when the operating point has moved this much
+OMEGA_STEP = 1e-2   # relative change of the azimuth rate that triggers a recompute
 
 
 class MonitorConfig:
@@ -93,12 +96,16 @@ class StabilityMonitor(Node):
                                               qos.COMMAND)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.create_subscription(JointState, 'joint_states', self._on_state,
-                                 qos.STATE_RECORDING)
+        # Gain events first: taken in one wake-up with a state, they are applied before it.
+        self.hot_entities = [self._tracker.subscription, self.create_subscription(
+            JointState, 'joint_states', self._on_state, qos.STATE_RECORDING)]
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
 
     def _configure(self, cfg: MonitorConfig) -> None:
         self._cfg = cfg
+        # Following asynchronously, it takes states in batches (irst_ros.ros.executor);
+        # when the plant waits for its answers it must answer at once.
+        self.batch_period = 0.0 if cfg.answer_every_state else BATCH_PERIOD_S
         self._filter = OperatingPointFilter(cfg.tau)
         self._dirty = True
 
@@ -129,16 +136,18 @@ class StabilityMonitor(Node):
             self._history.clear()
             self._filter = OperatingPointFilter(cfg.tau)
         t = stamp * 1e-9
-        op_before = self._filter.point
         op = self._filter.update(msg.position[1], msg.position[2], msg.velocity[0], dt)
         self._history.append((t, msg.position[1], msg.position[2]))
         self._answered += 1
         while self._history and self._history[0][0] < t - cfg.window:
             self._history.popleft()
         self._since += 1
-        moved = (abs(op.theta - op_before.theta) > THETA_STEP
-                 or abs(op.phi - op_before.phi) > THETA_STEP
-                 or abs(op.omega - op_before.omega) > OMEGA_STEP * max(1.0, abs(op.omega)))
+        # Moved since the point last analysed (not since the previous state: the lagged
+        # point creeps a little every state while the scan spins up).
+        last = self._report.op if self._report is not None else op
+        moved = (abs(op.theta - last.theta) > THETA_STEP
+                 or abs(op.phi - last.phi) > THETA_STEP
+                 or abs(op.omega - last.omega) > OMEGA_STEP * max(1.0, abs(op.omega)))
         recompute = self._dirty or self._report is None or moved or self._since >= cfg.every
         if recompute:
             self._recompute(op)
@@ -204,7 +213,7 @@ class StabilityMonitor(Node):
             status = diagnostics.status(self.get_fully_qualified_name(), level,
                                         f'{report.verdict}; cases {"/".join(report.cases)}',
                                         values)
-        self._diag_pub.publish(diagnostics.array(self.get_clock().now().to_msg(), status))
+        self._diag_pub.publish(diagnostics.array(state_time(self._stamps.last, self), status))
 
 
 main = main_for(StabilityMonitor, 'stability_monitor')
