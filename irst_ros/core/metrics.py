@@ -52,3 +52,36 @@ def settling_time(t: ArrayLike, y: ArrayLike, target: float, tolerance: float) -
         return float(t[0]) if t.size else float('nan')
     last = int(np.flatnonzero(outside)[-1])
     return float(t[last + 1]) if last + 1 < t.size else float('nan')
+
+
+class LatencyHistogram:
+    """Latencies (s) in fixed 1 us bins up to ``limit`` s: constant memory for a run of
+    any length, percentiles exact to the bin width. Larger values go in an overflow
+    count (and make percentiles above them ``inf``)."""
+
+    BIN_S = 1e-6
+
+    def __init__(self, limit: float = 0.1) -> None:
+        self.counts = np.zeros(int(round(limit / self.BIN_S)), dtype=np.int64)
+        self.overflow = 0
+        self.total = 0
+        self.max = 0.0
+
+    def add(self, latency: float) -> None:
+        """Count one latency (s, >= 0)."""
+        i = int(latency / self.BIN_S)
+        if i < self.counts.shape[0]:
+            self.counts[max(i, 0)] += 1
+        else:
+            self.overflow += 1
+        self.total += 1
+        self.max = max(self.max, latency)
+
+    def percentile(self, q: float) -> float:
+        """The ``q`` percentile (0..100) in seconds (upper edge of its bin), NaN if empty."""
+        if self.total == 0:
+            return float('nan')
+        rank = q / 100.0 * self.total
+        cumulative = np.cumsum(self.counts)
+        i = int(np.searchsorted(cumulative, rank, side='left'))
+        return float('inf') if i >= self.counts.shape[0] else (i + 1) * self.BIN_S

@@ -19,7 +19,8 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from irst_ros.core.control import Gains
 from irst_ros.core.linearize import (
-    OperatingPoint, closed_loop, decoupling_residual, paper_state_matrix, sampled_closed_loop)
+    ClosedLoop, OperatingPoint, closed_loop, decoupling_residual, paper_state_matrix,
+    sampled_closed_loop)
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.state import AXES
 
@@ -140,6 +141,18 @@ class StabilityReport:
 MARGINAL_TOLERANCE = 1e-9
 
 
+def eigen_modes(cl: ClosedLoop) -> tuple[NDArray[np.complex128], dict[str, float]]:
+    """Eigenvalues (1/s) of a closed loop, sorted by decreasing real part, and the real
+    part of the mode in which pitch (q2) and roll (q3) each take the largest share."""
+    lam, vectors = np.linalg.eig(cl.A)
+    order = np.lexsort((lam.imag, -lam.real))
+    lam, vectors = lam[order], vectors[:, order]
+    share = np.abs(vectors) / np.linalg.norm(vectors, axis=0)
+    modes = {axis: float(lam[int(np.argmax(share[cl.states.index(name)]))].real)
+             for axis, name in (('pitch', 'q2'), ('roll', 'q3'))}
+    return lam, modes
+
+
 def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: float,
             model: str = 'paper') -> StabilityReport:
     """Return the stability report of the closed loop at ``op`` with ``laws``.
@@ -154,12 +167,7 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
     model : {'paper', 'exact'}
     """
     cl = closed_loop(p, op, laws, model)
-    lam, vectors = np.linalg.eig(cl.A)
-    order = np.lexsort((lam.imag, -lam.real))
-    lam, vectors = lam[order], vectors[:, order]
-    share = np.abs(vectors) / np.linalg.norm(vectors, axis=0)
-    modes = {axis: float(lam[int(np.argmax(share[cl.states.index(name)]))].real)
-             for axis, name in (('pitch', 'q2'), ('roll', 'q3'))}
+    lam, modes = eigen_modes(cl)
     max_real = float(lam.real.max())
     scale = max(1.0, float(np.abs(lam).max()))
     if max_real > MARGINAL_TOLERANCE * scale:

@@ -1,0 +1,88 @@
+"""The batch integrator, its growth-rate fit, and the stability atlas built on them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import default_gimbal
+from irst_ros.analysis.atlas import plot_atlas, stability_atlas
+from irst_ros.core.batch import BatchPlant, GimbalBatch, batch_from, growth_rate
+from irst_ros.core.fast import FastPlant
+from irst_ros.core.metrics import LatencyHistogram
+from irst_ros.errors import ParameterError
+
+
+@pytest.mark.parametrize('model', ['paper', 'exact'])
+def test_batch_equals_the_scalar_plant_gimbal_by_gimbal(model):
+    p = default_gimbal()
+    rng = np.random.default_rng(3)
+    n = 40
+    batch = GimbalBatch.broadcast(p, n, k2=rng.uniform(0.5, 10.0, n),
+                                  I1C=rng.uniform(0.05, 0.2, n))
+    # Large rates too: the paper path's small-angle sine must hand over to numpy's.
+    x = rng.normal(size=(6, n)) * np.array([[1], [1], [1], [3], [300], [3]])
+    u = rng.normal(size=(3, n))
+    got = BatchPlant(batch, model).integrate_period(x, u, 1e-3, 4)
+    for i in range(n):
+        want = FastPlant(batch.gimbal(i), model).integrate_period(x[:, i], u[:, i], 1e-3, 4)
+        np.testing.assert_allclose(got[:, i], want, rtol=1e-13, atol=1e-13)
+
+
+def test_batch_splits_into_blocks_without_seams(monkeypatch):
+    import irst_ros.core.batch as batch_module
+    p = default_gimbal()
+    x = np.random.default_rng(4).normal(size=(6, 10))
+    u = np.ones((3, 10))
+    whole = BatchPlant(GimbalBatch.broadcast(p, 10)).integrate_period(x, u, 1e-3, 2)
+    monkeypatch.setattr(batch_module, 'BLOCK', 3)
+    blocks = BatchPlant(GimbalBatch.broadcast(p, 10)).integrate_period(x, u, 1e-3, 2)
+    np.testing.assert_array_equal(whole, blocks)
+
+
+def test_a_bad_gimbal_in_a_batch_is_named():
+    p = default_gimbal()
+    with pytest.raises(ParameterError, match='I1B'):
+        GimbalBatch.broadcast(p, 3, I1B=[0.4, -1.0, 0.4])
+    with pytest.raises(ValueError, match='unknown gimbal parameter'):
+        GimbalBatch.broadcast(p, 3, I9Z=[1.0, 1.0, 1.0])
+    assert batch_from([p, p]).gimbal(1) == p
+
+
+def test_growth_rate_recovers_an_envelope():
+    t = np.linspace(0.0, 10.0, 2001)
+    sigma = np.array([-0.3, 0.0, 0.2])
+    w = 2.5
+    q = np.exp(np.outer(t, sigma)) * np.cos(w * t)[:, None]
+    qd = np.gradient(q, t, axis=0)
+    amplitude = np.sqrt(q ** 2 + (qd / w) ** 2)
+    np.testing.assert_allclose(growth_rate(t, amplitude), sigma, atol=5e-3)
+
+
+def test_atlas_simulation_agrees_with_the_linearized_prediction(tmp_path):
+    p = default_gimbal()
+    atlas = stability_atlas(p, np.linspace(-0.5, 1.2, 5), np.array([0.0, 6.0]),
+                            duration=10.0)
+    # Case II (k < c2) decays, case III (k > c2) grows at Omega = 0, as eq 33 says.
+    assert np.all(atlas.predicted[0, atlas.k_v < p.c2 - 0.1] < 0)
+    assert np.all(atlas.predicted[0, atlas.k_v > p.c2 + 0.1] > 0)
+    # The fit over 5 s of a sum of modes: close where one mode dominates, looser where
+    # two modes decay at nearly the same rate and beat.
+    assert np.median(np.abs(atlas.simulated - atlas.predicted)) < 0.01
+    assert atlas.agreement < 0.05
+    assert np.array_equal(np.sign(atlas.predicted), np.sign(atlas.simulated))
+    png = plot_atlas(atlas, tmp_path / 'atlas.png')
+    assert png.stat().st_size > 10_000
+
+
+def test_latency_histogram_percentiles():
+    h = LatencyHistogram(limit=0.01)
+    for us in range(1, 1001):  # 1 .. 1000 us
+        h.add(us * 1e-6 - 0.5e-6)
+    assert h.percentile(50) == pytest.approx(500e-6)
+    assert h.percentile(99) == pytest.approx(990e-6)
+    h.add(1.0)
+    assert h.overflow == 1 and h.max == 1.0 and math.isinf(h.percentile(100))
+    assert math.isnan(LatencyHistogram().percentile(50))
