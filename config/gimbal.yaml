@@ -52,6 +52,11 @@
       warn_after: 1.0       # wall seconds waiting for an input before it is reported
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
       start_delay: 0.5      # wall s after they match, so each reader has matched back too
+    safety:
+      command_timeout: 0.25 # realtime: s without a torque_cmd (once heard) before the safe torque
+      torque: brake         # zero (motors off) | brake (-brake_gain * rate)
+      brake_gain: 2.0       # N*m*s/rad
+      max_rate: 100.0       # rad/s: any rate above latches a safety stop (0: never)
 
 /**/azimuth_controller:
   ros__parameters:

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from irst_ros.core.inputs import check_wait_for
-from irst_ros.core.params import GimbalParams, check_model
+from irst_ros.core.params import GimbalParams, check_model, real
+from irst_ros.core.safety import SafetyConfig
 from irst_ros.errors import ParameterError
 
 MODES = ('lockstep', 'realtime')
@@ -33,8 +34,8 @@ def period_ns(rate_hz: float) -> int:
 
 def _vector(name: str, value: Any) -> tuple[float, float, float]:
     try:
-        v = tuple(float(x) for x in value)
-    except (TypeError, ValueError):
+        v = tuple(real(name, x) for x in value)
+    except (TypeError, ParameterError):
         raise ParameterError(f'{name} must be three numbers, got {value!r}') from None
     if len(v) != 3 or not all(math.isfinite(x) for x in v):
         raise ParameterError(f'{name} must be three finite numbers [azimuth, pitch, roll], '
@@ -42,8 +43,13 @@ def _vector(name: str, value: Any) -> tuple[float, float, float]:
     return v  # type: ignore[return-value]
 
 
+def _whole(value: Any) -> bool:
+    return (not isinstance(value, bool) and isinstance(value, (int, float))
+            and math.isfinite(value) and int(value) == value)
+
+
 def _non_negative(name: str, value: Any) -> float:
-    v = float(value)
+    v = real(name, value)
     if not (math.isfinite(v) and v >= 0.0):
         raise ParameterError(f'{name} must be a finite number >= 0, got {value}')
     return v
@@ -72,6 +78,7 @@ class PlantConfig:
     warn_after: float
     min_subscribers: int
     start_delay: float
+    safety: SafetyConfig
 
     @property
     def dt(self) -> float:
@@ -89,20 +96,20 @@ class PlantConfig:
         gimbal = GimbalParams.from_mapping(
             {k: v for k, v in values.items() if k.startswith('gimbal.')})
         substeps = values['substeps']
-        if isinstance(substeps, bool) or int(substeps) != substeps or not 1 <= substeps <= 1000:
+        if not _whole(substeps) or not 1 <= substeps <= 1000:
             raise ParameterError(f'substeps must be a whole number in [1, 1000], got {substeps}')
-        limit = float(values['torque_limit'])
+        limit = real('torque_limit', values['torque_limit'])
         if not (math.isfinite(limit) and limit > 0.0):
             raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
-        bound = float(values['max_input_magnitude'])
+        bound = real('max_input_magnitude', values['max_input_magnitude'])
         if not (math.isfinite(bound) and bound >= limit):
             raise ParameterError(
                 f'max_input_magnitude ({bound} N*m) must be finite and at least torque_limit '
                 f'({limit} N*m)')
-        stop_after = float(values['stop_after'])
+        stop_after = real('stop_after', values['stop_after'])
         if not (math.isfinite(stop_after) and stop_after >= 0.0):
             raise ParameterError(f'stop_after must be >= 0 s (0: never), got {stop_after}')
-        warn_after = float(values['lockstep.warn_after'])
+        warn_after = real('lockstep.warn_after', values['lockstep.warn_after'])
         if not (math.isfinite(warn_after) and warn_after > 0.0):
             raise ParameterError(f'lockstep.warn_after must be > 0 s, got {warn_after}')
         try:
@@ -110,11 +117,10 @@ class PlantConfig:
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         min_subscribers = values['lockstep.min_subscribers']
-        if isinstance(min_subscribers, bool) or int(min_subscribers) != min_subscribers \
-                or min_subscribers < 0:
+        if not _whole(min_subscribers) or min_subscribers < 0:
             raise ParameterError(f'lockstep.min_subscribers must be a whole number >= 0, '
                                  f'got {min_subscribers}')
-        rate_hz = float(values['rate_hz'])
+        rate_hz = real('rate_hz', values['rate_hz'])
         return cls(
             gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
             rate_hz=rate_hz, period_ns=period_ns(rate_hz), substeps=int(substeps),
@@ -123,4 +129,5 @@ class PlantConfig:
             initial_velocity=_vector('initial_velocity', values['initial_velocity']),
             max_input_magnitude=bound, stop_after=stop_after, wait_for=wait_for,
             warn_after=warn_after, min_subscribers=int(min_subscribers),
-            start_delay=_non_negative('lockstep.start_delay', values['lockstep.start_delay']))
+            start_delay=_non_negative('lockstep.start_delay', values['lockstep.start_delay']),
+            safety=SafetyConfig.from_values(values))

@@ -19,9 +19,11 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
 
 from irst_ros.core.fast import FastPlant
+from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.core.inputs import (
     ALL_INPUTS, SYNC_TOPICS, LockstepGate, applied_torque, check_input)
 from irst_ros.core.plant_config import PlantConfig
+from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
@@ -41,13 +43,20 @@ PLANT_SPECS = [
     ParamSpec('lockstep.wait_for', 'input topics the plant waits for each lockstep step',
               read_only=True, kind='string_array'),
     ParamSpec('lockstep.min_subscribers', 'hold state 0 until this many joint_states readers '
-              'are matched, so a recorder sees every step', 0, 1000, read_only=True,
-              kind='integer'),
+              'are matched, so a recorder sees every step (realtime too)', 0, 1000,
+              read_only=True, kind='integer'),
     ParamSpec('lockstep.start_delay', 'wall time (s) between the readers matching and state 0 '
               '(discovery is asymmetric: each reader must match the plant back)', 0.0, 60.0,
               read_only=True),
     ParamSpec('lockstep.warn_after', 'wall time (s) waiting for an input before it is reported',
               1e-3, 1.0e6),
+    ParamSpec('safety.command_timeout', 'realtime: an axis whose newest torque_cmd is older '
+              'than this (s) gets the safe torque; 0 disables', 0.0, 1.0e6),
+    ParamSpec('safety.torque', 'safe torque: zero (motors off) or brake (-brake_gain * rate)',
+              kind='string'),
+    ParamSpec('safety.brake_gain', 'brake of the safe torque (N*m*s/rad)', 0.0, 1.0e6),
+    ParamSpec('safety.max_rate', 'a rate above this (rad/s) latches a safety stop; 0 disables',
+              0.0, 1.0e6),
 ]
 
 FINISH_GRACE_S = 0.5
@@ -73,6 +82,17 @@ class Plant(Node):
         self._gate = LockstepGate(cfg.wait_for)
         self._stats_reset()
         self._refused = {topic: 0 for topic in ALL_INPUTS}
+        # Realtime: from publishing a state to the last awaited input answering it.
+        self._latency = LatencyHistogram()
+        self._published_ns = 0
+        self._answered: set[str] = set()
+        self._answers_missed = 0
+        self._late_total = 0
+        # Faults: arrival (monotonic ns) of each axis' newest command; the latched stop.
+        self._command_ns: dict[str, int | None] = {f'{a}/torque_cmd': None for a in AXES}
+        self._lost = [False, False, False]
+        self._lost_events = 0
+        self._safety_stop = ''
         self._msg = JointState(name=list(AXES))
 
         self._js_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
@@ -80,20 +100,20 @@ class Plant(Node):
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.mode == 'lockstep' else None)
-        for topic in ALL_INPUTS:
+        # The per-step entities, which irst_ros.ros.executor.LoopExecutor spins directly.
+        self.hot_entities = [
             self.create_subscription(Float64, topic, self._input_callback(topic),
+                                     qos.COMMAND_SUBSCRIPTION) for topic in ALL_INPUTS]
+        self.hot_entities += [
+            self.create_subscription(Float64, topic, self._sync_callback(topic),
                                      qos.COMMAND_SUBSCRIPTION)
-        for topic in SYNC_TOPICS:
-            if topic in cfg.wait_for:
-                self.create_subscription(Float64, topic, self._sync_callback(topic),
-                                         qos.COMMAND_SUBSCRIPTION)
+            for topic in SYNC_TOPICS if topic in cfg.wait_for]
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._waiting_since = self._steady.now()
         self._started = False
         self._matched_at = None
-        if cfg.mode == 'realtime':
-            self.create_timer(cfg.dt, self._realtime_tick, clock=self._steady)
+        if cfg.mode == 'realtime' and cfg.min_subscribers == 0:
             self._start()
         else:
             self._start_timer = self.create_timer(0.02, self._start_when_subscribed,
@@ -114,6 +134,11 @@ class Plant(Node):
             self._start()
 
     def _start(self) -> None:
+        if self._cfg.mode == 'realtime':
+            # Simulated time is wall time from here on, one state per timer tick.
+            self._t0_ns = self.get_clock().now().nanoseconds
+            self.hot_entities.append(
+                self.create_timer(self._cfg.dt, self._realtime_tick, clock=self._steady))
         self._started = True
         self._publish_state()
 
@@ -142,6 +167,8 @@ class Plant(Node):
         return callback
 
     def _on_input(self, topic: str, value: float) -> None:
+        if topic in self._command_ns:
+            self._command_ns[topic] = time.monotonic_ns()
         reason = check_input(value, self._cfg.max_input_magnitude)
         if reason is not None:
             self._refused[topic] += 1
@@ -151,6 +178,10 @@ class Plant(Node):
             value = 0.0
         if self._cfg.mode == 'realtime' or self._finished:
             self._latest[topic] = value
+            if topic in self._gate.expected and topic not in self._answered:
+                self._answered.add(topic)
+                if len(self._answered) == len(self._gate.expected):
+                    self._latency.add((time.monotonic_ns() - self._published_ns) * 1e-9)
             return
         if self._gate.offer(topic):
             self._latest[topic] = value
@@ -161,6 +192,8 @@ class Plant(Node):
         self._reset_pending = True
         response.success = True
         response.message = f'state returns to {self._cfg.initial_state} at the next step'
+        if self._safety_stop:
+            response.message += '; the safety stop is released'
         return response
 
     # -- stepping -------------------------------------------------------------------------
@@ -171,15 +204,53 @@ class Plant(Node):
                   - self._step * self._cfg.period_ns)
         if lag_ns > self._cfg.period_ns:
             self._late += 1
+            self._late_total += 1
+        if self._step > 0 and len(self._answered) < len(self._gate.expected):
+            self._answers_missed += 1  # state k's answers came after state k + 1 was due
         self._advance()
+
+    def _motor_commands(self) -> np.ndarray:
+        """This step's motor commands (N m), the safe torque where they cannot be trusted."""
+        cfg = self._cfg
+        cmd = np.array([self._latest[f'{a}/torque_cmd'] for a in AXES])
+        if cfg.mode == 'realtime':
+            # Only a controller that has been heard from can be lost; an axis without
+            # one in the loop keeps its (zero) command.
+            now_ns = time.monotonic_ns()
+            last = self._command_ns
+            lost = stale_axes([last[t] if t in self._gate.expected and last[t] is not None
+                               else now_ns for t in last], now_ns, cfg.safety.command_timeout)
+            for axis, was, now in zip(AXES, self._lost, lost):
+                if now and not was:
+                    self._lost_events += 1
+                    self.get_logger().error(
+                        f'{axis}/torque_cmd lost (none for {cfg.safety.command_timeout:g} s): '
+                        f'applying the {cfg.safety.torque} safe torque')
+                elif was and not now:
+                    self.get_logger().info(f'{axis}/torque_cmd is back: its commands apply')
+            self._lost = lost
+        else:
+            lost = [False, False, False]
+        for i in range(3):
+            if lost[i] or self._safety_stop:
+                cmd[i] = safe_torque(cfg.safety, float(self._x[3 + i]))
+        return cmd
 
     def _advance(self) -> None:
         cfg = self._cfg
-        cmd = np.array([self._latest[f'{a}/torque_cmd'] for a in AXES])
+        cmd = self._motor_commands()
         dist = np.array([self._latest[f'{a}/disturbance'] for a in AXES])
         u, saturated = applied_torque(cmd, dist, cfg.torque_limit)
         start = time.perf_counter()  # compute-time statistic only, not node time
-        self._x = self._integrator.integrate_period(self._x, u, cfg.dt, cfg.substeps)
+        x = self._integrator.integrate_period(self._x, u, cfg.dt, cfg.substeps)
+        reason = trip_reason(x, cfg.safety.max_rate)
+        if reason is not None and not self._safety_stop:
+            self._safety_stop = f'{reason} at t = {(self._step + 1) * cfg.dt:.6g} s'
+            self.get_logger().error(f'SAFETY STOP: {self._safety_stop}; motors get the '
+                                    f'{cfg.safety.torque} safe torque until ~/reset')
+        if all(map(np.isfinite, x)):
+            self._x = x
+        # else the last finite state stands: joint_states never carries NaN or Inf.
         elapsed = time.perf_counter() - start
         self._window_compute += elapsed
         self._window_compute_max = max(self._window_compute_max, elapsed)
@@ -190,6 +261,7 @@ class Plant(Node):
         if self._reset_pending:
             self._x = np.array(cfg.initial_state, dtype=float)
             self._reset_pending = False
+            self._safety_stop = ''
             self.get_logger().info(f'reset to x0 at step {self._step}')
         self._gate.open_step()
         self._publish_state()
@@ -206,6 +278,8 @@ class Plant(Node):
         msg.velocity = self._x[3:6].tolist()
         msg.effort = self._effort.tolist()
         self._js_pub.publish(msg)
+        self._published_ns = time.monotonic_ns()
+        self._answered = set()
         self._waiting_since = self._steady.now()
 
     def _finish(self) -> None:
@@ -235,6 +309,13 @@ class Plant(Node):
             level = diagnostics.WARN
             problems.append(f'waiting {waited:.1f} s for {", ".join(missing)}')
             self.get_logger().warning(problems[-1], throttle_duration_sec=5.0)
+        lost = [f'{a}/torque_cmd' for a, gone in zip(AXES, self._lost) if gone]
+        if lost:
+            level = diagnostics.ERROR
+            problems.insert(0, f'lost {", ".join(lost)}: {cfg.safety.torque} safe torque')
+        if self._safety_stop:
+            level = diagnostics.ERROR
+            problems.insert(0, f'SAFETY STOP: {self._safety_stop}')
         steps = max(self._window_steps, 1)
         share = self._window_saturated / steps
         if share.max() > 0.0:
@@ -250,8 +331,16 @@ class Plant(Node):
             'step_compute_mean_us': 1e6 * self._window_compute / steps,
             'step_compute_max_us': 1e6 * self._window_compute_max,
             'late_cycles_last_window': self._late, 'waiting_for': ', '.join(missing),
-            'finished': self._finished,
+            'finished': self._finished, 'safety_stop': self._safety_stop,
+            'commands_lost': ', '.join(lost), 'command_losses': self._lost_events,
         }
+        if cfg.mode == 'realtime':
+            lat = self._latency
+            values.update({
+                'answer_latency_median_us': 1e6 * lat.percentile(50),
+                'answer_latency_p99_us': 1e6 * lat.percentile(99),
+                'answer_latency_max_us': 1e6 * lat.max, 'answers_timed': lat.total,
+                'answers_missed': self._answers_missed, 'late_cycles': self._late_total})
         self._diag_pub.publish(diagnostics.array(
             self.get_clock().now().to_msg() if cfg.mode == 'realtime' else
             stamp(self._step * cfg.period_ns),

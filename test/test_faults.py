@@ -1,0 +1,168 @@
+"""Faults injected into a running stack: a lost or killed controller, divergence, a
+full disk under the recorder. Each checks what the stack did and that it went on."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from irst_ros.core.safety import SafetyConfig, safe_torque, stale_axes, trip_reason
+from irst_ros.errors import ParameterError
+from irst_ros.ros import qos
+from rosutil import as_arrays, record_states, start_stack
+
+SAFETY = {'safety.command_timeout': 0.25, 'safety.torque': 'brake', 'safety.brake_gain': 2.0,
+          'safety.max_rate': 100.0}
+
+
+def test_safety_core():
+    cfg = SafetyConfig.from_values(SAFETY)
+    assert safe_torque(cfg, 1.5) == -3.0
+    assert safe_torque(SafetyConfig.from_values({**SAFETY, 'safety.torque': 'zero'}), 1.5) == 0
+    assert stale_axes([0, 10**9, None], 10**9, 0.5) == [True, False, True]
+    assert stale_axes([0, None], 10**12, 0.0) == [False, False]  # 0 disables
+    assert trip_reason([0, 0, 0, 1, -101, 0], 100.0).startswith('pitch rate -101')
+    assert 'finite' in trip_reason([0, math.nan, 0, 0, 0, 0], 0.0)
+    assert trip_reason([0, 0, 0, 1e6, 0, 0], 0.0) is None
+    for key, bad in (('safety.torque', 'sideways'), ('safety.brake_gain', -1.0),
+                     ('safety.max_rate', math.inf), ('safety.command_timeout', 'soon')):
+        with pytest.raises(ParameterError, match=key):
+            SafetyConfig.from_values({**SAFETY, key: bad})
+
+
+def _errors(diags: list, node: str) -> list[str]:
+    return [s.message for s in diags if s.name.endswith(node)
+            and int.from_bytes(s.level, 'little') == 2]
+
+
+def test_realtime_plant_brakes_a_lost_controller_and_recovers(harness):
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 50)
+    harness.start('plant', {'mode': 'realtime', 'lockstep.wait_for': ['pitch/torque_cmd'],
+                            'initial_velocity': [0.0, 1.0, 0.0], **SAFETY})
+    states = record_states(harness)
+    pub = harness.node.create_publisher(Float64, 'pitch/torque_cmd', qos.COMMAND)
+    timer = harness.node.create_timer(0.01, lambda: pub.publish(Float64(data=0.5)))
+    harness.spin_until(lambda: len(states) > 300, 30, 'commanded states')
+    assert states[-1].effort[1] == 0.5
+    timer.cancel()  # the controller is gone
+    lost_from = len(states)
+    harness.spin_until(lambda: any('lost pitch/torque_cmd' in e for e in
+                                   _errors(diags, '/plant')), 30, 'the loss to be reported')
+    braked = [k for k in range(lost_from + 1, len(states))
+              if states[k].effort[1] == pytest.approx(-2.0 * states[k - 1].velocity[1],
+                                                      rel=1e-9, abs=1e-12)]
+    assert len(braked) > 50, 'the brake never applied'
+    timer.reset()  # ... and back
+    back = len(states)
+    harness.spin_until(lambda: len(states) > back + 300, 30, 'states after the return')
+    assert states[-1].effort[1] == 0.5
+    n = len(diags)
+    harness.spin_for(2.5)
+    assert not _errors(diags[n:], '/plant'), 'still an error after the controller returned'
+
+
+def test_lockstep_resumes_after_a_controller_is_killed_and_restarted(harness):
+    states = record_states(harness)
+    scenario, plant = start_stack(harness, 'case2', leave_out=('recorder', 'stability_monitor'),
+                                  overrides={'plant': {'stop_after': 6.0,
+                                                       'lockstep.min_subscribers': 4}})
+    pitch = next(p for p in harness.procs if p.label == 'pitch_controller')
+    harness.spin_until(lambda: len(states) > 1500, 120, '1.5 s of the run')
+    os.kill(pitch.pid, signal.SIGKILL)
+    pitch.popen.wait(timeout=10)
+    harness.procs.remove(pitch)  # its death is the point, not a failure
+    harness.spin_for(1.0)
+    stalled = len(states)
+    harness.spin_for(1.0)
+    assert len(states) == stalled, 'the loop went on without the pitch command'
+    assert all(p.poll() is None for p in harness.procs), 'another node died'
+    from irst_ros.scenario import plan
+    launch = next(la for la in plan(scenario, leave_out=('recorder', 'stability_monitor'))
+                  if la.label == 'pitch_controller')
+    harness.start(launch.exe, launch.overrides, label='pitch_controller_2',
+                  name='pitch_controller', params_files=[scenario.path])
+    harness.spin_until(lambda: plant.poll() == 0, 120, 'the run to end')
+    harness.spin_for(0.3)
+    t, x, effort = as_arrays(states)
+    # Every step once, in order, none lost or repeated across the restart.
+    assert t[-1] == pytest.approx(6.0)
+    np.testing.assert_array_equal(np.round(np.diff(t) * 1e3), np.ones(len(t) - 1))
+    # The new controller answered the state it found waiting: k_v * qd of that state.
+    k = stalled
+    assert effort[k, 1] == pytest.approx(0.2 * x[k - 1, 4], abs=1e-15)
+
+
+def test_divergence_latches_a_safety_stop_and_states_stay_finite(harness):
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 50)
+    states = record_states(harness)
+    _, plant = start_stack(harness, 'case3', leave_out=('recorder', 'stability_monitor'),
+                           overrides={'plant': {'stop_after': 6.0, 'safety.max_rate': 0.03,
+                                                'lockstep.min_subscribers': 4}})
+    harness.spin_until(lambda: plant.poll() == 0, 120, 'case3 to end')
+    harness.spin_for(1.5)
+    t, x, effort = as_arrays(states)
+    assert np.all(np.isfinite(x)) and np.all(np.isfinite(effort))
+    tripped = int(np.argmax(np.abs(x[:, 3:6]).max(axis=1) > 0.03))
+    assert 0 < tripped < len(t) - 100, 'the limit was never passed'
+    # From the next step on every motor brakes: effort_k = -2 qd_{k-1}.
+    np.testing.assert_allclose(effort[tripped + 1:], -2.0 * x[tripped:-1, 3:6], atol=1e-12)
+    assert any('SAFETY STOP' in e and 'exceeds safety.max_rate' in e
+               for e in _errors(diags, '/plant'))
+
+
+def test_reset_releases_a_safety_stop(harness):
+    states = record_states(harness)
+    harness.start('plant', {'mode': 'realtime', 'initial_velocity': [0.0, 2.0, 0.0],
+                            **SAFETY, 'safety.max_rate': 1.0, 'safety.torque': 'zero'})
+    harness.spin_until(lambda: len(states) > 100, 30, 'states')
+    assert states[-1].effort[1] == 0.0 and abs(states[-1].velocity[1]) <= 2.0
+    client = harness.node.create_client(Trigger, '/irst/plant/reset')
+    reply = harness.call(client, Trigger.Request())
+    assert reply.success and 'safety stop is released' in reply.message
+
+
+def test_a_full_disk_under_the_recorder_is_reported_and_the_run_goes_on(harness, tmp_path):
+    import resource
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 50)
+    states = record_states(harness)
+    from irst_ros.scenario import Scenario, plan
+    scenario = Scenario.load('case2')
+    plant = None
+    for launch in plan(scenario, leave_out=('stability_monitor',), overrides={
+            'plant': {'stop_after': 4.0, 'lockstep.min_subscribers': 5}}):
+        limit = None
+        if launch.label == 'recorder':
+            launch.overrides['output'] = str(tmp_path / 'bag')
+            # A file size limit makes every write past 64 kB fail with EFBIG (Python
+            # ignores SIGXFSZ), as a full disk fails them with ENOSPC.
+            limit = resource.getrlimit(resource.RLIMIT_FSIZE)
+            resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, limit[1]))
+        try:
+            proc = harness.start(launch.exe, launch.overrides, label=launch.label,
+                                 name=launch.label, params_files=[scenario.path])
+        finally:
+            if limit is not None:
+                resource.setrlimit(resource.RLIMIT_FSIZE, limit)
+        plant = proc if launch.label == 'plant' else plant
+    harness.spin_until(lambda: plant.poll() == 0, 120, 'the run to end')
+    harness.spin_for(2.5)
+    assert len(states) == 4001
+    recorder = next(p for p in harness.procs if p.label == 'recorder')
+    assert recorder.poll() is None, 'the recorder died of a full disk'
+    errors = _errors(diags, '/recorder')
+    assert errors and 'errors' in errors[-1]
+    log = recorder.output()
+    assert 'File too large' in log or 'No space' in log
