@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
-from irst_ros.core.params import GimbalParams, check_model
+from irst_ros.core.params import GimbalParams, check_model, real
 from irst_ros.core.state import AXES, axis_index
 from irst_ros.errors import ParameterError
 
@@ -178,12 +178,12 @@ class ControllerConfig:
                 f'or name the node <axis>_controller)')
         gimbal = GimbalParams.from_mapping(
             {k: v for k, v in values.items() if k.startswith('gimbal.')})
-        limit = float(values['torque_limit'])
+        limit = real('torque_limit', values['torque_limit'])
         if not (math.isfinite(limit) and limit > 0.0):
             raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
         return cls(axis=axis, gains=Gains.from_mapping(values), gimbal=gimbal,
                    model=check_model(values['model']),
                    damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
-                   period=period_ns(float(values['rate_hz'])) * 1e-9,
+                   period=period_ns(real('rate_hz', values['rate_hz'])) * 1e-9,
                    tuning_enabled=bool(values['tuning_enabled']),
                    allow_unstable=bool(values['allow_unstable']))

@@ -53,7 +53,11 @@ def applied_torque(torque_cmd: NDArray[np.float64], disturbance: NDArray[np.floa
 
 def check_wait_for(topics: Iterable[str]) -> tuple[str, ...]:
     """Return ``topics`` if each names a plant input, else raise ValueError."""
+    if isinstance(topics, (str, bytes)) or not isinstance(topics, Iterable):
+        raise ValueError(f'lockstep.wait_for must be a list of input topics, got {topics!r}')
     topics = tuple(topics)
+    if not all(isinstance(t, str) for t in topics):
+        raise ValueError(f'lockstep.wait_for must list topic names, got {list(topics)!r}')
     bad = [t for t in topics if t not in ALL_INPUTS + SYNC_TOPICS]
     if bad:
         raise ValueError(f'lockstep.wait_for names unknown input(s) {", ".join(bad)}; '

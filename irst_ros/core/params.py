@@ -142,6 +142,16 @@ class GimbalParams:
         return (self.c1, self.c2, self.c3)
 
 
+def real(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float, or raise ParameterError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f'{name} must be a number, got {value!r}')
+    v = float(value)
+    if not math.isfinite(v):
+        raise ParameterError(f'{name} must be finite, got {value!r}')
+    return v
+
+
 def check_model(model: str) -> str:
     """Return ``model`` if it names a dynamics variant, else raise ParameterError."""
     if model not in MODELS:

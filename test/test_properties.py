@@ -1,0 +1,99 @@
+"""Property-based checks of everything that takes outside input: any value is either
+accepted as something valid or refused with the error that names it, never a crash."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from conftest import default_values
+from irst_ros.bag.errors import BagError
+from irst_ros.bag.reader import decode_joint_state
+from irst_ros.core.control import ControllerConfig
+from irst_ros.core.inputs import StampFilter, check_input, check_joint_state
+from irst_ros.core.plant_config import PlantConfig
+from irst_ros.core.safety import SafetyConfig
+from irst_ros.errors import ParameterError
+
+anything = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12),
+                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
+                     st.lists(st.floats(allow_nan=True), max_size=4))
+PLANT = default_values('/irst/plant')
+CONTROLLER = default_values('/irst/pitch_controller')
+
+
+@given(value=st.floats(allow_nan=True, allow_infinity=True),
+       bound=st.floats(min_value=1e-6, max_value=1e9))
+def test_an_input_torque_is_applied_only_when_finite_and_sane(value, bound):
+    reason = check_input(value, bound)
+    assert (reason is None) == (math.isfinite(value) and abs(value) <= bound)
+
+
+@given(names=st.lists(st.sampled_from(['azimuth', 'pitch', 'roll', 'yaw', '']), max_size=4),
+       position=st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
+       velocity=st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
+       axis=st.sampled_from(['azimuth', 'pitch', 'roll']))
+def test_a_controller_uses_a_state_only_when_it_can(names, position, velocity, axis):
+    reason = check_joint_state(names, position, velocity, axis)
+    if reason is None:
+        i = names.index(axis)
+        assert len(position) == len(velocity) == len(names)
+        assert math.isfinite(position[i]) and math.isfinite(velocity[i])
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(key=st.sampled_from(sorted(PLANT)), value=anything)
+def test_any_plant_parameter_value_is_accepted_or_named(key, value):
+    try:
+        cfg = PlantConfig.from_values({**PLANT, key: value})
+    except ParameterError as exc:
+        assert key.split('.')[-1] in str(exc) or key.split('.')[0] in str(exc), str(exc)
+    else:
+        assert cfg.dt > 0 and math.isfinite(cfg.torque_limit)
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(key=st.sampled_from(sorted(CONTROLLER)), value=anything)
+def test_any_controller_parameter_value_is_accepted_or_named(key, value):
+    try:
+        cfg = ControllerConfig.from_values({**CONTROLLER, key: value})
+    except ParameterError as exc:
+        assert str(exc)
+    else:
+        g = cfg.gains
+        assert all(math.isfinite(v) for v in (g.k_v, g.kp, g.ki, g.kd, g.setpoint))
+
+
+@given(values=st.fixed_dictionaries({
+    'safety.command_timeout': anything, 'safety.torque': st.one_of(anything, st.sampled_from(
+        ['zero', 'brake'])), 'safety.brake_gain': anything, 'safety.max_rate': anything}))
+def test_safety_settings_are_accepted_or_named(values):
+    try:
+        cfg = SafetyConfig.from_values(values)
+    except ParameterError as exc:
+        assert 'safety.' in str(exc)
+    else:
+        assert cfg.torque in ('zero', 'brake') and cfg.brake_gain >= 0 and cfg.max_rate >= 0
+
+
+@given(data=st.binary(max_size=200))
+def test_garbage_bytes_never_decode_as_a_state_by_accident(data):
+    try:
+        stamp, q, qd, effort = decode_joint_state(data)
+    except BagError:
+        return
+    assert isinstance(stamp, int) and all(isinstance(v, float) for v in q + qd + effort)
+
+
+@given(stamps=st.lists(st.integers(0, 10**12), min_size=1, max_size=50))
+def test_the_stamp_filter_answers_each_new_stamp_once(stamps):
+    f = StampFilter()
+    answered = []
+    for s in stamps:
+        kind, dt = f.classify(s, 1e-3)
+        assert dt >= 0
+        if kind != StampFilter.DUPLICATE:
+            answered.append(s)
+    # A repeat of the stamp just answered is never answered twice in a row.
+    assert all(a != b for a, b in zip(answered, answered[1:]))
