@@ -1,0 +1,57 @@
+"""Stability monitor: time to recompute the eigenvalues after a gain change."""
+
+from __future__ import annotations
+
+import time
+
+from common import Row
+
+NAME = 'monitor'
+
+
+def run(quick: bool = False) -> list[Row]:
+    from irst_ros.config import config_dir, defaults_file, parameters_for
+    from irst_ros.core.control import Gains
+    from irst_ros.core.linearize import OperatingPoint, closed_loop
+    from irst_ros.core.params import GimbalParams
+    from irst_ros.core.plant_config import period_ns
+    from irst_ros.core.stability import analyse, gate
+
+    values = parameters_for([defaults_file(), config_dir() / 'scenarios' / 'scan.yaml'],
+                            '/irst/plant')
+    p = GimbalParams.from_mapping({k: v for k, v in values.items() if k.startswith('gimbal.')})
+    period = period_ns(float(values['rate_hz'])) * 1e-9
+
+    def law(axis: str) -> Gains:
+        v = parameters_for([defaults_file(), config_dir() / 'scenarios' / 'scan.yaml'],
+                           f'/irst/{axis}_controller')
+        return Gains(v['law'], v['k_v'], v['kp'], v['ki'], v['kd'], v['setpoint'],
+                     v['rate_setpoint'], v['feedforward'])
+    laws = [law(a) for a in ('azimuth', 'pitch', 'roll')]
+    op = OperatingPoint(0.005, -0.003, 6.283)
+    n = 200 if quick else 2000
+    kps = [20.0 + 0.001 * i for i in range(n)]  # a new pitch gain each time
+
+    def timed(fn) -> float:  # type: ignore[no-untyped-def]
+        start = time.perf_counter()
+        for kp in kps:
+            fn(kp)
+        return (time.perf_counter() - start) / n
+
+    def with_kp(kp: float) -> list[Gains]:
+        g = laws[1]
+        return [laws[0], Gains(g.law, g.k_v, kp, g.ki, g.kd, g.setpoint, g.rate_setpoint,
+                               g.feedforward), laws[2]]
+    t_analyse = timed(lambda kp: analyse(p, op, with_kp(kp), period))
+    t_gate = timed(lambda kp: gate(p, op, with_kp(kp), period))
+    t_eig = timed(lambda kp: closed_loop(p, op, with_kp(kp)))
+    well_under = 0.5 * period
+    return [
+        Row(NAME, 'full report after a gain change (analyse: eigenvalues, Lyapunov, '
+            'sampled-data, cases)', 1e6 * t_analyse, 'us', 'control period', 1e6 * period,
+            '< half a period', t_analyse < well_under),
+        Row(NAME, "controller's stability gate on a gain change", 1e6 * t_gate, 'us',
+            'control period', 1e6 * period, '< half a period', t_gate < well_under),
+        Row(NAME, 'closed-loop state matrix alone (12 states with the integrators)',
+            1e6 * t_eig, 'us'),
+    ]
