@@ -90,13 +90,15 @@ def run(quick: bool = False) -> list[Row]:
     rows.append(Row(NAME, f'batch RK4, {n} gimbals (paper model)', rate / 1e6,
                     'M gimbal-steps/s', 'FastPlant, one gimbal', single / 1e6,
                     '>= 10 M gimbal-steps/s', rate >= 10e6))
-    exact = BatchPlant(batch, 'exact')
+    # The exact model differs only when c2 != c3 (body C not axisymmetric about c1).
+    exact = BatchPlant(GimbalBatch.broadcast(p, n, k2=np.linspace(0.5, 10.0, n), I2C=0.35),
+                       'exact')
     start = time.perf_counter()
     for _ in range(max(steps // 5, 2)):
         exact.integrate_period(xb, ub, dt, 1)
     rate_exact = n * max(steps // 5, 2) / (time.perf_counter() - start)
     rows.append(Row(NAME, f'batch RK4, {n} gimbals (exact model)', rate_exact / 1e6,
-                    'M gimbal-steps/s', note='general formula, both sin/cos pairs per stage'))
+                    'M gimbal-steps/s', note='general formula, sin/cos of q2 and q3 per stage'))
     # Accuracy of the batch: gimbal k2 = its own fig-2 k2 against the scalar plant.
     one = GimbalBatch.broadcast(p, 4)
     xs = np.repeat(x0[:, None], 4, axis=1)

@@ -191,7 +191,7 @@ class BatchPlant:
         had by the angle-addition formulas from the stage's small offset of q2."""
         g = self.gimbals
         I1C, c1, c2, c3 = g.I1C[lo:hi], g.c1[lo:hi], g.c2[lo:hi], g.c3[lo:hi]
-        k2, k3 = g.k2[lo:hi], g.k3[lo:hi]
+        stiff2, stiff3 = g.k2[lo:hi], g.k3[lo:hi]
         m11_0, s2, inv_m22 = self._m11_0[lo:hi], self._s2[lo:hi], 1.0 / self._m22[lo:hi]
         u1, u2, u3 = u[0], u[1], u[2]
         h = dt / substeps
@@ -204,50 +204,52 @@ class BatchPlant:
             m13_2 = -I1C * c
             w1w2 = w1 * w2
             b1 = u1 - m11_2 * w1w2 - m13_2 * (w2 * w3) - c1 * w1
-            b2 = u2 + m11_2 * (0.5 * w1 * w1) + m13_2 * (w1 * w3) - c2 * w2 - k2 * q2
-            b3 = u3 - m13_2 * w1w2 - c3 * w3 - k3 * q3
+            b2 = u2 + m11_2 * (0.5 * w1 * w1) + m13_2 * (w1 * w3) - c2 * w2 - stiff2 * q2
+            b3 = u3 - m13_2 * w1w2 - c3 * w3 - stiff3 * q3
             inv_d = 1.0 / (m11 * I1C - m13 * m13)
             return (I1C * b1 - m13 * b3) * inv_d, b2 * inv_m22, (m11 * b3 - m13 * b1) * inv_d
 
         x = x.copy()
         q1, q2, q3, w1, w2, w3 = x
+        h6, hh6 = h / 6.0, h * h / 6.0
         for _ in range(substeps):
             s0, c0 = np.sin(q2), np.cos(q2)
-            a1, a2, a3 = accel(q2, q3, w1, w2, w3, s0, c0)
-            # Increments of (q2, q3, w1, w2, w3): sum of the stages' derivatives, weighted.
-            dq1, dq2, dq3, dw1, dw2, dw3 = w1.copy(), w2.copy(), w3.copy(), a1, a2, a3
-            kq2, kq3, kw1, kw2, kw3 = w2, w3, a1, a2, a3
-            kq1 = w1
-            for frac, weight in ((0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
-                a = frac * h
+            k1, k2, k3 = accel(q2, q3, w1, w2, w3, s0, c0)
+            # For q' = w, RK4 gives q + h w + h^2/6 (a_1 + a_2 + a_3) and
+            # w + h/6 (a_1 + 2 a_2 + 2 a_3 + a_4), a_i the stages' accelerations.
+            sa1, sa2, sa3 = k1, k2, k3        # a_1 + a_2 + a_3
+            sw1, sw2, sw3 = k1, k2, k3        # a_1 + 2 a_2 + 2 a_3 + a_4
+            kq2, kq3 = w2, w3
+            for a, weight in ((0.5 * h, 2.0), (0.5 * h, 2.0), (h, 1.0)):
                 sd, cd = _sincos_small(a * kq2)
                 s, c = s0 * cd + c0 * sd, c0 * cd - s0 * sd
-                sq2, sq3 = q2 + a * kq2, q3 + a * kq3
-                sw1, sw2, sw3 = w1 + a * kw1, w2 + a * kw2, w3 + a * kw3
-                kw1, kw2, kw3 = accel(sq2, sq3, sw1, sw2, sw3, s, c)
-                kq1, kq2, kq3 = sw1, sw2, sw3
-                dq1 += weight * kq1
-                dq2 += weight * kq2
-                dq3 += weight * kq3
-                dw1 = dw1 + weight * kw1
-                dw2 = dw2 + weight * kw2
-                dw3 = dw3 + weight * kw3
-            h6 = h / 6.0
-            q1 += h6 * dq1
-            q2 += h6 * dq2
-            q3 += h6 * dq3
-            w1 += h6 * dw1
-            w2 += h6 * dw2
-            w3 += h6 * dw3
+                v1, v2, v3 = w1 + a * k1, w2 + a * k2, w3 + a * k3
+                k1, k2, k3 = accel(q2 + a * kq2, q3 + a * kq3, v1, v2, v3, s, c)
+                kq2, kq3 = v2, v3
+                if weight == 2.0:
+                    sa1, sa2, sa3 = sa1 + k1, sa2 + k2, sa3 + k3
+                    k1w, k2w, k3w = 2.0 * k1, 2.0 * k2, 2.0 * k3
+                else:
+                    k1w, k2w, k3w = k1, k2, k3
+                sw1, sw2, sw3 = sw1 + k1w, sw2 + k2w, sw3 + k3w
+            q1 += h * w1 + hh6 * sa1
+            q2 += h * w2 + hh6 * sa2
+            q3 += h * w3 + hh6 * sa3
+            w1 += h6 * sw1
+            w2 += h6 * sw2
+            w3 += h6 * sw3
         return x
 
 
 def _sincos_small(d: Array) -> tuple[Array, Array]:
     """sin and cos of small angles ``d`` (rad): Taylor series where |d| <= 0.25 (error
-    below 1e-16 there), numpy's functions otherwise."""
-    if d.size and float(np.abs(d).max()) > 0.25:
+    below 1e-16 there; fewer terms below 0.005), numpy's functions otherwise."""
+    largest = float(np.abs(d).max()) if d.size else 0.0
+    if largest > 0.25:
         return np.sin(d), np.cos(d)
     d2 = d * d
+    if largest <= 0.005:  # next terms d^6/720, d^7/5040 < 2e-17
+        return d * (1.0 - d2 * (1 / 6 - d2 / 120)), 1.0 - d2 * (0.5 - d2 / 24)
     cos = 1.0 - d2 * (0.5 - d2 * (1 / 24 - d2 * (1 / 720 - d2 * (1 / 40320 - d2 / 3628800))))
     sin = d * (1.0 - d2 * (1 / 6 - d2 * (1 / 120 - d2 * (1 / 5040 - d2 / 362880))))
     return sin, cos

@@ -153,13 +153,15 @@ STATE_NAMES = ['q1', 'q2', 'q3', 'q1_dot', 'q2_dot', 'q3_dot']
 
 
 def closed_loop(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains],
-                model: str = 'paper') -> ClosedLoop:
+                model: str = 'paper', linearization: tuple[Array, Array] | None = None
+                ) -> ClosedLoop:
     """Return the continuous closed-loop matrix of plant and laws about ``op``.
 
     States: [q2, q3, q1', q2', q3'] (q1 kept only if a law reads it), then one
-    integrator per integrating axis (``z_<axis>``).
+    integrator per integrating axis (``z_<axis>``). ``linearization`` is
+    :func:`plant_linearization`'s (A, B) at ``op`` when the caller already has it.
     """
-    A, B = plant_linearization(p, op, model)
+    A, B = linearization or plant_linearization(p, op, model)
     c = controller_matrices(laws)
     nz = len(c.integrating)
     top = np.hstack([A + B @ c.Kx, B @ c.Kz])
@@ -169,13 +171,14 @@ def closed_loop(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains],
 
 
 def sampled_closed_loop(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains],
-                        period: float, model: str = 'paper') -> ClosedLoop:
+                        period: float, model: str = 'paper',
+                        linearization: tuple[Array, Array] | None = None) -> ClosedLoop:
     """Return the discrete closed-loop matrix for a controller sampled every ``period`` s.
 
     Zero-order hold on the torque, and the laws as :func:`control_step` computes them:
     ``u_k = Kx x_k + Kz z_k``, ``z_{k+1} = z_k + period * Zx x_k``.
     """
-    A, B = plant_linearization(p, op, model)
+    A, B = linearization or plant_linearization(p, op, model)
     c = controller_matrices(laws)
     n, m, nz = 6, 3, len(c.integrating)
     # Van Loan: expm of [[A, B], [0, 0]] T gives Phi and Gamma of the ZOH plant.

@@ -20,7 +20,7 @@ from scipy.linalg import solve_continuous_lyapunov
 from irst_ros.core.control import Gains
 from irst_ros.core.linearize import (
     ClosedLoop, OperatingPoint, closed_loop, decoupling_residual, paper_state_matrix,
-    sampled_closed_loop)
+    plant_linearization, sampled_closed_loop)
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.state import AXES
 
@@ -44,7 +44,8 @@ class LyapunovResult:
     message: str
 
 
-def lyapunov_test(A: NDArray[np.float64], tol: float = 1e-9) -> LyapunovResult:
+def lyapunov_test(A: NDArray[np.float64], tol: float = 1e-9,
+                  eigenvalues: NDArray[np.complex128] | None = None) -> LyapunovResult:
     """Solve A^T P + P A = -I and tell whether P is symmetric positive definite.
 
     Parameters
@@ -52,11 +53,13 @@ def lyapunov_test(A: NDArray[np.float64], tol: float = 1e-9) -> LyapunovResult:
     A : ndarray, shape (n, n)
     tol : float
         Relative tolerance on lambda_i + lambda_j = 0 (the equation's singularity).
+    eigenvalues : ndarray, optional
+        A's eigenvalues, when the caller has them already.
     """
     A = np.asarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise ValueError(f'A must be a square matrix, got shape {A.shape}')
-    lam = np.linalg.eigvals(A)
+    lam = np.linalg.eigvals(A) if eigenvalues is None else np.asarray(eigenvalues)
     scale = max(1.0, float(np.abs(lam).max()) if lam.size else 1.0)
     sums = np.abs(lam[:, None] + lam[None, :])
     if sums.min() <= tol * scale:
@@ -166,7 +169,8 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
         Controller period (s) for the sampled-data eigenvalues.
     model : {'paper', 'exact'}
     """
-    cl = closed_loop(p, op, laws, model)
+    linearization = plant_linearization(p, op, model)  # shared by both loops
+    cl = closed_loop(p, op, laws, model, linearization)
     lam, modes = eigen_modes(cl)
     max_real = float(lam.real.max())
     scale = max(1.0, float(np.abs(lam).max()))
@@ -176,7 +180,7 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
         stable, verdict = False, 'marginally stable'
     else:
         stable, verdict = True, 'asymptotically stable'
-    mu = np.linalg.eigvals(sampled_closed_loop(p, op, laws, period, model).A)
+    mu = np.linalg.eigvals(sampled_closed_loop(p, op, laws, period, model, linearization).A)
     max_mod = float(np.abs(mu).max())
     paper_lam, gap = None, float('nan')
     if all(g.law == 'velocity_feedback' for g in laws):
@@ -184,7 +188,8 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
         gap = float(max(np.abs(lam - pl).min() for pl in paper_lam))
     return StabilityReport(
         op=op, states=cl.states, eigenvalues=lam, max_real=max_real, stable=stable,
-        verdict=verdict, lyapunov=lyapunov_test(cl.A), cases=axis_cases(p, laws),
+        verdict=verdict, lyapunov=lyapunov_test(cl.A, eigenvalues=lam),
+        cases=axis_cases(p, laws),
         sampled_max_modulus=max_mod, sampled_max_rate=float(np.log(max_mod) / period),
         paper_eigenvalues=paper_lam, paper_gap=gap,
         decoupling_residual=decoupling_residual(p),
