@@ -249,3 +249,29 @@ def test_analyze_a_corrupt_bag_gives_one_line(tmp_path):
                           cwd=REPO, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert 'damaged' in done.stderr and 'recover' in done.stderr
+
+
+def test_the_fast_reader_equals_the_message_by_message_decoder(tmp_path):
+    from sensor_msgs.msg import JointState
+
+    from irst_ros.bag.fastread import decode_joint_states
+    from irst_ros.bag.reader import decode_joint_state
+    states = [joint_state(k) for k in range(50)]
+    odd = JointState(name=['azimuth', 'pitch', 'roll', 'extra'], position=[1.0, 2, 3, 4],
+                     velocity=[5.0, 6, 7, 8], effort=[])
+    bufs = [serialize_message(m) for m in states]
+    fast = decode_joint_states(bufs)
+    for k, buf in enumerate(bufs):
+        stamp, q, qd, e = decode_joint_state(buf)
+        assert fast['stamp_ns'][k] == stamp and list(fast['position'][k]) == q
+        assert list(fast['velocity'][k]) == qd and list(fast['effort'][k]) == e
+    # A different layout in the mix: not decoded in one go (the reader goes one by one).
+    assert decode_joint_states(bufs + [serialize_message(odd)]) is None
+    path = tmp_path / 'bag'
+    with BagWriter(path) as bag:
+        bag.add_topic(JS, 'sensor_msgs/msg/JointState', '')
+        for k, m in enumerate(states + [odd]):
+            bag.write(JS, serialize_message(m), k * 1_000_000)
+    got = read_joint_states(path)
+    assert got['x'].shape == (51, 6) and list(got['x'][-1]) == [1, 2, 3, 5, 6, 7]
+    assert np.isnan(got['effort'][-1]).all()

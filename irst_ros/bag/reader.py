@@ -77,8 +77,12 @@ def iter_raw(path: str | Path, topics: set[str] | None = None
                     yield (channel.topic, schema.name if schema else '', message.data,
                            message.log_time)
         except (McapError, OSError, struct.error, EOFError) as exc:
-            raise BagError(f'{file} is damaged ({exc}); `irst bag recover {path}` rebuilds '
-                           f'what can be read') from None
+            raise _damaged(file, path, exc) from None
+
+
+def _damaged(file: Path, path: str | Path, exc: BaseException) -> BagError:
+    return BagError(f'{file} is damaged ({exc}); `irst bag recover {path}` rebuilds what '
+                    f'can be read')
 
 
 def _string(buf: bytes, off: int) -> int:
@@ -116,15 +120,47 @@ def decode_joint_state(buf: bytes) -> tuple[int, list[float], list[float], list[
 
 def read_joint_states(path: str | Path, topic: str = '/irst/joint_states'
                       ) -> dict[str, np.ndarray]:
-    """Return a bag's joint_states as arrays: t (n,) s, x (n, 6), effort (n, 3), log_time."""
-    t, x, effort, log = [], [], [], []
-    for _, _, data, log_time in iter_raw(path, {topic}):
-        stamp, q, qd, e = decode_joint_state(data)
+    """Return a bag's joint_states as arrays: t (n,) s, x (n, 6), effort (n, 3), log_time.
+
+    In log-time order within each file. Chunks are read directly and states of one
+    layout decoded at once (:mod:`irst_ros.bag.fastread`); a file without a summary
+    is read message by message.
+    """
+    from mcap.exceptions import McapError
+
+    from irst_ros.bag.fastread import channel_messages, decode_joint_states
+    data: list[bytes] = []
+    log: list[int] = []
+    for name in info(path).files:
+        file = Path(path) / name
+        try:
+            got = channel_messages(file, topic)
+        except (McapError, OSError, struct.error, EOFError, ValueError) as exc:
+            raise _damaged(file, path, exc) from None
+        if got is None:
+            got = ([], [])
+            for _, _, payload, log_time in iter_raw(path, {topic}):
+                got[0].append(payload)
+                got[1].append(log_time)
+            data, log = got
+            break  # iter_raw has read every file
+        order = np.argsort(np.array(got[1], dtype=np.int64), kind='stable')
+        data += [got[0][i] for i in order]
+        log += [got[1][i] for i in order]
+    if not data:
+        raise BagError(f'{path} holds no {topic} messages')
+    fast = decode_joint_states(data)
+    if fast is not None and fast['position'].shape[1] >= 3 and fast['velocity'].shape[1] >= 3:
+        effort = (fast['effort'][:, :3] if fast['effort'].shape[1] >= 3
+                  else np.full((len(data), 3), np.nan))
+        return {'t': fast['stamp_ns'] * 1e-9,
+                'x': np.hstack([fast['position'][:, :3], fast['velocity'][:, :3]]),
+                'effort': effort, 'log_time': np.array(log, dtype=np.int64)}
+    t, x, efforts = [], [], []
+    for payload in data:
+        stamp, q, qd, e = decode_joint_state(payload)
         t.append(stamp * 1e-9)
         x.append([*q[:3], *qd[:3]])
-        effort.append(e[:3] if len(e) >= 3 else [np.nan] * 3)
-        log.append(log_time)
-    if not t:
-        raise BagError(f'{path} holds no {topic} messages')
-    return {'t': np.array(t), 'x': np.array(x), 'effort': np.array(effort),
+        efforts.append(e[:3] if len(e) >= 3 else [np.nan] * 3)
+    return {'t': np.array(t), 'x': np.array(x), 'effort': np.array(efforts),
             'log_time': np.array(log, dtype=np.int64)}

@@ -13,7 +13,8 @@ A node off the loop's critical path (the recorder, an asynchronous monitor) sets
 ``batch_period`` (s): after each wake-up the executor sleeps that long, so messages
 gather in the KEEP_ALL reader queues and are taken many at a time. A wake-up costs
 far more than taking one message, and on a loaded machine those wake-ups are CPU
-that the loop itself needs.
+that the loop itself needs. A wake-up that found ``BATCH_BUSY`` messages or more
+does not sleep: at that rate the writers' history (irst_ros.ros.qos) would overflow.
 """
 
 from __future__ import annotations
@@ -31,6 +32,10 @@ from rclpy.timer import Timer
 ALL_SUBSCRIPTIONS = 'all subscriptions'
 """``hot_entities`` value of a node whose every subscription is hot (a follower that
 reads everything it subscribes, such as the runner or a test harness)."""
+
+
+BATCH_BUSY = 20
+"""Messages per wake-up above which a batching node takes again at once."""
 
 
 class LoopExecutor(SingleThreadedExecutor):
@@ -111,20 +116,24 @@ class LoopExecutor(SingleThreadedExecutor):
                     tmr.callback()
                     self.fast_callbacks += 1
             ready = wait_set.get_ready_entities('subscription')
+            taken = 0
             for sub in subs:
                 if sub.handle.pointer in ready:
-                    self._drain(sub)
-            if self.batch_period > 0.0:
+                    taken += self._drain(sub)
+            if self.batch_period > 0.0 and taken < BATCH_BUSY:
                 time.sleep(min(self.batch_period, max(0.0, end - time.monotonic())))
 
-    def _drain(self, sub: Subscription) -> None:
+    def _drain(self, sub: Subscription) -> int:
+        """Take and handle every message ready on ``sub``; return how many."""
         take, msg_type, raw, callback = sub.handle.take_message, sub.msg_type, sub.raw, \
             sub.callback
         with_info = sub._callback_type is not Subscription.CallbackType.MessageOnly
+        count = 0
         while True:
             taken = take(msg_type, raw)
             if taken is None:
-                return
+                return count
+            count += 1
             self.fast_callbacks += 1
             if with_info:
                 callback(*taken)
