@@ -19,14 +19,16 @@ def _bare(executor: str, steps: int) -> float:
     return float(out.stdout.split()[0])
 
 
-def stack(scenario: str, duration: float, mode: str = 'lockstep') -> object:
-    """Run ``scenario`` with every node; return the runner's RunResult."""
+def stack(scenario: str, duration: float, mode: str = 'lockstep',
+          rate_hz: float | None = None) -> object:
+    """Run ``scenario`` with every node (at ``rate_hz`` if given); return the RunResult."""
     from irst_ros.procs import pick_domain_id
     from irst_ros.runner import run_scenario
     from irst_ros.scenario import Scenario
     work = Path(tempfile.mkdtemp(prefix=f'irst-bench-{mode}-'))
     return run_scenario(Scenario.load(scenario), work, domain_id=pick_domain_id(), mode=mode,
-                        overrides={'plant': {'stop_after': duration}},
+                        overrides={'plant': {'stop_after': duration},
+                                   **({'*': {'rate_hz': rate_hz}} if rate_hz else {})},
                         progress=lambda line: None)
 
 

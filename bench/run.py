@@ -18,6 +18,7 @@ from pathlib import Path
 from common import ROOT, machine, table
 
 BENCHES = ('plant_core', 'monitor', 'bags', 'lockstep', 'realtime', 'atlas')
+LONG = ('endurance',)  # run only when named
 
 
 def main() -> int:
@@ -26,11 +27,16 @@ def main() -> int:
                         f'{", ".join(BENCHES)})')
     parser.add_argument('--quick', action='store_true', help='smaller sizes, for a smoke run')
     parser.add_argument('--json', type=Path, default=ROOT / 'bench' / 'results.json')
+    parser.add_argument('--minutes', type=float, default=None,
+                        help='length of the endurance run (default 10)')
     args = parser.parse_args()
-    unknown = [n for n in args.names if n not in BENCHES]
+    unknown = [n for n in args.names if n not in BENCHES + LONG]
     if unknown:
         parser.error(f'unknown benchmark(s) {", ".join(unknown)}; choose among '
-                     f'{", ".join(BENCHES)}')
+                     f'{", ".join(BENCHES + LONG)}')
+    if args.minutes is not None:
+        import os
+        os.environ['IRST_ENDURANCE_MINUTES'] = str(args.minutes)
     rows = []
     info = machine()
     print(f'machine: {info["cpu"]}, {info["cores"]} cores; Python {info["python"]}, '

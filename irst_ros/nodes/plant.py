@@ -200,8 +200,9 @@ class Plant(Node):
     def _realtime_tick(self) -> None:
         if self._finished:
             return
+        # This tick is due at t0 + (step + 1) periods.
         lag_ns = (self.get_clock().now().nanoseconds - self._t0_ns
-                  - self._step * self._cfg.period_ns)
+                  - (self._step + 1) * self._cfg.period_ns)
         if lag_ns > self._cfg.period_ns:
             self._late += 1
             self._late_total += 1

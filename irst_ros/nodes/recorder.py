@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 import struct
+import time
 from typing import Any
 
 import yaml
@@ -200,8 +201,12 @@ class Recorder(Node):
         def callback(data: bytes) -> None:
             if follows_clock:
                 self._clock_ns = clock_ns(data, self._clock_ns)
-            now = self._clock_ns if self._sim_time and self._clock_ns is not None \
-                else self.get_clock().now().nanoseconds
+            if not self._sim_time:
+                now = time.time_ns()  # the ROS clock is the system clock here, and cheaper
+            elif self._clock_ns is not None:
+                now = self._clock_ns
+            else:
+                now = self.get_clock().now().nanoseconds
             try:
                 self._bag.write(topic, data, now)
             except (BagError, OSError) as exc:

@@ -109,17 +109,18 @@ class LoopExecutor(SingleThreadedExecutor):
             if self._is_shutdown or not self._context.ok():
                 raise ExternalShutdownException()
             self.fast_wakeups += 1
+            # Messages before timers: a realtime step uses every input that has arrived.
+            ready = wait_set.get_ready_entities('subscription')
+            taken = 0
+            for sub in subs:
+                if sub.handle.pointer in ready:
+                    taken += self._drain(sub)
             ready_timers = wait_set.get_ready_entities('timer')
             for tmr in timers:
                 if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
                     tmr.handle.call_timer()
                     tmr.callback()
                     self.fast_callbacks += 1
-            ready = wait_set.get_ready_entities('subscription')
-            taken = 0
-            for sub in subs:
-                if sub.handle.pointer in ready:
-                    taken += self._drain(sub)
             if self.batch_period > 0.0 and taken < BATCH_BUSY:
                 time.sleep(min(self.batch_period, max(0.0, end - time.monotonic())))
 
