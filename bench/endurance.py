@@ -7,6 +7,7 @@ messages in the bag, latency. Not in the default set (it takes --minutes of wall
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 import threading
@@ -65,17 +66,27 @@ def run(quick: bool = False) -> list[Row]:
     counts = {name: n for name, _, n in info(result.bag).topics}
     rows = [Row(NAME, f'{seconds / 60:g} min realtime scan at 1 kHz: states in the bag',
                 bag_states, 'states', 'states the plant made', float(plant['step']) + 1,
-                'no loss', bag_states == int(plant['step']) + 1,
-                note=f'commands recorded: {counts.get("/irst/pitch/torque_cmd", 0)}'),
-            Row(NAME, 'state to last command p99 over the whole run',
-                float(plant['answer_latency_p99_us']), 'us',
-                note=f'median {float(plant["answer_latency_median_us"]):.0f} us, '
-                     f'{plant["answers_missed"]} cycles missed of {plant["step"]}')]
+                'no loss', bag_states == int(plant['step']) + 1)]
+    # Every answer a node published is in the bag (in realtime a controller that falls
+    # behind answers only the newest state, so there are fewer answers than states).
+    for label, topics in (('pitch_controller', ['/irst/pitch/torque_cmd']),
+                          ('disturbance', ['/irst/pitch/disturbance'])):
+        sent = int(next(v for k, v in result.diagnostics.items()
+                        if k.endswith(f'/{label}'))['answered'])
+        got = counts.get(topics[0], 0)
+        rows.append(Row(NAME, f'{topics[0]} messages in the bag', got, 'messages',
+                        f'{label} answered', sent, 'no loss', got == sent))
+    rows.append(Row(NAME, 'state to last command p99 over the whole run',
+                    float(plant['answer_latency_p99_us']), 'us',
+                    note=f'median {float(plant["answer_latency_median_us"]):.0f} us, '
+                         f'{plant["answers_missed"]} cycles missed of {plant["step"]}'))
     # Memory: the RSS of each node in the last sample against the one a minute in.
     settled = [s for s in samples if s[0] - samples[0][0] >= 60.0] or samples
-    first, last = settled[0][1], samples[-1][1]
-    for label in sorted(last):
-        growth = last[label] - first.get(label, float('nan'))
+    first = settled[0][1]
+    for label in sorted(first):
+        # The last sample taken while the node still ran.
+        alive = [v for _, rss in samples if not math.isnan(v := rss.get(label, math.nan))]
+        growth = alive[-1] - first[label]
         rows.append(Row(NAME, f'RSS growth of {label} after the first minute', growth, 'MB',
                         'RSS a minute in', first.get(label, float('nan')),
                         target='no growth', met=growth < 5.0,

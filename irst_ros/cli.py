@@ -47,7 +47,9 @@ def _split_overrides(items: dict[str, Any]) -> dict[str, dict[str, Any]]:
 def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[str, ...],
              overrides: dict[str, dict[str, Any]]) -> list[Any]:
     """Run every run of ``scenario`` into ``out`` (``run<i>/`` when it has several)."""
+    from irst_ros.ros.security import check_security_request
     from irst_ros.runner import run_scenario
+    check_security_request()
     results = []
     for i, run in enumerate(scenario.runs):
         label = ', '.join(f'{k} = {v:g}' for k, v in run.items())

@@ -166,3 +166,31 @@ def test_a_full_disk_under_the_recorder_is_reported_and_the_run_goes_on(harness,
     assert errors and 'errors' in errors[-1]
     log = recorder.output()
     assert 'File too large' in log or 'No space' in log
+
+
+def test_dds_security_is_detected_in_the_middleware_library(tmp_path):
+    from irst_ros.ros.security import check_security_request, dds_security_available
+    with_plugins = tmp_path / 'libfastrtps.so.9'
+    with_plugins.write_bytes(b'\0' * 100 + b'DDS:Auth:PKI-DH' + b'\0' * 10)
+    without = tmp_path / 'libfastrtps.so.8'
+    without.write_bytes(b'\0' * 100)
+    assert dds_security_available(with_plugins) and not dds_security_available(without)
+    check_security_request({'ROS_SECURITY_ENABLE': 'false'})  # nothing asked, nothing said
+
+
+def test_a_request_for_sros2_security_is_refused_when_the_middleware_lacks_it(tmp_path):
+    import subprocess
+    import sys
+
+    from irst_ros.procs import ros_env
+    from irst_ros.ros.security import dds_security_available
+    from rosutil import fresh_domain_id
+    if dds_security_available():
+        pytest.skip('this Fast DDS has the security plugins: nothing to refuse')
+    env = {**ros_env(fresh_domain_id()), 'ROS_SECURITY_ENABLE': 'true'}
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--output',
+                           str(tmp_path / 'run')], env=env, capture_output=True, text=True,
+                          timeout=120, stdin=subprocess.DEVNULL)
+    assert done.returncode == 2
+    assert 'built without the DDS security plugins' in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1

@@ -74,7 +74,14 @@ def test_fig2_pitch_stays_at_zero_from_zero_and_swings_more_from_30_degrees(tmp_
 def test_a_lockstep_run_repeats_message_for_message(tmp_path):
     arrays = []
     for i in range(2):
-        done = irst('up', 'scan', '--duration', '1.0', '--output', str(tmp_path / str(i)))
+        # The second run shares the machine with a process that burns a core.
+        hog = subprocess.Popen([sys.executable, '-c', 'while True: pass']) if i else None
+        try:
+            done = irst('up', 'scan', '--duration', '1.0', '--output', str(tmp_path / str(i)))
+        finally:
+            if hog is not None:
+                hog.kill()
+                hog.wait()
         assert done.returncode == 0, done.stderr
         bag = read_joint_states(tmp_path / str(i) / 'bag')
         torques = [data for topic, _, data, _ in iter_raw(tmp_path / str(i) / 'bag')
@@ -82,11 +89,8 @@ def test_a_lockstep_run_repeats_message_for_message(tmp_path):
         arrays.append((bag['t'], bag['x'], bag['effort'], torques))
     for a, b in zip(*arrays):
         if isinstance(a, list):
-            # The serialized bytes, message for message. Every state is guaranteed in a
-            # bag; a command topic may lose its first few answers if the recorder's reader
-            # matches late, so compare the common tail (both end at the last state).
-            n = min(len(a), len(b))
-            assert n > 100 and a[-n:] == b[-n:]
+            # The serialized bytes, message for message, every answer of the run.
+            assert len(a) == len(b) == 1001 and a == b
         else:
             np.testing.assert_array_equal(a, b)
 
