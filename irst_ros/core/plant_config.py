@@ -34,9 +34,12 @@ def period_ns(rate_hz: float) -> int:
 
 def _vector(name: str, value: Any) -> tuple[float, float, float]:
     try:
-        v = tuple(real(name, x) for x in value)
-    except (TypeError, ParameterError):
+        items = list(value)
+    except TypeError:
         raise ParameterError(f'{name} must be three numbers, got {value!r}') from None
+    if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in items):
+        raise ParameterError(f'{name} must be three numbers, got {value!r}')
+    v = tuple(float(x) for x in items)
     if len(v) != 3 or not all(math.isfinite(x) for x in v):
         raise ParameterError(f'{name} must be three finite numbers [azimuth, pitch, roll], '
                              f'got {list(value)!r}')

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from typing import Callable
 
 import rclpy
@@ -10,6 +11,7 @@ from rclpy.exceptions import (
     InvalidParameterTypeException, InvalidParameterValueException,
     ParameterUninitializedException)
 from rclpy.executors import ExternalShutdownException
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
@@ -57,10 +59,33 @@ def run(factory: Callable[[], Node], name: str, args: list[str] | None = None) -
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        flush_publishers(node)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+FLUSH_S = 3.5
+"""Longest a node waits at exit for its readers to acknowledge what it published."""
+
+
+def flush_publishers(node: Node, timeout_s: float = FLUSH_S) -> None:
+    """Wait (bounded) until every reliable reader acknowledged every sample.
+
+    A sample lost on the way is resent when the reader asks for it, but a reader
+    learns of a loss only from a later sample or the writer's next heartbeat (every
+    3 s in Fast DDS). The last samples before a node exits would be lost for good.
+    """
+    deadline = time.monotonic() + timeout_s
+    for pub in list(node.publishers):
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return
+        try:
+            pub.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9)))
+        except Exception:  # noqa: BLE001 - a context already shut down by Ctrl-C
+            return
 
 
 def main_for(factory: Callable[[], Node], name: str) -> Callable[[list[str] | None], None]:
