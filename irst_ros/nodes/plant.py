@@ -88,6 +88,8 @@ class Plant(Node):
         self._answered: set[str] = set()
         self._answers_missed = 0
         self._late_total = 0
+        self._last_tick_ns = 0
+        self._lag_ns = 0
         # Faults: arrival (monotonic ns) of each axis' newest command; the latched stop.
         self._command_ns: dict[str, int | None] = {f'{a}/torque_cmd': None for a in AXES}
         self._lost = [False, False, False]
@@ -200,12 +202,14 @@ class Plant(Node):
     def _realtime_tick(self) -> None:
         if self._finished:
             return
-        # This tick is due at t0 + (step + 1) periods.
-        lag_ns = (self.get_clock().now().nanoseconds - self._t0_ns
-                  - (self._step + 1) * self._cfg.period_ns)
-        if lag_ns > self._cfg.period_ns:
+        # Late: more than a period after the previous tick's due time (rcl then skips the
+        # ticks it missed, so simulated time falls behind wall time by the lag).
+        now_ns = self.get_clock().now().nanoseconds
+        if self._last_tick_ns and now_ns - self._last_tick_ns > 2 * self._cfg.period_ns:
             self._late += 1
             self._late_total += 1
+        self._last_tick_ns = now_ns
+        self._lag_ns = now_ns - self._t0_ns - (self._step + 1) * self._cfg.period_ns
         if self._step > 0 and len(self._answered) < len(self._gate.expected):
             self._answers_missed += 1  # state k's answers came after state k + 1 was due
         self._advance()
@@ -341,7 +345,8 @@ class Plant(Node):
                 'answer_latency_median_us': 1e6 * lat.percentile(50),
                 'answer_latency_p99_us': 1e6 * lat.percentile(99),
                 'answer_latency_max_us': 1e6 * lat.max, 'answers_timed': lat.total,
-                'answers_missed': self._answers_missed, 'late_cycles': self._late_total})
+                'answers_missed': self._answers_missed, 'late_cycles': self._late_total,
+                'behind_wall_clock_ms': 1e-6 * self._lag_ns})
         self._diag_pub.publish(diagnostics.array(
             self.get_clock().now().to_msg() if cfg.mode == 'realtime' else
             stamp(self._step * cfg.period_ns),
