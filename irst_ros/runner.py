@@ -167,6 +167,11 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         order = sorted(procs, key=lambda p: {'plant': 0, 'recorder': 2}.get(p.label, 1))
         for proc in order:
             proc.stop()
+        # Take what arrived while the nodes were stopping (a follower takes in batches).
+        try:
+            executor.spin_for(0.2)
+        except Exception:  # noqa: BLE001 - Ctrl-C may have shut the context down
+            pass
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)

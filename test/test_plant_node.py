@@ -203,11 +203,11 @@ def test_reset_returns_to_the_initial_state(harness):
     harness.start('plant', {'mode': 'realtime', 'initial_velocity': [3.0, 0.0, 0.0]})
     states: list[JointState] = []
     harness.node.create_subscription(JointState, 'joint_states', states.append,
-                                     qos.STATE_SUBSCRIPTION)
+                                     qos.STATE_RECORDING)  # every state, the reset one too
     harness.spin_until(lambda: states and states[-1].position[0] > 0.5, 30, 'the turret to turn')
     client = harness.node.create_client(Trigger, '/irst/plant/reset')
+    n = len(states)  # the reset may come before the reply does
     assert harness.call(client, Trigger.Request()).success
-    n = len(states)
     harness.spin_until(lambda: len(states) > n + 20, 30, 'states after reset')
     assert min(m.position[0] for m in states[n:]) < 0.05
 
