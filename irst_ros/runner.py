@@ -26,6 +26,10 @@ from irst_ros.procs import NodeProcess, node_command, ros_env, start_node
 from irst_ros.scenario import NodeLaunch, Scenario, plan
 
 
+RECORDER_START_DELAY_S = 2.0
+"""Wall time between every reader matching the states and state 0 in a recorded run."""
+
+
 class NodeDied(IrstError):
     """A node of the stack exited before the run was complete."""
 
@@ -88,6 +92,10 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
             # Both modes: state 0 waits for every reader (a realtime run then starts with
             # its recorder and controllers connected, not part-way through discovery).
             launch.overrides['lockstep.min_subscribers'] = readers + 1  # + this runner
+            if any(la.label == 'recorder' for la in launches):
+                # Discovery is per pair of endpoints: the recorder's command readers match
+                # the controllers' writers on their own time, after the states' match.
+                launch.overrides.setdefault('lockstep.start_delay', RECORDER_START_DELAY_S)
     env = ros_env(domain_id)
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)

@@ -80,7 +80,10 @@ def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
         harness.node.create_subscription(Float64, f'{axis}/disturbance',
                                          lambda m, v=values: v.append(m.data),
                                          qos.STATE_RECORDING)
-    t, x, effort = run_stack(harness, 'scan', overrides={'plant': {'stop_after': 14.0}},
+    # start_delay: this harness's disturbance readers must match the disturbance node's
+    # writers too, not only the plant's (DDS discovery is per pair of endpoints).
+    t, x, effort = run_stack(harness, 'scan', overrides={'plant': {
+        'stop_after': 14.0, 'lockstep.start_delay': 3.0}},
                              leave_out=LIGHT)
     omega = 2 * math.pi
     settled = t > 8.0

@@ -35,6 +35,8 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     states = record_states(harness)
     _, plant = start_stack(harness, 'case2', sync_monitor=True, leave_out=('recorder',),
                            overrides={'plant': {'stop_after': 5.0,
+                                                # time for the eigenvalue reader to match
+                                                'lockstep.start_delay': 3.0,
                                                 'lockstep.min_subscribers': 5}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     harness.spin_until(lambda: len(states) > 300, 60, '300 states')
