@@ -99,6 +99,7 @@
     remap: ['']             # 'from:=to' entries
     publish_clock: true     # /clock follows the bag (a recorded /clock is not replayed)
     wait_for_subscribers: 0 # start once every replayed topic has this many readers
+    start_delay: 0.5        # wall s after they match, so each reader has matched back too
 
 /**/disturbance:
   ros__parameters:

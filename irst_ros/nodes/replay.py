@@ -36,6 +36,9 @@ REPLAY_SPECS = [
     ParamSpec('publish_clock', 'publish /clock from the bag time', read_only=True, kind='bool'),
     ParamSpec('wait_for_subscribers', 'start once every replayed topic has this many readers',
               0, 1000, read_only=True, kind='integer'),
+    ParamSpec('start_delay', 'wall time (s) between the readers matching and the first '
+              'message (discovery is asymmetric: each reader must match the replay back)',
+              0.0, 60.0, read_only=True),
 ]
 
 TICK_S = 5e-4
@@ -86,6 +89,7 @@ class ReplayConfig:
             self.remap[src] = dst
         self.publish_clock = bool(values['publish_clock'])
         self.wait_for_subscribers = int(values['wait_for_subscribers'])
+        self.start_delay = float(values['start_delay'])
 
 
 class Replay(Node):
@@ -113,6 +117,7 @@ class Replay(Node):
         self._published = 0
         self._done = False
         self._playing = False
+        self._matched_at: float | None = None
         # Spun directly by irst_ros.ros.executor.LoopExecutor: this is the playback clock.
         self.hot_entities = [self.create_timer(TICK_S, self._tick, clock=self._steady)]
         span = (self._messages[-1][0] - self._messages[0][0]) * 1e-9
@@ -142,7 +147,13 @@ class Replay(Node):
         if not self._playing:
             if any(p.get_subscription_count() < cfg.wait_for_subscribers
                    for p in self._pubs.values()):
+                self._matched_at = None
                 return
+            now = time.monotonic()
+            if self._matched_at is None:
+                self._matched_at = now
+            if cfg.wait_for_subscribers and now - self._matched_at < cfg.start_delay:
+                return  # a reader that has not matched back would drop the first messages
             self._playing = True
             self._restart()
         now_bag = self._t0_bag + int((time.monotonic() - self._t0_wall) * cfg.rate * 1e9)
