@@ -62,11 +62,12 @@ def fmt(value: float) -> str:
 
 def table(rows: list[Row]) -> str:
     """A Markdown table of the rows."""
-    lines = ['| bench | metric | value | unit | compared with | ratio | target | met |',
-             '|---|---|---|---|---|---|---|---|']
+    lines = ['| bench | metric | value | unit | compared with | ratio | target | met | note |',
+             '|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         ref = f'{r.reference} ({fmt(r.reference_value)})' if r.reference else ''
         met = '' if r.met is None else ('yes' if r.met else '**no**')
         lines.append(f'| {r.bench} | {r.metric} | {fmt(r.value)} | {r.unit} | {ref} | '
-                     f'{fmt(r.ratio) if r.reference else ""} | {r.target} | {met} |')
+                     f'{fmt(r.ratio) if r.reference else ""} | {r.target} | {met} | '
+                     f'{r.note} |')
     return '\n'.join(lines)

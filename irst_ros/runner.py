@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +19,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from irst_ros.bag.reader import decode_joint_state
+from irst_ros.bag.reader import cdr_stamp_ns, decode_joint_state
 from irst_ros.errors import IrstError
 from irst_ros.procs import NodeProcess, node_command, ros_env, start_node
 from irst_ros.scenario import NodeLaunch, Scenario, plan
@@ -107,9 +106,8 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
 
     def on_diag(msg: DiagnosticArray) -> None:
         for s in msg.status:
-            health[s.name] = {'level': int.from_bytes(s.level, 'little') if isinstance(
-                s.level, bytes) else int(s.level), 'message': s.message,
-                **{kv.key: kv.value for kv in s.values}}
+            health[s.name] = {'level': ord(s.level), 'message': s.message,
+                              **{kv.key: kv.value for kv in s.values}}
             if s.name.endswith('/stability_monitor') and s.values:
                 monitor.clear()
                 monitor.update({kv.key: kv.value for kv in s.values})
@@ -148,9 +146,9 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
             if plant.poll() == 0:
                 break
             now = time.monotonic()
-            meter.sample(len(states), procs)
             if now >= next_report:
                 next_report = now + 1.0
+                meter.sample(len(states), procs)
                 sim = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
                 verdict = monitor.get('message', '')
                 progress(f'  t = {sim:7.2f} / {duration:g} s   real-time factor '
@@ -246,8 +244,7 @@ def _recorded(bag: Path) -> int:
 
 def _sim_time(cdr: bytes) -> float:
     # As the bag reader does: whole nanoseconds, then seconds (so both agree exactly).
-    sec, nsec = struct.unpack_from('<iI', cdr, 4)
-    return (sec * 1_000_000_000 + nsec) * 1e-9
+    return cdr_stamp_ns(cdr) * 1e-9
 
 
 def _save(path: Path, states: list[bytes], eigen: list[tuple[int, list[float]]]) -> None:

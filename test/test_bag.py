@@ -20,7 +20,7 @@ from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import info, iter_raw, read_joint_states
 from irst_ros.bag.recover import recover
 from irst_ros.bag.writer import BagWriter
-from irst_ros.procs import ros_env
+from irst_ros.procs import node_command, ros_env
 
 from rosutil import fresh_domain_id
 
@@ -275,3 +275,14 @@ def test_the_fast_reader_equals_the_message_by_message_decoder(tmp_path):
     got = read_joint_states(path)
     assert got['x'].shape == (51, 6) and list(got['x'][-1]) == [1, 2, 3, 5, 6, 7]
     assert np.isnan(got['effort'][-1]).all()
+
+
+def test_a_recorder_that_cannot_create_its_bag_stops_with_one_line(tmp_path):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('not a directory')
+    argv = node_command('recorder', work_dir=tmp_path, overrides={'output': str(blocker / 'bag')})
+    done = subprocess.run(argv, env=ros_env(fresh_domain_id()), capture_output=True, text=True,
+                          timeout=60, stdin=subprocess.DEVNULL)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(blocker / 'bag') in lines[0] and 'cannot create' in lines[0]

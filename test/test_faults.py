@@ -26,7 +26,7 @@ def test_safety_core():
     cfg = SafetyConfig.from_values(SAFETY)
     assert safe_torque(cfg, 1.5) == -3.0
     assert safe_torque(SafetyConfig.from_values({**SAFETY, 'safety.torque': 'zero'}), 1.5) == 0
-    assert stale_axes([0, 10**9, None], 10**9, 0.5) == [True, False, True]
+    assert stale_axes([0, 10**9, None], 10**9, 0.5) == [True, False, False]
     assert stale_axes([0, None], 10**12, 0.0) == [False, False]  # 0 disables
     assert trip_reason([0, 0, 0, 1, -101, 0], 100.0).startswith('pitch rate -101')
     assert 'finite' in trip_reason([0, math.nan, 0, 0, 0, 0], 0.0)

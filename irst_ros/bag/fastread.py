@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from irst_ros.bag.errors import BagError
+from irst_ros.bag.reader import joint_state_layout
 
 MESSAGE = 0x05
 CHUNK = 0x06
@@ -81,37 +82,13 @@ def channel_messages(file: Path, topic: str) -> tuple[list[bytes], list[int]] | 
     return data, times
 
 
-def _layout(buf: bytes) -> list[tuple[int, int]]:
-    """(offset, count) of position, velocity and effort in one CDR JointState."""
-    def string(off: int) -> int:
-        return off + 4 + struct.unpack_from('<I', buf, off)[0]
-
-    def align(off: int, n: int) -> int:
-        return 4 + ((off - 4 + n - 1) & ~(n - 1))
-    off = align(string(12), 4)                       # after frame_id
-    n, = struct.unpack_from('<I', buf, off)
-    off += 4
-    for _ in range(n):
-        off = align(string(off), 4)
-    out = []
-    for _ in range(3):
-        off = align(off, 4)
-        m, = struct.unpack_from('<I', buf, off)
-        off += 4
-        if m:
-            off = align(off, 8)
-        out.append((off, m))
-        off += 8 * m
-    return out
-
-
 def decode_joint_states(bufs: list[bytes]) -> dict[str, np.ndarray] | None:
     """Decode many CDR JointStates of one layout (same names and lengths) at once:
     ``stamp_ns`` (n,), ``position``, ``velocity``, ``effort`` (n, m). None if the
     layouts differ (then decode them one by one)."""
     if not bufs or bufs[0][:2] != b'\x00\x01' or any(len(b) != len(bufs[0]) for b in bufs):
         return None
-    layout = _layout(bufs[0])
+    layout = joint_state_layout(bufs[0])
     rows = np.frombuffer(b''.join(bufs), dtype=np.uint8).reshape(len(bufs), -1)
     floats = np.zeros(rows.shape[1], dtype=bool)
     floats[4:12] = True  # the stamp

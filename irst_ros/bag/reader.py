@@ -85,37 +85,50 @@ def _damaged(file: Path, path: str | Path, exc: BaseException) -> BagError:
                     f'can be read')
 
 
-def _string(buf: bytes, off: int) -> int:
-    (n,) = struct.unpack_from('<I', buf, off)
-    return off + 4 + n
+def cdr_stamp_ns(buf: bytes) -> int:
+    """The builtin_interfaces/Time (ns) that opens a CDR message: a Header's stamp, or a
+    rosgraph_msgs/Clock. Raises BagError if ``buf`` is not little-endian CDR."""
+    if len(buf) < 12 or buf[1] != 1:
+        raise BagError('not a little-endian CDR message')
+    sec, nsec = struct.unpack_from('<iI', buf, 4)
+    return sec * 1_000_000_000 + nsec
 
 
-def decode_joint_state(buf: bytes) -> tuple[int, list[float], list[float], list[float]]:
-    """Decode a CDR sensor_msgs/JointState: (stamp ns, position, velocity, effort).
+def joint_state_layout(buf: bytes) -> list[tuple[int, int]]:
+    """(offset, count) of position, velocity and effort in a CDR sensor_msgs/JointState.
 
     Little-endian CDR with the 4-byte encapsulation header; alignment counts from
     the end of that header.
     """
-    if len(buf) < 16 or buf[1] != 1:
-        raise BagError('not a little-endian CDR message')
-    sec, nsec = struct.unpack_from('<iI', buf, 4)
-    off = _string(buf, 12)                        # frame_id
-    off = 4 + ((off - 4 + 3) & ~3)
+    def string(off: int) -> int:
+        return off + 4 + struct.unpack_from('<I', buf, off)[0]
+
+    def align(off: int, n: int) -> int:
+        return 4 + ((off - 4 + n - 1) & ~(n - 1))
+    off = align(string(12), 4)                    # after frame_id
     (n,) = struct.unpack_from('<I', buf, off)     # name: sequence<string>
     off += 4
     for _ in range(n):
-        off = _string(buf, off)
-        off = 4 + ((off - 4 + 3) & ~3)
-    arrays = []
+        off = align(string(off), 4)
+    out = []
     for _ in range(3):
-        off = 4 + ((off - 4 + 3) & ~3)
+        off = align(off, 4)
         (m,) = struct.unpack_from('<I', buf, off)
         off += 4
         if m:
-            off = 4 + ((off - 4 + 7) & ~7)
-        arrays.append(list(struct.unpack_from(f'<{m}d', buf, off)))
+            off = align(off, 8)
+        out.append((off, m))
         off += 8 * m
-    return sec * 1_000_000_000 + nsec, arrays[0], arrays[1], arrays[2]
+    return out
+
+
+def decode_joint_state(buf: bytes) -> tuple[int, list[float], list[float], list[float]]:
+    """Decode a CDR sensor_msgs/JointState: (stamp ns, position, velocity, effort)."""
+    if len(buf) < 16:
+        raise BagError('not a little-endian CDR message')
+    stamp = cdr_stamp_ns(buf)
+    arrays = [list(struct.unpack_from(f'<{m}d', buf, off)) for off, m in joint_state_layout(buf)]
+    return stamp, arrays[0], arrays[1], arrays[2]
 
 
 def read_joint_states(path: str | Path, topic: str = '/irst/joint_states'

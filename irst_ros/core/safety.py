@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+from irst_ros.core.params import real
 from irst_ros.core.state import AXES
 from irst_ros.errors import ParameterError
 
@@ -38,11 +39,9 @@ class SafetyConfig:
                                  f'got {torque!r}')
         out = {}
         for name in ('command_timeout', 'brake_gain', 'max_rate'):
-            value = values[f'safety.{name}']
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value) or value < 0:
-                raise ParameterError(f'safety.{name} must be a number >= 0, got {value!r}')
-            out[name] = float(value)
+            out[name] = real(f'safety.{name}', values[f'safety.{name}'])
+            if out[name] < 0:
+                raise ParameterError(f'safety.{name} must be >= 0, got {out[name]}')
         return cls(torque=str(torque), **out)
 
 
@@ -52,14 +51,14 @@ def safe_torque(cfg: SafetyConfig, rate: float) -> float:
 
 
 def stale_axes(last_ns: Sequence[int | None], now_ns: int, timeout_s: float) -> list[bool]:
-    """Which axes' newest command (arrival, ns; None: never) is older than the timeout.
-
-    A timeout of 0 disables the check.
+    """Which axes' newest command (arrival, ns) is older than the timeout: their
+    controller is lost. None (never heard from) is not lost: there was nothing to
+    lose, and the command stays zero. A timeout of 0 disables the check.
     """
     if timeout_s <= 0.0:
         return [False] * len(last_ns)
     limit = int(timeout_s * 1e9)
-    return [t is None or now_ns - t > limit for t in last_ns]
+    return [t is not None and now_ns - t > limit for t in last_ns]
 
 
 def trip_reason(x: Sequence[float], max_rate: float) -> str | None:

@@ -219,12 +219,10 @@ class Plant(Node):
         cfg = self._cfg
         cmd = np.array([self._latest[f'{a}/torque_cmd'] for a in AXES])
         if cfg.mode == 'realtime':
-            # Only a controller that has been heard from can be lost; an axis without
-            # one in the loop keeps its (zero) command.
-            now_ns = time.monotonic_ns()
-            last = self._command_ns
-            lost = stale_axes([last[t] if t in self._gate.expected and last[t] is not None
-                               else now_ns for t in last], now_ns, cfg.safety.command_timeout)
+            # An axis without a controller in the loop has none to lose.
+            last = [self._command_ns[t] if t in self._gate.expected else None
+                    for t in self._command_ns]
+            lost = stale_axes(last, time.monotonic_ns(), cfg.safety.command_timeout)
             for axis, was, now in zip(AXES, self._lost, lost):
                 if now and not was:
                     self._lost_events += 1

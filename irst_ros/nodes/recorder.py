@@ -10,7 +10,6 @@ rebuilds it up to the last flush.
 from __future__ import annotations
 
 import re
-import struct
 import time
 from typing import Any
 
@@ -20,6 +19,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from irst_ros.bag.errors import BagError
+from irst_ros.bag.reader import cdr_stamp_ns
 from irst_ros.bag.writer import BagWriter
 from irst_ros.errors import ParameterError
 from irst_ros.ros import diagnostics, qos
@@ -119,14 +119,6 @@ BATCH_PERIOD_S = 0.005
 """Wall time the recorder lets messages gather between takes: nothing waits on it."""
 
 
-def clock_ns(data: bytes, previous: int | None) -> int | None:
-    """Return the time (ns) in a CDR rosgraph_msgs/Clock, or ``previous`` if unreadable."""
-    if len(data) < 12 or data[1] != 1:
-        return previous
-    sec, nsec = struct.unpack_from('<iI', data, 4)
-    return sec * 1_000_000_000 + nsec
-
-
 class Recorder(Node):
     """Subscribes raw and writes; the bag format lives in :mod:`irst_ros.bag`."""
 
@@ -200,7 +192,10 @@ class Recorder(Node):
 
         def callback(data: bytes) -> None:
             if follows_clock:
-                self._clock_ns = clock_ns(data, self._clock_ns)
+                try:
+                    self._clock_ns = cdr_stamp_ns(data)
+                except BagError:
+                    pass  # an unreadable /clock is recorded, not followed
             if not self._sim_time:
                 now = time.time_ns()  # the ROS clock is the system clock here, and cheaper
             elif self._clock_ns is not None:

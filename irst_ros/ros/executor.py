@@ -45,8 +45,6 @@ class LoopExecutor(SingleThreadedExecutor):
         super().__init__(context=context)
         self.slow_period = slow_period
         self.batch_period = 0.0
-        self.fast_wakeups = 0
-        self.fast_callbacks = 0
 
     def _hot(self) -> tuple[list[Subscription], list[Timer]]:
         subs: list[Subscription] = []
@@ -108,7 +106,6 @@ class LoopExecutor(SingleThreadedExecutor):
             wait_set.wait(int((min(next_slow, end) - now) * 1e9))
             if self._is_shutdown or not self._context.ok():
                 raise ExternalShutdownException()
-            self.fast_wakeups += 1
             # Messages before timers: a realtime step uses every input that has arrived.
             ready = wait_set.get_ready_entities('subscription')
             taken = 0
@@ -120,7 +117,6 @@ class LoopExecutor(SingleThreadedExecutor):
                 if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
                     tmr.handle.call_timer()
                     tmr.callback()
-                    self.fast_callbacks += 1
             if self.batch_period > 0.0 and taken < BATCH_BUSY:
                 time.sleep(min(self.batch_period, max(0.0, end - time.monotonic())))
 
@@ -135,7 +131,6 @@ class LoopExecutor(SingleThreadedExecutor):
             if taken is None:
                 return count
             count += 1
-            self.fast_callbacks += 1
             if with_info:
                 callback(*taken)
             else:

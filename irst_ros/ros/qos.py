@@ -30,9 +30,7 @@ STATE_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """Readers of ``joint_states`` that answer it (controllers, disturbance): the newest."""
 
-COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+COMMAND = STATE
 """``torque_cmd``, ``disturbance`` and the monitor's publishers: one answer per state."""
 
 COMMAND_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
