@@ -31,6 +31,36 @@ def test_batch_equals_the_scalar_plant_gimbal_by_gimbal(model):
         np.testing.assert_allclose(got[:, i], want, rtol=1e-13, atol=1e-13)
 
 
+@pytest.mark.parametrize('rate', [0.1, 3.0, 30.0, 300.0, 5000.0])
+def test_each_stage_sine_tier_equals_the_scalar_plant(rate):
+    # The block's largest stage offset of q2 picks the series (|d| <= 1e-3, 5e-3, 0.25)
+    # or numpy's sine; the angles include +-pi/2, +-pi and several turns.
+    p = default_gimbal()
+    n = 12
+    x = np.zeros((6, n))
+    x[1] = [0.0, np.pi / 2, -np.pi / 2, np.pi, -np.pi, 3.0, -3.0, 20.0, 1e-9, 0.7, -2.2, 1.5]
+    x[3:6] = np.random.default_rng(5).uniform(-rate, rate, (3, n))
+    u = np.ones((3, n))
+    got = BatchPlant(GimbalBatch.broadcast(p, n)).integrate_period(x, u, 1e-3, 1)
+    for i in range(n):
+        want = FastPlant(p).integrate_period(x[:, i], u[:, i], 1e-3, 1)
+        np.testing.assert_allclose(got[:, i], want, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize('largest', [1e-3, 5e-3, 0.25, 2.0])
+def test_the_stage_sines_are_accurate_to_rounding(largest):
+    from irst_ros.core.batch import _sincos, _sincos_small
+    d = np.linspace(-largest, largest, 10001)
+    sin, cos = _sincos_small(d)
+    # Absolute error is what counts: the stage's sine is sin q cos d + cos q sin d.
+    np.testing.assert_allclose(sin, np.sin(d), rtol=0, atol=2e-16)
+    np.testing.assert_allclose(cos, np.cos(d), rtol=0, atol=2e-16)
+    q = np.linspace(-50.0, 50.0, 100001)
+    sin, cos = _sincos(q)
+    np.testing.assert_allclose(sin, np.sin(q), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(cos, np.cos(q), rtol=0, atol=1e-15)
+
+
 def test_batch_splits_into_blocks_without_seams(monkeypatch):
     import irst_ros.core.batch as batch_module
     p = default_gimbal()

@@ -19,8 +19,9 @@ from irst_ros.core.params import GimbalParams, check_model
 
 Array = NDArray[np.float64]
 
-BLOCK = 4096
-"""Gimbals per block: 20-odd temporaries of this many doubles fit in L2 cache."""
+BLOCK = 8192
+"""Gimbals per block: the block's 40-odd temporaries stay in L2 cache, and numpy's
+per-call overhead (about 0.25 us) stays under a tenth of each operation."""
 
 
 @dataclass(frozen=True)
@@ -165,15 +166,17 @@ class BatchPlant:
     def integrate_period(self, x: Array, u: Array, dt: float, substeps: int) -> Array:
         """Advance every gimbal one control period ``dt`` (s), torques ``u`` (3, n) (N m)
         held (zero-order hold, as the plant node does). Returns the new states (6, n)."""
-        out = np.empty_like(x)
+        out = np.array(x, dtype=float)
+        u = np.asarray(u, dtype=float)
         for lo in range(0, x.shape[1], BLOCK):
             hi = min(lo + BLOCK, x.shape[1])
-            out[:, lo:hi] = self._rk4(x[:, lo:hi], u[:, lo:hi], dt, substeps, lo, hi)
+            if self._exact:
+                out[:, lo:hi] = self._rk4(out[:, lo:hi], u[:, lo:hi], dt, substeps, lo, hi)
+            else:
+                self._rk4_paper(out[:, lo:hi], u[:, lo:hi], dt, substeps, lo, hi)
         return out
 
     def _rk4(self, x: Array, u: Array, dt: float, substeps: int, lo: int, hi: int) -> Array:
-        if not self._exact:
-            return self._rk4_paper(x, u, dt, substeps, lo, hi)
         f = self._deriv
         h = dt / substeps
         x = x.copy()
@@ -186,72 +189,155 @@ class BatchPlant:
         return x
 
     def _rk4_paper(self, x: Array, u: Array, dt: float, substeps: int, lo: int,
-                   hi: int) -> Array:
-        """RK4 of the paper model with one sin and cos of q2 per step: each stage's are
-        had by the angle-addition formulas from the stage's small offset of q2."""
+                   hi: int) -> None:
+        """RK4 of the paper model, in place on the rows of ``x`` (6, b).
+
+        The algebra is eq 13's, rearranged for fewer array operations (about 260 per
+        step; each costs about 0.4 ns per gimbal once the block spills to L2): with
+        D = m11_0 + (s2 - I1C) sin^2 q2, the 2x2 solve of axes 1 and 3 is
+        q1'' = (b1 + sin q2 b3) / D and q3'' = b3 / I1C + sin q2 q1''. One sine and
+        cosine of q2 per step (from tan(q2/2), half the cost of numpy's sin and cos);
+        each stage's come by angle addition from the stage's small offset of q2.
+        """
         g = self.gimbals
-        I1C, c1, c2, c3 = g.I1C[lo:hi], g.c1[lo:hi], g.c2[lo:hi], g.c3[lo:hi]
-        stiff2, stiff3 = g.k2[lo:hi], g.k3[lo:hi]
-        m11_0, s2, inv_m22 = self._m11_0[lo:hi], self._s2[lo:hi], 1.0 / self._m22[lo:hi]
-        u1, u2, u3 = u[0], u[1], u[2]
+        blk = slice(lo, hi)
+        s2, I1C = self._s2[blk], g.I1C[blk]
+        consts = (s2, I1C, 1.0 / I1C, self._m11_0[blk], s2 - I1C, 1.0 / self._m22[blk],
+                  g.c1[blk], g.c2[blk], g.c3[blk], g.k2[blk], g.k3[blk], u[0], u[1], u[2])
+        accel = _paper_accel
+        _, q2, q3, w1, w2, w3 = x
         h = dt / substeps
-
-        def accel(q2: Array, q3: Array, w1: Array, w2: Array, w3: Array, s: Array,
-                  c: Array) -> tuple[Array, Array, Array]:
-            m11 = m11_0 + s2 * (s * s)
-            m11_2 = (2.0 * s2) * (s * c)
-            m13 = -I1C * s
-            m13_2 = -I1C * c
-            w1w2 = w1 * w2
-            b1 = u1 - m11_2 * w1w2 - m13_2 * (w2 * w3) - c1 * w1
-            b2 = u2 + m11_2 * (0.5 * w1 * w1) + m13_2 * (w1 * w3) - c2 * w2 - stiff2 * q2
-            b3 = u3 - m13_2 * w1w2 - c3 * w3 - stiff3 * q3
-            inv_d = 1.0 / (m11 * I1C - m13 * m13)
-            return (I1C * b1 - m13 * b3) * inv_d, b2 * inv_m22, (m11 * b3 - m13 * b1) * inv_d
-
-        x = x.copy()
-        q1, q2, q3, w1, w2, w3 = x
         h6, hh6 = h / 6.0, h * h / 6.0
+        t = np.empty_like(q2)
         for _ in range(substeps):
-            s0, c0 = np.sin(q2), np.cos(q2)
-            k1, k2, k3 = accel(q2, q3, w1, w2, w3, s0, c0)
+            s0, c0 = _sincos(q2)
+            stages = [accel(consts, q2, q3, w1, w2, w3, s0, c0, t)]
+            v2, v3 = w2, w3
+            for a in (0.5 * h, 0.5 * h, h):
+                a1, a2, a3 = stages[-1]
+                d = a * v2
+                sd, cd = _sincos_small(d)
+                s = c0 * sd
+                np.multiply(s0, cd, out=t)
+                s += t
+                c = c0 * cd
+                np.multiply(s0, sd, out=t)
+                c -= t
+                d += q2
+                e = a * v3
+                e += q3
+                v1 = a * a1
+                v1 += w1
+                v2 = a * a2
+                v2 += w2
+                v3 = a * a3
+                v3 += w3
+                stages.append(accel(consts, d, e, v1, v2, v3, s, c, t))
             # For q' = w, RK4 gives q + h w + h^2/6 (a_1 + a_2 + a_3) and
             # w + h/6 (a_1 + 2 a_2 + 2 a_3 + a_4), a_i the stages' accelerations.
-            sa1, sa2, sa3 = k1, k2, k3        # a_1 + a_2 + a_3
-            sw1, sw2, sw3 = k1, k2, k3        # a_1 + 2 a_2 + 2 a_3 + a_4
-            kq2, kq3 = w2, w3
-            for a, weight in ((0.5 * h, 2.0), (0.5 * h, 2.0), (h, 1.0)):
-                sd, cd = _sincos_small(a * kq2)
-                s, c = s0 * cd + c0 * sd, c0 * cd - s0 * sd
-                v1, v2, v3 = w1 + a * k1, w2 + a * k2, w3 + a * k3
-                k1, k2, k3 = accel(q2 + a * kq2, q3 + a * kq3, v1, v2, v3, s, c)
-                kq2, kq3 = v2, v3
-                if weight == 2.0:
-                    sa1, sa2, sa3 = sa1 + k1, sa2 + k2, sa3 + k3
-                    k1w, k2w, k3w = 2.0 * k1, 2.0 * k2, 2.0 * k3
-                else:
-                    k1w, k2w, k3w = k1, k2, k3
-                sw1, sw2, sw3 = sw1 + k1w, sw2 + k2w, sw3 + k3w
-            q1 += h * w1 + hh6 * sa1
-            q2 += h * w2 + hh6 * sa2
-            q3 += h * w3 + hh6 * sa3
-            w1 += h6 * sw1
-            w2 += h6 * sw2
-            w3 += h6 * sw3
-        return x
+            for axis in range(3):
+                k1, k2, k3, k4 = (stage[axis] for stage in stages)
+                q, w = x[axis], x[3 + axis]
+                k2 += k3
+                k4 += k1
+                k1 += k2
+                k1 *= hh6
+                q += k1
+                np.multiply(w, h, out=k3)
+                q += k3
+                k2 += k2
+                k2 += k4
+                k2 *= h6
+                w += k2
+
+
+def _paper_accel(consts: tuple[Array, ...], q2: Array, q3: Array, w1: Array, w2: Array,
+                 w3: Array, s: Array, c: Array, t: Array) -> tuple[Array, Array, Array]:
+    """Accelerations (rad/s^2) of the paper model, arrays (b,); ``t`` is scratch.
+
+    m11 = m11_0 + s2 sin^2 q2, m13 = -I1C sin q2, m33 = I1C, m12 = 0, m22 constant;
+    the Coriolis terms of eq 13 collect to b1 = u1 - c1 w1 - cos q2 w2 (2A - T),
+    b2 = u2 - c2 w2 - k2 q2 + cos q2 w1 (A - T) and b3 = u3 - c3 w3 - k3 q3 +
+    I1C cos q2 w1 w2, with A = s2 sin q2 w1 and T = I1C w3.
+    """
+    s2, I1C, inv_I1C, m11_0, e2, inv_m22, c1, c2, c3, k2, k3, u1, u2, u3 = consts
+    mul, sub = np.multiply, np.subtract
+    A = s2 * s
+    A *= w1
+    T = I1C * w3
+    cw1 = c * w1
+    b1 = A + A
+    b1 -= T
+    b1 *= c
+    b1 *= w2
+    mul(c1, w1, out=t)
+    b1 += t
+    sub(u1, b1, out=b1)
+    A -= T
+    A *= cw1
+    a2 = c2 * w2
+    sub(u2, a2, out=a2)
+    mul(k2, q2, out=t)
+    a2 -= t
+    a2 += A
+    a2 *= inv_m22
+    a3 = c3 * w3
+    sub(u3, a3, out=a3)
+    mul(k3, q3, out=t)
+    a3 -= t
+    cw1 *= w2
+    cw1 *= I1C
+    a3 += cw1
+    inv_d = s * s
+    inv_d *= e2
+    inv_d += m11_0
+    np.divide(1.0, inv_d, out=inv_d)
+    a1 = s * a3
+    a1 += b1
+    a1 *= inv_d
+    a3 *= inv_I1C
+    mul(s, a1, out=t)
+    a3 += t
+    return a1, a2, a3
+
+
+def _sincos(q: Array) -> tuple[Array, Array]:
+    """sin and cos of ``q`` (rad) from t = tan(q/2): 2t/(1+t^2) and (1-t^2)/(1+t^2),
+    within a few ulp of numpy's and at half the cost of calling both."""
+    t = np.tan(0.5 * q)
+    t2 = t * t
+    r = 1.0 + t2
+    np.divide(1.0, r, out=r)
+    s = t + t
+    s *= r
+    np.subtract(1.0, t2, out=t2)
+    t2 *= r
+    return s, t2
 
 
 def _sincos_small(d: Array) -> tuple[Array, Array]:
-    """sin and cos of small angles ``d`` (rad): Taylor series where |d| <= 0.25 (error
-    below 1e-16 there; fewer terms below 0.005), numpy's functions otherwise."""
-    largest = float(np.abs(d).max()) if d.size else 0.0
+    """sin and cos of small angles ``d`` (rad): Taylor series where |d| <= 0.25 (the
+    first term left out is below 1e-17; fewer terms where |d| <= 0.005 or 0.001),
+    numpy's functions otherwise."""
+    largest = max(float(d.max()), -float(d.min())) if d.size else 0.0
     if largest > 0.25:
         return np.sin(d), np.cos(d)
     d2 = d * d
+    if largest <= 1e-3:  # next terms d^5/120 < 1e-17, d^6/720 < 2e-21
+        sin = d2 * d
+        sin *= -1 / 6
+        sin += d
+        cos = d2 * (1 / 24)
+        cos -= 0.5
+        cos *= d2
+        cos += 1.0
+        return sin, cos
     if largest <= 0.005:  # next terms d^6/720, d^7/5040 < 2e-17
         return d * (1.0 - d2 * (1 / 6 - d2 / 120)), 1.0 - d2 * (0.5 - d2 / 24)
-    cos = 1.0 - d2 * (0.5 - d2 * (1 / 24 - d2 * (1 / 720 - d2 * (1 / 40320 - d2 / 3628800))))
-    sin = d * (1.0 - d2 * (1 / 6 - d2 * (1 / 120 - d2 * (1 / 5040 - d2 / 362880))))
+    cos = 1.0 - d2 * (0.5 - d2 * (1 / 24 - d2 * (1 / 720 - d2 * (1 / 40320 - d2 * (
+        1 / 3628800 - d2 / 479001600)))))
+    sin = d * (1.0 - d2 * (1 / 6 - d2 * (1 / 120 - d2 * (1 / 5040 - d2 * (
+        1 / 362880 - d2 / 39916800)))))
     return sin, cos
 
 
