@@ -130,7 +130,8 @@ def _read_rosbags(bag: Path) -> dict:
         conns = [c for c in reader.connections if c.topic == '/irst/joint_states']
         for conn, _, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
-            t.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+            # Seconds as irst_ros forms them, from the integer nanoseconds.
+            t.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) * 1e-9)
             x.append([*msg.position, *msg.velocity])
             effort.append(list(msg.effort))
     return {'t': np.array(t), 'x': np.array(x), 'effort': np.array(effort)}

@@ -47,8 +47,7 @@
     max_input_magnitude: 1000.0         # |input| above this (N*m) is refused as garbage
     stop_after: 0.0         # simulated seconds after which the plant exits (0: never)
     lockstep:
-      wait_for: [azimuth/torque_cmd, pitch/torque_cmd, roll/torque_cmd,
-                 azimuth/disturbance, pitch/disturbance, roll/disturbance]
+      wait_for: [azimuth/torque_cmd, pitch/torque_cmd, roll/torque_cmd, disturbance]
       warn_after: 1.0       # wall seconds waiting for an input before it is reported
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
       start_delay: 0.5      # wall s after they match, so each reader has matched back too

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from irst_ros.config import config_dir, parameters_for, read_parameter_file
-from irst_ros.core.inputs import ALL_INPUTS
+from irst_ros.core.inputs import DISTURBANCE_INPUT, TORQUE_INPUTS
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError
 
@@ -123,7 +123,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     common = {'mode': mode, **overrides.get('*', {})}
     wait_for = [f'{a}/torque_cmd' for a in AXES if f'{a}_controller' in labels]
     if 'disturbance' in labels:
-        wait_for += [f'{a}/disturbance' for a in AXES]
+        wait_for.append(DISTURBANCE_INPUT)
     if 'stability_monitor' in labels and mode == 'lockstep' and sync_monitor:
         wait_for.append('stability/max_real')
     if mode == 'lockstep' and not wait_for:
@@ -145,7 +145,9 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
         if label == 'recorder':
             values['expected_topics'] = (
                 ['joint_states=sensor_msgs/msg/JointState']
-                + [f'{t}=std_msgs/msg/Float64' for t in wait_for if t in ALL_INPUTS])
+                + [f'{t}=std_msgs/msg/Float64' for t in wait_for if t in TORQUE_INPUTS]
+                + [f'{DISTURBANCE_INPUT}=sensor_msgs/msg/JointState'
+                   for t in wait_for if t == DISTURBANCE_INPUT])
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'

@@ -9,6 +9,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from irst_ros.config import defaults_file, parameters_for
@@ -75,13 +76,14 @@ def test_case1_keeps_its_amplitude(harness):
 
 
 def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
-    disturbances = {a: [] for a in ('azimuth', 'pitch', 'roll')}
-    for axis, values in disturbances.items():
-        harness.node.create_subscription(Float64, f'{axis}/disturbance',
-                                         lambda m, v=values: v.append(m.data),
-                                         qos.STATE_RECORDING)
-    # start_delay: this harness's disturbance readers must match the disturbance node's
-    # writers too, not only the plant's (DDS discovery is per pair of endpoints).
+    answers = []   # (stamp s, [azimuth, pitch, roll] N*m) of each disturbance message
+    harness.node.create_subscription(
+        JointState, 'disturbance',
+        lambda m: answers.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                                  dict(zip(m.name, m.effort)))),
+        qos.STATE_RECORDING)
+    # start_delay: this harness's disturbance reader must match the disturbance node's
+    # writer too, not only the plant's (DDS discovery is per pair of endpoints).
     t, x, effort = run_stack(harness, 'scan', overrides={'plant': {
         'stop_after': 14.0, 'lockstep.start_delay': 3.0}},
                              leave_out=LIGHT)
@@ -90,20 +92,19 @@ def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
     assert np.abs(x[settled, 3] - omega).max() < 0.01 * omega   # within 1 % of 1 Hz
     assert np.abs(x[t > 5.0, 1]).max() < 0.02                    # pitch within 20 mrad
     assert np.abs(x[t > 5.0, 2]).max() < 0.02                    # roll within 20 mrad
-    # The disturbance node sent one value per state, equal to its definition at the
-    # state's simulated time (t_k, held over the step).
+    # The disturbance node answered every state once, stamped with it, for all three
+    # axes, with its definition at the state's simulated time (held over the step).
+    stamps = np.array([s for s, _ in answers])
+    assert stamps.shape == t.shape
+    np.testing.assert_allclose(stamps, t, rtol=0, atol=1e-9)
     values = parameters_for([defaults_file(), Scenario.load('scan').path], '/irst/disturbance')
-    for axis, got in disturbances.items():
-        # One answer per state, the last included; this reader may have matched the
-        # disturbance node a few answers late, so align from the end.
-        offset = len(t) - len(got)
-        assert 0 <= offset < 50
-        expected = AxisDisturbance.from_mapping(values, axis)(t[offset:])
+    for i, axis in enumerate(('azimuth', 'pitch', 'roll')):
+        got = np.array([a[axis] for _, a in answers])
+        expected = AxisDisturbance.from_mapping(values, axis)(t)
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
         # ... and it is what the plant applied on top of the motor torque (the answer
         # to state k is in the effort of state k + 1; the last one is never applied).
-        motor = effort[offset + 1:, ('azimuth', 'pitch', 'roll').index(axis)] \
-            - np.asarray(got[:-1])
+        motor = effort[1:, i] - got[:-1]
         assert np.all(np.abs(motor) <= 20.0 + 1e-9)
 
 

@@ -47,7 +47,8 @@ def test_bad_files_are_named(tmp_path, text, match):
 def test_default_plant_config_is_valid():
     cfg = PlantConfig.from_values(default_values())
     assert cfg.period_ns == 1_000_000 and cfg.dt == 1e-3
-    assert len(cfg.wait_for) == 6
+    assert cfg.wait_for == ('azimuth/torque_cmd', 'pitch/torque_cmd', 'roll/torque_cmd',
+                            'disturbance')
 
 
 @pytest.mark.parametrize('key, value, match', [

@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
 
-from irst_ros.config import parameters_for
+from irst_ros.config import defaults_file, parameters_for
 from irst_ros.core.control import Gains, LawState, control_step
 from irst_ros.core.disturbance import AxisDisturbance, noise_tones
-from irst_ros.core.inputs import StampFilter, check_joint_state
+from irst_ros.core.inputs import StampFilter, check_joint_state, disturbance_torques
 from irst_ros.core.metrics import envelope_rate, settling_time
 from irst_ros.errors import ParameterError
 from irst_ros.scenario import Scenario, available
@@ -151,7 +152,6 @@ def test_case_gains_are_the_stated_multiple_of_the_damping(name):
     scenario = Scenario.load(name)
     f = parameters_for([scenario.path], '/stack')['damping_ratio']
     c = default_gimbal().damping
-    from irst_ros.config import defaults_file
     for axis, ci in zip(('azimuth', 'pitch', 'roll'), c):
         k_v = parameters_for([defaults_file(), scenario.path], f'/irst/{axis}_controller')['k_v']
         assert k_v == pytest.approx(f * ci), (name, axis)
@@ -163,3 +163,37 @@ def test_every_scenario_loads():
         Scenario.load(name)
     with pytest.raises(Exception, match='unknown scenario .*choose one of'):
         Scenario.load('warp')
+
+
+def test_a_disturbance_message_sets_the_axes_it_names():
+    current = np.array([1.0, 2.0, 3.0])
+    torques, reason = disturbance_torques(['roll', 'azimuth'], [0.5, -0.5], current, 100.0)
+    assert reason is None and torques.tolist() == [-0.5, 2.0, 0.5]
+    assert current.tolist() == [1.0, 2.0, 3.0]   # not changed in place
+    torques, reason = disturbance_torques([], [], current, 100.0)
+    assert reason is None and torques.tolist() == [1.0, 2.0, 3.0]
+
+
+@pytest.mark.parametrize('names, efforts, match', [
+    (['yaw'], [1.0], "unknown axis name.*'yaw'"),
+    (['pitch', 'pitch'], [1.0, 2.0], 'named twice'),
+    (['pitch', 'roll'], [1.0], '2 names but 1 efforts'),
+    (['pitch'], [math.nan], 'pitch: non-finite'),
+    (['roll'], [1e6], 'roll: torque .* exceeds'),
+])
+def test_a_bad_disturbance_message_is_refused_whole_with_the_reason(names, efforts, match):
+    torques, reason = disturbance_torques(names, efforts, np.ones(3), 1000.0)
+    assert re.search(match, reason) and torques.tolist() == [0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize('t0_ns', [0, 1_797_000_000_123_456_789])  # lockstep, realtime
+def test_the_lookahead_equals_evaluating_each_state_alone(t0_ns):
+    from irst_ros.core.disturbance import Lookahead
+    values = parameters_for([defaults_file(), Scenario.load('scan').path], '/irst/disturbance')
+    axes = [AxisDisturbance.from_mapping(values, a) for a in ('azimuth', 'pitch', 'roll')]
+    ahead = Lookahead(axes, 1_000_000, block=700)
+    # On the grid across block ends, then a restart and an off-grid stamp.
+    stamps = [t0_ns + k * 1_000_000 for k in range(2000)] + [t0_ns, t0_ns + 1234, t0_ns + 5]
+    for stamp in stamps:
+        want = [float(a(stamp * 1e-9)) for a in axes]
+        assert ahead(stamp) == want, stamp

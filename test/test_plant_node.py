@@ -36,8 +36,9 @@ class Responder:
     """Answers every new joint_states with one torque per axis, as a controller would."""
 
     def __init__(self, h: Harness, torque=law,
-                 corrupt: dict[int, tuple[int, float]] | None = None):
+                 corrupt: dict[int, tuple[int, float]] | None = None, also=None):
         self.states: list[JointState] = []
+        self._also = also  # called with (k, state k) after the torques are sent
         self._pubs = [h.node.create_publisher(Float64, t, qos.COMMAND) for t in TORQUES]
         self._torque = torque
         self._corrupt = corrupt or {}
@@ -57,6 +58,8 @@ class Responder:
             u[axis] = value
         for pub, value in zip(self._pubs, u):
             pub.publish(Float64(data=float(value)))
+        if self._also is not None:
+            self._also(len(self.states) - 1, msg)
 
 
 def as_array(states: list[JointState]) -> np.ndarray:
@@ -110,6 +113,54 @@ def test_lockstep_sequence_does_not_depend_on_start_order(tmp_path, plant_first)
             h.close()
     np.testing.assert_array_equal(sequences[0], sequences[1])
     np.testing.assert_allclose(sequences[0], core_run(X0, 200), rtol=0, atol=1e-12)
+
+
+def _disturbance_for(k: int, last: list[float]) -> tuple[list[str], list[float], list[float]]:
+    """What the test sends on ``disturbance`` for state k: (names, efforts, and what the
+    plant must apply given ``last``, the torques it applied for state k - 1)."""
+    if k == 10:
+        return ['pitch'], [0.7], [last[0], 0.7, last[2]]   # the other axes keep theirs
+    if k == 15:
+        return ['yaw'], [1.0], [0.0, 0.0, 0.0]             # refused: 0 N*m for the step
+    d = [0.1 * math.sin(0.3 * k), -0.2, 0.05 * k]
+    return ['azimuth', 'pitch', 'roll'], d, d
+
+
+def test_lockstep_applies_the_stamped_disturbance_of_the_current_state_only(harness):
+    from diagnostic_msgs.msg import DiagnosticArray
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 10)
+    harness.start('plant', {'lockstep.wait_for': [*TORQUES, 'disturbance'],
+                            'initial_position': X0[:3]})
+    pub = harness.node.create_publisher(JointState, 'disturbance', qos.COMMAND)
+    last = [0.0, 0.0, 0.0]
+
+    def disturb(k: int, state: JointState) -> None:
+        if k == 5:  # an answer to state 4 arriving late: stale, must not count
+            pub.publish(JointState(header=responder.states[4].header,
+                                   name=['azimuth', 'pitch', 'roll'], effort=[9.0] * 3))
+        names, efforts, applied = _disturbance_for(k, last)
+        last[:] = applied
+        pub.publish(JointState(header=state.header, name=names, effort=efforts))
+    responder = Responder(harness, also=disturb)
+    harness.spin_until(lambda: len(responder.states) >= 40, 60, '40 states')
+    got = as_array(responder.states[:40])
+    values = default_values()
+    fast = FastPlant(default_gimbal(), values['model'])
+    x, last_applied, want = np.array(X0, float), [0.0, 0.0, 0.0], []
+    for k in range(40):
+        want.append(x.copy())
+        _, _, applied = _disturbance_for(k, last_applied)
+        last_applied = applied
+        u, _ = applied_torque(np.array(law(x)), np.array(applied), values['torque_limit'])
+        x = fast.integrate_period(x, u, 1e-3, values['substeps'])
+    np.testing.assert_allclose(got[:, :6], np.array(want), rtol=0, atol=1e-12)
+
+    def counted():
+        return any({kv.key: kv.value for kv in s.values}.get('refused.disturbance') == '1'
+                   for s in diags if s.name == '/irst/plant')
+    harness.spin_until(counted, 10, 'diagnostics counting the refused disturbance')
 
 
 def test_non_finite_torque_is_refused_counted_and_not_integrated(harness):

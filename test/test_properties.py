@@ -5,13 +5,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from conftest import default_values
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import decode_joint_state
 from irst_ros.core.control import ControllerConfig
-from irst_ros.core.inputs import StampFilter, check_input, check_joint_state
+from irst_ros.core.inputs import (
+    StampFilter, check_input, check_joint_state, disturbance_torques)
 from irst_ros.core.plant_config import PlantConfig
 from irst_ros.core.safety import SafetyConfig
 from irst_ros.errors import ParameterError
@@ -28,6 +30,21 @@ CONTROLLER = default_values('/irst/pitch_controller')
 def test_an_input_torque_is_applied_only_when_finite_and_sane(value, bound):
     reason = check_input(value, bound)
     assert (reason is None) == (math.isfinite(value) and abs(value) <= bound)
+
+
+@given(names=st.lists(st.sampled_from(['azimuth', 'pitch', 'roll', 'yaw', '']), max_size=4),
+       efforts=st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4))
+def test_a_disturbance_message_is_applied_whole_or_refused_whole(names, efforts):
+    current = np.array([1.0, -2.0, 3.0])
+    torques, reason = disturbance_torques(names, efforts, current, 1000.0)
+    assert torques.shape == (3,) and np.all(np.isfinite(torques))
+    valid = (set(names) <= {'azimuth', 'pitch', 'roll'} and len(set(names)) == len(names)
+             == len(efforts) and all(math.isfinite(e) and abs(e) <= 1000.0 for e in efforts))
+    assert (reason is None) == valid
+    if valid:
+        for axis, value in zip(('azimuth', 'pitch', 'roll'), torques):
+            assert value == dict(zip(names, efforts)).get(axis, current[
+                ('azimuth', 'pitch', 'roll').index(axis)])
 
 
 @given(names=st.lists(st.sampled_from(['azimuth', 'pitch', 'roll', 'yaw', '']), max_size=4),

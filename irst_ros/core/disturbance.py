@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -99,6 +99,41 @@ class AxisDisturbance:
         for comp in self.components:
             total = total + _SIGNALS[comp.kind](t, comp.values)
         return self.scale * total
+
+
+class Lookahead:
+    """Every axis' disturbance evaluated ahead on the states' stamp grid.
+
+    The plant stamps state k with ``t0 + k * period`` (ns), so one vectorized call per
+    axis serves ``block`` states, where evaluating each state alone costs numpy's
+    per-call overhead every time. A stamp off the grid (a restart, another period)
+    starts a new block from it. Times are formed as the direct call forms them,
+    ``stamp_ns * 1e-9``, and the values equal direct evaluation.
+
+    Parameters
+    ----------
+    axes : the disturbances of azimuth, pitch, roll
+    period_ns : int, the nominal control period (ns)
+    block : int, states evaluated per call
+    """
+
+    def __init__(self, axes: Sequence[AxisDisturbance], period_ns: int,
+                 block: int = 1000) -> None:
+        self.axes = tuple(axes)
+        self.period_ns = int(period_ns)
+        self.block = int(block)
+        self._first = 0
+        self._values: list[list[float]] = []
+
+    def __call__(self, stamp_ns: int) -> list[float]:
+        """Return each axis' torque (N m) at ``stamp_ns`` (simulated ns), shape (3,)."""
+        k, off_grid = divmod(stamp_ns - self._first, self.period_ns)
+        if off_grid or not 0 <= k < len(self._values):
+            self._first, k = stamp_ns, 0
+            stamps = stamp_ns + self.period_ns * np.arange(self.block, dtype=np.int64)
+            t = stamps.astype(float) * 1e-9
+            self._values = np.stack([axis(t) for axis in self.axes], axis=1).tolist()
+        return self._values[k]
 
 
 def _number(name: str, value: Any, lo: float, hi: float) -> float:

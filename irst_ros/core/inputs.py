@@ -3,16 +3,23 @@
 from __future__ import annotations
 
 import math
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from irst_ros.core.state import AXES
 
-INPUT_KINDS = ('torque_cmd', 'disturbance')
-ALL_INPUTS: tuple[str, ...] = tuple(f'{a}/{k}' for k in INPUT_KINDS for a in AXES)
-"""The six plant input topics, relative to the stack namespace."""
+TORQUE_INPUTS: tuple[str, ...] = tuple(f'{a}/torque_cmd' for a in AXES)
+"""The controllers' std_msgs/Float64 topics, one per axis (N m)."""
+
+DISTURBANCE_INPUT = 'disturbance'
+"""The disturbance topic: sensor_msgs/JointState whose ``effort`` holds the torque (N m)
+of each axis in ``name``, stamped with the state it answers (one message per state
+for all three axes, where three Float64 topics would cost three deliveries)."""
+
+ALL_INPUTS: tuple[str, ...] = TORQUE_INPUTS + (DISTURBANCE_INPUT,)
+"""The plant's four input topics, relative to the stack namespace."""
 
 SYNC_TOPICS: tuple[str, ...] = ('stability/max_real',)
 """Answers the plant may wait for in lockstep without applying them: with the monitor
@@ -26,6 +33,49 @@ def check_input(value: float, max_magnitude: float) -> str | None:
     if abs(value) > max_magnitude:
         return f'torque {value:.6g} N*m exceeds the sanity bound {max_magnitude:g} N*m'
     return None
+
+
+def disturbance_torques(names: Sequence[str], efforts: Sequence[float],
+                        current: NDArray[np.float64], max_magnitude: float
+                        ) -> tuple[NDArray[np.float64], str | None]:
+    """Apply one ``disturbance`` message to the current disturbance torques.
+
+    Parameters
+    ----------
+    names, efforts : the message's ``name`` and ``effort``: the axes it sets and their
+        torques (N m). Axes it does not name keep their torque.
+    current : ndarray, shape (3,)
+        Disturbance torques (N m) of azimuth, pitch, roll until now.
+    max_magnitude : float
+        Sanity bound (N m), as for the torque commands.
+
+    Returns
+    -------
+    torques : ndarray, shape (3,)
+        The new torques; zero on every axis when the message is refused (as a refused
+        torque command applies 0 N m for its step).
+    reason : str or None
+        Why the whole message is refused, or None.
+    """
+    refused = np.zeros(3)
+    names, efforts = list(names), list(efforts)
+    unknown = [n for n in names if n not in AXES]
+    if unknown:
+        return refused, (f'unknown axis name(s) {", ".join(map(repr, unknown))}; '
+                         f'name some of {", ".join(AXES)}')
+    if len(set(names)) != len(names):
+        return refused, f'an axis is named twice in {names}'
+    if len(efforts) != len(names):
+        return refused, (f'{len(names)} names but {len(efforts)} efforts: give one torque '
+                         'per named axis in effort')
+    for name, value in zip(names, efforts):
+        reason = check_input(float(value), max_magnitude)
+        if reason is not None:
+            return refused, f'{name}: {reason}'
+    torques = current.copy()
+    for name, value in zip(names, efforts):
+        torques[AXES.index(name)] = float(value)
+    return torques, None
 
 
 def applied_torque(torque_cmd: NDArray[np.float64], disturbance: NDArray[np.float64],

@@ -1,7 +1,9 @@
-"""Disturbance injector node: answers each ``joint_states`` with one torque per axis.
+"""Disturbance injector node: answers each ``joint_states`` with every axis' torque.
 
-The torque on ``<axis>/disturbance`` (std_msgs/Float64, N m) is the axis' signal at
-the state's stamp (simulated time), so a lockstep run is reproducible. Components
+One ``disturbance`` message (sensor_msgs/JointState) per state: ``name`` the three
+axes, ``effort`` each axis' signal (N m) at the state's stamp (simulated time), and
+the state's stamp in its header, so a lockstep run is reproducible and the plant can
+tell the answer to its current state from an older one. Components
 are parameters ``<axis>.<component>.<field>``, switchable (``.enabled``) and scalable
 (``<axis>.scale``, ``enabled``) at run time.
 """
@@ -14,10 +16,9 @@ from typing import Any, Mapping
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
 
-from irst_ros.core.disturbance import COMPONENT_FIELDS, AxisDisturbance
-from irst_ros.core.inputs import StampFilter
+from irst_ros.core.disturbance import COMPONENT_FIELDS, AxisDisturbance, Lookahead
+from irst_ros.core.inputs import DISTURBANCE_INPUT, StampFilter
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
@@ -71,8 +72,8 @@ class Disturbance(Node):
         self._nominal = 1.0 / float(self.get_parameter('rate_hz').value)
         self._stamps = StampFilter()
         self._answered = 0
-        self._pubs = [self.create_publisher(Float64, f'{a}/disturbance', qos.COMMAND)
-                      for a in AXES]
+        self._pub = self.create_publisher(JointState, DISTURBANCE_INPUT, qos.COMMAND)
+        self._out = JointState(name=list(AXES))
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.hot_entities = [self.create_subscription(
@@ -82,17 +83,19 @@ class Disturbance(Node):
 
     def _configure(self, cfg: DisturbanceConfig) -> None:
         self._cfg = cfg
+        self._ahead: Lookahead | None = None  # new signals from the next state on
 
     def _on_state(self, msg: JointState) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         kind, _ = self._stamps.classify(stamp, self._nominal)
         if kind == StampFilter.DUPLICATE:
             return
-        t = stamp * 1e-9
-        for i, (pub, signal) in enumerate(zip(self._pubs, self._cfg.axes)):
-            value = float(signal(t)) if self._cfg.enabled else 0.0
-            self._last[i] = value
-            pub.publish(Float64(data=value))
+        if self._ahead is None:
+            self._ahead = Lookahead(self._cfg.axes, round(self._nominal * 1e9))
+        self._last = self._ahead(stamp) if self._cfg.enabled else [0.0, 0.0, 0.0]
+        self._out.header.stamp = msg.header.stamp
+        self._out.effort = self._last
+        self._pub.publish(self._out)
         self._answered += 1
 
     def _publish_diagnostics(self) -> None:

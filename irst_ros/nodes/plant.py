@@ -1,7 +1,8 @@
 """Plant simulator node: integrates the gimbal's equation of motion (paper eq 13).
 
-Subscribes ``<axis>/torque_cmd`` and ``<axis>/disturbance`` (std_msgs/Float64, N m)
-and publishes ``joint_states`` (sensor_msgs/JointState) every control period.
+Subscribes ``<axis>/torque_cmd`` (std_msgs/Float64, N m) and ``disturbance``
+(sensor_msgs/JointState, effort in N m per named axis) and publishes ``joint_states``
+(sensor_msgs/JointState) every control period.
 In ``lockstep`` mode it also publishes ``/clock`` and advances one period only when
 every input in ``lockstep.wait_for`` has answered the current state.
 """
@@ -21,7 +22,8 @@ from std_srvs.srv import Trigger
 from irst_ros.core.fast import FastPlant
 from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.core.inputs import (
-    ALL_INPUTS, SYNC_TOPICS, LockstepGate, applied_torque, check_input)
+    ALL_INPUTS, DISTURBANCE_INPUT, SYNC_TOPICS, TORQUE_INPUTS, LockstepGate, applied_torque,
+    check_input, disturbance_torques)
 from irst_ros.core.plant_config import PlantConfig
 from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
 from irst_ros.core.state import AXES
@@ -74,7 +76,8 @@ class Plant(Node):
         cfg = self._guard.config
         self._x = np.array(cfg.initial_state, dtype=float)
         self._effort = np.zeros(3)
-        self._latest = {topic: 0.0 for topic in ALL_INPUTS}
+        self._latest = {topic: 0.0 for topic in TORQUE_INPUTS}
+        self._disturbance = np.zeros(3)
         self._step = 0
         self._reset_pending = False
         self._finished = False
@@ -105,7 +108,9 @@ class Plant(Node):
         # The per-step entities, which irst_ros.ros.executor.LoopExecutor spins directly.
         self.hot_entities = [
             self.create_subscription(Float64, topic, self._input_callback(topic),
-                                     qos.COMMAND_SUBSCRIPTION) for topic in ALL_INPUTS]
+                                     qos.COMMAND_SUBSCRIPTION) for topic in TORQUE_INPUTS]
+        self.hot_entities.append(self.create_subscription(
+            JointState, DISTURBANCE_INPUT, self._on_disturbance, qos.COMMAND_SUBSCRIPTION))
         self.hot_entities += [
             self.create_subscription(Float64, topic, self._sync_callback(topic),
                                      qos.COMMAND_SUBSCRIPTION)
@@ -173,20 +178,47 @@ class Plant(Node):
             self._command_ns[topic] = time.monotonic_ns()
         reason = check_input(value, self._cfg.max_input_magnitude)
         if reason is not None:
-            self._refused[topic] += 1
-            self.get_logger().warning(
-                f'{topic}: refused {reason}; applying 0 N*m for this step '
-                f'({self._refused[topic]} refused so far)', throttle_duration_sec=1.0)
+            self._refuse(topic, reason)
             value = 0.0
-        if self._cfg.mode == 'realtime' or self._finished:
+        if self._this_steps(topic):
             self._latest[topic] = value
+        self._answer(topic)
+
+    def _on_disturbance(self, msg: JointState) -> None:
+        topic = DISTURBANCE_INPUT
+        if self._cfg.mode == 'lockstep' and not self._finished and topic in self._gate.expected:
+            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if stamp_ns != self._t0_ns + self._step * self._cfg.period_ns:
+                self._gate.duplicates += 1  # an earlier state's answer, from the history
+                return
+        torques, reason = disturbance_torques(msg.name, msg.effort, self._disturbance,
+                                              self._cfg.max_input_magnitude)
+        if reason is not None:
+            self._refuse(topic, reason)
+        if self._this_steps(topic):
+            self._disturbance = torques
+        self._answer(topic)
+
+    def _refuse(self, topic: str, reason: str) -> None:
+        self._refused[topic] += 1
+        self.get_logger().warning(
+            f'{topic}: refused {reason}; applying 0 N*m for this step '
+            f'({self._refused[topic]} refused so far)', throttle_duration_sec=1.0)
+
+    def _this_steps(self, topic: str) -> bool:
+        """Whether an input on ``topic`` applies now: in realtime always (the newest
+        wins), in lockstep if it is the first on its topic since the state was made."""
+        if self._cfg.mode == 'realtime' or self._finished:
+            return True
+        return self._gate.offer(topic)
+
+    def _answer(self, topic: str) -> None:
+        if self._cfg.mode == 'realtime' or self._finished:
             if topic in self._gate.expected and topic not in self._answered:
                 self._answered.add(topic)
                 if len(self._answered) == len(self._gate.expected):
                     self._latency.add((time.monotonic_ns() - self._published_ns) * 1e-9)
             return
-        if self._gate.offer(topic):
-            self._latest[topic] = value
         if self._gate.complete:
             self._advance()
 
@@ -242,8 +274,7 @@ class Plant(Node):
     def _advance(self) -> None:
         cfg = self._cfg
         cmd = self._motor_commands()
-        dist = np.array([self._latest[f'{a}/disturbance'] for a in AXES])
-        u, saturated = applied_torque(cmd, dist, cfg.torque_limit)
+        u, saturated = applied_torque(cmd, self._disturbance, cfg.torque_limit)
         start = time.perf_counter()  # compute-time statistic only, not node time
         x = self._integrator.integrate_period(self._x, u, cfg.dt, cfg.substeps)
         reason = trip_reason(x, cfg.safety.max_rate)

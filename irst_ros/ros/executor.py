@@ -41,7 +41,7 @@ BATCH_BUSY = 20
 class LoopExecutor(SingleThreadedExecutor):
     """Spin hot subscriptions and timers directly; everything else every ``slow_period`` s."""
 
-    def __init__(self, *, slow_period: float = 0.01, context: Any = None) -> None:
+    def __init__(self, *, slow_period: float = 0.05, context: Any = None) -> None:
         super().__init__(context=context)
         self.slow_period = slow_period
         self.batch_period = 0.0
