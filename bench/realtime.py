@@ -3,6 +3,10 @@ CPU."""
 
 from __future__ import annotations
 
+import time
+
+import numpy as np
+
 from common import Row
 from lockstep import stack
 
@@ -35,9 +39,41 @@ def _rows(result, rate_hz: float) -> list[Row]:  # type: ignore[no-untyped-def]
     ]
 
 
+def timer_floor(rate_hz: float, seconds: float) -> dict[str, float]:
+    """The machine's own floor: one Python loop sleeping to the next tick at
+    ``rate_hz`` and nothing else, skipping the ticks it missed as an rcl timer does.
+    Returns the share of ticks that came more than a period after the previous one
+    (the plant's late ticks), the share lost, and the p99 and largest wake-up lateness
+    (s)."""
+    period = 1.0 / rate_hz
+    start = time.monotonic()
+    end = start + seconds
+    lateness, gaps = [], []
+    k, previous = 1, start
+    while (now := time.monotonic()) < end:
+        due = start + k * period
+        if due > now:
+            time.sleep(due - now)
+        woke = time.monotonic()
+        lateness.append(woke - due)
+        gaps.append(woke - previous)
+        previous = woke
+        k = max(k + 1, int((woke - start) / period) + 1)  # skip the ticks missed
+    late, gap = np.array(lateness), np.array(gaps)
+    return {'late_share': float(np.mean(gap > 2 * period)),
+            'lost_share': 1.0 - len(gap) / (seconds * rate_hz),
+            'p99': float(np.percentile(late, 99)), 'max': float(late.max())}
+
+
 def run(quick: bool = False) -> list[Row]:
     rows = []
     for rate in (1000.0, 250.0):
+        floor = timer_floor(rate, 5.0 if quick else 20.0)
+        rows.append(Row(NAME, f'at {rate:g} Hz: a bare sleep loop, ticks more than a period '
+                        'after the previous one', 100.0 * floor['late_share'], '%',
+                        note=f'the machine alone, no ROS: {100 * floor["lost_share"]:.1f} % '
+                             f'of ticks lost; wake-up lateness p99 {1e6 * floor["p99"]:.0f} '
+                             f'us, max {1e6 * floor["max"]:.0f} us'))
         rows += _rows(stack('scan', 5.0 if quick else 20.0, mode='realtime', rate_hz=rate),
                       rate)
     return rows

@@ -38,10 +38,27 @@ def _split_overrides(items: dict[str, Any]) -> dict[str, dict[str, Any]]:
     for key, value in items.items():
         label, _, rest = key.partition('.')
         if label in NODE_LABELS and rest:
-            out.setdefault(label, {})[rest] = value
+            out.setdefault(label, {})[rest] = _as_declared(value, rest, [label])
         else:
-            out.setdefault('*', {})[key] = value
+            out.setdefault('*', {})[key] = _as_declared(value, key, NODE_LABELS)
     return out
+
+
+def _as_declared(value: Any, name: str, labels: Sequence[str]) -> Any:
+    """``value`` as a float where the default of ``name`` is one: YAML reads ``250`` as an
+    integer, and ROS refuses an integer for a double parameter."""
+    from irst_ros.config import defaults_file, parameters_for
+    if isinstance(value, bool) or not isinstance(value, (int, list)):
+        return value
+    for label in labels:
+        default = parameters_for([defaults_file()], f'/irst/{label}').get(name)
+        if isinstance(default, float) and isinstance(value, int):
+            return float(value)
+        if (isinstance(default, list) and default and isinstance(default[0], float)
+                and isinstance(value, list)):
+            return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                    for v in value]
+    return value
 
 
 def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[str, ...],

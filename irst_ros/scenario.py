@@ -133,7 +133,9 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     for label in labels:
         values = dict(common)
         if label == 'plant':
-            values.update({'stop_after': scenario.duration, 'lockstep.wait_for': wait_for})
+            # [''] stands for none: ROS parameter files cannot type an empty list.
+            values.update({'stop_after': scenario.duration,
+                           'lockstep.wait_for': wait_for or ['']})
             if run and 'q2_deg' in run:
                 position = list(parameters_for(
                     [config_dir() / 'gimbal.yaml', scenario.path], '/irst/plant')

@@ -57,6 +57,7 @@ def test_default_plant_config_is_valid():
     ('initial_position', [0.0, 1.0], 'three finite numbers'),
     ('initial_velocity', [0.0, float('nan'), 0.0], 'three finite numbers'),
     ('lockstep.wait_for', ['yaw/torque_cmd'], 'unknown input'),
+    ('lockstep.wait_for', [''], 'would never step'),
     ('max_input_magnitude', 1.0, 'at least torque_limit'),
     ('gimbal.I3B', 5.0, 'gimbal.I3B'),
 ])
@@ -65,3 +66,30 @@ def test_bad_plant_values_are_named(key, value, match):
     values[key] = value
     with pytest.raises(ParameterError, match=match):
         PlantConfig.from_values(values)
+
+
+def test_a_realtime_plant_alone_is_planned_with_an_empty_wait_list():
+    from irst_ros.scenario import Scenario, plan
+    scenario = Scenario.load('scan')
+    alone = [n for n in scenario.nodes if n != 'plant']
+    (launch,) = plan(scenario, mode='realtime', leave_out=alone)
+    wait_for = launch.overrides['lockstep.wait_for']
+    assert wait_for == ['']   # what a parameter file can type; an empty list it cannot
+    cfg = PlantConfig.from_values({**default_values(), 'mode': 'realtime',
+                                   'lockstep.wait_for': wait_for})
+    assert cfg.wait_for == ()
+    with pytest.raises(ConfigError, match='answer the plant'):
+        plan(scenario, mode='lockstep', leave_out=alone)
+
+
+def test_set_takes_a_whole_number_for_a_double_parameter():
+    from irst_ros.cli import _parse_set, _split_overrides
+    got = _split_overrides(_parse_set(['rate_hz=250', 'plant.substeps=2',
+                                       'plant.initial_position=[0, 1, 0]',
+                                       'pitch_controller.k_v=1',
+                                       'disturbance.pitch.noise.seed=3']))
+    assert got['*'] == {'rate_hz': 250.0} and isinstance(got['*']['rate_hz'], float)
+    assert got['plant'] == {'substeps': 2, 'initial_position': [0.0, 1.0, 0.0]}
+    assert isinstance(got['plant']['substeps'], int)
+    assert isinstance(got['pitch_controller']['k_v'], float)
+    assert isinstance(got['disturbance']['pitch.noise.seed'], int)

@@ -108,6 +108,7 @@ def check_wait_for(topics: Iterable[str]) -> tuple[str, ...]:
     topics = tuple(topics)
     if not all(isinstance(t, str) for t in topics):
         raise ValueError(f'lockstep.wait_for must list topic names, got {list(topics)!r}')
+    topics = tuple(t for t in topics if t != '')  # [''] is the parameter files' empty list
     bad = [t for t in topics if t not in ALL_INPUTS + SYNC_TOPICS]
     if bad:
         raise ValueError(f'lockstep.wait_for names unknown input(s) {", ".join(bad)}; '

@@ -119,6 +119,10 @@ class PlantConfig:
             wait_for = check_wait_for(values['lockstep.wait_for'])
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
+        if values['mode'] == 'lockstep' and not wait_for:
+            raise ParameterError('lockstep.wait_for is empty, so a lockstep plant would never '
+                                 'step: name the inputs that answer each state, or run in '
+                                 'realtime mode')
         min_subscribers = values['lockstep.min_subscribers']
         if not _whole(min_subscribers) or min_subscribers < 0:
             raise ParameterError(f'lockstep.min_subscribers must be a whole number >= 0, '

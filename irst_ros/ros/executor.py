@@ -13,8 +13,10 @@ A node off the loop's critical path (the recorder, an asynchronous monitor) sets
 ``batch_period`` (s): after each wake-up the executor sleeps that long, so messages
 gather in the KEEP_ALL reader queues and are taken many at a time. A wake-up costs
 far more than taking one message, and on a loaded machine those wake-ups are CPU
-that the loop itself needs. A wake-up that found ``BATCH_BUSY`` messages or more
-does not sleep: at that rate the writers' history (irst_ros.ros.qos) would overflow.
+that the loop itself needs. The sleep is skipped while a topic's messages come so
+fast that they would fill a quarter of its writer's history (irst_ros.ros.qos) in
+one batch period: a reliable KEEP_LAST writer drops what a reader has not
+acknowledged, so a flood must be taken as it comes.
 """
 
 from __future__ import annotations
@@ -28,14 +30,19 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
+from irst_ros.ros.qos import STATE_HISTORY
+
 
 ALL_SUBSCRIPTIONS = 'all subscriptions'
 """``hot_entities`` value of a node whose every subscription is hot (a follower that
 reads everything it subscribes, such as the runner or a test harness)."""
 
 
-BATCH_BUSY = 20
-"""Messages per wake-up above which a batching node takes again at once."""
+BATCH_MARGIN = STATE_HISTORY // 4
+"""Messages of one topic a batch period may gather (a quarter of its writer's history)."""
+
+RATE_SMOOTHING = 0.2
+"""Weight of the newest wake-up in the per-topic message rate a batching node tracks."""
 
 
 class LoopExecutor(SingleThreadedExecutor):
@@ -45,6 +52,8 @@ class LoopExecutor(SingleThreadedExecutor):
         super().__init__(context=context)
         self.slow_period = slow_period
         self.batch_period = 0.0
+        self._rate = 0.0  # smoothed messages per second of a batching node's busiest topic
+        self._last_wake = time.monotonic()
 
     def _hot(self) -> tuple[list[Subscription], list[Timer]]:
         subs: list[Subscription] = []
@@ -111,14 +120,20 @@ class LoopExecutor(SingleThreadedExecutor):
             taken = 0
             for sub in subs:
                 if sub.handle.pointer in ready:
-                    taken += self._drain(sub)
+                    taken = max(taken, self._drain(sub))
             ready_timers = wait_set.get_ready_entities('timer')
             for tmr in timers:
                 if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
                     tmr.handle.call_timer()
                     tmr.callback()
-            if self.batch_period > 0.0 and taken < BATCH_BUSY:
-                time.sleep(min(self.batch_period, max(0.0, end - time.monotonic())))
+            if self.batch_period > 0.0:
+                now = time.monotonic()
+                if taken:
+                    self._rate += RATE_SMOOTHING * (
+                        taken / max(now - self._last_wake, 1e-6) - self._rate)
+                self._last_wake = now
+                if self._rate * self.batch_period < BATCH_MARGIN:
+                    time.sleep(min(self.batch_period, max(0.0, end - now)))
 
     def _drain(self, sub: Subscription) -> int:
         """Take and handle every message ready on ``sub``; return how many."""
