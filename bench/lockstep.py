@@ -12,9 +12,10 @@ from common import ROOT, Row
 NAME = 'lockstep'
 
 
-def _bare(executor: str, steps: int) -> float:
+def _bare(executor: str, steps: int, topology: str = 'bare') -> float:
     out = subprocess.run([sys.executable, str(ROOT / 'bench' / 'lockstep_bare.py'),
-                          '--steps', str(steps), '--executor', executor],
+                          '--steps', str(steps), '--executor', executor,
+                          '--topology', topology],
                          capture_output=True, text=True, timeout=600, check=True)
     return float(out.stdout.split()[0])
 
@@ -36,6 +37,7 @@ def run(quick: bool = False) -> list[Row]:
     steps = 2000 if quick else 5000
     bare_default = _bare('default', steps)
     bare_loop = _bare('loop', steps)
+    topology = _bare('loop', steps, 'stack')
     result = stack('scan', 3.0 if quick else 10.0)
     loop = result.loop
     cpu = ', '.join(f'{k} {100 * v:.0f}%' for k, v in loop['cpu'].items())
@@ -47,5 +49,9 @@ def run(quick: bool = False) -> list[Row]:
         Row(NAME, 'bare rclpy lockstep, LoopExecutor', bare_loop, 'steps/s',
             'the same, default executor', bare_default,
             note='1 publisher + 3 echo processes, no physics'),
+        Row(NAME, "the stack's messages alone (8 processes, no physics, no logic), "
+            'LoopExecutor', topology, 'steps/s', 'full stack, same run', loop['steps_per_s'],
+            note='JointState to 4 echoes and 3 batching followers; the floor of this '
+                 'topology'),
     ]
     return rows

@@ -1,10 +1,19 @@
-"""Bare rclpy lockstep baseline: one publisher and three echoing subscribers.
+"""Bare rclpy lockstep baselines: the stack's messages without its physics or logic.
 
-Four processes, no physics: the driver publishes step k, each echo process answers
-it, and the driver publishes k+1 once all three answered. This is the floor that the
-full stack's lockstep rate is compared with (``bench/lockstep.py``).
+``--topology bare``: one driver and three echo processes. The driver publishes step k
+(std_msgs/Float64); each echo answers it; the driver publishes k+1 once all three
+answered.
 
-    python bench/lockstep_bare.py --steps 3000 [--executor default|loop]
+``--topology stack``: the full stack's message pattern. The driver publishes a
+sensor_msgs/JointState per step, as the plant does, to four echo processes (three
+controllers and the disturbance node) that answer with a Float64 each, and to three
+followers that take every state in batches (the monitor and the runner) and, for
+one of them, every answer too (the recorder). Eight processes, like the stack.
+
+Both are floors that the full stack's lockstep rate is compared with
+(``bench/lockstep.py``).
+
+    python bench/lockstep_bare.py --steps 3000 [--executor default|loop] [--topology stack]
 """
 
 from __future__ import annotations
@@ -15,12 +24,15 @@ import subprocess
 import sys
 import time
 
-ECHOES = 3
+TOPOLOGIES = {'bare': (3, ()), 'stack': (4, ('recorder', 'monitor', 'runner'))}
+"""Echo processes and followers of each topology."""
+
+FOLLOWER_BATCH_S = 0.005
 
 
 def _qos():  # type: ignore[no-untyped-def]
     from irst_ros.ros import qos
-    return qos.STATE
+    return qos
 
 
 def _executor(kind: str, context):  # type: ignore[no-untyped-def]
@@ -31,20 +43,31 @@ def _executor(kind: str, context):  # type: ignore[no-untyped-def]
         SingleThreadedExecutor(context=context)
 
 
-def echo(index: int, kind: str) -> None:
+def _state_type(topology: str):  # type: ignore[no-untyped-def]
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+    return JointState if topology == 'stack' else Float64
+
+
+def _step_of(msg) -> int:  # type: ignore[no-untyped-def]
+    return msg.header.stamp.nanosec if hasattr(msg, 'header') else int(msg.data)
+
+
+def echo(index: int, kind: str, topology: str) -> None:
     import rclpy
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
     rclpy.init()
     node = Node(f'echo{index}')
-    pub = node.create_publisher(Float64, f'pong{index}', _qos())
+    pub = node.create_publisher(Float64, f'pong{index}', _qos().STATE)
     out = Float64()
 
-    def answer(msg: Float64) -> None:
-        out.data = msg.data
+    def answer(msg) -> None:  # type: ignore[no-untyped-def]
+        out.data = float(_step_of(msg))
         pub.publish(out)
-    node.hot_entities = [node.create_subscription(Float64, 'ping', answer, _qos())]
+    node.hot_entities = [node.create_subscription(_state_type(topology), 'ping', answer,
+                                                  _qos().STATE_SUBSCRIPTION)]
     executor = _executor(kind, node.context)
     executor.add_node(node)
     try:
@@ -53,22 +76,61 @@ def echo(index: int, kind: str) -> None:
         pass
 
 
-def drive(steps: int, kind: str, domain_id: int) -> float:
+def follow(role: str, kind: str, topology: str) -> None:
+    import rclpy
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    rclpy.init()
+    node = Node(f'follower_{role}')
+    echoes = TOPOLOGIES[topology][0]
+    subs = [node.create_subscription(_state_type(topology), 'ping', lambda data: None,
+                                     _qos().STATE_RECORDING, raw=True)]
+    if role == 'recorder':
+        subs += [node.create_subscription(Float64, f'pong{i}', lambda data: None,
+                                          _qos().STATE_RECORDING, raw=True)
+                 for i in range(echoes)]
+    node.hot_entities = subs
+    node.batch_period = FOLLOWER_BATCH_S
+    executor = _executor(kind, node.context)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, Exception):  # noqa: BLE001 - ends with the driver
+        pass
+
+
+def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> float:
     """Run ``steps`` lockstep steps; return steps per second of wall time."""
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
+    echoes, followers = TOPOLOGIES[topology]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    procs = [subprocess.Popen([sys.executable, __file__, '--echo', str(i), '--executor', kind],
-                              env=env) for i in range(ECHOES)]
+    common = ['--executor', kind, '--topology', topology]
+    procs = [subprocess.Popen([sys.executable, __file__, '--echo', str(i), *common], env=env)
+             for i in range(echoes)]
+    procs += [subprocess.Popen([sys.executable, __file__, '--follow', role, *common], env=env)
+              for role in followers]
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     node = Node('driver', context=context)
-    pub = node.create_publisher(Float64, 'ping', _qos())
+    state_type = _state_type(topology)
+    pub = node.create_publisher(state_type, 'ping', _qos().STATE)
     state = {'k': 0, 'got': set(), 't0': 0.0, 't1': 0.0}
-    msg = Float64()
+    msg = state_type()
+    if topology == 'stack':
+        msg.name = ['azimuth', 'pitch', 'roll']
+
+    def send() -> None:
+        if topology == 'stack':
+            msg.header.stamp.nanosec = state['k']
+            msg.position = msg.velocity = msg.effort = [0.1, 0.2, 0.3]
+        else:
+            msg.data = float(state['k'])
+        pub.publish(msg)
 
     class Done(Exception):
         pass
@@ -78,27 +140,25 @@ def drive(steps: int, kind: str, domain_id: int) -> float:
             if int(m.data) != state['k']:
                 return
             state['got'].add(i)
-            if len(state['got']) == ECHOES:
+            if len(state['got']) == echoes:
                 state['got'] = set()
                 state['k'] += 1
                 if state['k'] == steps:
                     state['t1'] = time.perf_counter()
                     raise Done
-                msg.data = float(state['k'])
-                pub.publish(msg)
+                send()
         return callback
-    node.hot_entities = [node.create_subscription(Float64, f'pong{i}', on_pong(i), _qos())
-                         for i in range(ECHOES)]
+    node.hot_entities = [node.create_subscription(Float64, f'pong{i}', on_pong(i), _qos().STATE)
+                         for i in range(echoes)]
 
     def start() -> None:
-        if pub.get_subscription_count() < ECHOES or any(
+        if pub.get_subscription_count() < echoes + len(followers) or any(
                 s.get_publisher_count() < 1 for s in node.hot_entities):
             return
         timer.cancel()
-        time.sleep(0.5)  # let every echo match the driver back
+        time.sleep(1.0)  # let every reader match the driver back
         state['t0'] = time.perf_counter()
-        msg.data = 0.0
-        pub.publish(msg)
+        send()
     timer = node.create_timer(0.05, start)
     executor = _executor(kind, context)
     executor.add_node(node)
@@ -121,14 +181,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=3000)
     parser.add_argument('--executor', choices=('default', 'loop'), default='default')
+    parser.add_argument('--topology', choices=sorted(TOPOLOGIES), default='bare')
     parser.add_argument('--echo', type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument('--follow', default=None, help=argparse.SUPPRESS)
     parser.add_argument('--domain-id', type=int, default=None)
     args = parser.parse_args()
     if args.echo is not None:
-        echo(args.echo, args.executor)
+        echo(args.echo, args.executor, args.topology)
+        return
+    if args.follow is not None:
+        follow(args.follow, args.executor, args.topology)
         return
     domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
-    print(f'{drive(args.steps, args.executor, domain):.0f} steps/s')
+    print(f'{drive(args.steps, args.executor, domain, args.topology):.0f} steps/s')
 
 
 if __name__ == '__main__':

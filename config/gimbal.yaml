@@ -86,6 +86,7 @@
     compression: zstd       # zstd | lz4 | none (MCAP chunk compression)
     max_bag_size: 0         # bytes; 0 never splits
     max_bag_duration: 0.0   # s; 0 never splits
+    log_time: clock         # clock (node clock; /clock under use_sim_time) | state (newest joint_states stamp)
 
 /**/replay:
   ros__parameters:

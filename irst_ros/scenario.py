@@ -100,8 +100,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
 
     The plant gets ``stop_after`` = the duration and, in lockstep, ``lockstep.wait_for``
     = the inputs of the nodes that actually run, so leaving a node out never
-    deadlocks the loop. In lockstep the recorder follows ``/clock`` (``use_sim_time``);
-    the other nodes take simulated time from the states they answer.
+    deadlocks the loop. In lockstep every node takes simulated time from the states it
+    answers or records (the recorder's ``log_time: state``), so none reads ``/clock``.
 
     Parameters
     ----------
@@ -143,7 +143,10 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                 position[1] = math.radians(run['q2_deg'])
                 values['initial_position'] = position
         elif mode == 'lockstep' and label == 'recorder':
-            values['use_sim_time'] = True  # log times in simulated time, as rosbag2 would
+            # Log times in simulated time, as rosbag2 under use_sim_time would give, but
+            # from the states' stamps: then nothing in the stack reads /clock, which
+            # saves two deliveries a step. Replay makes /clock from the log times.
+            values.update({'log_time': 'state', 'exclude': '^/clock$'})
         if label == 'recorder':
             values['expected_topics'] = (
                 ['joint_states=sensor_msgs/msg/JointState']

@@ -168,10 +168,10 @@ def test_every_scenario_loads():
 def test_a_disturbance_message_sets_the_axes_it_names():
     current = np.array([1.0, 2.0, 3.0])
     torques, reason = disturbance_torques(['roll', 'azimuth'], [0.5, -0.5], current, 100.0)
-    assert reason is None and torques.tolist() == [-0.5, 2.0, 0.5]
+    assert reason is None and torques == [-0.5, 2.0, 0.5]
     assert current.tolist() == [1.0, 2.0, 3.0]   # not changed in place
     torques, reason = disturbance_torques([], [], current, 100.0)
-    assert reason is None and torques.tolist() == [1.0, 2.0, 3.0]
+    assert reason is None and torques == [1.0, 2.0, 3.0]
 
 
 @pytest.mark.parametrize('names, efforts, match', [
@@ -183,7 +183,7 @@ def test_a_disturbance_message_sets_the_axes_it_names():
 ])
 def test_a_bad_disturbance_message_is_refused_whole_with_the_reason(names, efforts, match):
     torques, reason = disturbance_torques(names, efforts, np.ones(3), 1000.0)
-    assert re.search(match, reason) and torques.tolist() == [0.0, 0.0, 0.0]
+    assert re.search(match, reason) and torques == [0.0, 0.0, 0.0]
 
 
 @pytest.mark.parametrize('t0_ns', [0, 1_797_000_000_123_456_789])  # lockstep, realtime

@@ -37,7 +37,7 @@ def test_an_input_torque_is_applied_only_when_finite_and_sane(value, bound):
 def test_a_disturbance_message_is_applied_whole_or_refused_whole(names, efforts):
     current = np.array([1.0, -2.0, 3.0])
     torques, reason = disturbance_torques(names, efforts, current, 1000.0)
-    assert torques.shape == (3,) and np.all(np.isfinite(torques))
+    assert len(torques) == 3 and all(math.isfinite(v) for v in torques)
     valid = (set(names) <= {'azimuth', 'pitch', 'roll'} and len(set(names)) == len(names)
              == len(efforts) and all(math.isfinite(e) and abs(e) <= 1000.0 for e in efforts))
     assert (reason is None) == valid

@@ -55,6 +55,10 @@ def test_every_scenario_runs_headless_to_completion(tmp_path, name):
         # recorder that falls behind for a moment catches up (irst_ros.ros.qos).
         counts = {n: c for n, _, c in info(record.parent / 'bag').topics}
         assert counts['/irst/joint_states'] == 1001
+        # Logged at simulated time, the states at their own stamps, with no /clock read.
+        assert '/clock' not in counts
+        states = read_joint_states(record.parent / 'bag')
+        assert np.array_equal(states['log_time'] * 1e-9, states['t'])
     report = (out / 'report.md').read_text()
     assert 'Stability monitor' in report and f'report: {out / "report.md"}' in done.stdout
 

@@ -75,6 +75,11 @@ class FastPlant:
 
     def integrate_period(self, x: Sequence[float], u: Sequence[float], dt: float,
                          substeps: int) -> NDArray[np.float64]:
+        """:meth:`step` as an ndarray of shape (6,)."""
+        return np.array(self.step(x, u, dt, substeps))
+
+    def step(self, x: Sequence[float], u: Sequence[float], dt: float,
+             substeps: int) -> list[float]:
         """Advance one control period ``dt`` (s) with torques ``u`` (N m) held.
 
         Parameters
@@ -88,7 +93,9 @@ class FastPlant:
 
         Returns
         -------
-        ndarray, shape (6,)
+        list of float, shape (6,)
+            The state after the period, as Python floats (the plant's hot loop keeps
+            them so; numpy's scalar overhead would cost more than the arithmetic).
         """
         f = self._deriv
         u1, u2, u3 = float(u[0]), float(u[1]), float(u[2])
@@ -109,4 +116,4 @@ class FastPlant:
             x3 += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
             x4 += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
             x5 += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
-        return np.array([x0, x1, x2, x3, x4, x5])
+        return [x0, x1, x2, x3, x4, x5]

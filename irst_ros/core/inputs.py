@@ -5,9 +5,6 @@ from __future__ import annotations
 import math
 from typing import Iterable, Sequence
 
-import numpy as np
-from numpy.typing import NDArray
-
 from irst_ros.core.state import AXES
 
 TORQUE_INPUTS: tuple[str, ...] = tuple(f'{a}/torque_cmd' for a in AXES)
@@ -36,28 +33,28 @@ def check_input(value: float, max_magnitude: float) -> str | None:
 
 
 def disturbance_torques(names: Sequence[str], efforts: Sequence[float],
-                        current: NDArray[np.float64], max_magnitude: float
-                        ) -> tuple[NDArray[np.float64], str | None]:
+                        current: Sequence[float], max_magnitude: float
+                        ) -> tuple[list[float], str | None]:
     """Apply one ``disturbance`` message to the current disturbance torques.
 
     Parameters
     ----------
     names, efforts : the message's ``name`` and ``effort``: the axes it sets and their
         torques (N m). Axes it does not name keep their torque.
-    current : ndarray, shape (3,)
+    current : sequence of float, shape (3,)
         Disturbance torques (N m) of azimuth, pitch, roll until now.
     max_magnitude : float
         Sanity bound (N m), as for the torque commands.
 
     Returns
     -------
-    torques : ndarray, shape (3,)
+    torques : list of float, shape (3,)
         The new torques; zero on every axis when the message is refused (as a refused
         torque command applies 0 N m for its step).
     reason : str or None
         Why the whole message is refused, or None.
     """
-    refused = np.zeros(3)
+    refused = [0.0, 0.0, 0.0]
     names, efforts = list(names), list(efforts)
     unknown = [n for n in names if n not in AXES]
     if unknown:
@@ -72,33 +69,37 @@ def disturbance_torques(names: Sequence[str], efforts: Sequence[float],
         reason = check_input(float(value), max_magnitude)
         if reason is not None:
             return refused, f'{name}: {reason}'
-    torques = current.copy()
+    torques = [float(v) for v in current]
     for name, value in zip(names, efforts):
         torques[AXES.index(name)] = float(value)
     return torques, None
 
 
-def applied_torque(torque_cmd: NDArray[np.float64], disturbance: NDArray[np.float64],
-                   torque_limit: float) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+def applied_torque(torque_cmd: Sequence[float], disturbance: Sequence[float],
+                   torque_limit: float) -> tuple[list[float], list[bool]]:
     """Return the torque the gimbal feels and which motors saturated.
+
+    Plain floats: the plant calls this every step, and numpy's per-call overhead on
+    three elements would cost more than the arithmetic.
 
     Parameters
     ----------
-    torque_cmd : ndarray, shape (3,)
+    torque_cmd : sequence of float, shape (3,)
         Motor torque commands (N m).
-    disturbance : ndarray, shape (3,)
+    disturbance : sequence of float, shape (3,)
         External torques (N m); not limited by the motors.
     torque_limit : float
         Motor limit of each axis (N m).
 
     Returns
     -------
-    applied : ndarray, shape (3,)
+    applied : list of float, shape (3,)
         clip(torque_cmd, -limit, limit) + disturbance (N m).
-    saturated : ndarray of bool, shape (3,)
+    saturated : list of bool, shape (3,)
     """
-    motor = np.clip(torque_cmd, -torque_limit, torque_limit)
-    return motor + disturbance, np.abs(torque_cmd) > torque_limit
+    applied = [min(max(float(c), -torque_limit), torque_limit) + float(d)
+               for c, d in zip(torque_cmd, disturbance)]
+    return applied, [abs(c) > torque_limit for c in torque_cmd]
 
 
 def check_wait_for(topics: Iterable[str]) -> tuple[str, ...]:

@@ -9,9 +9,9 @@ every input in ``lockstep.wait_for`` has answered the current state.
 
 from __future__ import annotations
 
+import math
 import time
 
-import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -74,10 +74,10 @@ class Plant(Node):
         self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
                                      self._configure)
         cfg = self._guard.config
-        self._x = np.array(cfg.initial_state, dtype=float)
-        self._effort = np.zeros(3)
+        self._x = [float(v) for v in cfg.initial_state]   # [q, q'] (rad, rad/s)
+        self._effort = [0.0, 0.0, 0.0]
         self._latest = {topic: 0.0 for topic in TORQUE_INPUTS}
-        self._disturbance = np.zeros(3)
+        self._disturbance = [0.0, 0.0, 0.0]
         self._step = 0
         self._reset_pending = False
         self._finished = False
@@ -155,7 +155,7 @@ class Plant(Node):
 
     def _stats_reset(self) -> None:
         self._window_steps = 0
-        self._window_saturated = np.zeros(3, dtype=int)
+        self._window_saturated = [0, 0, 0]
         self._window_compute = 0.0
         self._window_compute_max = 0.0
         self._late = 0
@@ -246,10 +246,10 @@ class Plant(Node):
             self._answers_missed += 1  # state k's answers came after state k + 1 was due
         self._advance()
 
-    def _motor_commands(self) -> np.ndarray:
+    def _motor_commands(self) -> list[float]:
         """This step's motor commands (N m), the safe torque where they cannot be trusted."""
         cfg = self._cfg
-        cmd = np.array([self._latest[f'{a}/torque_cmd'] for a in AXES])
+        cmd = [self._latest[t] for t in TORQUE_INPUTS]
         if cfg.mode == 'realtime':
             # An axis without a controller in the loop has none to lose.
             last = [self._command_ns[t] if t in self._gate.expected else None
@@ -268,7 +268,7 @@ class Plant(Node):
             lost = [False, False, False]
         for i in range(3):
             if lost[i] or self._safety_stop:
-                cmd[i] = safe_torque(cfg.safety, float(self._x[3 + i]))
+                cmd[i] = safe_torque(cfg.safety, self._x[3 + i])
         return cmd
 
     def _advance(self) -> None:
@@ -276,24 +276,24 @@ class Plant(Node):
         cmd = self._motor_commands()
         u, saturated = applied_torque(cmd, self._disturbance, cfg.torque_limit)
         start = time.perf_counter()  # compute-time statistic only, not node time
-        x = self._integrator.integrate_period(self._x, u, cfg.dt, cfg.substeps)
+        x = self._integrator.step(self._x, u, cfg.dt, cfg.substeps)
         reason = trip_reason(x, cfg.safety.max_rate)
         if reason is not None and not self._safety_stop:
             self._safety_stop = f'{reason} at t = {(self._step + 1) * cfg.dt:.6g} s'
             self.get_logger().error(f'SAFETY STOP: {self._safety_stop}; motors get the '
                                     f'{cfg.safety.torque} safe torque until ~/reset')
-        if all(map(np.isfinite, x)):
+        if all(map(math.isfinite, x)):
             self._x = x
         # else the last finite state stands: joint_states never carries NaN or Inf.
         elapsed = time.perf_counter() - start
         self._window_compute += elapsed
         self._window_compute_max = max(self._window_compute_max, elapsed)
         self._window_steps += 1
-        self._window_saturated += saturated
+        self._window_saturated = [n + s for n, s in zip(self._window_saturated, saturated)]
         self._effort = u
         self._step += 1
         if self._reset_pending:
-            self._x = np.array(cfg.initial_state, dtype=float)
+            self._x = [float(v) for v in cfg.initial_state]
             self._reset_pending = False
             self._safety_stop = ''
             self.get_logger().info(f'reset to x0 at step {self._step}')
@@ -308,9 +308,9 @@ class Plant(Node):
             self._clock_pub.publish(ClockMsg(clock=now))
         msg = self._msg
         msg.header.stamp = now
-        msg.position = self._x[0:3].tolist()
-        msg.velocity = self._x[3:6].tolist()
-        msg.effort = self._effort.tolist()
+        msg.position = self._x[0:3]
+        msg.velocity = self._x[3:6]
+        msg.effort = self._effort
         self._js_pub.publish(msg)
         self._published_ns = time.monotonic_ns()
         self._answered = set()
@@ -351,8 +351,8 @@ class Plant(Node):
             level = diagnostics.ERROR
             problems.insert(0, f'SAFETY STOP: {self._safety_stop}')
         steps = max(self._window_steps, 1)
-        share = self._window_saturated / steps
-        if share.max() > 0.0:
+        share = [n / steps for n in self._window_saturated]
+        if max(share) > 0.0:
             problems.append('saturating ' + ', '.join(
                 f'{a} {100 * s:.0f}%' for a, s in zip(AXES, share) if s > 0))
         values = {

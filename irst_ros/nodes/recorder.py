@@ -45,7 +45,12 @@ RECORDER_SPECS = [
               read_only=True, kind='integer'),
     ParamSpec('max_bag_duration', 'split the bag past this many seconds (0: never)', 0.0, 1e9,
               read_only=True),
+    ParamSpec('log_time', "messages' log time: 'clock' (the node clock; under use_sim_time "
+              "the newest /clock) or 'state' (the stamp of the newest joint_states, which "
+              "needs no /clock reader)", read_only=True, kind='string'),
 ]
+
+LOG_TIMES = ('clock', 'state')
 
 
 class RecorderConfig:
@@ -71,6 +76,10 @@ class RecorderConfig:
                 raise ParameterError(f"expected_topics entries are 'name=pkg/msg/Type', "
                                      f"got {item!r}")
             self.expected.append((name, msgtype))
+        self.log_time = str(values['log_time'])
+        if self.log_time not in LOG_TIMES:
+            raise ParameterError(f'log_time must be one of {", ".join(LOG_TIMES)}, '
+                                 f'got {self.log_time!r}')
         self.compression = str(values['compression'])
         self.max_bag_size = int(values['max_bag_size'])
         self.max_bag_duration = float(values['max_bag_duration'])
@@ -135,6 +144,8 @@ class Recorder(Node):
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._clock_ns: int | None = None
         ns = self.get_namespace().rstrip('/')
+        self._state_topic = f'{ns}/joint_states'
+        self._state_ns = 0  # log_time 'state': before the first state, simulated time 0
         self._wanted = {t if t.startswith('/') else f'{ns}/{t}' for t in cfg.topics}
         try:
             self._bag = BagWriter(cfg.output, compression=cfg.compression,
@@ -183,12 +194,15 @@ class Recorder(Node):
             return
         self._subs[topic] = self.create_subscription(
             msg_class, topic, self._writer_for(topic), profile, raw=True)
-        # /clock first, so a state and its /clock taken in one wake-up share a log time.
-        self.hot_entities.insert(0 if topic == '/clock' else len(self.hot_entities),
-                                 self._subs[topic])
+        # /clock and the states first, so what answers a state taken in the same wake-up
+        # is logged at its time.
+        first = topic in ('/clock', self._state_topic)
+        self.hot_entities.insert(0 if first else len(self.hot_entities), self._subs[topic])
 
     def _writer_for(self, topic: str):  # type: ignore[no-untyped-def]
         follows_clock = topic == '/clock'
+        by_state = self._cfg.log_time == 'state'
+        is_state = topic == self._state_topic
 
         def callback(data: bytes) -> None:
             if follows_clock:
@@ -196,7 +210,14 @@ class Recorder(Node):
                     self._clock_ns = cdr_stamp_ns(data)
                 except BagError:
                     pass  # an unreadable /clock is recorded, not followed
-            if not self._sim_time:
+            if by_state:
+                if is_state:
+                    try:
+                        self._state_ns = cdr_stamp_ns(data)
+                    except BagError:
+                        pass  # an unreadable state is recorded; the log time stands
+                now = self._state_ns
+            elif not self._sim_time:
                 now = time.time_ns()  # the ROS clock is the system clock here, and cheaper
             elif self._clock_ns is not None:
                 now = self._clock_ns
