@@ -48,7 +48,7 @@ RATE_SMOOTHING = 0.2
 class LoopExecutor(SingleThreadedExecutor):
     """Spin hot subscriptions and timers directly; everything else every ``slow_period`` s."""
 
-    def __init__(self, *, slow_period: float = 0.05, context: Any = None) -> None:
+    def __init__(self, *, slow_period: float = 0.1, context: Any = None) -> None:
         super().__init__(context=context)
         self.slow_period = slow_period
         self.batch_period = 0.0
@@ -72,14 +72,18 @@ class LoopExecutor(SingleThreadedExecutor):
                     timers.append(entity)
         return subs, timers
 
-    def _spin_slow(self) -> None:
+    def _spin_slow(self, hot: set[int]) -> None:
         # Everything that is ready now, through rclpy's general path; bounded so a
-        # flood of slow-path messages cannot starve the loop.
+        # flood of slow-path messages cannot starve the loop. rclpy's path sees the hot
+        # entities too: once it has run one, back to the fast path, which costs a tenth
+        # as much per message (in lockstep, the next state is always about to arrive).
         for _ in range(50):
-            handler, _entity, _node = self.wait_for_ready_callbacks(timeout_sec=0)
+            handler, entity, _node = self.wait_for_ready_callbacks(timeout_sec=0)
             handler()
             if handler.exception() is not None:
                 raise handler.exception()
+            if id(entity) in hot:
+                return
 
     def spin(self) -> None:
         self.spin_for(float('inf'))
@@ -96,7 +100,7 @@ class LoopExecutor(SingleThreadedExecutor):
                 return
             if now >= next_slow:
                 try:
-                    self._spin_slow()
+                    self._spin_slow({id(e) for e in (*subs, *timers)})
                 except TimeoutException:
                     pass
                 subs, timers = self._hot()
