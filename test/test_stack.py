@@ -95,7 +95,7 @@ def test_a_lockstep_run_repeats_message_for_message(tmp_path):
         if isinstance(a, list):
             # The serialized bytes, message for message. Every state is guaranteed in a
             # bag; a command topic may lose its first answers if the recorder's reader
-            # matches that controller late (it then gets the writer's last 100 samples
+            # matches that controller late (it then gets the writer's last 400 samples
             # and everything after), so compare the common tail.
             n = min(len(a), len(b))
             assert n >= 100 and a[-n:] == b[-n:]

@@ -14,7 +14,7 @@ A node off the loop's critical path (the recorder, an asynchronous monitor) sets
 gather in the KEEP_ALL reader queues and are taken many at a time. A wake-up costs
 far more than taking one message, and on a loaded machine those wake-ups are CPU
 that the loop itself needs. The sleep is skipped while a topic's messages come so
-fast that they would fill a quarter of its writer's history (irst_ros.ros.qos) in
+fast that they would fill a sixteenth of its writer's history (irst_ros.ros.qos) in
 one batch period: a reliable KEEP_LAST writer drops what a reader has not
 acknowledged, so a flood must be taken as it comes.
 """
@@ -38,8 +38,8 @@ ALL_SUBSCRIPTIONS = 'all subscriptions'
 reads everything it subscribes, such as the runner or a test harness)."""
 
 
-BATCH_MARGIN = STATE_HISTORY // 4
-"""Messages of one topic a batch period may gather (a quarter of its writer's history)."""
+BATCH_MARGIN = STATE_HISTORY // 16
+"""Messages of one topic a batch period may gather: a sixteenth of its writer's history."""
 
 RATE_SMOOTHING = 0.2
 """Weight of the newest wake-up in the per-topic message rate a batching node tracks."""

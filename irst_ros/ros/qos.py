@@ -5,9 +5,11 @@ controller restarted mid-run, receives the newest state at once and answers it, 
 a lockstep loop neither deadlocks on start-up order nor waits on a republish (which
 would put duplicate states in the bag).
 
-The writers keep the last 100 samples (0.1 s at 1 kHz): a reliable KEEP_LAST writer
+The writers keep the last 400 samples (0.4 s at 1 kHz): a reliable KEEP_LAST writer
 drops a sample that a slow reader has not acknowledged once its history is full, so
-with depth 1 a recorder or test reader that falls briefly behind loses messages.
+with depth 1 a recorder or test reader that falls briefly behind loses messages. With
+100 samples, a recorder lost 99 states in a row in one suite run: the virtual machines
+here stall one core for 100 ms and more at times (the realtime benchmark's floor).
 The answering readers keep depth 1 and settle briefly on their first state (see
 :mod:`irst_ros.ros.settle`), so a late joiner answers only the newest of the history
 it is sent.
@@ -15,10 +17,10 @@ it is sent.
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-STATE_HISTORY = 100
-"""Samples a state or command writer keeps for readers that have not acknowledged. Below
-Fast DDS's default 400 samples per instance of a KEEP_ALL reader, so the history a
-late joiner is sent cannot overflow it."""
+STATE_HISTORY = 400
+"""Samples a state or command writer keeps for readers that have not acknowledged: Fast
+DDS's default 400 samples per instance of a KEEP_ALL reader, so the history a late
+joiner is sent cannot overflow it."""
 
 STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
                    reliability=ReliabilityPolicy.RELIABLE,
