@@ -70,7 +70,7 @@ def run(quick: bool = False) -> list[Row]:
     # Every answer a node published is in the bag (in realtime a controller that falls
     # behind answers only the newest state, so there are fewer answers than states).
     for label, topics in (('pitch_controller', ['/irst/pitch/torque_cmd']),
-                          ('disturbance', ['/irst/pitch/disturbance'])):
+                          ('disturbance', ['/irst/disturbance'])):
         sent = int(next(v for k, v in result.diagnostics.items()
                         if k.endswith(f'/{label}'))['answered'])
         got = counts.get(topics[0], 0)

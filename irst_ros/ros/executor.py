@@ -75,8 +75,9 @@ class LoopExecutor(SingleThreadedExecutor):
     def _spin_slow(self, hot: set[int]) -> None:
         # Everything that is ready now, through rclpy's general path; bounded so a
         # flood of slow-path messages cannot starve the loop. rclpy's path sees the hot
-        # entities too: once it has run one, back to the fast path, which costs a tenth
-        # as much per message (in lockstep, the next state is always about to arrive).
+        # entities too: once it has run one, back to the fast path, which takes them far
+        # more cheaply (in lockstep the next state is always about to arrive, and this
+        # loop took 39 % of a controller's time before it handed back).
         for _ in range(50):
             handler, entity, _node = self.wait_for_ready_callbacks(timeout_sec=0)
             handler()
