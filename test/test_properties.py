@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from conftest import default_values
 from irst_ros.bag.errors import BagError
@@ -95,6 +95,8 @@ def test_safety_settings_are_accepted_or_named(values):
 
 
 @given(data=st.binary(max_size=200))
+@example(data=b'\x00\x01' + bytes(14))  # found by Hypothesis: raised struct.error
+@example(data=b'\x00\x01' + b'\xff' * 40)
 def test_garbage_bytes_never_decode_as_a_state_by_accident(data):
     try:
         stamp, q, qd, effort = decode_joint_state(data)

@@ -98,25 +98,36 @@ def joint_state_layout(buf: bytes) -> list[tuple[int, int]]:
     """(offset, count) of position, velocity and effort in a CDR sensor_msgs/JointState.
 
     Little-endian CDR with the 4-byte encapsulation header; alignment counts from
-    the end of that header.
+    the end of that header. Raises BagError where a length runs past the buffer.
     """
+    size = len(buf)
+
+    def count(off: int) -> int:
+        if off + 4 > size:
+            raise BagError(f'JointState CDR truncated at byte {off} of {size}')
+        return int(struct.unpack_from('<I', buf, off)[0])
+
     def string(off: int) -> int:
-        return off + 4 + struct.unpack_from('<I', buf, off)[0]
+        return off + 4 + count(off)
 
     def align(off: int, n: int) -> int:
         return 4 + ((off - 4 + n - 1) & ~(n - 1))
     off = align(string(12), 4)                    # after frame_id
-    (n,) = struct.unpack_from('<I', buf, off)     # name: sequence<string>
+    n = count(off)                                # name: sequence<string>
     off += 4
+    if n > size:
+        raise BagError(f'JointState CDR names {n} joints in {size} bytes')
     for _ in range(n):
         off = align(string(off), 4)
     out = []
     for _ in range(3):
         off = align(off, 4)
-        (m,) = struct.unpack_from('<I', buf, off)
+        m = count(off)
         off += 4
         if m:
             off = align(off, 8)
+        if off + 8 * m > size:
+            raise BagError(f'JointState CDR holds {m} doubles past its {size} bytes')
         out.append((off, m))
         off += 8 * m
     return out
