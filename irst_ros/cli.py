@@ -310,14 +310,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(Exception):
+    """SIGTERM, turned into an exception so that a run stops its nodes on the way out."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of the ``irst`` command."""
+    import signal
     args = build_parser().parse_args(argv)
+    # By default SIGTERM (timeout, systemd, a CI runner) ends Python at once and
+    # orphans the node processes; as an exception it unwinds like Ctrl-C.
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         sys.exit(args.func(args))
     except KeyboardInterrupt:
         print('irst: interrupted; every node was stopped', file=sys.stderr)
         sys.exit(130)
+    except Terminated:
+        print('irst: terminated; every node was stopped', file=sys.stderr)
+        sys.exit(143)
     except IrstError as exc:
         print(f'irst: {exc}', file=sys.stderr)
         sys.exit(2 if not type(exc).__name__ == 'NodeDied' else 3)

@@ -153,14 +153,19 @@ def test_a_node_that_dies_stops_the_run_and_is_named(tmp_path):
     assert not [label for label, pid in pids.items() if _alive(pid)]
 
 
-def test_ctrl_c_stops_every_node_and_leaves_a_readable_record(tmp_path):
+@pytest.mark.parametrize('sig, code, word', [(signal.SIGINT, 130, 'interrupted'),
+                                             (signal.SIGTERM, 143, 'terminated')])
+def test_ctrl_c_or_sigterm_stops_every_node_and_leaves_a_readable_record(tmp_path, sig, code,
+                                                                        word):
+    # SIGTERM is what timeout(1), systemd and CI runners send; by default it ended the
+    # runner at once and left every node running.
     out = tmp_path / 'interrupted'
     proc = start_irst('up', 'case2', '--duration', '60', '--output', str(out))
     pids = _wait_for_processes(out, proc)
     _wait_for_recorded_states(out, 500)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and 'interrupted' in stderr and 'Traceback' not in stderr
+    assert proc.returncode == code and word in stderr and 'Traceback' not in stderr
     time.sleep(0.5)
     assert not [label for label, pid in pids.items() if _alive(pid)]
     with np.load(out / 'run.npz') as rec:
