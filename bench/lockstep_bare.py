@@ -43,6 +43,16 @@ def _executor(kind: str, context):  # type: ignore[no-untyped-def]
         SingleThreadedExecutor(context=context)
 
 
+def _spin_until_stopped(node, kind: str) -> None:  # type: ignore[no-untyped-def]
+    """Spin a helper process's node until the driver terminates it."""
+    executor = _executor(kind, node.context)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, Exception):  # noqa: BLE001 - ends with the driver
+        pass
+
+
 def _state_type(topology: str):  # type: ignore[no-untyped-def]
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
@@ -68,12 +78,7 @@ def echo(index: int, kind: str, topology: str) -> None:
         pub.publish(out)
     node.hot_entities = [node.create_subscription(_state_type(topology), 'ping', answer,
                                                   _qos().STATE_SUBSCRIPTION)]
-    executor = _executor(kind, node.context)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, Exception):  # noqa: BLE001 - ends with the driver
-        pass
+    _spin_until_stopped(node, kind)
 
 
 def follow(role: str, kind: str, topology: str) -> None:
@@ -92,12 +97,7 @@ def follow(role: str, kind: str, topology: str) -> None:
                  for i in range(echoes)]
     node.hot_entities = subs
     node.batch_period = FOLLOWER_BATCH_S
-    executor = _executor(kind, node.context)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, Exception):  # noqa: BLE001 - ends with the driver
-        pass
+    _spin_until_stopped(node, kind)
 
 
 def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> float:

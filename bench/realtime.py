@@ -24,7 +24,7 @@ def _rows(result, rate_hz: float) -> list[Row]:  # type: ignore[no-untyped-def]
     return [
         Row(NAME, f'{at}: state to last command, median',
             float(plant['answer_latency_median_us']), 'us',
-            note='plant publishes state k; all six inputs answered'),
+            note='plant publishes state k; all its inputs answered'),
         Row(NAME, f'{at}: state to last command, p99', p99, 'us', 'control period', period_us,
             f'<= {period_us:g} us', p99 <= period_us,
             note=f'max {float(plant["answer_latency_max_us"]):.0f} us over '

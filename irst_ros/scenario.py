@@ -151,8 +151,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             values['expected_topics'] = (
                 ['joint_states=sensor_msgs/msg/JointState']
                 + [f'{t}=std_msgs/msg/Float64' for t in wait_for if t in TORQUE_INPUTS]
-                + [f'{DISTURBANCE_INPUT}=sensor_msgs/msg/JointState'
-                   for t in wait_for if t == DISTURBANCE_INPUT])
+                + ([f'{DISTURBANCE_INPUT}=sensor_msgs/msg/JointState']
+                   if DISTURBANCE_INPUT in wait_for else []))
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'

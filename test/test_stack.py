@@ -180,6 +180,16 @@ def test_ctrl_c_or_sigterm_stops_every_node_and_leaves_a_readable_record(tmp_pat
     np.testing.assert_array_equal(bag['t'][:n], seen[:n])
 
 
+def test_a_realtime_plant_runs_alone(tmp_path):
+    # Nothing answers it: its wait list is empty, which a parameter file cannot type.
+    alone = [n for n in Scenario.load('scan').nodes if n != 'plant']
+    done = irst('up', 'scan', '--mode', 'realtime', '--duration', '1.0', '--output',
+                str(tmp_path / 'alone'), *[a for n in alone for a in ('--leave-out', n)])
+    assert done.returncode == 0, done.stderr
+    with np.load(tmp_path / 'alone' / 'run.npz') as rec:
+        assert rec['t'].size > 500 and np.all(np.isfinite(rec['x']))
+
+
 def test_a_realtime_run(tmp_path):
     done = irst('up', 'scan', '--mode', 'realtime', '--duration', '2.0', '--output',
                 str(tmp_path / 'rt'))

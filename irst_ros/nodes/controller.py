@@ -28,7 +28,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.settle import settled
-from irst_ros.ros.types import state_time
+from irst_ros.ros.types import stamp_ns, state_time
 
 CONTROLLER_SPECS = [
     *SHARED_SPECS,
@@ -115,7 +115,7 @@ class Controller(Node):
             self.get_logger().warning(f'ignored a state: {reason} ({self._bad_states} so far)',
                                       throttle_duration_sec=1.0)
             return
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_ns(msg)
         kind, dt = self._stamps.classify(stamp, cfg.period)
         if kind == StampFilter.DUPLICATE:
             return

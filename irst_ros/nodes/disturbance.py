@@ -24,7 +24,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.settle import settled
-from irst_ros.ros.types import state_time
+from irst_ros.ros.types import stamp_ns, state_time
 
 
 def disturbance_specs() -> list[ParamSpec]:
@@ -86,7 +86,7 @@ class Disturbance(Node):
         self._ahead: Lookahead | None = None  # new signals from the next state on
 
     def _on_state(self, msg: JointState) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_ns(msg)
         kind, _ = self._stamps.classify(stamp, self._nominal)
         if kind == StampFilter.DUPLICATE:
             return

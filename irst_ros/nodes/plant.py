@@ -30,7 +30,7 @@ from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
-from irst_ros.ros.types import stamp
+from irst_ros.ros.types import stamp, stamp_ns
 
 PLANT_SPECS = [
     *SHARED_SPECS,
@@ -94,7 +94,7 @@ class Plant(Node):
         self._last_tick_ns = 0
         self._lag_ns = 0
         # Faults: arrival (monotonic ns) of each axis' newest command; the latched stop.
-        self._command_ns: dict[str, int | None] = {f'{a}/torque_cmd': None for a in AXES}
+        self._command_ns: dict[str, int | None] = {t: None for t in TORQUE_INPUTS}
         self._lost = [False, False, False]
         self._lost_events = 0
         self._safety_stop = ''
@@ -187,8 +187,7 @@ class Plant(Node):
     def _on_disturbance(self, msg: JointState) -> None:
         topic = DISTURBANCE_INPUT
         if self._cfg.mode == 'lockstep' and not self._finished and topic in self._gate.expected:
-            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            if stamp_ns != self._t0_ns + self._step * self._cfg.period_ns:
+            if stamp_ns(msg) != self._t0_ns + self._step * self._cfg.period_ns:
                 self._gate.duplicates += 1  # an earlier state's answer, from the history
                 return
         torques, reason = disturbance_torques(msg.name, msg.effort, self._disturbance,

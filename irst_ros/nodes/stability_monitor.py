@@ -32,7 +32,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec, gimbal_from
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.types import state_time
+from irst_ros.ros.types import stamp_ns, state_time
 
 MONITOR_SPECS = [
     *SHARED_SPECS,
@@ -128,7 +128,7 @@ class StabilityMonitor(Node):
 
     def _answer(self, msg: JointState) -> None:
         cfg = self._cfg
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_ns(msg)
         kind, dt = self._stamps.classify(stamp, cfg.period)
         if kind == StampFilter.DUPLICATE:
             return

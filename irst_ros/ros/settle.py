@@ -7,6 +7,8 @@ from typing import Any, Callable
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from irst_ros.ros.types import stamp_ns
+
 FIRST_STATE_SETTLE_S = 0.05
 """Wall time a node that answers states waits after its first state before answering.
 
@@ -24,9 +26,6 @@ def settled(node: Node, callback: Callable[[Any], None],
     held: list[Any] = []
     steady = Clock(clock_type=ClockType.STEADY_TIME)
     state = {'open': False, 'timer': None}
-
-    def stamp_ns(msg: Any) -> int:
-        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
     def release() -> None:
         state['timer'].cancel()
