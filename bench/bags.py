@@ -159,7 +159,7 @@ def run(quick: bool = False) -> list[Row]:
     work = Path(tempfile.mkdtemp(prefix='irst-bench-read-'))
     bag = work / 'bag'
     writer = BagWriter(str(bag), compression='zstd')
-    writer.add_topic('/irst/joint_states', 'sensor_msgs/msg/JointState', '')
+    writer.add_topic('/irst/joint_states', 'sensor_msgs/msg/JointState')
     for k, data in enumerate(_states(n)):
         writer.write('/irst/joint_states', data, k * 1_000_000)
     writer.close()

@@ -22,6 +22,7 @@ from irst_ros.bag.recover import recover
 from irst_ros.bag.writer import BagWriter
 from irst_ros.procs import node_command, ros_env
 
+from rosbag2_rules import check_mcap, check_metadata_yaml
 from rosutil import fresh_domain_id
 
 REPO = Path(__file__).resolve().parent.parent
@@ -37,8 +38,8 @@ def joint_state(k: int) -> JointState:
 
 def write_bag(path: Path, n: int = 500, **kwargs) -> None:
     with BagWriter(path, **kwargs) as bag:
-        bag.add_topic(JS, 'sensor_msgs/msg/JointState', '')
-        bag.add_topic('/irst/pitch/torque_cmd', 'std_msgs/msg/Float64', '')
+        bag.add_topic(JS, 'sensor_msgs/msg/JointState')
+        bag.add_topic('/irst/pitch/torque_cmd', 'std_msgs/msg/Float64')
         for k in range(n):
             bag.write(JS, serialize_message(joint_state(k)), k * 1_000_000)
             bag.write('/irst/pitch/torque_cmd', serialize_message(Float64(data=k * 0.5)),
@@ -118,7 +119,7 @@ def test_a_bag_is_never_overwritten_and_bad_paths_are_named(tmp_path):
 def test_recover_after_a_crash_keeps_everything_flushed(tmp_path):
     path = tmp_path / 'bag'
     bag = BagWriter(path, flush_period=1e9)
-    bag.add_topic(JS, 'sensor_msgs/msg/JointState', '')
+    bag.add_topic(JS, 'sensor_msgs/msg/JointState')
     for k in range(400):
         bag.write(JS, serialize_message(joint_state(k)), k * 1_000_000)
     bag.flush()
@@ -135,6 +136,8 @@ def test_recover_after_a_crash_keeps_everything_flushed(tmp_path):
     assert 400 <= kept <= 450
     assert np.all(np.diff(read_joint_states(path)['t']) > 0)
     assert dict((n, c) for n, _, c in info(path).topics)[JS] == kept
+    check_metadata_yaml((path / 'metadata.yaml').read_text())
+    check_mcap(str(mcap))
 
 
 def test_cli_gives_one_line_for_a_path_that_is_not_a_bag(tmp_path):
@@ -168,6 +171,10 @@ def test_a_lockstep_run_records_every_state_once(tmp_path):
                    reader.messages() if c.topic == '/irst/pitch/torque_cmd']
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts[JS] == 2001
+    # What rosbag2 itself checks when it opens the bag (ros2 bag info / play).
+    check_metadata_yaml((out / 'bag' / 'metadata.yaml').read_text())
+    for name in info(out / 'bag').files:
+        check_mcap(str(out / 'bag' / name))
     # Each torque answered one state (the last one too): effort of state k+1 = command
     # sent for state k. Under load the recorder may match a controller late and miss its
     # first few answers (states are complete), so align from the end.
@@ -269,7 +276,7 @@ def test_the_fast_reader_equals_the_message_by_message_decoder(tmp_path):
     assert decode_joint_states(bufs + [serialize_message(odd)]) is None
     path = tmp_path / 'bag'
     with BagWriter(path) as bag:
-        bag.add_topic(JS, 'sensor_msgs/msg/JointState', '')
+        bag.add_topic(JS, 'sensor_msgs/msg/JointState')
         for k, m in enumerate(states + [odd]):
             bag.write(JS, serialize_message(m), k * 1_000_000)
     got = read_joint_states(path)

@@ -9,12 +9,12 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
+from irst_ros.bag.qos import profile
 from irst_ros.bag.writer import BagWriter
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-QOS = ('- history: keep_last\n  depth: 1\n  reliability: reliable\n'
-       '  durability: transient_local\n')
+QOS = [profile(depth=1, durability='transient_local')]
 READ = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
 

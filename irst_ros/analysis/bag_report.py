@@ -74,8 +74,11 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     if not t:
         raise BagError(f'{path} holds no {NS}/joint_states: nothing to analyse')
     n = max((len(e) for e in eig), default=0)
+    eigenvalues = np.full((len(eig), n), np.nan)  # a bag without the monitor: (0, 0)
+    for row, e in zip(eigenvalues, eig):
+        row[:len(e)] = e
     rec = {'t': np.array(t), 'x': np.array(x), 'effort': np.array(effort),
-           'eigenvalues': np.array([e + [np.nan] * (n - len(e)) for e in eig]).reshape(-1, n),
+           'eigenvalues': eigenvalues,
            'eigenvalues_state_index': np.array(eig_index, dtype=int)}
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
         monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])

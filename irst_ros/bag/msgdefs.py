@@ -1,12 +1,16 @@
-"""Complete ``ros2msg`` message definitions, as rosbag2 stores them in MCAP schemas.
+"""Message definitions and type hashes, exactly as rosbag2 (Jazzy) stores them.
 
-The top-level ``.msg`` text comes first; every type it uses (recursively) follows,
-each after a line of 80 ``=`` and a line ``MSG: pkg/msg/Type``. Definitions are read
-from the installed ``share/<pkg>/msg/<Type>.msg`` files (found via the ament index).
+``full_definition`` follows rosbag2_cpp's ``LocalMessageDefinitionSource``: the
+root type's ``.msg`` file as it is installed (comments included), then, for each
+type it uses (found with rosbag2's own field-type pattern, in sorted order, depth
+first, each once), a newline, a line of 80 ``=``, ``MSG: <type as written in the
+file>`` and that type's text. ``type_hash`` is the type's RIHS01 hash, read from the
+``<Type>.json`` type description that rosidl installs beside the ``.msg``.
 """
 
 from __future__ import annotations
 
+import json
 import re
 import sys
 from functools import lru_cache
@@ -15,8 +19,12 @@ from pathlib import Path
 from irst_ros.bag.errors import BagError
 
 SEPARATOR = '=' * 80
-PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
-              'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
+PRIMITIVES = frozenset({'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16',
+                        'uint16', 'int32', 'uint32', 'int64', 'uint64', 'string'})
+# rosbag2_cpp's PACKAGE_TYPENAME_REGEX and MSG_FIELD_TYPE_REGEX.
+_TYPENAME = re.compile(r'^([a-zA-Z0-9_]+)/(?:msg/|srv/)?([a-zA-Z0-9_]+)$')
+_FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
+_MAX_DEPTH = 50
 
 
 def _share(package: str) -> Path:
@@ -32,18 +40,16 @@ def _share(package: str) -> Path:
                        f'to the ROS prefix)') from None
 
 
-def _split(name: str) -> tuple[str, str]:
-    parts = name.split('/')
-    if len(parts) == 3 and parts[1] == 'msg':
-        return parts[0], parts[2]
-    if len(parts) == 2:
-        return parts[0], parts[1]
-    raise BagError(f'not a message type name: {name!r} (expected pkg/msg/Type)')
+def _split(msgtype: str) -> tuple[str, str]:
+    match = _TYPENAME.match(msgtype)
+    if match is None:
+        raise BagError(f'not a message type name: {msgtype!r} (expected pkg/msg/Type)')
+    return match.group(1), match.group(2)
 
 
 @lru_cache(maxsize=None)
 def msg_text(msgtype: str) -> str:
-    """Return the ``.msg`` text of ``pkg/msg/Type``."""
+    """Return the installed ``.msg`` text of ``pkg/msg/Type`` (or ``pkg/Type``)."""
     package, name = _split(msgtype)
     path = _share(package) / 'msg' / f'{name}.msg'
     if not path.is_file():
@@ -51,42 +57,43 @@ def msg_text(msgtype: str) -> str:
     return path.read_text()
 
 
-def _dependencies(msgtype: str, text: str) -> list[str]:
-    package, _ = _split(msgtype)
-    deps = []
-    for line in text.splitlines():
-        line = line.split('#', 1)[0].strip()
-        if not line or '=' in line.split()[0]:
+def dependencies(text: str, package: str) -> list[str]:
+    """Return the types a ``.msg`` text uses, as rosbag2 finds them (sorted, unique)."""
+    found = set()
+    for match in _FIELD_TYPE.finditer(text):
+        name = match.group(1)
+        if name in PRIMITIVES:
             continue
-        field_type = re.sub(r'\[.*\]$', '', line.split()[0])
-        field_type = re.sub(r'<=\d+$', '', field_type)
-        if field_type in PRIMITIVES or field_type.startswith('string<='):
-            continue
-        if field_type == 'Header':
-            deps.append('std_msgs/msg/Header')
-        elif '/' in field_type:
-            pkg, name = _split(field_type)
-            deps.append(f'{pkg}/msg/{name}')
-        else:
-            deps.append(f'{package}/msg/{field_type}')
-    return deps
+        found.add(name if '/' in name else f'{package}/{name}')
+    return sorted(found)
 
 
 @lru_cache(maxsize=None)
 def full_definition(msgtype: str) -> str:
-    """Return the complete ``ros2msg`` definition of ``pkg/msg/Type`` with its dependencies."""
+    """Return the ``ros2msg`` schema text rosbag2 writes for ``pkg/msg/Type``."""
+    seen: set[str] = set()
+
+    def append(name: str, depth: int) -> str:
+        if depth <= 0:
+            raise BagError(f'reached the recursion limit resolving {msgtype}')
+        text = msg_text(name)
+        out = text
+        for dep in dependencies(text, _split(name)[0]):
+            if dep not in seen:
+                seen.add(dep)
+                out += f'\n{SEPARATOR}\nMSG: {dep}\n' + append(dep, depth - 1)
+        return out
+    return append(msgtype, _MAX_DEPTH)
+
+
+@lru_cache(maxsize=None)
+def type_hash(msgtype: str) -> str:
+    """Return the RIHS01 type description hash of ``pkg/msg/Type``."""
     package, name = _split(msgtype)
-    top = f'{package}/msg/{name}'
-    text = msg_text(top)
-    seen: list[str] = []
-    queue = _dependencies(top, text)
-    while queue:
-        dep = queue.pop(0)
-        if dep in seen or dep == top:
-            continue
-        seen.append(dep)
-        queue.extend(_dependencies(dep, msg_text(dep)))
-    parts = [text.rstrip('\n')]
-    for dep in seen:
-        parts.append(f'{SEPARATOR}\nMSG: {dep}\n{msg_text(dep).rstrip(chr(10))}')
-    return '\n'.join(parts) + '\n'
+    path = _share(package) / 'msg' / f'{name}.json'
+    full = f'{package}/msg/{name}'
+    try:
+        hashes = json.loads(path.read_text())['type_hashes']
+        return next(h['hash_string'] for h in hashes if h['type_name'] == full)
+    except (OSError, ValueError, KeyError, TypeError, StopIteration):
+        raise BagError(f'no type hash for {full} in {path}') from None

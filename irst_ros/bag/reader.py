@@ -5,12 +5,13 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 import yaml
 
 from irst_ros.bag.errors import BagError
+from irst_ros.bag.qos import parse_profiles
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,7 @@ class BagInfo:
     topics: tuple[tuple[str, str, int], ...]   # (name, type, count)
     size: int
     compression: str
-    offered_qos: dict[str, str]   # topic -> offered_qos_profiles (rosbag2 YAML)
+    offered_qos: dict[str, list[dict[str, Any]]]   # topic -> profiles, see irst_ros.bag.qos
 
 
 def info(path: str | Path) -> BagInfo:
@@ -50,7 +51,7 @@ def info(path: str | Path) -> BagInfo:
                         int(t['message_count'])) for t in doc['topics_with_message_count'])
         files = tuple(doc['relative_file_paths'])
         size = sum((path / f).stat().st_size for f in files if (path / f).exists())
-        qos = {t['topic_metadata']['name']: str(t['topic_metadata'].get(
+        qos = {t['topic_metadata']['name']: parse_profiles(t['topic_metadata'].get(
             'offered_qos_profiles', '')) for t in doc['topics_with_message_count']}
         return BagInfo(path, doc['storage_identifier'], files,
                        int(doc['starting_time']['nanoseconds_since_epoch']),

@@ -12,13 +12,17 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import yaml
+
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.writer import COMPRESSION, TopicInfo, write_metadata
+from irst_ros.bag.msgdefs import type_hash
+from irst_ros.bag.qos import parse_profiles, profiles_yaml
+from irst_ros.bag.writer import COMPRESSION, TopicInfo, bag_metadata, write_metadata
 
 
 def _mcap_files(path: Path) -> list[Path]:
@@ -42,7 +46,7 @@ def recover(path: str | Path, compression: str = 'zstd') -> tuple[int, int]:
         raise BagError(f'{path} is not a bag directory with MCAP files')
     topics: dict[str, TopicInfo] = {}
     table = []
-    kept = 0
+    read = []
     for file in files:
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
@@ -58,29 +62,47 @@ def recover(path: str | Path, compression: str = 'zstd') -> tuple[int, int]:
                         messages.append(record)
             except (McapError, EOFError, ValueError, OSError, IndexError, KeyError):
                 pass  # the damaged tail: keep what came before it
+        messages = [m for m in messages if m.channel_id in channels]
+        for c in channels.values():
+            if c.topic not in topics:
+                msgtype = schemas[c.schema_id].name if c.schema_id in schemas else ''
+                try:
+                    offered = parse_profiles(c.metadata.get('offered_qos_profiles', ''))
+                except BagError:
+                    offered = []  # what a profile said is lost; the messages are not
+                digest = c.metadata.get('topic_type_hash', '')
+                if not digest:  # a bag written before type hashes were
+                    try:
+                        digest = type_hash(msgtype)
+                    except BagError:
+                        pass
+                topics[c.topic] = TopicInfo(c.topic, msgtype, offered, digest)
+        for m in messages:
+            topics[channels[m.channel_id].topic].message_count += 1
+        times = [m.log_time for m in messages]
+        table.append((file.name, min(times) if times else None, max(times) if times else None,
+                      len(times)))
+        read.append((file, schemas, channels, messages))
+    metadata = bag_metadata(list(topics.values()), table, compression)
+    for file, schemas, channels, messages in read:
         tmp = file.with_suffix('.mcap.tmp')
         with open(tmp, 'wb') as out:
             writer = Writer(out, compression=COMPRESSION[compression])
             writer.start(profile='ros2', library='irst_ros recover')
             schema_ids = {sid: writer.register_schema(s.name, s.encoding, s.data)
                           for sid, s in schemas.items()}
-            channel_ids = {}
-            for cid, c in channels.items():
-                channel_ids[cid] = writer.register_channel(
-                    c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0), c.metadata)
-                topics.setdefault(c.topic, TopicInfo(
-                    c.topic, schemas[c.schema_id].name if c.schema_id in schemas else '',
-                    c.metadata.get('offered_qos_profiles', '')))
+            channel_ids = {cid: writer.register_channel(
+                c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
+                {**c.metadata,
+                 'offered_qos_profiles': profiles_yaml(topics[c.topic].offered_qos_profiles),
+                 'topic_type_hash': topics[c.topic].type_description_hash})
+                for cid, c in channels.items()}
             for m in messages:
-                if m.channel_id in channel_ids:
-                    writer.add_message(channel_ids[m.channel_id], m.log_time, m.data,
-                                       m.publish_time, m.sequence)
-                    topics[channels[m.channel_id].topic].message_count += 1
+                writer.add_message(channel_ids[m.channel_id], m.log_time, m.data,
+                                   m.publish_time, m.sequence)
+            writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(
+                metadata, sort_keys=False)})
             writer.finish()
         tmp.replace(file)
-        times = [m.log_time for m in messages if m.channel_id in channel_ids]
-        table.append((file.name, min(times) if times else None, max(times) if times else None,
-                      len(times)))
-        kept += len(times)
-    write_metadata(path, list(topics.values()), table, compression)
-    return kept, len(files)
+    write_metadata(path, metadata)
+    return sum(n for *_, n in table), len(files)

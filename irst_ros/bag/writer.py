@@ -1,5 +1,15 @@
 """Writing rosbag2 (metadata version 9) bags with MCAP storage from serialized messages.
 
+What is written is what ``ros2 bag record -s mcap`` writes on Jazzy, field for field:
+``metadata.yaml`` as rosbag2_storage encodes it (offered QoS as a sequence of
+profiles, the RIHS01 ``type_description_hash`` of each topic), one MCAP schema per
+message type holding rosbag2's local message definition text, channels with
+``offered_qos_profiles`` and ``topic_type_hash`` metadata, and a ``rosbag2`` metadata
+record with the ``serialized_metadata`` that rosbag2's MCAP plugin reads back. Two
+departures, both within the MCAP format: chunks are zstd-compressed by default
+(rosbag2's ``compression: Zstd`` storage option), and each message carries its
+per-topic sequence number where rosbag2 writes 0.
+
 Messages arrive already serialized (CDR, as a raw subscription gives them) and are
 written as they are. Chunks are closed and the file flushed at least every
 ``flush_period`` seconds of wall time, so after a crash everything up to the last
@@ -9,7 +19,7 @@ flush can be recovered (:func:`irst_ros.bag.recover.recover`).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
@@ -18,7 +28,8 @@ import yaml
 from mcap.writer import CompressionType, Writer
 
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.msgdefs import full_definition
+from irst_ros.bag.msgdefs import full_definition, type_hash
+from irst_ros.bag.qos import profiles_yaml
 
 COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                'none': CompressionType.NONE}
@@ -28,11 +39,13 @@ ROS_DISTRO = 'jazzy'
 
 @dataclass
 class TopicInfo:
-    """One topic of a bag: its name, type, offered QoS (rosbag2 YAML) and count."""
+    """One topic of a bag: its name, type, offered QoS profiles (see
+    :mod:`irst_ros.bag.qos`), RIHS01 type hash and message count."""
 
     name: str
     type: str
-    offered_qos_profiles: str
+    offered_qos_profiles: list[dict[str, Any]] = field(default_factory=list)
+    type_description_hash: str = ''
     message_count: int = 0
 
 
@@ -79,6 +92,7 @@ class BagWriter:
         self._stream: IO[bytes] | None = None
         self._writer: Writer | None = None
         self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
         self._last_flush = time.monotonic()
         self._open_file()
 
@@ -93,6 +107,7 @@ class BagWriter:
                               compression=COMPRESSION[self.compression])
         self._writer.start(profile='ros2', library='irst_ros')
         self._channels = {}
+        self._schemas = {}
         self._files.append(_File(path))
         for topic in self.topics.values():
             self._register(topic)
@@ -100,18 +115,25 @@ class BagWriter:
 
     def _register(self, topic: TopicInfo) -> None:
         assert self._writer is not None
-        schema = self._writer.register_schema(
-            name=topic.type, encoding='ros2msg',
-            data=full_definition(topic.type).encode())
+        schema = self._schemas.get(topic.type)
+        if schema is None:  # one schema per type, as rosbag2's MCAP plugin writes
+            schema = self._schemas[topic.type] = self._writer.register_schema(
+                name=topic.type, encoding='ros2msg',
+                data=full_definition(topic.type).encode())
         self._channels[topic.name] = self._writer.register_channel(
             topic=topic.name, message_encoding='cdr', schema_id=schema,
-            metadata={'offered_qos_profiles': topic.offered_qos_profiles})
+            metadata={'offered_qos_profiles': profiles_yaml(topic.offered_qos_profiles),
+                      'topic_type_hash': topic.type_description_hash})
 
-    def add_topic(self, name: str, msgtype: str, offered_qos_profiles: str = '') -> None:
-        """Declare a topic before writing its messages (type ``pkg/msg/Type``)."""
+    def add_topic(self, name: str, msgtype: str,
+                  offered_qos_profiles: list[dict[str, Any]] | None = None) -> None:
+        """Declare a topic before writing its messages (type ``pkg/msg/Type``).
+
+        ``offered_qos_profiles``: the publishers' QoS, as :mod:`irst_ros.bag.qos` says.
+        """
         if name in self.topics:
             return
-        topic = TopicInfo(name, msgtype, offered_qos_profiles)
+        topic = TopicInfo(name, msgtype, list(offered_qos_profiles or []), type_hash(msgtype))
         self.topics[name] = topic
         self._register(topic)
 
@@ -129,7 +151,7 @@ class BagWriter:
         if channel is None:
             raise BagError(f'topic {topic!r} was not added to the bag')
         self._writer.add_message(channel, log_time=log_time_ns, data=data,
-                                 publish_time=publish_time_ns or log_time_ns,
+                                 publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
                                  sequence=self.topics[topic].message_count)
         self.topics[topic].message_count += 1
         current.count += 1
@@ -157,6 +179,9 @@ class BagWriter:
 
     def _close_file(self) -> None:
         if self._writer is not None:
+            # What rosbag2's MCAP plugin writes at close (update_metadata) and reads back.
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(
+                self._metadata(), sort_keys=False)})
             self._writer.finish()
             assert self._stream is not None
             self._stream.close()
@@ -168,10 +193,13 @@ class BagWriter:
         self._close_file()
         self._write_metadata()
 
+    def _metadata(self) -> dict[str, Any]:
+        return bag_metadata(list(self.topics.values()),
+                            [(f.path.name, f.start_ns, f.end_ns, f.count) for f in self._files],
+                            self.compression)
+
     def _write_metadata(self) -> None:
-        write_metadata(self.path, list(self.topics.values()),
-                       [(f.path.name, f.start_ns, f.end_ns, f.count) for f in self._files],
-                       self.compression)
+        write_metadata(self.path, self._metadata())
 
     def __enter__(self) -> BagWriter:
         return self
@@ -181,35 +209,39 @@ class BagWriter:
         self.close()
 
 
-def write_metadata(path: Path, topics: list[TopicInfo],
-                   files: list[tuple[str, int | None, int | None, int]],
-                   compression: str) -> None:
-    """Write ``metadata.yaml`` (rosbag2 version 9) for ``topics`` and ``files``."""
+def bag_metadata(topics: list[TopicInfo], files: list[tuple[str, int | None, int | None, int]],
+                 compression: str) -> dict[str, Any]:
+    """Return rosbag2's BagMetadata (version 9) for ``topics`` and ``files``
+    (``(name, start_ns, end_ns, count)``), keys in rosbag2_storage's order."""
     starts = [s for _, s, _, _ in files if s is not None]
     ends = [e for _, _, e, _ in files if e is not None]
     start = min(starts) if starts else 0
     end = max(ends) if ends else 0
-    info: dict[str, Any] = {
+    return {
         'version': METADATA_VERSION,
         'storage_identifier': 'mcap',
-        'relative_file_paths': [name for name, _, _, _ in files],
         'duration': {'nanoseconds': end - start},
         'starting_time': {'nanoseconds_since_epoch': start},
         'message_count': sum(t.message_count for t in topics),
         'topics_with_message_count': [
             {'topic_metadata': {'name': t.name, 'type': t.type, 'serialization_format': 'cdr',
                                 'offered_qos_profiles': t.offered_qos_profiles,
-                                'type_description_hash': ''},
+                                'type_description_hash': t.type_description_hash},
              'message_count': t.message_count} for t in topics],
         # MCAP compresses inside the file, per chunk: no rosbag2 file compression.
         'compression_format': '',
         'compression_mode': '',
+        'relative_file_paths': [name for name, _, _, _ in files],
         'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': s or 0},
                    'duration': {'nanoseconds': (e or 0) - (s or 0)}, 'message_count': n}
                   for name, s, e, n in files],
         'custom_data': {'mcap_chunk_compression': compression},
         'ros_distro': ROS_DISTRO,
     }
+
+
+def write_metadata(path: Path, info: dict[str, Any]) -> None:
+    """Write ``metadata.yaml`` for the BagMetadata ``info`` (see :func:`bag_metadata`)."""
     tmp = path / 'metadata.yaml.tmp'
     tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
     tmp.replace(path / 'metadata.yaml')

@@ -13,12 +13,12 @@ import re
 import time
 from typing import Any
 
-import yaml
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from irst_ros.bag.errors import BagError
+from irst_ros.bag.qos import duration
 from irst_ros.bag.reader import cdr_stamp_ns
 from irst_ros.bag.writer import BagWriter
 from irst_ros.errors import ParameterError
@@ -92,23 +92,18 @@ class RecorderConfig:
         return topic in fqn_topics or bool(self.regex and self.regex.search(topic))
 
 
-def _qos_yaml(offered: list[QoSProfile]) -> str:
-    """Render offered QoS profiles as rosbag2 (metadata v9) writes them."""
-    profiles = []
-    for q in offered:
-        profiles.append({
-            'history': q.history.name.lower(), 'depth': q.depth,
-            'reliability': q.reliability.name.lower(), 'durability': q.durability.name.lower(),
-            'deadline': {'sec': q.deadline.nanoseconds // 10**9,
-                         'nsec': q.deadline.nanoseconds % 10**9},
-            'lifespan': {'sec': q.lifespan.nanoseconds // 10**9,
-                         'nsec': q.lifespan.nanoseconds % 10**9},
-            'liveliness': q.liveliness.name.lower(),
-            'liveliness_lease_duration': {
-                'sec': q.liveliness_lease_duration.nanoseconds // 10**9,
-                'nsec': q.liveliness_lease_duration.nanoseconds % 10**9},
-            'avoid_ros_namespace_conventions': q.avoid_ros_namespace_conventions})
-    return yaml.safe_dump(profiles, sort_keys=False) if profiles else ''
+def offered_profiles(offered: list[QoSProfile]) -> list[dict[str, Any]]:
+    """Return offered QoS profiles as rosbag2 records them (see :mod:`irst_ros.bag.qos`)."""
+    def name(policy: Any) -> str:
+        return policy.name.lower()
+    return [{'history': name(q.history), 'depth': q.depth,
+             'reliability': name(q.reliability), 'durability': name(q.durability),
+             'deadline': duration(q.deadline.nanoseconds),
+             'lifespan': duration(q.lifespan.nanoseconds),
+             'liveliness': name(q.liveliness),
+             'liveliness_lease_duration': duration(q.liveliness_lease_duration.nanoseconds),
+             'avoid_ros_namespace_conventions': q.avoid_ros_namespace_conventions}
+            for q in offered]
 
 
 def matched_qos(infos: list[Any]) -> QoSProfile:
@@ -160,7 +155,7 @@ class Recorder(Node):
         # so the channel and metadata.yaml can say it before any publisher exists.
         for name, msgtype in cfg.expected:
             self._subscribe(name if name.startswith('/') else f'{ns}/{name}', msgtype,
-                            qos.STATE_RECORDING, _qos_yaml([qos.STATE]))
+                            qos.STATE_RECORDING, offered_profiles([qos.STATE]))
         # Wall time: discovery and flushing must go on while simulated time stands.
         self.create_timer(0.2, self._discover, clock=self._steady)
         self.create_timer(1.0, self._heartbeat, clock=self._steady)
@@ -180,10 +175,10 @@ class Recorder(Node):
             if topic in self._subs:
                 continue
             self._subscribe(topic, types[0], matched_qos(infos),
-                            _qos_yaml([i.qos_profile for i in infos]))
+                            offered_profiles([i.qos_profile for i in infos]))
 
     def _subscribe(self, topic: str, type_name: str, profile: QoSProfile,
-                   offered: str) -> None:
+                   offered: list[dict[str, Any]]) -> None:
         try:
             msg_class = message_class(type_name)
             self._bag.add_topic(topic, type_name, offered)
@@ -204,7 +199,7 @@ class Recorder(Node):
         by_state = self._cfg.log_time == 'state'
         is_state = topic == self._state_topic
 
-        def callback(data: bytes) -> None:
+        def callback(data: bytes, info: dict[str, Any]) -> None:
             if follows_clock:
                 try:
                     self._clock_ns = cdr_stamp_ns(data)
@@ -224,7 +219,8 @@ class Recorder(Node):
             else:
                 now = self.get_clock().now().nanoseconds
             try:
-                self._bag.write(topic, data, now)
+                # rosbag2's send_timestamp: when the publisher sent it (its source time).
+                self._bag.write(topic, data, now, info['source_timestamp'])
             except (BagError, OSError) as exc:
                 self._errors += 1
                 self.get_logger().error(f'writing {topic} failed: {exc}',

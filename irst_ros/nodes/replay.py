@@ -11,7 +11,6 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import yaml
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -45,14 +44,12 @@ TICK_S = 5e-4
 REPLAY_DEPTH = 1000
 
 
-def recorded_qos(profiles: str) -> QoSProfile:
-    """Return the QoS a topic was offered with, from metadata's offered_qos_profiles."""
-    try:
-        first = (yaml.safe_load(profiles) or [{}])[0]
-    except (yaml.YAMLError, IndexError, TypeError):
-        first = {}
-    reliable = str(first.get('reliability', 'reliable')).lower() in ('reliable', '1')
-    transient = str(first.get('durability', 'volatile')).lower() in ('transient_local', '1')
+def recorded_qos(profiles: list[dict[str, Any]]) -> QoSProfile:
+    """Return the QoS a topic was offered with, from its parsed offered_qos_profiles
+    (:func:`irst_ros.bag.qos.parse_profiles`)."""
+    first = profiles[0] if profiles else {}
+    reliable = first.get('reliability', 'reliable') == 'reliable'
+    transient = first.get('durability', 'volatile') == 'transient_local'
     # Reliability and durability as recorded; a deep history so that playing faster
     # than readers acknowledge loses nothing (a late joiner may get up to REPLAY_DEPTH).
     return QoSProfile(history=HistoryPolicy.KEEP_LAST,
@@ -108,7 +105,7 @@ class Replay(Node):
                 continue
             self._pubs[name] = self.create_publisher(
                 message_class(msgtype), cfg.remap.get(name, name),
-                recorded_qos(cfg.info.offered_qos.get(name, '')))
+                recorded_qos(cfg.info.offered_qos.get(name, [])))
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.publish_clock else None)
         self._messages = self._load()
