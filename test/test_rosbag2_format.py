@@ -96,7 +96,8 @@ def test_publish_time_is_the_senders_and_independent_readers_agree(tmp_path):
     ours(tmp_path / 'bag')
     from mcap.reader import make_reader
     with open(tmp_path / 'bag' / 'bag_0.mcap', 'rb') as f:
-        msgs = [(c.topic, m.log_time, m.publish_time) for _, c, m in make_reader(f).iter_messages()]
+        msgs = [(c.topic, m.log_time, m.publish_time)
+                for _, c, m in make_reader(f).iter_messages()]
     js = [(log, pub) for topic, log, pub in msgs if topic == JS]
     assert js[3] == (3_000_000, 3_000_007)
     with Reader(tmp_path / 'bag') as reader:

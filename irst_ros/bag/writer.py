@@ -150,8 +150,8 @@ class BagWriter:
         channel = self._channels.get(topic)
         if channel is None:
             raise BagError(f'topic {topic!r} was not added to the bag')
-        self._writer.add_message(channel, log_time=log_time_ns, data=data,
-                                 publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+        sent = log_time_ns if publish_time_ns is None else publish_time_ns
+        self._writer.add_message(channel, log_time=log_time_ns, data=data, publish_time=sent,
                                  sequence=self.topics[topic].message_count)
         self.topics[topic].message_count += 1
         current.count += 1
