@@ -45,6 +45,19 @@ def pick_domain_id() -> int:
     return random.Random(os.getpid() ^ time.time_ns()).randint(1, 100)
 
 
+def node_argv(exe: str, *, name: str, namespace: str, params_files: Sequence[str | Path],
+              remaps: Sequence[str] = ()) -> list[str]:
+    """Return the argv of node ``exe`` named ``name`` in ``namespace``, with exactly these
+    parameter files (as ``ros2 run`` / ``ros2 launch`` would pass them)."""
+    cmd = [sys.executable, '-m', NODE_MODULES[exe], '--ros-args', '-r', f'__ns:={namespace}',
+           '-r', f'__node:={name}']
+    for remap in remaps:
+        cmd += ['-r', remap]
+    for path in params_files:
+        cmd += ['--params-file', str(path)]
+    return cmd
+
+
 def node_command(exe: str, *, work_dir: Path, params_files: Sequence[str | Path] = (),
                  overrides: dict[str, Any] | None = None, namespace: str = '/irst',
                  name: str | None = None, remaps: Sequence[str] = ()) -> list[str]:
@@ -55,19 +68,13 @@ def node_command(exe: str, *, work_dir: Path, params_files: Sequence[str | Path]
     (a ``-p`` would lose to a node-specific file section).
     """
     node_name = name or exe
-    cmd = [sys.executable, '-m', NODE_MODULES[exe], '--ros-args', '-r', f'__ns:={namespace}']
-    if name:
-        cmd += ['-r', f'__node:={name}']
-    for remap in remaps:
-        cmd += ['-r', remap]
     files = [defaults_file(), *params_files]
     if overrides:
         fqn = f'{namespace.rstrip("/")}/{node_name}'
         path = Path(work_dir) / f'{fqn.strip("/").replace("/", ".")}.overrides.yaml'
         files.append(write_overrides(path, fqn, overrides))
-    for path in files:
-        cmd += ['--params-file', str(path)]
-    return cmd
+    return node_argv(exe, name=node_name, namespace=namespace, params_files=files,
+                     remaps=remaps)
 
 
 @dataclass

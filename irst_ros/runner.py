@@ -21,12 +21,8 @@ import numpy as np
 
 from irst_ros.bag.reader import cdr_stamp_ns, decode_joint_state
 from irst_ros.errors import IrstError
-from irst_ros.procs import NodeProcess, node_command, ros_env, start_node
-from irst_ros.scenario import NodeLaunch, Scenario, plan
-
-
-RECORDER_START_DELAY_S = 2.0
-"""Wall time between every reader matching the states and state 0 in a recorded run."""
+from irst_ros.procs import NodeProcess, node_argv, ros_env, start_node
+from irst_ros.scenario import Scenario, StackPlan, plan
 
 
 class NodeDied(IrstError):
@@ -79,26 +75,14 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     from irst_ros.ros.executor import LoopExecutor
 
     directory.mkdir(parents=True, exist_ok=True)
-    launches: list[NodeLaunch] = plan(scenario, mode=mode, leave_out=leave_out,
-                                      overrides=overrides, run=run)
-    readers = sum(1 for launch in launches if launch.label != 'plant')
-    duration = scenario.duration
-    for launch in launches:
-        if launch.label == 'recorder':
-            launch.overrides['output'] = str(directory / 'bag')
-        if launch.label == 'plant':
-            duration = float(launch.overrides['stop_after'])
-            # Both modes: state 0 waits for every reader (a realtime run then starts with
-            # its recorder and controllers connected, not part-way through discovery).
-            launch.overrides['lockstep.min_subscribers'] = readers + 1  # + this runner
-            if any(la.label == 'recorder' for la in launches):
-                # Discovery is per pair of endpoints: the recorder's command readers match
-                # the controllers' writers on their own time, after the states' match.
-                launch.overrides.setdefault('lockstep.start_delay', RECORDER_START_DELAY_S)
+    # This runner reads the states too: state 0 waits for it as for the stack's readers.
+    stack = plan(scenario, mode=mode, leave_out=leave_out, overrides=overrides, run=run,
+                 bag=directory / 'bag', observers=1)
+    duration = stack.duration
     env = ros_env(domain_id)
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
-    node = Node('irst_runner', namespace='/irst', context=context)
+    node = Node('irst_runner', namespace=stack.namespace, context=context)
     states: list[bytes] = []  # CDR, decoded at the end: the loop waits for no reader
     eigen: list[tuple[int, list[float]]] = []
     monitor: dict[str, str] = {}
@@ -125,10 +109,8 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     procs: list[NodeProcess] = []
     start = time.monotonic()
     try:
-        for launch in launches:
-            argv = node_command(launch.exe, work_dir=directory, params_files=[scenario.path],
-                                overrides=launch.overrides, name=launch.label)
-            procs.append(start_node(launch.label, argv, env, directory / f'{launch.label}.log'))
+        for label, argv in commands(stack, directory):
+            procs.append(start_node(label, argv, env, directory / f'{label}.log'))
         (directory / 'processes.json').write_text(json.dumps(
             {p.label: p.pid for p in procs}, indent=1))
         plant = procs[0]
@@ -166,7 +148,7 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         # second) says how many states it has written.
         if any(p.label == 'recorder' for p in procs):
             settle = time.monotonic() + 10.0
-            while time.monotonic() < settle and _recorded(directory / 'bag') < len(states):
+            while time.monotonic() < settle and _recorded(directory / 'bag', stack) < len(states):
                 executor.spin_for(0.1)
     finally:
         # The plant first (nothing new is made), the recorder last (it keeps it all).
@@ -233,11 +215,20 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def _recorded(bag: Path) -> int:
+def commands(stack: StackPlan, work_dir: Path) -> list[tuple[str, list[str]]]:
+    """Return ``(label, argv)`` of every node process of ``stack``, in start order; the
+    overrides files go to ``work_dir``."""
+    return [(n.label, node_argv(n.exe, name=n.label, namespace=stack.namespace,
+                                params_files=stack.parameter_files(n, work_dir)))
+            for n in stack.nodes]
+
+
+def _recorded(bag: Path, stack: StackPlan) -> int:
     from irst_ros.bag.errors import BagError
     from irst_ros.bag.reader import info
+    topic = f'{stack.namespace.rstrip("/")}/joint_states'
     try:
-        return {name: n for name, _, n in info(bag).topics}.get('/irst/joint_states', 0)
+        return {name: n for name, _, n in info(bag).topics}.get(topic, 0)
     except BagError:
         return 0
 

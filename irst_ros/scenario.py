@@ -14,10 +14,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from irst_ros.config import config_dir, parameters_for, read_parameter_file
+from irst_ros.config import (
+    config_dir, defaults_file, parameters_for, read_parameter_file, write_overrides)
 from irst_ros.core.inputs import DISTURBANCE_INPUT, TORQUE_INPUTS
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError
+
+MODES = ('lockstep', 'realtime')
 
 NODE_LABELS = ('plant', 'azimuth_controller', 'pitch_controller', 'roll_controller',
                'disturbance', 'stability_monitor', 'recorder')
@@ -93,24 +96,64 @@ class NodeLaunch:
     overrides: dict[str, Any]
 
 
+NAMESPACE = '/irst'
+"""The stack's default namespace; every node uses relative names within it."""
+
+RECORDER_START_DELAY_S = 2.0
+"""Wall time between every reader matching the states and state 0 in a recorded run:
+discovery is per pair of endpoints, so the recorder's command readers match the
+controllers' writers on their own time, after the states' match."""
+
+
+@dataclass(frozen=True)
+class StackPlan:
+    """Everything that starts one run of a scenario: the single description behind both
+    ``irst up`` and ``ros2 launch irst_ros irst.launch.py``."""
+
+    scenario: Scenario
+    namespace: str
+    nodes: tuple[NodeLaunch, ...]
+    duration: float
+    """Simulated seconds (the plant's ``stop_after``)."""
+
+    def parameter_files(self, node: NodeLaunch, work_dir: Path) -> list[Path]:
+        """Return the node's parameter files in rcl's order: the defaults, the scenario,
+        then its overrides written to ``work_dir`` as a section for exactly this node, so
+        they win over every file (a ``-p`` would lose to a node-specific file section)."""
+        fqn = f'{self.namespace.rstrip("/")}/{node.label}'
+        files = [defaults_file(), self.scenario.path]
+        if node.overrides:
+            path = Path(work_dir) / f'{fqn.strip("/").replace("/", ".")}.overrides.yaml'
+            files.append(write_overrides(path, fqn, node.overrides))
+        return files
+
+
 def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str] = (),
          overrides: dict[str, dict[str, Any]] | None = None,
-         run: dict[str, Any] | None = None, sync_monitor: bool = False) -> list[NodeLaunch]:
-    """Return the node processes that run ``scenario``.
+         run: dict[str, Any] | None = None, sync_monitor: bool = False,
+         namespace: str = NAMESPACE, bag: str | Path | None = None,
+         observers: int = 0) -> StackPlan:
+    """Return the plan that runs ``scenario``.
 
     The plant gets ``stop_after`` = the duration and, in lockstep, ``lockstep.wait_for``
     = the inputs of the nodes that actually run, so leaving a node out never
-    deadlocks the loop. In lockstep every node takes simulated time from the states it
-    answers or records (the recorder's ``log_time: state``), so none reads ``/clock``.
+    deadlocks the loop. In both modes state 0 waits until every reader of the states is
+    connected (``lockstep.min_subscribers``), and, with a recorder, a further
+    :data:`RECORDER_START_DELAY_S`. In lockstep every node takes simulated time from the
+    states it answers or records (the recorder's ``log_time: state``), so none reads
+    ``/clock``.
 
     Parameters
     ----------
-    leave_out : labels of nodes not to start.
+    leave_out : labels of nodes not to start (the recorder too).
     overrides : ``{label: {parameter: value}}``; ``'*'`` applies to every node.
     run : one entry of ``scenario.runs`` (e.g. ``{'q2_deg': 10.0}``).
     sync_monitor : in lockstep, make the plant wait for the monitor's answer to each
         state too (its eigenvalues then follow a gain change within one period, at
         the price of a slower loop); otherwise it follows on a KEEP_ALL reader.
+    bag : the recorder's output directory; without one there is no recorder.
+    observers : readers of the states outside the stack that state 0 waits for (the
+        ``irst up`` runner is one).
     """
     unknown = [n for n in leave_out if n not in scenario.nodes]
     if unknown:
@@ -118,7 +161,12 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                           f'runs {", ".join(scenario.nodes)}')
     if 'plant' in leave_out:
         raise ConfigError('the plant cannot be left out: it is the loop')
-    labels = [n for n in scenario.nodes if n not in leave_out]
+    if mode not in MODES:
+        raise ConfigError(f'mode must be one of {", ".join(MODES)}, got {mode!r}')
+    if not namespace.startswith('/'):
+        raise ConfigError(f'namespace must be absolute (start with /), got {namespace!r}')
+    labels = [n for n in scenario.nodes if n not in leave_out
+              and (n != 'recorder' or bag is not None)]
     overrides = overrides or {}
     common = {'mode': mode, **overrides.get('*', {})}
     wait_for = [f'{a}/torque_cmd' for a in AXES if f'{a}_controller' in labels]
@@ -129,16 +177,19 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     if mode == 'lockstep' and not wait_for:
         raise ConfigError('nothing would answer the plant: in lockstep at least one controller '
                           'or the disturbance node must run')
+    duration = float(overrides.get('plant', {}).get('stop_after', scenario.duration))
     launches = []
     for label in labels:
         values = dict(common)
         if label == 'plant':
             # [''] stands for none: ROS parameter files cannot type an empty list.
-            values.update({'stop_after': scenario.duration,
-                           'lockstep.wait_for': wait_for or ['']})
+            values.update({'stop_after': duration, 'lockstep.wait_for': wait_for or [''],
+                           'lockstep.min_subscribers': len(labels) - 1 + observers})
+            if 'recorder' in labels:
+                values['lockstep.start_delay'] = RECORDER_START_DELAY_S
             if run and 'q2_deg' in run:
                 position = list(parameters_for(
-                    [config_dir() / 'gimbal.yaml', scenario.path], '/irst/plant')
+                    [defaults_file(), scenario.path], f'{namespace}/plant')
                     ['initial_position'])
                 position[1] = math.radians(run['q2_deg'])
                 values['initial_position'] = position
@@ -148,6 +199,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             # saves two deliveries a step. Replay makes /clock from the log times.
             values.update({'log_time': 'state', 'exclude': '^/clock$'})
         if label == 'recorder':
+            values['output'] = str(bag)
             values['expected_topics'] = (
                 ['joint_states=sensor_msgs/msg/JointState']
                 + [f'{t}=std_msgs/msg/Float64' for t in wait_for if t in TORQUE_INPUTS]
@@ -157,5 +209,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'
         values.update(overrides.get(label, {}))
+        if label == 'plant':
+            duration = float(values['stop_after'])
         launches.append(NodeLaunch(label, EXE[label], values))
-    return launches
+    return StackPlan(scenario, namespace, tuple(launches), duration)

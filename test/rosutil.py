@@ -106,9 +106,9 @@ def start_stack(h: Harness, scenario_name: str, **plan_kwargs: Any):
     from irst_ros.scenario import Scenario, plan
     scenario = Scenario.load(scenario_name)
     plant = None
-    for launch in plan(scenario, **plan_kwargs):
-        if launch.label == 'recorder':
-            launch.overrides['output'] = str(h.tmp_path / 'bag')
+    plan_kwargs.setdefault('bag', h.tmp_path / 'bag')
+    plan_kwargs.setdefault('observers', 1)  # this harness reads the states too
+    for launch in plan(scenario, **plan_kwargs).nodes:
         proc = h.start(launch.exe, launch.overrides, label=launch.label, name=launch.label,
                        params_files=[scenario.path])
         if launch.label == 'plant':
@@ -122,10 +122,6 @@ def run_stack(h: Harness, scenario_name: str, timeout: float = 240.0, **plan_kwa
     The plant holds state 0 until every node and this harness read joint_states,
     so the harness sees every step.
     """
-    from irst_ros.scenario import Scenario
-    readers = len(Scenario.load(scenario_name).nodes) - 1 - len(plan_kwargs.get('leave_out', ()))
-    overrides = plan_kwargs.setdefault('overrides', {})
-    overrides.setdefault('plant', {})['lockstep.min_subscribers'] = readers + 1
     states = record_states(h)
     scenario, plant = start_stack(h, scenario_name, **plan_kwargs)
     h.spin_until(lambda: plant.poll() == 0, timeout, f'{scenario_name} to finish')

@@ -72,7 +72,7 @@ def test_a_realtime_plant_alone_is_planned_with_an_empty_wait_list():
     from irst_ros.scenario import Scenario, plan
     scenario = Scenario.load('scan')
     alone = [n for n in scenario.nodes if n != 'plant']
-    (launch,) = plan(scenario, mode='realtime', leave_out=alone)
+    (launch,) = plan(scenario, mode='realtime', leave_out=alone).nodes
     wait_for = launch.overrides['lockstep.wait_for']
     assert wait_for == ['']   # what a parameter file can type; an empty list it cannot
     cfg = PlantConfig.from_values({**default_values(), 'mode': 'realtime',

@@ -86,7 +86,7 @@ def test_lockstep_resumes_after_a_controller_is_killed_and_restarted(harness):
     assert len(states) == stalled, 'the loop went on without the pitch command'
     assert all(p.poll() is None for p in harness.procs), 'another node died'
     from irst_ros.scenario import plan
-    launch = next(la for la in plan(scenario, leave_out=('recorder', 'stability_monitor'))
+    launch = next(la for la in plan(scenario, leave_out=('recorder', 'stability_monitor')).nodes
                   if la.label == 'pitch_controller')
     harness.start(launch.exe, launch.overrides, label='pitch_controller_2',
                   name='pitch_controller', params_files=[scenario.path])
@@ -141,11 +141,10 @@ def test_a_full_disk_under_the_recorder_is_reported_and_the_run_goes_on(harness,
     from irst_ros.scenario import Scenario, plan
     scenario = Scenario.load('case2')
     plant = None
-    for launch in plan(scenario, leave_out=('stability_monitor',), overrides={
-            'plant': {'stop_after': 4.0, 'lockstep.min_subscribers': 5}}):
+    for launch in plan(scenario, leave_out=('stability_monitor',), bag=tmp_path / 'bag',
+                       observers=1, overrides={'plant': {'stop_after': 4.0}}).nodes:
         limit = None
         if launch.label == 'recorder':
-            launch.overrides['output'] = str(tmp_path / 'bag')
             # A file size limit makes every write past 64 kB fail with EFBIG (Python
             # ignores SIGXFSZ), as a full disk fails them with ENOSPC.
             limit = resource.getrlimit(resource.RLIMIT_FSIZE)

@@ -56,8 +56,8 @@ CONTROLLER_SPECS = [
 class Controller(Node):
     """Holds one axis' law state; the law itself is :func:`irst_ros.core.control.control_step`."""
 
-    def __init__(self) -> None:
-        super().__init__('controller', namespace='/irst')
+    def __init__(self, name: str = 'controller') -> None:
+        super().__init__(name, namespace='/irst')
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._tracker: GainTracker | None = None
         self._op = OperatingPointFilter(1.0)  # replaced by the parameter's lag below
@@ -179,7 +179,20 @@ class Controller(Node):
         self._saturated = self._window = 0
 
 
-main = main_for(Controller, 'controller')
+def _named_by_axis() -> Controller:  # noqa: D401
+    """A controller started without a name (``ros2 run irst_ros controller --ros-args -p
+    axis:=pitch``) is named for its axis, ``pitch_controller``, as the stack's other
+    nodes, the monitor and ``ros2 param`` expect; a name given by ``-r __node:=`` stands."""
+    node = Controller()
+    if node.get_name() != 'controller':
+        return node
+    axis = node._cfg.axis
+    node.destroy_node()
+    return Controller(name=f'{axis}_controller')
+
+
+main = main_for(_named_by_axis, 'controller', specs=CONTROLLER_SPECS,
+                summary=__doc__.split(chr(10))[0], fqn='/irst/pitch_controller')
 
 if __name__ == '__main__':
     main()

@@ -109,7 +109,8 @@ class Disturbance(Node):
                                'on' if self._cfg.enabled else 'off', values)))
 
 
-main = main_for(Disturbance, 'disturbance')
+main = main_for(Disturbance, 'disturbance',
+                specs=disturbance_specs(), summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':
     main()

@@ -28,6 +28,7 @@ from irst_ros.core.plant_config import PlantConfig
 from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.any_durability import subscribe_any_durability
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import stamp, stamp_ns
@@ -106,15 +107,17 @@ class Plant(Node):
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.mode == 'lockstep' else None)
         # The per-step entities, which irst_ros.ros.executor.LoopExecutor spins directly.
-        self.hot_entities = [
-            self.create_subscription(Float64, topic, self._input_callback(topic),
-                                     qos.COMMAND_SUBSCRIPTION) for topic in TORQUE_INPUTS]
-        self.hot_entities.append(self.create_subscription(
-            JointState, DISTURBANCE_INPUT, self._on_disturbance, qos.COMMAND_SUBSCRIPTION))
-        self.hot_entities += [
-            self.create_subscription(Float64, topic, self._sync_callback(topic),
-                                     qos.COMMAND_SUBSCRIPTION)
-            for topic in SYNC_TOPICS if topic in cfg.wait_for]
+        # Every input also takes volatile writers (ros2 topic pub at its defaults).
+        self.hot_entities = []
+        for topic in TORQUE_INPUTS:
+            self.hot_entities += subscribe_any_durability(
+                self, Float64, topic, self._input_callback(topic), qos.COMMAND_SUBSCRIPTION)
+        self.hot_entities += subscribe_any_durability(
+            self, JointState, DISTURBANCE_INPUT, self._on_disturbance, qos.COMMAND_SUBSCRIPTION)
+        for topic in SYNC_TOPICS:
+            if topic in cfg.wait_for:
+                self.hot_entities += subscribe_any_durability(
+                    self, Float64, topic, self._sync_callback(topic), qos.COMMAND_SUBSCRIPTION)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._waiting_since = self._steady.now()
@@ -383,7 +386,8 @@ class Plant(Node):
         self._stats_reset()
 
 
-main = main_for(Plant, 'plant')
+main = main_for(Plant, 'plant',
+                specs=PLANT_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':
     main()

@@ -242,13 +242,30 @@ class Recorder(Node):
                                {'output': self._cfg.output, 'topics': len(counts),
                                 'messages': sum(counts.values()), 'errors': self._errors})))
 
+    def _drain(self) -> int:
+        """Write what the readers still hold: when ``ros2 launch`` stops every node at
+        once, the last states may have been acknowledged but not yet taken."""
+        count = 0
+        for sub in self._subs.values():
+            if sub is None:
+                continue
+            try:
+                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    sub.callback(*taken)
+                    count += 1
+            except Exception:  # noqa: BLE001 - a handle already gone: what was written stays
+                continue
+        return count
+
     def destroy_node(self) -> None:
-        """Close the bag (summary and metadata) before the node goes."""
+        """Write what is still queued, then close the bag (summary and metadata)."""
+        self._drain()
         self._bag.close()
         super().destroy_node()
 
 
-main = main_for(Recorder, 'recorder')
+main = main_for(Recorder, 'recorder',
+                specs=RECORDER_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':
     main()

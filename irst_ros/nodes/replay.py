@@ -174,7 +174,8 @@ class Replay(Node):
         raise NodeFinished
 
 
-main = main_for(Replay, 'replay')
+main = main_for(Replay, 'replay',
+                specs=REPLAY_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':
     main()

@@ -216,7 +216,8 @@ class StabilityMonitor(Node):
         self._diag_pub.publish(diagnostics.array(state_time(self._stamps.last, self), status))
 
 
-main = main_for(StabilityMonitor, 'stability_monitor')
+main = main_for(StabilityMonitor, 'stability_monitor',
+                specs=MONITOR_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':
     main()

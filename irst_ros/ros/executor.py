@@ -147,7 +147,14 @@ class LoopExecutor(SingleThreadedExecutor):
         with_info = sub._callback_type is not Subscription.CallbackType.MessageOnly
         count = 0
         while True:
-            taken = take(msg_type, raw)
+            try:
+                taken = take(msg_type, raw)
+            except RuntimeError:
+                # A signal that arrives inside rclpy's take (the context shutting down
+                # under it) surfaces as "Unable to convert call argument": shutdown.
+                if not self._context.ok() or self._is_shutdown:
+                    raise ExternalShutdownException() from None
+                raise
             if taken is None:
                 return count
             count += 1

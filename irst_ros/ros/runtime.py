@@ -1,10 +1,19 @@
-"""Running one node as a process: Jazzy start-up and shutdown, one-line errors."""
+"""Running one node as a process: Jazzy start-up and shutdown, one-line errors, --help.
+
+Shutdown is clean under any signal pattern: the first SIGINT or SIGTERM ends the spin
+(rclpy's handler shuts the context down, or a KeyboardInterrupt arrives); from then on
+both are ignored while the node flushes what it published and is destroyed, so a
+second signal (``ros2 launch`` forwards Ctrl-C to a process group that the terminal
+already signalled) cannot interrupt the clean-up with a traceback. The flush is
+bounded (:data:`FLUSH_S`), within launch's SIGTERM-to-SIGKILL grace.
+"""
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
-from typing import Callable
+from typing import Callable, Sequence
 
 import rclpy
 from rclpy.exceptions import (
@@ -15,8 +24,10 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
+from irst_ros.config import defaults_file, parameters_for
 from irst_ros.errors import IrstError
 from irst_ros.ros.executor import LoopExecutor
+from irst_ros.ros.params import ParamSpec
 
 STARTUP_ERRORS = (IrstError, InvalidParameterValueException, InvalidParameterTypeException,
                   ParameterUninitializedException)
@@ -29,12 +40,30 @@ class NodeFinished(Exception):
     """Raised from a callback when a node has done its job and the process should end."""
 
 
+def _ignore_signals() -> None:
+    """From here on SIGINT and SIGTERM no longer interrupt: the node is already ending."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+
+
 def run(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> int:
     """Create the node with ``factory`` and spin it until shutdown; return the exit code.
 
     A configuration error while the node starts prints one line naming it and
-    returns 2, never a traceback. Ctrl-C ends quietly with 0.
+    returns 2, never a traceback. Ctrl-C or SIGTERM, at any moment and any number of
+    times, ends quietly with 0.
     """
+    # SIGTERM as Ctrl-C: launch escalates to it, systemd and CI runners send it.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        return _run(factory, name, args)
+    except KeyboardInterrupt:  # between two steps of start-up or shutdown
+        _ignore_signals()
+        rclpy.try_shutdown()
+        return 0
+
+
+def _run(factory: Callable[[], Node], name: str, args: list[str] | None) -> int:
     try:
         rclpy.init(args=args)
     except RCLError as exc:
@@ -44,21 +73,22 @@ def run(factory: Callable[[], Node], name: str, args: list[str] | None = None) -
     try:
         node = factory()
     except STARTUP_ERRORS as exc:
+        _ignore_signals()
         print(f'{name}: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
+        _ignore_signals()
         rclpy.try_shutdown()
         return 0
     executor = LoopExecutor()
     executor.add_node(node)
     try:
         executor.spin()
-    except NodeFinished:
-        pass
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except (NodeFinished, KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        _ignore_signals()
         flush_publishers(node)
         executor.shutdown()
         node.destroy_node()
@@ -88,8 +118,37 @@ def flush_publishers(node: Node, timeout_s: float = FLUSH_S) -> None:
             return
 
 
-def main_for(factory: Callable[[], Node], name: str) -> Callable[[list[str] | None], None]:
-    """Return a console-script ``main(args=None)`` that runs ``factory``'s node."""
+def usage(name: str, summary: str, specs: Sequence[ParamSpec], fqn: str) -> str:
+    """Return the ``--help`` text of executable ``name``: its parameters with type, range,
+    default (from the package's ``config/gimbal.yaml`` for node ``fqn``) and meaning."""
+    try:
+        defaults = parameters_for([defaults_file()], fqn)
+    except IrstError:
+        defaults = {}
+    lines = [f'usage: ros2 run irst_ros {name} [--ros-args -p NAME:=VALUE ... '
+             f'--params-file FILE ...]', '', summary, '', 'parameters:']
+    for spec in specs:
+        bounds = (f' [{spec.lo:g}, {spec.hi:g}]' if spec.lo is not None and spec.hi is not None
+                  else '')
+        flags = ', read-only' if spec.read_only else ''
+        lines.append(f'  {spec.name} ({spec.kind}{bounds}{flags}; default '
+                     f'{defaults.get(spec.name, "none")!r})')
+        lines.append(f'      {spec.description}')
+    lines += ['', f'Defaults: {defaults_file()}; a scenario file or -p overrides them.']
+    return '\n'.join(lines)
+
+
+def main_for(factory: Callable[[], Node], name: str, *, specs: Sequence[ParamSpec] = (),
+             summary: str = '', fqn: str = '') -> Callable[[list[str] | None], None]:
+    """Return a console-script ``main(args=None)`` that runs ``factory``'s node.
+
+    ``-h``/``--help`` before any ``--ros-args`` prints :func:`usage` and exits 0.
+    """
     def main(args: list[str] | None = None) -> None:
+        argv = sys.argv[1:] if args is None else list(args)
+        ours = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
+        if '-h' in ours or '--help' in ours:
+            print(usage(name, summary, specs, fqn or f'/irst/{name}'))
+            sys.exit(0)
         sys.exit(run(factory, name, args))
     return main
