@@ -46,6 +46,8 @@
     initial_velocity: [0.0, 0.0, 0.0]   # q1', q2', q3' (rad/s)
     max_input_magnitude: 1000.0         # |input| above this (N*m) is refused as garbage
     stop_after: 0.0         # simulated seconds after which the plant exits (0: never)
+    start_paused: false     # hold state 0 until ~/set_paused false (or ~/step)
+    step_count: 1           # control periods one ~/step call advances while paused
     lockstep:
       wait_for: [azimuth/torque_cmd, pitch/torque_cmd, roll/torque_cmd, disturbance]
       warn_after: 1.0       # wall seconds waiting for an input before it is reported

@@ -275,3 +275,51 @@ def test_two_plants_in_two_namespaces_do_not_hear_each_other(harness):
     harness.spin_until(lambda: len(got['/g1']) > 20 and len(got['/g2']) > 20, 30, 'both')
     assert all(m.velocity[0] > 0 for m in got['/g1'])
     assert all(m.velocity[0] < 0 for m in got['/g2'])
+
+
+def _stamp(m: JointState) -> int:
+    return m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_pause_step_and_resume(harness, mode):
+    """~/set_paused holds the state, ~/step advances exactly step_count periods, and the
+    run goes on from there on resume; in lockstep the trajectory is the unpaused one."""
+    from std_srvs.srv import SetBool
+    overrides = {'mode': mode, 'step_count': 5, 'start_paused': True}
+    if mode == 'lockstep':
+        overrides.update({**LOCKSTEP_TORQUES_ONLY, 'initial_position': X0[:3]})
+    else:
+        overrides.update({'lockstep.wait_for': [''], 'initial_velocity': [3.0, 0.0, 0.0]})
+    harness.start('plant', overrides)
+    responder = Responder(harness)
+    seen: list[JointState] = []  # every state (the responder's reader keeps only the newest)
+    harness.node.create_subscription(JointState, 'joint_states', seen.append,
+                                     qos.STATE_RECORDING)
+    paused = harness.node.create_client(SetBool, '/irst/plant/set_paused')
+    step = harness.node.create_client(Trigger, '/irst/plant/step')
+    harness.spin_until(lambda: len(seen) >= 1, 30, 'state 0')
+    # Paused from the start: state 0 stands (two report periods of the plant's diagnostics).
+    harness.spin_for(0.5)
+    assert len(seen) == 1
+    reply = harness.call(step, Trigger.Request())
+    assert reply.success, reply.message
+    harness.spin_until(lambda: len(seen) >= 6, 30, 'five steps')
+    harness.spin_for(0.5)
+    assert len(seen) == 6, 'a step advanced more than step_count periods'
+    stamps = [_stamp(m) for m in seen]
+    assert np.all(np.diff(stamps) == 1_000_000)
+    assert harness.call(paused, SetBool.Request(data=False)).success
+    harness.spin_until(lambda: len(seen) >= 200, 60, 'the run to go on')
+    assert not harness.call(step, Trigger.Request()).success  # not paused: refused
+    reply = harness.call(paused, SetBool.Request(data=True))
+    assert reply.success and 'paused at' in reply.message
+    harness.spin_for(0.3)
+    held = len(seen)
+    harness.spin_for(0.5)
+    assert len(seen) == held
+    stamps = [_stamp(m) for m in seen]
+    assert np.all(np.diff(stamps) == 1_000_000)  # simulated time stood while paused
+    if mode == 'lockstep':
+        got = as_array(responder.states[:200])
+        np.testing.assert_allclose(got, core_run(X0, 200), rtol=0, atol=1e-12)

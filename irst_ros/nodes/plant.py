@@ -17,7 +17,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 
 from irst_ros.core.fast import FastPlant
 from irst_ros.core.metrics import LatencyHistogram
@@ -43,6 +43,10 @@ PLANT_SPECS = [
               1e-6, 1.0e9),
     ParamSpec('stop_after', 'simulated time (s) after which the plant exits; 0 runs forever',
               0.0, 1.0e9),
+    ParamSpec('start_paused', 'hold state 0 until ~/set_paused false (or ~/step)',
+              read_only=True, kind='bool'),
+    ParamSpec('step_count', 'control periods one ~/step call advances while paused', 1, 1e6,
+              kind='integer'),
     ParamSpec('lockstep.wait_for', 'input topics the plant waits for each lockstep step',
               read_only=True, kind='string_array'),
     ParamSpec('lockstep.min_subscribers', 'hold state 0 until this many joint_states readers '
@@ -119,6 +123,13 @@ class Plant(Node):
                 self.hot_entities += subscribe_any_durability(
                     self, Float64, topic, self._sync_callback(topic), qos.COMMAND_SUBSCRIPTION)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        # Simulation control, in the spirit of ROS simulation_interfaces.
+        self._paused = bool(self.get_parameter('start_paused').value)
+        self._steps_allowed = 0
+        self._paused_at_ns = self.get_clock().now().nanoseconds
+        self._paused_wall_ns = 0  # realtime: wall time spent paused
+        self.create_service(SetBool, '~/set_paused', self._on_set_paused)
+        self.create_service(Trigger, '~/step', self._on_step)
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._waiting_since = self._steady.now()
         self._started = False
@@ -173,7 +184,7 @@ class Plant(Node):
         def callback(msg: Float64) -> None:
             if self._cfg.mode == 'lockstep' and not self._finished and self._gate.offer(topic) \
                     and self._gate.complete:
-                self._advance()
+                self._proceed()
         return callback
 
     def _on_input(self, topic: str, value: float) -> None:
@@ -222,7 +233,60 @@ class Plant(Node):
                     self._latency.add((time.monotonic_ns() - self._published_ns) * 1e-9)
             return
         if self._gate.complete:
+            self._proceed()
+
+    def _proceed(self) -> None:
+        """Advance one period unless paused (a ~/step allowance lets one through)."""
+        if self._paused:
+            if self._steps_allowed <= 0:
+                return
+            self._steps_allowed -= 1
+        self._advance()
+
+    def _on_set_paused(self, request: SetBool.Request,
+                       response: SetBool.Response) -> SetBool.Response:
+        was, self._paused = self._paused, bool(request.data)
+        self._steps_allowed = 0
+        if self._paused and not was:
+            self._paused_at_ns = self.get_clock().now().nanoseconds
+        when = f'step {self._step}, t = {self._step * self._cfg.dt:.6g} s'
+        response.success = True
+        response.message = (f'paused at {when}' if self._paused
+                            else f'running from {when}')
+        if was and not self._paused:
+            self._resumed()
+        if was != self._paused:
+            self.get_logger().info(response.message)
+        return response
+
+    def _resumed(self) -> None:
+        if self._cfg.mode == 'realtime':
+            # Simulated time stood while paused and takes up where it stood (no gap in the
+            # stamps: the controllers' laws integrate over them); it now runs behind the
+            # wall clock by the pause. The commands held over the pause are as fresh as
+            # the state they answered.
+            self._paused_wall_ns += self.get_clock().now().nanoseconds - self._paused_at_ns
+            self._last_tick_ns = 0
+            heard = time.monotonic_ns()
+            self._command_ns = {t: heard if v is not None else None
+                                for t, v in self._command_ns.items()}
+        elif self._started and not self._finished and self._gate.complete:
             self._advance()
+
+    def _on_step(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        if not self._paused:
+            response.success = False
+            response.message = 'the plant is running: pause it first with ~/set_paused true'
+            return response
+        n = int(self.get_parameter('step_count').value)
+        self._steps_allowed += n
+        response.success = True
+        response.message = (f'advancing {n} period(s) of {self._cfg.dt:g} s from step '
+                            f'{self._step}')
+        if self._cfg.mode == 'lockstep' and self._started and not self._finished \
+                and self._gate.complete:
+            self._proceed()
+        return response
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self._reset_pending = True
@@ -243,8 +307,13 @@ class Plant(Node):
             self._late += 1
             self._late_total += 1
         self._last_tick_ns = now_ns
-        self._lag_ns = now_ns - self._t0_ns - (self._step + 1) * self._cfg.period_ns
-        if self._step > 0 and len(self._answered) < len(self._gate.expected):
+        self._lag_ns = (now_ns - self._t0_ns - self._paused_wall_ns
+                        - (self._step + 1) * self._cfg.period_ns)
+        if self._paused:
+            if self._steps_allowed <= 0:
+                return
+            self._steps_allowed -= 1
+        elif self._step > 0 and len(self._answered) < len(self._gate.expected):
             self._answers_missed += 1  # state k's answers came after state k + 1 was due
         self._advance()
 
@@ -339,8 +408,11 @@ class Plant(Node):
         waited = (self._steady.now() - self._waiting_since).nanoseconds * 1e-9
         missing = self._gate.missing if cfg.mode == 'lockstep' and not self._finished else []
         if not self._started:
-            missing = [f'{cfg.min_subscribers - self._js_pub.get_subscription_count()} more '
-                       f'joint_states readers']
+            short = cfg.min_subscribers - self._js_pub.get_subscription_count()
+            # Every reader matched: only the start delay is left, which is no problem.
+            missing = [f'{short} more joint_states readers'] if short > 0 else []
+        if self._paused:
+            missing = []
         if missing and waited > cfg.warn_after:
             level = diagnostics.WARN
             problems.append(f'waiting {waited:.1f} s for {", ".join(missing)}')
@@ -352,6 +424,8 @@ class Plant(Node):
         if self._safety_stop:
             level = diagnostics.ERROR
             problems.insert(0, f'SAFETY STOP: {self._safety_stop}')
+        if self._paused:
+            problems.insert(0, f'paused at t = {self._step * cfg.dt:.6g} s')
         steps = max(self._window_steps, 1)
         share = [n / steps for n in self._window_saturated]
         if max(share) > 0.0:
@@ -369,6 +443,7 @@ class Plant(Node):
             'late_cycles_last_window': self._late, 'waiting_for': ', '.join(missing),
             'finished': self._finished, 'safety_stop': self._safety_stop,
             'commands_lost': ', '.join(lost), 'command_losses': self._lost_events,
+            'paused': self._paused,
         }
         if cfg.mode == 'realtime':
             lat = self._latency
