@@ -1,0 +1,304 @@
+"""The package as a ROS user meets it: the real ROS 2 Jazzy command line over the
+colcon-built package (``ros2 pkg/run/topic/param/service/launch``).
+
+The CLI is the kit in ``../shared/ros2-jazzy-cli`` (ros2cli, launch, launch_ros built
+unmodified from their jazzy branches), installed once into this venv. Where the kit is
+missing, these tests skip, saying how to get a ROS 2 command line.
+"""
+
+from __future__ import annotations
+
+import ast
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from irst_ros.config import parameters_for
+from irst_ros.runner import commands
+from irst_ros.scenario import Scenario, available, plan
+
+from rosbag2_rules import check_mcap, check_metadata_yaml
+from rosutil import fresh_domain_id
+
+REPO = Path(__file__).resolve().parent.parent
+KIT = REPO.parent / 'shared' / 'ros2-jazzy-cli'
+VENV = Path(sys.prefix)
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.skipif(
+    not (KIT / 'install.sh').is_file(),
+    reason=f'no ROS 2 command line kit at {KIT}: on a ROS 2 Jazzy install, source '
+           f'/opt/ros/jazzy/setup.bash and run these tests there')]
+
+
+def executables() -> list[str]:
+    """The console scripts setup.py installs (its EXECUTABLES, plus irst)."""
+    tree = ast.parse((REPO / 'setup.py').read_text())
+    table = next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                 and any(getattr(t, 'id', '') == 'EXECUTABLES' for t in n.targets))
+    return sorted([*ast.literal_eval(table), 'irst'])
+
+
+class Ros2:
+    """Runs shell commands with the kit's environment and the built workspace sourced."""
+
+    def __init__(self, install: Path, home: Path) -> None:
+        self.install = install
+        self.env = {k: v for k, v in os.environ.items()
+                    if not k.startswith(('ROS_', 'AMENT_', 'COLCON_'))}
+        self.env.update({'ROS_HOME': str(home), 'ROS_DOMAIN_ID': str(fresh_domain_id()),
+                         'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+                         'PYTHONUNBUFFERED': '1'})
+        self.prefix = f'. {VENV}/ros2-env.sh && . {install}/setup.bash && '
+
+    def argv(self, command: str) -> list[str]:
+        return ['bash', '-c', self.prefix + command]
+
+    def run(self, command: str, timeout: float = 60, **kwargs) -> subprocess.CompletedProcess:
+        return subprocess.run(self.argv(command), env=self.env, capture_output=True,
+                              text=True, timeout=timeout, stdin=subprocess.DEVNULL, **kwargs)
+
+    def start(self, command: str, log: Path) -> subprocess.Popen:
+        out = open(log, 'w')
+        return subprocess.Popen(self.argv(command), env=self.env, stdout=out,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                start_new_session=True)
+
+    def until(self, command: str, ok, timeout: float = 30.0) -> subprocess.CompletedProcess:
+        """Run ``command`` until ``ok(result)``: discovery takes its own time."""
+        deadline = time.monotonic() + timeout
+        while True:
+            done = self.run(command, timeout=timeout)
+            if ok(done) or time.monotonic() > deadline:
+                return done
+            time.sleep(0.5)
+
+
+def interrupt(proc: subprocess.Popen, group: bool = True, timeout: float = 30) -> int:
+    """Ctrl-C as a terminal sends it: SIGINT to the whole process group."""
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
+
+
+@pytest.fixture(scope='module')
+def ros2(tmp_path_factory):
+    done = subprocess.run(['bash', str(KIT / 'install.sh'), str(VENV)], capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    ws = tmp_path_factory.mktemp('ros2_ws')
+    pkg = ws / 'src' / 'irst_ros'
+    files = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard'], cwd=REPO,
+                           capture_output=True, text=True, check=True).stdout.split()
+    for rel in files:
+        if (REPO / rel).is_file():
+            (pkg / rel).parent.mkdir(parents=True, exist_ok=True)
+            (pkg / rel).write_bytes((REPO / rel).read_bytes())
+    r = Ros2(ws / 'install', tmp_path_factory.mktemp('ros_home'))
+    # colcon from this venv, as a user's workspace build.
+    built = subprocess.run(['bash', '-c', f'. {VENV}/ros2-env.sh && colcon build'], cwd=ws,
+                           env=r.env, capture_output=True, text=True, timeout=600)
+    assert built.returncode == 0, built.stdout + built.stderr
+    yield r
+    r.run('ros2 daemon stop', timeout=30)
+
+
+def no_traceback(text: str) -> None:
+    assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text[-4000:]
+
+
+def test_pkg_executables_lists_every_executable(ros2):
+    done = ros2.run('ros2 pkg executables irst_ros')
+    assert done.returncode == 0, done.stderr
+    assert sorted(line.split()[1] for line in done.stdout.splitlines()) == executables()
+
+
+@pytest.mark.parametrize('exe', [e for e in executables() if e != 'irst'])
+def test_help_prints_the_parameters_and_exits_0(ros2, exe):
+    done = ros2.run(f'ros2 run irst_ros {exe} --help')
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert 'parameters:' in done.stdout and 'default' in done.stdout
+    no_traceback(done.stdout + done.stderr)
+
+
+def test_topic_tools_and_services_at_default_qos(ros2, tmp_path):
+    plant = ros2.start("ros2 run irst_ros plant --ros-args -p mode:=realtime "
+                       "-p \"lockstep.wait_for:=['']\" -p initial_velocity:=[0.5,0.0,0.0]",
+                       tmp_path / 'plant.log')
+    try:
+        hz = ros2.run('timeout -s INT 6 ros2 topic hz /irst/joint_states', timeout=30)
+        rates = [float(line.split()[-1]) for line in hz.stdout.splitlines()
+                 if line.startswith('average rate')]
+        assert rates and 900 < rates[-1] < 1100, hz.stdout + hz.stderr
+        # Default-QoS echo receives the stream; it also reports the transient-local
+        # history (400 states) overflowing its 10-deep reader as lost messages (a known
+        # limit, in the README). A volatile echo follows the live stream losing nothing.
+        echo = ros2.run('ros2 topic echo --once /irst/joint_states '
+                        'sensor_msgs/msg/JointState', timeout=30)
+        assert echo.returncode == 0 and 'velocity:' in echo.stdout, echo.stdout + echo.stderr
+        echo = ros2.run('timeout -s INT 4 ros2 topic echo --qos-durability volatile '
+                        '/irst/joint_states sensor_msgs/msg/JointState '
+                        '--field header.stamp.nanosec', timeout=30)
+        assert echo.stdout.count('---') > 100, echo.stdout[-2000:] + echo.stderr
+        assert 'lost' not in echo.stdout + echo.stderr
+        # Default-QoS pub (volatile): the plant applies it.
+        pub = ros2.run('ros2 topic pub --times 30 -r 20 /irst/roll/torque_cmd '
+                       'std_msgs/msg/Float64 "{data: 5.0}"', timeout=30)
+        assert pub.returncode == 0, pub.stderr
+        # (the effort of each state is the torque applied over the step before it)
+        log = (tmp_path / 'plant.log').read_text()
+        assert 'incompatible' not in log.lower(), log
+        for srv, typ, req, want in [
+                ('set_paused', 'std_srvs/srv/SetBool', '{data: true}', 'paused at'),
+                ('step', 'std_srvs/srv/Trigger', '{}', 'advancing 1 period'),
+                ('set_paused', 'std_srvs/srv/SetBool', '{data: false}', 'running from'),
+                ('reset', 'std_srvs/srv/Trigger', '{}', 'state returns')]:
+            done = ros2.until(f'ros2 service call /irst/plant/{srv} {typ} "{req}"',
+                              lambda d: 'success=True' in d.stdout)
+            assert 'success=True' in done.stdout and want in done.stdout, done.stdout
+    finally:
+        rc = interrupt(plant)
+    assert rc == 0, (tmp_path / 'plant.log').read_text()
+    no_traceback((tmp_path / 'plant.log').read_text())
+
+
+def test_controller_named_by_its_axis_and_param_tools(ros2, tmp_path):
+    ctl = ros2.start('ros2 run irst_ros controller --ros-args -p axis:=pitch',
+                     tmp_path / 'controller.log')
+    try:
+        listed = ros2.until('ros2 node list', lambda d: '/irst/pitch_controller' in d.stdout)
+        assert '/irst/pitch_controller' in listed.stdout.split(), listed.stdout
+        assert '/irst/controller' not in listed.stdout.split()
+        got = ros2.run('ros2 param get /irst/pitch_controller k_v')
+        assert got.returncode == 0 and 'Double value is' in got.stdout, got.stdout + got.stderr
+        described = ros2.run('ros2 param describe /irst/pitch_controller k_v')
+        assert 'velocity feedback gain' in described.stdout and 'Min value' in described.stdout
+        # Unstable (k_v > c2 = 0.5 N*m*s/rad): refused, with the predicted eigenvalue.
+        refused = ros2.run('ros2 param set /irst/pitch_controller k_v 0.9')
+        said = refused.stdout + refused.stderr
+        assert 'Setting parameter failed' in said and 'eigenvalue' in said, said
+        ok = ros2.run('ros2 param set /irst/pitch_controller k_v 0.3')
+        assert 'Set parameter successful' in ok.stdout, ok.stdout + ok.stderr
+        tuned = ros2.run('ros2 topic pub --once -w 1 /irst/pitch/tune/k_v '
+                         'std_msgs/msg/Float64 "{data: 0.2}"', timeout=30)
+        assert tuned.returncode == 0, tuned.stderr
+        done = ros2.until('ros2 param get /irst/pitch_controller k_v',
+                          lambda d: '0.2' in d.stdout)
+        assert 'Double value is: 0.2' in done.stdout, done.stdout
+    finally:
+        rc = interrupt(ctl)
+    assert rc == 0
+    no_traceback((tmp_path / 'controller.log').read_text())
+
+
+def _launched(launch_pid: int) -> dict[str, tuple[str, dict]]:
+    """The node processes under ``ros2 launch``: {fqn: (executable, parameters)}."""
+    import psutil
+    out = {}
+    for child in psutil.Process(launch_pid).children(recursive=True):
+        try:
+            argv = child.cmdline()
+        except psutil.Error:
+            continue
+        if '--ros-args' not in argv or not any('lib/irst_ros/' in a for a in argv[:2]):
+            continue
+        exe = Path(next(a for a in argv[:2] if 'lib/irst_ros/' in a)).name
+        rules = dict(argv[i + 1].split(':=', 1) for i, a in enumerate(argv)
+                     if a == '-r' and argv[i + 1].startswith('__'))
+        files = [argv[i + 1] for i, a in enumerate(argv) if a == '--params-file']
+        fqn = f'{rules["__ns"].rstrip("/")}/{rules["__node"]}'
+        out[fqn] = (exe, parameters_for(files, fqn))
+    return out
+
+
+def _planned(name: str, work: Path, bag: Path, **kwargs) -> dict[str, tuple[str, dict]]:
+    """What ``irst up`` starts for the same scenario: {fqn: (executable, parameters)}."""
+    stack = plan(Scenario.load(name), bag=bag, observers=1, **kwargs)
+    out = {}
+    for label, argv in commands(stack, work):
+        files = [argv[i + 1] for i, a in enumerate(argv) if a == '--params-file']
+        exe = next(n.exe for n in stack.nodes if n.label == label)
+        fqn = f'{stack.namespace}/{label}'
+        out[fqn] = (exe, parameters_for(files, fqn))
+    return out
+
+
+@pytest.mark.parametrize('scenario', available())
+def test_launch_of_every_scenario_equals_irst_up_and_ends_by_itself(ros2, tmp_path, scenario):
+    out = tmp_path / 'run'
+    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:={scenario} '
+                      f'duration:=0.3 output:={out}', tmp_path / 'launch.log')
+    try:
+        deadline = time.monotonic() + 30
+        launched: dict = {}
+        want = len(plan(Scenario.load(scenario), bag=out / 'bag').nodes)
+        while len(launched) < want and time.monotonic() < deadline and proc.poll() is None:
+            launched = _launched(proc.pid)
+            time.sleep(0.2)
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            interrupt(proc)
+    log = (tmp_path / 'launch.log').read_text()
+    assert rc == 0, log[-4000:]
+    no_traceback(log)
+    planned = _planned(scenario, tmp_path, out / 'bag', overrides={'plant': {'stop_after': 0.3}})
+    assert sorted(launched) == sorted(planned)
+    for fqn, (exe, values) in planned.items():
+        got_exe, got = launched[fqn]
+        assert got_exe == exe
+        if fqn.endswith('/plant'):  # irst up's runner reads the states too
+            values = {**values, 'lockstep.min_subscribers':
+                      values['lockstep.min_subscribers'] - 1}
+        assert got == values, fqn
+    check_metadata_yaml((out / 'bag' / 'metadata.yaml').read_text())
+    for mcap in (out / 'bag').glob('*.mcap'):
+        check_mcap(str(mcap))
+    from irst_ros.bag.reader import read_joint_states
+    assert len(read_joint_states(out / 'bag')['t']) == 301
+
+
+def test_launch_refuses_an_unknown_scenario_with_the_list(ros2, tmp_path):
+    done = ros2.run('ros2 launch irst_ros irst.launch.py scenario:=nosuch', timeout=60)
+    assert done.returncode != 0
+    assert "unknown scenario 'nosuch'" in done.stdout + done.stderr
+    assert 'scan' in done.stdout + done.stderr
+
+
+CTRL_C_TRIES = int(os.environ.get('IRST_CTRL_C_TRIES', '2'))
+
+
+@pytest.mark.parametrize('attempt', range(CTRL_C_TRIES))
+def test_ctrl_c_to_a_launchs_process_group_stops_every_node_cleanly(ros2, tmp_path, attempt):
+    out = tmp_path / 'run'
+    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:=scan output:={out}',
+                      tmp_path / 'launch.log')
+    # Mid-run: the recorder has written states (its metadata is flushed every second).
+    deadline = time.monotonic() + 60
+    from irst_ros.bag.errors import BagError
+    from irst_ros.bag.reader import info
+    while time.monotonic() < deadline:
+        try:
+            if dict((n, c) for n, _, c in info(out / 'bag').topics).get(
+                    '/irst/joint_states', 0) > 200 + 300 * attempt:
+                break
+        except BagError:
+            pass
+        time.sleep(0.1)
+    rc = interrupt(proc)
+    log = (tmp_path / 'launch.log').read_text()
+    no_traceback(log)
+    assert rc == 0, log[-4000:]
+    assert log.count('process has finished cleanly') == 7, log[-4000:]
+    check_metadata_yaml((out / 'bag' / 'metadata.yaml').read_text())
