@@ -217,19 +217,26 @@ def test_user_mistakes_give_one_line_and_a_non_zero_exit(args, message):
     assert len(done.stderr.strip().splitlines()) == 1
 
 
-def test_the_launch_file_names_only_what_exists():
-    path = REPO / 'launch' / 'irst.launch.py'
-    tree = ast.parse(path.read_text())   # syntactically valid
-    executables = {n.value for n in ast.walk(tree) if isinstance(n, ast.keyword)
-                   and n.arg == 'executable' for n in [n.value] if isinstance(n, ast.Constant)}
+def test_launch_arguments_plan_what_irst_up_plans_and_refuse_mistakes(tmp_path):
+    """The launch file's plan, without a ROS 2 command line (test_ros2_cli runs it)."""
+    from irst_ros.errors import ConfigError
+    from irst_ros.launch_args import defaults, stack_from_arguments
+    from irst_ros.scenario import Scenario, plan
     setup = (REPO / 'setup.py').read_text()
     declared = set(re.findall(r"'(\w+)': 'irst_ros\.nodes\.\w+:main'", setup))
-    assert executables and executables <= declared, (executables, declared)
-    text = path.read_text()
-    assert "'config', 'gimbal.yaml'" in text and (REPO / 'config' / 'gimbal.yaml').is_file()
-    default = re.search(r"DeclareLaunchArgument\('scenario', default_value='(\w+)'", text)
-    assert default and (REPO / 'config' / 'scenarios' / f'{default.group(1)}.yaml').is_file()
-    assert "'config', 'scenarios'" in text
+    args = {**defaults(), 'output': str(tmp_path / 'run'), 'duration': '1.5',
+            'disturbance': 'false'}
+    stack, directory = stack_from_arguments(args)
+    assert directory == tmp_path / 'run' and {n.exe for n in stack.nodes} <= declared
+    assert stack == plan(Scenario.load('scan'), leave_out=['disturbance'],
+                         overrides={'plant': {'stop_after': 1.5}}, bag=directory / 'bag')
+    for bad, message in [({'scenario': 'nosuch'}, "unknown scenario 'nosuch'"),
+                         ({'duration': 'soon'}, 'is not a number'),
+                         ({'record': 'maybe'}, 'must be true or false'),
+                         ({'run': '7'}, 'has runs 0 to 0'),
+                         ({'namespace': 'g2'}, 'must be absolute')]:
+        with pytest.raises(ConfigError, match=message):
+            stack_from_arguments({**args, **bad})
 
 
 def test_paper_reproduction_writes_figures_and_eigenvalue_tables(tmp_path):
