@@ -70,7 +70,7 @@ def echo(index: int, kind: str, topology: str) -> None:
 
     rclpy.init()
     node = Node(f'echo{index}')
-    pub = node.create_publisher(Float64, f'pong{index}', _qos().STATE)
+    pub = node.create_publisher(Float64, f'pong{index}', _qos().COMMAND)
     out = Float64()
 
     def answer(msg) -> None:  # type: ignore[no-untyped-def]
@@ -93,7 +93,7 @@ def follow(role: str, kind: str, topology: str) -> None:
                                      _qos().STATE_RECORDING, raw=True)]
     if role == 'recorder':
         subs += [node.create_subscription(Float64, f'pong{i}', lambda data: None,
-                                          _qos().STATE_RECORDING, raw=True)
+                                          _qos().ANSWER_RECORDING, raw=True)
                  for i in range(echoes)]
     node.hot_entities = subs
     node.batch_period = FOLLOWER_BATCH_S

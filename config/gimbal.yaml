@@ -51,6 +51,7 @@
     lockstep:
       wait_for: [azimuth/torque_cmd, pitch/torque_cmd, roll/torque_cmd, disturbance]
       warn_after: 1.0       # wall seconds waiting for an input before it is reported
+      retransmit_after: 0.25  # wall s waiting for an answer before the state is sent again
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
       start_delay: 0.5      # wall s after they match, so each reader has matched back too
     safety:

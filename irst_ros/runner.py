@@ -96,12 +96,15 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
                 monitor.clear()
                 monitor.update({kv.key: kv.value for kv in s.values})
                 monitor['message'] = s.message
+    def on_state(cdr: bytes) -> None:
+        if not states or cdr_stamp_ns(cdr) != cdr_stamp_ns(states[-1]):
+            states.append(cdr)  # a state the plant sent again is kept once
     node.hot_entities = [
-        node.create_subscription(JointState, 'joint_states', states.append,
+        node.create_subscription(JointState, 'joint_states', on_state,
                                  qos.STATE_RECORDING, raw=True),
         node.create_subscription(Float64MultiArray, 'stability/eigenvalues',
                                  lambda m: eigen.append((len(states), list(m.data))),
-                                 qos.STATE_RECORDING)]
+                                 qos.ANSWER_RECORDING)]
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
     node.batch_period = 0.02  # a follower: take states many at a time
     executor = LoopExecutor(context=context)

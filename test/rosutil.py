@@ -96,8 +96,12 @@ def record_states(h: Harness) -> list:
     from sensor_msgs.msg import JointState
     from irst_ros.ros import qos
     states: list = []
-    h.node.create_subscription(JointState, 'joint_states', states.append,
-                               qos.STATE_RECORDING)
+
+    def on_state(m: JointState) -> None:
+        # The plant sends a state again when its answers are overdue: keep it once.
+        if not states or m.header.stamp != states[-1].header.stamp:
+            states.append(m)
+    h.node.create_subscription(JointState, 'joint_states', on_state, qos.STATE_RECORDING)
     return states
 
 

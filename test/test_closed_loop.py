@@ -81,7 +81,7 @@ def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
         JointState, 'disturbance',
         lambda m: answers.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                                   dict(zip(m.name, m.effort)))),
-        qos.STATE_RECORDING)
+        qos.ANSWER_RECORDING)
     # start_delay: this harness's disturbance reader must match the disturbance node's
     # writer too, not only the plant's (DDS discovery is per pair of endpoints).
     t, x, effort = run_stack(harness, 'scan', overrides={'plant': {
@@ -152,7 +152,7 @@ def test_gain_changes_take_effect_on_the_next_step_by_both_routes(harness):
                                      lambda m: diags.extend(m.status), 50)
     states = record_states(harness)
     start_stack(harness, 'case2', leave_out=LIGHT,
-                overrides={'plant': {'stop_after': 60.0, 'lockstep.min_subscribers': 4}})
+                overrides={'plant': {'stop_after': 60.0}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     getter = harness.node.create_client(GetParameters, '/irst/pitch_controller/get_parameters')
     tune = harness.node.create_publisher(Float64, 'pitch/tune/k_v', qos.TUNING)

@@ -73,8 +73,7 @@ def test_realtime_plant_brakes_a_lost_controller_and_recovers(harness):
 def test_lockstep_resumes_after_a_controller_is_killed_and_restarted(harness):
     states = record_states(harness)
     scenario, plant = start_stack(harness, 'case2', leave_out=('recorder', 'stability_monitor'),
-                                  overrides={'plant': {'stop_after': 6.0,
-                                                       'lockstep.min_subscribers': 4}})
+                                  overrides={'plant': {'stop_after': 6.0}})
     pitch = next(p for p in harness.procs if p.label == 'pitch_controller')
     harness.spin_until(lambda: len(states) > 1500, 120, '1.5 s of the run')
     os.kill(pitch.pid, signal.SIGKILL)
@@ -107,8 +106,7 @@ def test_divergence_latches_a_safety_stop_and_states_stay_finite(harness):
                                      lambda m: diags.extend(m.status), 50)
     states = record_states(harness)
     _, plant = start_stack(harness, 'case3', leave_out=('recorder', 'stability_monitor'),
-                           overrides={'plant': {'stop_after': 6.0, 'safety.max_rate': 0.03,
-                                                'lockstep.min_subscribers': 4}})
+                           overrides={'plant': {'stop_after': 6.0, 'safety.max_rate': 0.03}})
     harness.spin_until(lambda: plant.poll() == 0, 120, 'case3 to end')
     harness.spin_for(1.5)
     t, x, effort = as_arrays(states)

@@ -31,13 +31,12 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     eigen: list = []
     harness.node.create_subscription(Float64MultiArray, 'stability/eigenvalues',
                                      lambda m: eigen.append(np.array(m.data)),
-                                     qos.STATE_RECORDING)
+                                     qos.ANSWER_RECORDING)
     states = record_states(harness)
     _, plant = start_stack(harness, 'case2', sync_monitor=True, leave_out=('recorder',),
                            overrides={'plant': {'stop_after': 5.0,
                                                 # time for the eigenvalue reader to match
-                                                'lockstep.start_delay': 3.0,
-                                                'lockstep.min_subscribers': 5}})
+                                                'lockstep.start_delay': 3.0}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     harness.spin_until(lambda: len(states) > 300, 60, '300 states')
     assert harness.call(setter, SetParameters.Request(
@@ -68,7 +67,7 @@ def test_gated_tuning_refuses_unstable_gains_by_both_routes(harness):
                                      lambda m: diags.extend(m.status), 50)
     states = record_states(harness)
     start_stack(harness, 'case2', leave_out=('recorder',),
-                overrides={'plant': {'stop_after': 60.0, 'lockstep.min_subscribers': 5}})
+                overrides={'plant': {'stop_after': 60.0}})
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
     harness.spin_until(lambda: len(states) > 300, 60, '300 states')
     # k_v = 1.5 c2: the pitch mode would grow at +0.125 1/s.

@@ -19,7 +19,7 @@ from irst_ros.procs import node_command
 from irst_ros.ros import qos
 
 from conftest import default_gimbal, default_values
-from rosutil import Harness
+from rosutil import Harness, record_states
 
 pytestmark = pytest.mark.ros
 
@@ -293,9 +293,9 @@ def test_pause_step_and_resume(harness, mode):
         overrides.update({'lockstep.wait_for': [''], 'initial_velocity': [3.0, 0.0, 0.0]})
     harness.start('plant', overrides)
     responder = Responder(harness)
-    seen: list[JointState] = []  # every state (the responder's reader keeps only the newest)
-    harness.node.create_subscription(JointState, 'joint_states', seen.append,
-                                     qos.STATE_RECORDING)
+    # Every state once (the responder's reader keeps only the newest; a paused plant
+    # sends its state again for readers that join while it stands).
+    seen = record_states(harness)
     paused = harness.node.create_client(SetBool, '/irst/plant/set_paused')
     step = harness.node.create_client(Trigger, '/irst/plant/step')
     harness.spin_until(lambda: len(seen) >= 1, 30, 'state 0')

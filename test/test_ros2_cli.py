@@ -141,17 +141,18 @@ def test_topic_tools_and_services_at_default_qos(ros2, tmp_path):
         rates = [float(line.split()[-1]) for line in hz.stdout.splitlines()
                  if line.startswith('average rate')]
         assert rates and 900 < rates[-1] < 1100, hz.stdout + hz.stderr
-        # Default-QoS echo receives the stream; it also reports the transient-local
-        # history (400 states) overflowing its 10-deep reader as lost messages (a known
-        # limit, in the README). A volatile echo follows the live stream losing nothing.
+        # Default-QoS echo follows the stream live, losing nothing.
         echo = ros2.run('ros2 topic echo --once /irst/joint_states '
                         'sensor_msgs/msg/JointState', timeout=30)
         assert echo.returncode == 0 and 'velocity:' in echo.stdout, echo.stdout + echo.stderr
-        echo = ros2.run('timeout -s INT 4 ros2 topic echo --qos-durability volatile '
-                        '/irst/joint_states sensor_msgs/msg/JointState '
-                        '--field header.stamp.nanosec', timeout=30)
+        assert 'lost' not in echo.stdout + echo.stderr, echo.stdout
+        echo = ros2.run('timeout -s INT 4 ros2 topic echo /irst/joint_states '
+                        'sensor_msgs/msg/JointState --field header.stamp.nanosec', timeout=30)
         assert echo.stdout.count('---') > 100, echo.stdout[-2000:] + echo.stderr
         assert 'lost' not in echo.stdout + echo.stderr
+        diag = ros2.run('ros2 topic echo --once /diagnostics '
+                        'diagnostic_msgs/msg/DiagnosticArray', timeout=30)
+        assert '/irst/plant' in diag.stdout, diag.stdout + diag.stderr
         # Default-QoS pub (volatile): the plant applies it.
         pub = ros2.run('ros2 topic pub --times 30 -r 20 /irst/roll/torque_cmd '
                        'std_msgs/msg/Float64 "{data: 5.0}"', timeout=30)

@@ -27,7 +27,6 @@ from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.settle import settled
 from irst_ros.ros.types import stamp_ns, state_time
 
 CONTROLLER_SPECS = [
@@ -78,7 +77,7 @@ class Controller(Node):
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.hot_entities = [self.create_subscription(
-            JointState, 'joint_states', settled(self, self._on_state), qos.STATE_SUBSCRIPTION)]
+            JointState, 'joint_states', self._on_state, qos.STATE_SUBSCRIPTION)]
         for gain in TUNABLE:
             self.create_subscription(Float64, f'{axis}/tune/{gain}', self._tuner(gain),
                                      qos.TUNING)

@@ -23,7 +23,6 @@ from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.settle import settled
 from irst_ros.ros.types import stamp_ns, state_time
 
 
@@ -77,7 +76,7 @@ class Disturbance(Node):
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.hot_entities = [self.create_subscription(
-            JointState, 'joint_states', settled(self, self._on_state), qos.STATE_SUBSCRIPTION)]
+            JointState, 'joint_states', self._on_state, qos.STATE_SUBSCRIPTION)]
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._last = [0.0, 0.0, 0.0]
 

@@ -55,6 +55,9 @@ PLANT_SPECS = [
     ParamSpec('lockstep.start_delay', 'wall time (s) between the readers matching and state 0 '
               '(discovery is asymmetric: each reader must match the plant back)', 0.0, 60.0,
               read_only=True),
+    ParamSpec('lockstep.retransmit_after', 'wall time (s) a state stands unanswered (or '
+              'paused) before it is sent again: a node that joined late never had it; '
+              'every reader drops a repeated stamp', 1e-3, 1.0e6),
     ParamSpec('lockstep.warn_after', 'wall time (s) waiting for an input before it is reported',
               1e-3, 1.0e6),
     ParamSpec('safety.command_timeout', 'realtime: an axis whose newest torque_cmd is older '
@@ -131,6 +134,10 @@ class Plant(Node):
         self.create_service(SetBool, '~/set_paused', self._on_set_paused)
         self.create_service(Trigger, '~/step', self._on_step)
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        self._resent = 0
+        self._sent_at = self._steady.now()
+        retransmit = float(self.get_parameter('lockstep.retransmit_after').value)
+        self.create_timer(min(retransmit, 0.05), self._retransmit_overdue, clock=self._steady)
         self._waiting_since = self._steady.now()
         self._started = False
         self._matched_at = None
@@ -385,7 +392,23 @@ class Plant(Node):
         self._js_pub.publish(msg)
         self._published_ns = time.monotonic_ns()
         self._answered = set()
-        self._waiting_since = self._steady.now()
+        self._waiting_since = self._sent_at = self._steady.now()
+
+    def _retransmit_overdue(self) -> None:
+        """Send the state again if its lockstep answers are overdue, or while paused: a
+        node started (or restarted) after it was sent never received it, the stream
+        being volatile."""
+        if not self._started or self._finished:
+            return
+        waiting = self._cfg.mode == 'lockstep' and not self._gate.complete
+        if not (waiting or self._paused):
+            return
+        overdue = float(self.get_parameter('lockstep.retransmit_after').value)
+        now = self._steady.now()
+        if (now - self._sent_at).nanoseconds * 1e-9 >= overdue:
+            self._js_pub.publish(self._msg)
+            self._sent_at = now
+            self._resent += 1
 
     def _finish(self) -> None:
         self._finished = True
@@ -443,7 +466,7 @@ class Plant(Node):
             'late_cycles_last_window': self._late, 'waiting_for': ', '.join(missing),
             'finished': self._finished, 'safety_stop': self._safety_stop,
             'commands_lost': ', '.join(lost), 'command_losses': self._lost_events,
-            'paused': self._paused,
+            'paused': self._paused, 'states_resent': self._resent,
         }
         if cfg.mode == 'realtime':
             lat = self._latency

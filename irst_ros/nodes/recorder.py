@@ -141,6 +141,8 @@ class Recorder(Node):
         ns = self.get_namespace().rstrip('/')
         self._state_topic = f'{ns}/joint_states'
         self._state_ns = 0  # log_time 'state': before the first state, simulated time 0
+        self._last_state_stamp: int | None = None
+        self._repeated = 0  # states the plant sent again, recorded once
         self._wanted = {t if t.startswith('/') else f'{ns}/{t}' for t in cfg.topics}
         try:
             self._bag = BagWriter(cfg.output, compression=cfg.compression,
@@ -151,11 +153,17 @@ class Recorder(Node):
         self._errors = 0
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        # The stack's own state and commands: their publishers' QoS is known (qos.STATE),
-        # so the channel and metadata.yaml can say it before any publisher exists.
+        # The stack's own state and answers: their publishers' QoS is known (qos.STATE,
+        # qos.COMMAND), so the channel and metadata.yaml can say it before any publisher
+        # exists.
         for name, msgtype in cfg.expected:
-            self._subscribe(name if name.startswith('/') else f'{ns}/{name}', msgtype,
-                            qos.STATE_RECORDING, offered_profiles([qos.STATE]))
+            topic = name if name.startswith('/') else f'{ns}/{name}'
+            if topic == self._state_topic:
+                self._subscribe(topic, msgtype, qos.STATE_RECORDING,
+                                offered_profiles([qos.STATE]))
+            else:
+                self._subscribe(topic, msgtype, qos.ANSWER_RECORDING,
+                                offered_profiles([qos.COMMAND]))
         # Wall time: discovery and flushing must go on while simulated time stands.
         self.create_timer(0.2, self._discover, clock=self._steady)
         self.create_timer(1.0, self._heartbeat, clock=self._steady)
@@ -205,12 +213,19 @@ class Recorder(Node):
                     self._clock_ns = cdr_stamp_ns(data)
                 except BagError:
                     pass  # an unreadable /clock is recorded, not followed
+            if is_state:
+                try:
+                    stamp = cdr_stamp_ns(data)
+                except BagError:
+                    stamp = None  # an unreadable state is recorded; the log time stands
+                if stamp is not None and stamp == self._last_state_stamp:
+                    self._repeated += 1  # the plant sent it again (a late joiner's answer)
+                    return
+                if stamp is not None:
+                    self._last_state_stamp = stamp
+                    if by_state:
+                        self._state_ns = stamp
             if by_state:
-                if is_state:
-                    try:
-                        self._state_ns = cdr_stamp_ns(data)
-                    except BagError:
-                        pass  # an unreadable state is recorded; the log time stands
                 now = self._state_ns
             elif not self._sim_time:
                 now = time.time_ns()  # the ROS clock is the system clock here, and cheaper

@@ -1,18 +1,22 @@
 """QoS profiles of the stack, named for their use (the one place they are defined).
 
-State and commands are reliable and transient-local: a node that starts late, or a
-controller restarted mid-run, receives the newest state at once and answers it, so
-a lockstep loop neither deadlocks on start-up order nor waits on a republish (which
-would put duplicate states in the bag).
+``joint_states`` is reliable and volatile, as ROS tools expect of a stream: a default
+``ros2 topic echo`` (or Foxglove, PlotJuggler) follows it live. Its writer keeps the
+last 400 samples (0.4 s at 1 kHz): a reliable KEEP_LAST writer drops a sample that a
+slow reader has not acknowledged once its history is full, so with a short history a
+recorder or test reader that falls briefly behind loses messages. With 100 samples, a
+recorder lost 99 states in a row in one suite run: the virtual machines here stall one
+core for 100 ms and more at times (the realtime benchmark's floor). Being volatile, that
+history is never replayed to a late joiner: a node that starts (or restarts) late gets
+the state the lockstep plant waits on because the plant sends it again when its answer
+is overdue (``lockstep.retransmit_after``); every reader drops a repeated stamp, and
+a node answers a stamp at most once.
 
-The writers keep the last 400 samples (0.4 s at 1 kHz): a reliable KEEP_LAST writer
-drops a sample that a slow reader has not acknowledged once its history is full, so
-with depth 1 a recorder or test reader that falls briefly behind loses messages. With
-100 samples, a recorder lost 99 states in a row in one suite run: the virtual machines
-here stall one core for 100 ms and more at times (the realtime benchmark's floor).
-The answering readers keep depth 1 and settle briefly on their first state (see
-:mod:`irst_ros.ros.settle`), so a late joiner answers only the newest of the history
-it is sent.
+Answers (``torque_cmd``, ``disturbance``, ``stability/*``) are reliable and
+transient-local: an answer that leaves before the plant's reader has matched a new
+writer (discovery is per pair of endpoints) is still delivered. The plant's readers
+also take volatile writers (:mod:`irst_ros.ros.any_durability`), so ``ros2 topic pub``
+at its defaults reaches them.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -24,15 +28,17 @@ joiner is sent cannot overflow it."""
 
 STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
                    reliability=ReliabilityPolicy.RELIABLE,
-                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""``joint_states`` publisher: late joiners receive the recent states."""
+                   durability=DurabilityPolicy.VOLATILE)
+"""``joint_states`` publisher."""
 
 STATE_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                 reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                                durability=DurabilityPolicy.VOLATILE)
 """Readers of ``joint_states`` that answer it (controllers, disturbance): the newest."""
 
-COMMAND = STATE
+COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """``torque_cmd``, ``disturbance`` and the monitor's publishers: one answer per state."""
 
 COMMAND_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -57,6 +63,12 @@ DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 
 STATE_RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                              reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                             durability=DurabilityPolicy.VOLATILE)
 """Readers that must see every state (recorder, tests, the monitor's observer): the
 DDS layer queues without bound while Python catches up, so nothing is overwritten."""
+
+ANSWER_RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Readers that must see every answer (recorder, runner, tests): as STATE_RECORDING, and
+sent what a writer they matched late still holds."""
