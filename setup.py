@@ -14,6 +14,7 @@ EXECUTABLES = {
     'stability_monitor': 'irst_ros.nodes.stability_monitor:main',
     'recorder': 'irst_ros.nodes.recorder:main',
     'replay': 'irst_ros.nodes.replay:main',
+    'container': 'irst_ros.container:main',
 }
 
 setup(

@@ -16,6 +16,7 @@ from irst_ros.errors import IrstError
 import numpy as np
 
 from irst_ros.procs import pick_domain_id
+from irst_ros.scenario import LAYOUTS
 
 
 def _parse_set(items: Sequence[str]) -> dict[str, Any]:
@@ -62,7 +63,7 @@ def _as_declared(value: Any, name: str, labels: Sequence[str]) -> Any:
 
 
 def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[str, ...],
-             overrides: dict[str, dict[str, Any]]) -> list[Any]:
+             overrides: dict[str, dict[str, Any]], layout: str = 'composed') -> list[Any]:
     """Run every run of ``scenario`` into ``out`` (``run<i>/`` when it has several)."""
     from irst_ros.ros.security import check_security_request
     from irst_ros.runner import run_scenario
@@ -77,7 +78,8 @@ def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[
         # until their lease expires, and the next plant would count them as connected.
         run_domain = 1 + (domain - 1 + i) % 100
         results.append(run_scenario(scenario, directory, domain_id=run_domain, mode=mode,
-                                    leave_out=leave_out, overrides=overrides, run=run))
+                                    leave_out=leave_out, overrides=overrides, run=run,
+                                    layout=layout))
         r = results[-1]
         print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
               f'(real-time factor {r.real_time_factor:.2f} with start-up and shut-down)')
@@ -133,7 +135,8 @@ def cmd_up(args: argparse.Namespace) -> int:
     print(f'irst up {scenario.name}: {scenario.description}')
     print(f'  {args.mode}, ROS_DOMAIN_ID={domain} (localhost only), nodes: '
           f'{", ".join(n for n in scenario.nodes if n not in args.leave_out)}; output {out}')
-    results = _run_all(scenario, out, domain, args.mode, tuple(args.leave_out), overrides)
+    results = _run_all(scenario, out, domain, args.mode, tuple(args.leave_out), overrides,
+                       args.layout)
     values = parameters_for([scenario.path], '/irst/azimuth_controller')
     setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
     report = write_report(out, scenario, results, setpoint)
@@ -262,6 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
                     help='override a parameter of one node (pitch_controller.k_v=0.3) or of '
                          'all (gimbal.k2=6.0); repeatable')
+    up.add_argument('--layout', choices=LAYOUTS, default='composed',
+                    help='nodes to processes: composed (the loop in one process, monitor and '
+                         'recorder in another; default), separate (one each), single (one)')
     up.add_argument('--leave-out', action='append', default=[], metavar='NODE',
                     help='do not start this node (e.g. disturbance); repeatable')
     up.add_argument('--output', default=None,

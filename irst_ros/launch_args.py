@@ -13,7 +13,7 @@ from typing import Any
 
 from irst_ros.errors import ConfigError
 from irst_ros.scenario import (
-    MODES, NAMESPACE, NODE_LABELS, Scenario, StackPlan, available, plan)
+    LAYOUTS, MODES, NAMESPACE, NODE_LABELS, Scenario, StackPlan, available, plan)
 
 ARGUMENTS = (
     ('scenario', 'scan', 'a scenario of config/scenarios (irst scenarios lists them)'),
@@ -27,6 +27,7 @@ ARGUMENTS = (
     ('output', '', 'run directory for the bag and parameter files '
                    '(default runs/<scenario>-<time>)'),
     ('sync_monitor', 'false', 'lockstep: the plant waits for the monitor at every step'),
+    ('layout', 'composed', f'nodes to processes: {" | ".join(LAYOUTS)}'),
 )
 
 
@@ -77,7 +78,7 @@ def stack_from_arguments(args: dict[str, str]) -> tuple[StackPlan, Path]:
         raise ConfigError(f'{bag} exists; a bag is never overwritten: choose another output:=')
     stack = plan(scenario, mode=args['mode'], leave_out=leave_out, overrides=overrides,
                  run=run, sync_monitor=_flag(args['sync_monitor'], 'sync_monitor'),
-                 namespace=args['namespace'], bag=bag)
+                 namespace=args['namespace'], bag=bag, layout=args['layout'])
     return stack, directory
 
 

@@ -33,19 +33,32 @@ def _actions(context: LaunchContext) -> list[Any]:
     stack, directory = stack_from_arguments(args)
     directory.mkdir(parents=True, exist_ok=True)
     actions: list[Any] = []
-    for node in stack.nodes:
-        action = Node(package=PACKAGE, executable=node.exe, name=node.label,
-                      namespace=stack.namespace, output='screen',
-                      parameters=[str(f) for f in stack.parameter_files(node, directory)])
+    for label, nodes in stack.processes():
+        if len(nodes) == 1:
+            (node,) = nodes
+            action = Node(package=PACKAGE, executable=node.exe, name=node.label,
+                          namespace=stack.namespace, output='screen',
+                          parameters=[str(f) for f in stack.parameter_files(node, directory)])
+        else:  # one process, several nodes: the same arguments, in a container
+            arguments: list[str] = []
+            for node in nodes:
+                arguments += (['--'] if arguments else []) + [
+                    node.exe, '--ros-args', '-r', f'__ns:={stack.namespace}',
+                    '-r', f'__node:={node.label}']
+                for f in stack.parameter_files(node, directory):
+                    arguments += ['--params-file', str(f)]
+            action = Node(package=PACKAGE, executable='container', output='screen',
+                          arguments=arguments)
         actions.append(action)
+        plant = any(n.label == 'plant' for n in nodes)
         actions.append(RegisterEventHandler(OnProcessExit(
-            target_action=action, on_exit=_ender(node.label))))
+            target_action=action, on_exit=_ender(label, plant))))
     return actions
 
 
-def _ender(label: str):  # type: ignore[no-untyped-def]
+def _ender(label: str, plant: bool):  # type: ignore[no-untyped-def]
     def on_exit(event: Any, _context: LaunchContext) -> list[Any]:
-        if label == 'plant' and event.returncode == 0:
+        if plant and event.returncode == 0:
             return [EmitEvent(event=Shutdown(reason='the plant ran its duration'))]
         if event.returncode != 0:
             return [EmitEvent(event=Shutdown(

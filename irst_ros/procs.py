@@ -58,6 +58,15 @@ def node_argv(exe: str, *, name: str, namespace: str, params_files: Sequence[str
     return cmd
 
 
+def container_argv(nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
+    """Return the argv of one process running several nodes (:mod:`irst_ros.container`):
+    ``nodes`` = ``[(exe, its --ros-args ...)]``."""
+    cmd = [sys.executable, '-m', 'irst_ros.container']
+    for i, (exe, args) in enumerate(nodes):
+        cmd += (['--'] if i else []) + [exe, *args]
+    return cmd
+
+
 def node_command(exe: str, *, work_dir: Path, params_files: Sequence[str | Path] = (),
                  overrides: dict[str, Any] | None = None, namespace: str = '/irst',
                  name: str | None = None, remaps: Sequence[str] = ()) -> list[str]:

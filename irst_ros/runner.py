@@ -21,7 +21,7 @@ import numpy as np
 
 from irst_ros.bag.reader import cdr_stamp_ns, decode_joint_state
 from irst_ros.errors import IrstError
-from irst_ros.procs import NodeProcess, node_argv, ros_env, start_node
+from irst_ros.procs import NodeProcess, container_argv, node_argv, ros_env, start_node
 from irst_ros.scenario import Scenario, StackPlan, plan
 
 
@@ -56,7 +56,7 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
                  mode: str = 'lockstep', leave_out: tuple[str, ...] = (),
                  overrides: dict[str, dict[str, Any]] | None = None,
                  run: dict[str, Any] | None = None, progress: Callable[[str], None] = print,
-                 timeout_s: float = 3600.0) -> RunResult:
+                 timeout_s: float = 3600.0, layout: str = 'composed') -> RunResult:
     """Run one scenario run to completion; return what it left.
 
     Raises
@@ -77,7 +77,8 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     directory.mkdir(parents=True, exist_ok=True)
     # This runner reads the states too: state 0 waits for it as for the stack's readers.
     stack = plan(scenario, mode=mode, leave_out=leave_out, overrides=overrides, run=run,
-                 bag=directory / 'bag', observers=1)
+                 bag=directory / 'bag', observers=1, layout=layout)
+    holds = {label: [n.label for n in nodes] for label, nodes in stack.processes()}
     duration = stack.duration
     env = ros_env(domain_id)
     context = Context()
@@ -114,8 +115,9 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     try:
         for label, argv in commands(stack, directory):
             procs.append(start_node(label, argv, env, directory / f'{label}.log'))
+        # node -> pid (nodes of one process share its pid)
         (directory / 'processes.json').write_text(json.dumps(
-            {p.label: p.pid for p in procs}, indent=1))
+            {node: p.pid for p in procs for node in holds[p.label]}, indent=1))
         plant = procs[0]
         next_report = time.monotonic() + 1.0
         meter = LoopMeter()
@@ -125,7 +127,9 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
                 code = proc.poll()
                 if code is not None and (proc is not plant or code != 0):
                     tail = proc.output().strip().splitlines()[-3:]
-                    raise NodeDied(f'node {proc.label} (pid {proc.pid}) exited with status '
+                    what = (f'node {proc.label}' if holds[proc.label] == [proc.label] else
+                            f'process {proc.label} ({", ".join(holds[proc.label])})')
+                    raise NodeDied(f'{what} (pid {proc.pid}) exited with status '
                                    f'{code} before the run was complete; its last words: '
                                    + ' | '.join(tail))
             if plant.poll() == 0:
@@ -149,13 +153,14 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
             executor.spin_for(0.05)
         # The recorder too may be behind; its metadata (rewritten at every flush, once a
         # second) says how many states it has written.
-        if any(p.label == 'recorder' for p in procs):
+        if any('recorder' in holds[p.label] for p in procs):
             settle = time.monotonic() + 10.0
             while time.monotonic() < settle and _recorded(directory / 'bag', stack) < len(states):
                 executor.spin_for(0.1)
     finally:
         # The plant first (nothing new is made), the recorder last (it keeps it all).
-        order = sorted(procs, key=lambda p: {'plant': 0, 'recorder': 2}.get(p.label, 1))
+        order = sorted(procs, key=lambda p: 0 if 'plant' in holds[p.label] else
+                       2 if 'recorder' in holds[p.label] else 1)
         for proc in order:
             proc.stop()
         # Take what arrived while the nodes were stopping (a follower takes in batches).
@@ -174,6 +179,9 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     wall = time.monotonic() - start
     bag = directory / 'bag'
     loop = meter.result()
+    if loop:
+        loop['layout'] = layout
+        loop['processes'] = {**holds, 'runner': ['irst_runner']}
     (directory / 'loop.json').write_text(json.dumps(loop, indent=1))
     sim_s = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
     return RunResult(scenario.name, dict(run or {}), directory, len(states), wall, sim_s,
@@ -219,11 +227,16 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def commands(stack: StackPlan, work_dir: Path) -> list[tuple[str, list[str]]]:
-    """Return ``(label, argv)`` of every node process of ``stack``, in start order; the
-    overrides files go to ``work_dir``."""
-    return [(n.label, node_argv(n.exe, name=n.label, namespace=stack.namespace,
-                                params_files=stack.parameter_files(n, work_dir)))
-            for n in stack.nodes]
+    """Return ``(process label, argv)`` of every process of ``stack`` in start order (the
+    plant's first): a node's own executable, or a container of several; the overrides
+    files go to ``work_dir``."""
+    out = []
+    for label, nodes in stack.processes():
+        argvs = [node_argv(n.exe, name=n.label, namespace=stack.namespace,
+                           params_files=stack.parameter_files(n, work_dir)) for n in nodes]
+        out.append((label, argvs[0] if len(argvs) == 1 else container_argv(
+            [(n.exe, argv[3:]) for n, argv in zip(nodes, argvs)])))
+    return out
 
 
 def _recorded(bag: Path, stack: StackPlan) -> int:

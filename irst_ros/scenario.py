@@ -22,6 +22,16 @@ from irst_ros.errors import ConfigError
 
 MODES = ('lockstep', 'realtime')
 
+LAYOUTS = ('composed', 'separate', 'single')
+"""How a stack's nodes map to processes: ``composed`` (the default) runs the loop (plant,
+controllers, disturbance) in one process and the followers (monitor, recorder) in
+another; ``separate`` runs every node in its own; ``single`` runs them all in one. The
+nodes, names, parameters and topics are the same in every layout (ROS 2 composition)."""
+
+LOOP_NODES = ('plant', 'azimuth_controller', 'pitch_controller', 'roll_controller',
+              'disturbance')
+"""The nodes on the lockstep loop's critical path; the others follow it."""
+
 NODE_LABELS = ('plant', 'azimuth_controller', 'pitch_controller', 'roll_controller',
                'disturbance', 'stability_monitor', 'recorder')
 """Node labels a scenario may list; a label is also the node's name."""
@@ -115,6 +125,21 @@ class StackPlan:
     nodes: tuple[NodeLaunch, ...]
     duration: float
     """Simulated seconds (the plant's ``stop_after``)."""
+    layout: str = 'composed'
+
+    def processes(self) -> list[tuple[str, tuple[NodeLaunch, ...]]]:
+        """Return ``[(process label, its nodes)]`` for the layout, the plant's first; a
+        process of one node is labelled by the node."""
+        if self.layout == 'separate':
+            groups = [(n.label, (n,)) for n in self.nodes]
+        elif self.layout == 'single':
+            groups = [('stack', self.nodes)]
+        else:
+            groups = [('loop', tuple(n for n in self.nodes if n.label in LOOP_NODES)),
+                      ('followers', tuple(n for n in self.nodes if n.label not in LOOP_NODES))]
+        out = [(label if len(nodes) > 1 else nodes[0].label, nodes)
+               for label, nodes in groups if nodes]
+        return sorted(out, key=lambda p: all(n.label != 'plant' for n in p[1]))
 
     def parameter_files(self, node: NodeLaunch, work_dir: Path) -> list[Path]:
         """Return the node's parameter files in rcl's order: the defaults, the scenario,
@@ -132,7 +157,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
          overrides: dict[str, dict[str, Any]] | None = None,
          run: dict[str, Any] | None = None, sync_monitor: bool = False,
          namespace: str = NAMESPACE, bag: str | Path | None = None,
-         observers: int = 0) -> StackPlan:
+         observers: int = 0, layout: str = 'composed') -> StackPlan:
     """Return the plan that runs ``scenario``.
 
     The plant gets ``stop_after`` = the duration and, in lockstep, ``lockstep.wait_for``
@@ -154,6 +179,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     bag : the recorder's output directory; without one there is no recorder.
     observers : readers of the states outside the stack that state 0 waits for (the
         ``irst up`` runner is one).
+    layout : one of :data:`LAYOUTS`.
     """
     unknown = [n for n in leave_out if n not in scenario.nodes]
     if unknown:
@@ -163,6 +189,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
         raise ConfigError('the plant cannot be left out: it is the loop')
     if mode not in MODES:
         raise ConfigError(f'mode must be one of {", ".join(MODES)}, got {mode!r}')
+    if layout not in LAYOUTS:
+        raise ConfigError(f'layout must be one of {", ".join(LAYOUTS)}, got {layout!r}')
     if not namespace.startswith('/'):
         raise ConfigError(f'namespace must be absolute (start with /), got {namespace!r}')
     labels = [n for n in scenario.nodes if n not in leave_out
@@ -212,4 +240,4 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
         if label == 'plant':
             duration = float(values['stop_after'])
         launches.append(NodeLaunch(label, EXE[label], values))
-    return StackPlan(scenario, namespace, tuple(launches), duration)
+    return StackPlan(scenario, namespace, tuple(launches), duration, layout)

@@ -16,6 +16,16 @@ from irst_ros.procs import NodeProcess, node_command, ros_env, start_node
 from irst_ros.ros.executor import ALL_SUBSCRIPTIONS, LoopExecutor
 
 _domains = itertools.count()
+REPO = Path(__file__).resolve().parent.parent
+
+
+def executables() -> list[str]:
+    """The console scripts setup.py installs (its EXECUTABLES, plus irst)."""
+    import ast
+    tree = ast.parse((REPO / 'setup.py').read_text())
+    table = next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                 and any(getattr(t, 'id', '') == 'EXECUTABLES' for t in n.targets))
+    return sorted([*ast.literal_eval(table), 'irst'])
 
 
 def fresh_domain_id() -> int:

@@ -12,8 +12,10 @@ import pytest
 
 from irst_ros.procs import ros_env
 
+from rosutil import executables
+
 REPO = Path(__file__).resolve().parent.parent
-EXECUTABLES = ['plant', 'controller', 'disturbance', 'stability_monitor', 'recorder', 'replay']
+EXECUTABLES = executables()
 
 
 def _tracked_files() -> list[str]:

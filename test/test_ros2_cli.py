@@ -8,7 +8,6 @@ missing, these tests skip, saying how to get a ROS 2 command line.
 
 from __future__ import annotations
 
-import ast
 import os
 import signal
 import subprocess
@@ -23,7 +22,7 @@ from irst_ros.runner import commands
 from irst_ros.scenario import Scenario, available, plan
 
 from rosbag2_rules import check_mcap, check_metadata_yaml
-from rosutil import fresh_domain_id
+from rosutil import executables, fresh_domain_id
 
 REPO = Path(__file__).resolve().parent.parent
 KIT = REPO.parent / 'shared' / 'ros2-jazzy-cli'
@@ -33,14 +32,6 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow, pytest.mark.skipif(
     not (KIT / 'install.sh').is_file(),
     reason=f'no ROS 2 command line kit at {KIT}: on a ROS 2 Jazzy install, source '
            f'/opt/ros/jazzy/setup.bash and run these tests there')]
-
-
-def executables() -> list[str]:
-    """The console scripts setup.py installs (its EXECUTABLES, plus irst)."""
-    tree = ast.parse((REPO / 'setup.py').read_text())
-    table = next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
-                 and any(getattr(t, 'id', '') == 'EXECUTABLES' for t in n.targets))
-    return sorted([*ast.literal_eval(table), 'irst'])
 
 
 class Ros2:
@@ -128,7 +119,10 @@ def test_pkg_executables_lists_every_executable(ros2):
 def test_help_prints_the_parameters_and_exits_0(ros2, exe):
     done = ros2.run(f'ros2 run irst_ros {exe} --help')
     assert done.returncode == 0, done.stdout + done.stderr
-    assert 'parameters:' in done.stdout and 'default' in done.stdout
+    if exe == 'container':
+        assert done.stdout.startswith('usage: ros2 run irst_ros container')
+    else:
+        assert 'parameters:' in done.stdout and 'default' in done.stdout
     no_traceback(done.stdout + done.stderr)
 
 
@@ -214,25 +208,28 @@ def _launched(launch_pid: int) -> dict[str, tuple[str, dict]]:
             continue
         if '--ros-args' not in argv or not any('lib/irst_ros/' in a for a in argv[:2]):
             continue
-        exe = Path(next(a for a in argv[:2] if 'lib/irst_ros/' in a)).name
-        rules = dict(argv[i + 1].split(':=', 1) for i, a in enumerate(argv)
-                     if a == '-r' and argv[i + 1].startswith('__'))
-        files = [argv[i + 1] for i, a in enumerate(argv) if a == '--params-file']
-        fqn = f'{rules["__ns"].rstrip("/")}/{rules["__node"]}'
-        out[fqn] = (exe, parameters_for(files, fqn))
+        at = next(i for i, a in enumerate(argv[:2]) if 'lib/irst_ros/' in a)
+        exe, rest = Path(argv[at]).name, argv[at + 1:]
+        if exe == 'container':  # EXE ARGS -- EXE ARGS ...
+            from irst_ros.container import segments
+            parts = segments(rest)
+        else:
+            parts = [(exe, rest)]
+        for node_exe, args in parts:
+            rules = dict(args[i + 1].split(':=', 1) for i, a in enumerate(args)
+                         if a == '-r' and args[i + 1].startswith('__'))
+            files = [args[i + 1] for i, a in enumerate(args) if a == '--params-file']
+            fqn = f'{rules["__ns"].rstrip("/")}/{rules["__node"]}'
+            out[fqn] = (node_exe, parameters_for(files, fqn))
     return out
 
 
 def _planned(name: str, work: Path, bag: Path, **kwargs) -> dict[str, tuple[str, dict]]:
     """What ``irst up`` starts for the same scenario: {fqn: (executable, parameters)}."""
     stack = plan(Scenario.load(name), bag=bag, observers=1, **kwargs)
-    out = {}
-    for label, argv in commands(stack, work):
-        files = [argv[i + 1] for i, a in enumerate(argv) if a == '--params-file']
-        exe = next(n.exe for n in stack.nodes if n.label == label)
-        fqn = f'{stack.namespace}/{label}'
-        out[fqn] = (exe, parameters_for(files, fqn))
-    return out
+    commands(stack, work)  # writes the overrides files, as irst up does
+    return {f'{stack.namespace}/{n.label}': (n.exe, parameters_for(
+        stack.parameter_files(n, work), f'{stack.namespace}/{n.label}')) for n in stack.nodes}
 
 
 @pytest.mark.parametrize('scenario', available())
@@ -301,5 +298,6 @@ def test_ctrl_c_to_a_launchs_process_group_stops_every_node_cleanly(ros2, tmp_pa
     log = (tmp_path / 'launch.log').read_text()
     no_traceback(log)
     assert rc == 0, log[-4000:]
-    assert log.count('process has finished cleanly') == 7, log[-4000:]
+    processes = len(plan(Scenario.load('scan'), bag=out / 'bag').processes())
+    assert log.count('process has finished cleanly') == processes, log[-4000:]
     check_metadata_yaml((out / 'bag' / 'metadata.yaml').read_text())

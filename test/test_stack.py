@@ -252,3 +252,49 @@ def test_paper_reproduction_writes_figures_and_eigenvalue_tables(tmp_path):
     # DESIGN §2's eigenvalues at rest, and erratum 7 at the spin.
     assert '+0.0000+2.5000j' in text and '-0.1250+2.4969j' in text and '+0.2500+4.4651j' in text
     assert 'erratum 7' in text and 'erratum 5' in text
+
+
+def test_layouts_put_the_loop_and_the_followers_in_processes():
+    from irst_ros.scenario import Scenario, plan
+    scan = Scenario.load('scan')
+    composed = plan(scan, bag='/tmp/x').processes()
+    assert [(label, [n.label for n in nodes]) for label, nodes in composed] == [
+        ('loop', ['plant', 'azimuth_controller', 'pitch_controller', 'roll_controller',
+                  'disturbance']), ('followers', ['stability_monitor', 'recorder'])]
+    assert [label for label, _ in plan(scan, layout='separate').processes()][0] == 'plant'
+    assert [label for label, _ in plan(scan, layout='single').processes()] == ['stack']
+    # A group of one node is that node's own process.
+    alone = plan(scan, leave_out=['stability_monitor'], bag='/tmp/x').processes()
+    assert [label for label, _ in alone] == ['loop', 'recorder']
+
+
+def test_container_arguments_are_checked():
+    from irst_ros.container import segments
+    assert segments(['plant', '--ros-args', '-r', '__node:=plant', '--', 'recorder']) == [
+        ('plant', ['--ros-args', '-r', '__node:=plant']), ('recorder', [])]
+    for bad, message in [(['tracker'], "unknown executable 'tracker'"), ([], 'at least one')]:
+        with pytest.raises(ValueError, match=message):
+            segments(bad)
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.container', 'plant', '--',
+                           'tracker'], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "unknown executable 'tracker'" in done.stderr
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_every_layout_gives_the_same_run_bit_for_bit(tmp_path):
+    runs = {}
+    for layout in ('separate', 'composed', 'single'):
+        out = tmp_path / layout
+        done = irst('up', 'scan', '--duration', '1.0', '--layout', layout, '--output',
+                    str(out), timeout=300)
+        assert done.returncode == 0, done.stderr
+        with np.load(out / 'run.npz') as run:
+            runs[layout] = (run['x'].copy(), run['effort'].copy())
+        loop = json.loads((out / 'loop.json').read_text())
+        assert loop['layout'] == layout and set(loop['cpu']) == set(loop['processes'])
+        counts = {name: n for name, _, n in info(out / 'bag').topics}
+        assert counts['/irst/joint_states'] == 1001 and counts['/irst/disturbance'] == 1001
+    for layout in ('composed', 'single'):
+        np.testing.assert_array_equal(runs[layout][0], runs['separate'][0])
+        np.testing.assert_array_equal(runs[layout][1], runs['separate'][1])

@@ -55,8 +55,9 @@ CONTROLLER_SPECS = [
 class Controller(Node):
     """Holds one axis' law state; the law itself is :func:`irst_ros.core.control.control_step`."""
 
-    def __init__(self, name: str = 'controller') -> None:
-        super().__init__(name, namespace='/irst')
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
+        super().__init__(options.pop('name', 'controller'), namespace='/irst', **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._tracker: GainTracker | None = None
         self._op = OperatingPointFilter(1.0)  # replaced by the parameter's lag below
@@ -178,19 +179,22 @@ class Controller(Node):
         self._saturated = self._window = 0
 
 
-def _named_by_axis() -> Controller:  # noqa: D401
+def named_by_axis(**options: Any) -> Controller:
     """A controller started without a name (``ros2 run irst_ros controller --ros-args -p
     axis:=pitch``) is named for its axis, ``pitch_controller``, as the stack's other
     nodes, the monitor and ``ros2 param`` expect; a name given by ``-r __node:=`` stands."""
-    node = Controller()
+    node = Controller(**options)
     if node.get_name() != 'controller':
         return node
     axis = node._cfg.axis
     node.destroy_node()
-    return Controller(name=f'{axis}_controller')
+    return Controller(name=f'{axis}_controller', **options)
 
 
-main = main_for(_named_by_axis, 'controller', specs=CONTROLLER_SPECS,
+node_factory = named_by_axis
+"""Makes this executable's node from rclpy node options (see irst_ros.container)."""
+
+main = main_for(node_factory, 'controller', specs=CONTROLLER_SPECS,
                 summary=__doc__.split(chr(10))[0], fqn='/irst/pitch_controller')
 
 if __name__ == '__main__':

@@ -63,8 +63,9 @@ class DisturbanceConfig:
 class Disturbance(Node):
     """Publishes each axis' disturbance at every state's simulated time."""
 
-    def __init__(self) -> None:
-        super().__init__('disturbance', namespace='/irst')
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
+        super().__init__(options.pop('name', 'disturbance'), namespace='/irst', **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, disturbance_specs(), DisturbanceConfig.from_values,
                                      self._configure)
@@ -108,7 +109,10 @@ class Disturbance(Node):
                                'on' if self._cfg.enabled else 'off', values)))
 
 
-main = main_for(Disturbance, 'disturbance',
+node_factory = Disturbance
+"""Makes this executable's node from rclpy node options (see irst_ros.container)."""
+
+main = main_for(node_factory, 'disturbance',
                 specs=disturbance_specs(), summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -9,6 +9,8 @@ every input in ``lockstep.wait_for`` has answered the current state.
 
 from __future__ import annotations
 
+from typing import Any
+
 import math
 import time
 
@@ -76,8 +78,9 @@ FINISH_GRACE_S = 0.5
 class Plant(Node):
     """Holds the gimbal state and steps it; all physics is in :mod:`irst_ros.core`."""
 
-    def __init__(self) -> None:
-        super().__init__('plant', namespace='/irst')
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
+        super().__init__(options.pop('name', 'plant'), namespace='/irst', **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
                                      self._configure)
@@ -484,7 +487,10 @@ class Plant(Node):
         self._stats_reset()
 
 
-main = main_for(Plant, 'plant',
+node_factory = Plant
+"""Makes this executable's node from rclpy node options (see irst_ros.container)."""
+
+main = main_for(node_factory, 'plant',
                 specs=PLANT_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

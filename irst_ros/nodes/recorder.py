@@ -126,8 +126,9 @@ BATCH_PERIOD_S = 0.005
 class Recorder(Node):
     """Subscribes raw and writes; the bag format lives in :mod:`irst_ros.bag`."""
 
-    def __init__(self) -> None:
-        super().__init__('recorder', namespace='/irst')
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
+        super().__init__(options.pop('name', 'recorder'), namespace='/irst', **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig, self._configure)
         cfg = self._cfg
@@ -279,7 +280,10 @@ class Recorder(Node):
         super().destroy_node()
 
 
-main = main_for(Recorder, 'recorder',
+node_factory = Recorder
+"""Makes this executable's node from rclpy node options (see irst_ros.container)."""
+
+main = main_for(node_factory, 'recorder',
                 specs=RECORDER_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -92,8 +92,9 @@ class ReplayConfig:
 class Replay(Node):
     """Publishes due messages on a wall-clock tick; the bag reading is :mod:`irst_ros.bag`."""
 
-    def __init__(self) -> None:
-        super().__init__('replay', namespace='/irst')
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
+        super().__init__(options.pop('name', 'replay'), namespace='/irst', **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, REPLAY_SPECS, ReplayConfig, self._configure)
         cfg = self._cfg
@@ -174,7 +175,10 @@ class Replay(Node):
         raise NodeFinished
 
 
-main = main_for(Replay, 'replay',
+node_factory = Replay
+"""Makes this executable's node from rclpy node options (see irst_ros.container)."""
+
+main = main_for(node_factory, 'replay',
                 specs=REPLAY_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -77,8 +77,9 @@ class MonitorConfig:
 class StabilityMonitor(Node):
     """Thin adapter over :func:`irst_ros.core.stability.analyse`."""
 
-    def __init__(self) -> None:
-        super().__init__('stability_monitor', namespace='/irst')
+    def __init__(self, **options: Any) -> None:
+        """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
+        super().__init__(options.pop('name', 'stability_monitor'), namespace='/irst', **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._dirty = True
         self._guard = ParameterGuard(self, MONITOR_SPECS, MonitorConfig, self._configure)
@@ -216,7 +217,10 @@ class StabilityMonitor(Node):
         self._diag_pub.publish(diagnostics.array(state_time(self._stamps.last, self), status))
 
 
-main = main_for(StabilityMonitor, 'stability_monitor',
+node_factory = StabilityMonitor
+"""Makes this executable's node from rclpy node options (see irst_ros.container)."""
+
+main = main_for(node_factory, 'stability_monitor',
                 specs=MONITOR_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -59,7 +59,8 @@ class LoopExecutor(SingleThreadedExecutor):
         subs: list[Subscription] = []
         timers: list[Timer] = []
         nodes = self.get_nodes()
-        self.batch_period = max((getattr(n, 'batch_period', 0.0) for n in nodes), default=0.0)
+        # Batching only where every node follows: a loop node in the process must not wait.
+        self.batch_period = min((getattr(n, 'batch_period', 0.0) for n in nodes), default=0.0)
         for node in nodes:
             hot = getattr(node, 'hot_entities', ())
             if hot == ALL_SUBSCRIPTIONS:

@@ -10,6 +10,7 @@ bounded (:data:`FLUSH_S`), within launch's SIGTERM-to-SIGKILL grace.
 
 from __future__ import annotations
 
+import importlib
 import signal
 import sys
 import time
@@ -26,6 +27,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from irst_ros.config import defaults_file, parameters_for
 from irst_ros.errors import IrstError
+from irst_ros.procs import NODE_MODULES
 from irst_ros.ros.executor import LoopExecutor
 from irst_ros.ros.params import ParamSpec
 
@@ -53,17 +55,40 @@ def run(factory: Callable[[], Node], name: str, args: list[str] | None = None) -
     returns 2, never a traceback. Ctrl-C or SIGTERM, at any moment and any number of
     times, ends quietly with 0.
     """
+    return run_many([factory], name, args)
+
+
+def factory_for(exe: str, cli_args: list[str]) -> Callable[[], Node]:
+    """Return a factory of executable ``exe``'s node with its own ``--ros-args``
+    (``cli_args``), for a process that holds several nodes."""
+    module = importlib.import_module(NODE_MODULES[exe])
+
+    def make() -> Node:
+        return module.node_factory(cli_args=list(cli_args), use_global_arguments=False)
+    return make
+
+
+def run_many(factories: Sequence[Callable[[], Node]], name: str,
+             args: list[str] | None = None) -> int:
+    """Create every node, spin them together in one LoopExecutor until shutdown or until
+    one has done its job (:class:`NodeFinished`); return the exit code. Errors and
+    signals as :func:`run`. At the end every node is flushed before any is destroyed,
+    so a recorder among them writes what the others sent last."""
     # SIGTERM as Ctrl-C: launch escalates to it, systemd and CI runners send it.
     signal.signal(signal.SIGTERM, signal.default_int_handler)
+    nodes: list[Node] = []
     try:
-        return _run(factory, name, args)
+        return _run_many(factories, name, args, nodes)
     except KeyboardInterrupt:  # between two steps of start-up or shutdown
         _ignore_signals()
+        for node in nodes:
+            node.destroy_node()
         rclpy.try_shutdown()
         return 0
 
 
-def _run(factory: Callable[[], Node], name: str, args: list[str] | None) -> int:
+def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str] | None,
+              nodes: list[Node]) -> int:
     try:
         rclpy.init(args=args)
     except RCLError as exc:
@@ -71,27 +96,39 @@ def _run(factory: Callable[[], Node], name: str, args: list[str] | None) -> int:
         print(f'{name}: {str(exc).split(", at /")[0]}', file=sys.stderr)
         return EXIT_CONFIG
     try:
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
     except STARTUP_ERRORS as exc:
         _ignore_signals()
         print(f'{name}: {exc}', file=sys.stderr)
+        for node in nodes:
+            node.destroy_node()
+        nodes.clear()
         rclpy.try_shutdown()
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
         _ignore_signals()
+        for node in nodes:
+            node.destroy_node()
+        nodes.clear()
         rclpy.try_shutdown()
         return 0
     executor = LoopExecutor()
-    executor.add_node(node)
+    for node in nodes:
+        executor.add_node(node)
     try:
         executor.spin()
     except (NodeFinished, KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         _ignore_signals()
-        flush_publishers(node)
+        deadline = time.monotonic() + FLUSH_S
+        for node in nodes:
+            flush_publishers(node, max(0.0, deadline - time.monotonic()))
         executor.shutdown()
-        node.destroy_node()
+        for node in nodes:
+            node.destroy_node()
+        nodes.clear()
         rclpy.try_shutdown()
     return 0
 
