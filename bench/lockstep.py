@@ -21,8 +21,9 @@ def _bare(executor: str, steps: int, topology: str = 'bare') -> float:
 
 
 def stack(scenario: str, duration: float, mode: str = 'lockstep',
-          rate_hz: float | None = None) -> object:
-    """Run ``scenario`` with every node (at ``rate_hz`` if given); return the RunResult."""
+          rate_hz: float | None = None, layout: str = 'composed') -> object:
+    """Run ``scenario`` with every node (at ``rate_hz`` if given) in ``layout``; return
+    the RunResult."""
     from irst_ros.procs import pick_domain_id
     from irst_ros.runner import run_scenario
     from irst_ros.scenario import Scenario
@@ -30,7 +31,7 @@ def stack(scenario: str, duration: float, mode: str = 'lockstep',
     return run_scenario(Scenario.load(scenario), work, domain_id=pick_domain_id(), mode=mode,
                         overrides={'plant': {'stop_after': duration},
                                    **({'*': {'rate_hz': rate_hz}} if rate_hz else {})},
-                        progress=lambda line: None)
+                        progress=lambda line: None, layout=layout)
 
 
 def run(quick: bool = False) -> list[Row]:
@@ -38,19 +39,32 @@ def run(quick: bool = False) -> list[Row]:
     bare_default = _bare('default', steps)
     bare_loop = _bare('loop', steps)
     topology = _bare('loop', steps, 'stack')
-    result = stack('scan', 3.0 if quick else 10.0)
-    loop = result.loop
-    cpu = ', '.join(f'{k} {100 * v:.0f}%' for k, v in loop['cpu'].items())
+    duration = 3.0 if quick else 10.0
+    separate = stack('scan', duration, layout='separate').loop
+    loop = stack('scan', duration).loop
+    single = stack('scan', duration, layout='single').loop
+
+    def cpu(result: dict) -> str:
+        return ', '.join(f'{k} {100 * v:.0f}%' for k, v in result['cpu'].items())
     rows = [
-        Row(NAME, 'full stack (scan: plant, 3 controllers, disturbance, monitor, recorder)',
-            loop['steps_per_s'], 'steps/s', 'bare rclpy lockstep, default executor',
-            bare_default, '>= 1000 steps/s', loop['steps_per_s'] >= 1000.0,
-            note=f'CPU share of one core: {cpu}'),
+        Row(NAME, 'full stack, composed layout (default): loop process + followers process',
+            loop['steps_per_s'], 'steps/s', 'the same stack, separate layout, same run',
+            separate['steps_per_s'], '>= 2x separate and >= 1500 steps/s',
+            loop['steps_per_s'] >= max(2.0 * separate['steps_per_s'], 1500.0),
+            note=f'CPU share of one core: {cpu(loop)}'),
+        Row(NAME, 'full stack, single layout (one process)', single['steps_per_s'], 'steps/s',
+            'separate layout, same run', separate['steps_per_s'],
+            note=f'CPU: {cpu(single)}'),
+        Row(NAME, 'full stack, separate layout (scan: plant, 3 controllers, disturbance, '
+            'monitor, recorder, each its own process)',
+            separate['steps_per_s'], 'steps/s', 'bare rclpy lockstep, default executor',
+            bare_default, note=f'CPU: {cpu(separate)}'),
         Row(NAME, 'bare rclpy lockstep, LoopExecutor', bare_loop, 'steps/s',
             'the same, default executor', bare_default,
             note='1 publisher + 3 echo processes, no physics'),
         Row(NAME, "the stack's messages alone (8 processes, no physics, no logic), "
-            'LoopExecutor', topology, 'steps/s', 'full stack, same run', loop['steps_per_s'],
+            'LoopExecutor', topology, 'steps/s', 'full stack separate, same run',
+            separate['steps_per_s'],
             note='JointState to 4 echoes and 3 batching followers; the floor of this '
                  'topology'),
     ]
