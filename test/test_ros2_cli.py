@@ -301,3 +301,45 @@ def test_ctrl_c_to_a_launchs_process_group_stops_every_node_cleanly(ros2, tmp_pa
     processes = len(plan(Scenario.load('scan'), bag=out / 'bag').processes())
     assert log.count('process has finished cleanly') == processes, log[-4000:]
     check_metadata_yaml((out / 'bag' / 'metadata.yaml').read_text())
+
+
+def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
+    """ros2 topic echo/hz at their defaults on every topic of a launched scan, and pub of
+    a disturbance and a tuning value, as a user would poke at a running stack."""
+    out = tmp_path / 'run'
+    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:=scan duration:=600 '
+                      f'record:=false output:={out}', tmp_path / 'launch.log')
+    try:
+        ros2.until('ros2 topic list', lambda d: '/irst/stability/eigenvalues' in d.stdout,
+                   timeout=60)
+        topics = {
+            '/irst/joint_states': 'sensor_msgs/msg/JointState',
+            '/irst/azimuth/torque_cmd': 'std_msgs/msg/Float64',
+            '/irst/pitch/torque_cmd': 'std_msgs/msg/Float64',
+            '/irst/roll/torque_cmd': 'std_msgs/msg/Float64',
+            '/irst/disturbance': 'sensor_msgs/msg/JointState',
+            '/irst/stability/max_real': 'std_msgs/msg/Float64',
+            '/irst/stability/eigenvalues': 'std_msgs/msg/Float64MultiArray',
+            '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+            '/clock': 'rosgraph_msgs/msg/Clock',
+        }
+        for topic, msgtype in topics.items():
+            echo = ros2.run(f'ros2 topic echo --once {topic} {msgtype}', timeout=60)
+            assert echo.returncode == 0 and echo.stdout.strip(), (topic, echo.stderr)
+            # No loss is asserted here: this lockstep loop runs at 1–1.5 kHz on both cores,
+            # and an echo starting up beside it can fall more than the writers' 400
+            # samples behind (see the README). The realtime test above asserts none lost
+            # at 1 kHz on an idle stack.
+        hz = ros2.run('timeout -s INT 6 ros2 topic hz /irst/pitch/torque_cmd', timeout=30)
+        assert 'average rate' in hz.stdout, hz.stdout + hz.stderr
+        pub = ros2.run('ros2 topic pub --once -w 1 /irst/roll/tune/k_v std_msgs/msg/Float64 '
+                       '"{data: 0.04}"', timeout=30)
+        assert pub.returncode == 0, pub.stderr
+        done = ros2.until('ros2 param get /irst/roll_controller k_v',
+                          lambda d: '0.04' in d.stdout)
+        assert 'Double value is: 0.04' in done.stdout, done.stdout
+    finally:
+        rc = interrupt(proc)
+    log = (tmp_path / 'launch.log').read_text()
+    assert rc == 0, log[-3000:]
+    no_traceback(log)

@@ -51,10 +51,11 @@ TUNING = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                     durability=DurabilityPolicy.VOLATILE)
 """``<axis>/tune/<gain>``: a gain request is an event, not a state."""
 
-CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
                    reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.VOLATILE)
-"""``/clock``: reliable so every lockstep tick arrives; best-effort readers match it."""
+"""``/clock``: reliable so every lockstep tick arrives, with the states' history so a
+reader that falls behind (``ros2 topic echo``) loses none; best-effort readers match it."""
 
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
