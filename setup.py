@@ -8,13 +8,13 @@ PACKAGE = 'irst_ros'
 
 # Executables of DESIGN §4, as they exist.
 EXECUTABLES = {
-    'plant': 'irst_ros.nodes.plant:main',
-    'controller': 'irst_ros.nodes.controller:main',
-    'disturbance': 'irst_ros.nodes.disturbance:main',
-    'stability_monitor': 'irst_ros.nodes.stability_monitor:main',
-    'recorder': 'irst_ros.nodes.recorder:main',
-    'replay': 'irst_ros.nodes.replay:main',
-    'container': 'irst_ros.container:main',
+    'plant': 'irst_ros.entry:plant',
+    'controller': 'irst_ros.entry:controller',
+    'disturbance': 'irst_ros.entry:disturbance',
+    'stability_monitor': 'irst_ros.entry:stability_monitor',
+    'recorder': 'irst_ros.entry:recorder',
+    'replay': 'irst_ros.entry:replay',
+    'container': 'irst_ros.entry:container',
 }
 
 setup(

@@ -19,14 +19,10 @@ from typing import Any, Sequence
 
 from irst_ros.config import defaults_file, write_overrides
 
-NODE_MODULES = {
-    'plant': 'irst_ros.nodes.plant',
-    'controller': 'irst_ros.nodes.controller',
-    'disturbance': 'irst_ros.nodes.disturbance',
-    'stability_monitor': 'irst_ros.nodes.stability_monitor',
-    'recorder': 'irst_ros.nodes.recorder',
-    'replay': 'irst_ros.nodes.replay',
-}
+from irst_ros.entry import MODULES as _MODULES  # noqa: E402
+
+NODE_MODULES = {exe: m for exe, m in _MODULES.items() if exe != 'container'}
+"""Executable name -> node module, for the executables that are one node."""
 
 
 def ros_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
@@ -49,8 +45,8 @@ def node_argv(exe: str, *, name: str, namespace: str, params_files: Sequence[str
               remaps: Sequence[str] = ()) -> list[str]:
     """Return the argv of node ``exe`` named ``name`` in ``namespace``, with exactly these
     parameter files (as ``ros2 run`` / ``ros2 launch`` would pass them)."""
-    cmd = [sys.executable, '-m', NODE_MODULES[exe], '--ros-args', '-r', f'__ns:={namespace}',
-           '-r', f'__node:={name}']
+    cmd = [sys.executable, '-m', 'irst_ros.entry', exe, '--ros-args', '-r',
+           f'__ns:={namespace}', '-r', f'__node:={name}']
     for remap in remaps:
         cmd += ['-r', remap]
     for path in params_files:
@@ -61,7 +57,7 @@ def node_argv(exe: str, *, name: str, namespace: str, params_files: Sequence[str
 def container_argv(nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
     """Return the argv of one process running several nodes (:mod:`irst_ros.container`):
     ``nodes`` = ``[(exe, its --ros-args ...)]``."""
-    cmd = [sys.executable, '-m', 'irst_ros.container']
+    cmd = [sys.executable, '-m', 'irst_ros.entry', 'container']
     for i, (exe, args) in enumerate(nodes):
         cmd += (['--'] if i else []) + [exe, *args]
     return cmd

@@ -235,7 +235,7 @@ def commands(stack: StackPlan, work_dir: Path) -> list[tuple[str, list[str]]]:
         argvs = [node_argv(n.exe, name=n.label, namespace=stack.namespace,
                            params_files=stack.parameter_files(n, work_dir)) for n in nodes]
         out.append((label, argvs[0] if len(argvs) == 1 else container_argv(
-            [(n.exe, argv[3:]) for n, argv in zip(nodes, argvs)])))
+            [(n.exe, argv[4:]) for n, argv in zip(nodes, argvs)])))
     return out
 
 

@@ -109,6 +109,16 @@ def no_traceback(text: str) -> None:
     assert 'Traceback' not in text and 'KeyboardInterrupt' not in text, text[-4000:]
 
 
+def tune_by_topic(ros2: Ros2, axis: str, k_v: float) -> None:
+    """Publish a gain on the tuning topic at default QoS; the parameter follows."""
+    pub = ros2.run(f'ros2 topic pub --once -w 1 /irst/{axis}/tune/k_v std_msgs/msg/Float64 '
+                   f'"{{data: {k_v}}}"', timeout=30)
+    assert pub.returncode == 0, pub.stderr
+    done = ros2.until(f'ros2 param get /irst/{axis}_controller k_v',
+                      lambda d: str(k_v) in d.stdout)
+    assert f'Double value is: {k_v}' in done.stdout, done.stdout
+
+
 def test_pkg_executables_lists_every_executable(ros2):
     done = ros2.run('ros2 pkg executables irst_ros')
     assert done.returncode == 0, done.stderr
@@ -185,12 +195,7 @@ def test_controller_named_by_its_axis_and_param_tools(ros2, tmp_path):
         assert 'Setting parameter failed' in said and 'eigenvalue' in said, said
         ok = ros2.run('ros2 param set /irst/pitch_controller k_v 0.3')
         assert 'Set parameter successful' in ok.stdout, ok.stdout + ok.stderr
-        tuned = ros2.run('ros2 topic pub --once -w 1 /irst/pitch/tune/k_v '
-                         'std_msgs/msg/Float64 "{data: 0.2}"', timeout=30)
-        assert tuned.returncode == 0, tuned.stderr
-        done = ros2.until('ros2 param get /irst/pitch_controller k_v',
-                          lambda d: '0.2' in d.stdout)
-        assert 'Double value is: 0.2' in done.stdout, done.stdout
+        tune_by_topic(ros2, 'pitch', 0.2)
     finally:
         rc = interrupt(ctl)
     assert rc == 0
@@ -327,17 +332,12 @@ def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
             echo = ros2.run(f'ros2 topic echo --once {topic} {msgtype}', timeout=60)
             assert echo.returncode == 0 and echo.stdout.strip(), (topic, echo.stderr)
             # No loss is asserted here: this lockstep loop runs at 1–1.5 kHz on both cores,
-            # and an echo starting up beside it can fall more than the writers' 400
+            # and an echo starting up beside it can fall more than the writers' 2000
             # samples behind (see the README). The realtime test above asserts none lost
             # at 1 kHz on an idle stack.
         hz = ros2.run('timeout -s INT 6 ros2 topic hz /irst/pitch/torque_cmd', timeout=30)
         assert 'average rate' in hz.stdout, hz.stdout + hz.stderr
-        pub = ros2.run('ros2 topic pub --once -w 1 /irst/roll/tune/k_v std_msgs/msg/Float64 '
-                       '"{data: 0.04}"', timeout=30)
-        assert pub.returncode == 0, pub.stderr
-        done = ros2.until('ros2 param get /irst/roll_controller k_v',
-                          lambda d: '0.04' in d.stdout)
-        assert 'Double value is: 0.04' in done.stdout, done.stdout
+        tune_by_topic(ros2, 'roll', 0.04)
     finally:
         rc = interrupt(proc)
     log = (tmp_path / 'launch.log').read_text()

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -18,7 +17,7 @@ from irst_ros.bag.reader import info, iter_raw, read_joint_states
 from irst_ros.procs import ros_env
 from irst_ros.scenario import Scenario, available
 
-from rosutil import fresh_domain_id
+from rosutil import executables, fresh_domain_id
 
 REPO = Path(__file__).resolve().parent.parent
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -221,8 +220,7 @@ def test_launch_arguments_plan_what_irst_up_plans_and_refuse_mistakes(tmp_path):
     from irst_ros.errors import ConfigError
     from irst_ros.launch_args import defaults, stack_from_arguments
     from irst_ros.scenario import Scenario, plan
-    setup = (REPO / 'setup.py').read_text()
-    declared = set(re.findall(r"'(\w+)': 'irst_ros\.nodes\.\w+:main'", setup))
+    declared = set(executables())
     args = {**defaults(), 'output': str(tmp_path / 'run'), 'duration': '1.5',
             'disturbance': 'false'}
     stack, directory = stack_from_arguments(args)

@@ -2,7 +2,7 @@
 
 ``joint_states`` is reliable and volatile, as ROS tools expect of a stream: a default
 ``ros2 topic echo`` (or Foxglove, PlotJuggler) follows it live. Its writer keeps the
-last 400 samples (0.4 s at 1 kHz): a reliable KEEP_LAST writer drops a sample that a
+last :data:`STATE_HISTORY` samples: a reliable KEEP_LAST writer drops a sample that a
 slow reader has not acknowledged once its history is full, so with a short history a
 recorder or test reader that falls briefly behind loses messages. With 100 samples, a
 recorder lost 99 states in a row in one suite run: the virtual machines here stall one
@@ -21,10 +21,12 @@ at its defaults reaches them.
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-STATE_HISTORY = 400
-"""Samples a state or command writer keeps for readers that have not acknowledged: Fast
-DDS's default 400 samples per instance of a KEEP_ALL reader, so the history a late
-joiner is sent cannot overflow it."""
+STATE_HISTORY = 2000
+"""Samples a state or answer writer keeps for readers that have not acknowledged them:
+1.3 s of a 1.5 kHz composed loop. With 400 (0.27 s at that rate) a recorder beside a
+CPU hog lost a state in one of three runs. A KEEP_ALL reader holds at most 400 unread
+samples per instance (Fast DDS's default); the writer resends what it refused once the
+reader has taken some, so only the writer's history bounds a slow reader's lag."""
 
 STATE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
                    reliability=ReliabilityPolicy.RELIABLE,

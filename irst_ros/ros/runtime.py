@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from irst_ros.config import defaults_file, parameters_for
+from irst_ros.entry import HELD
 from irst_ros.errors import IrstError
 from irst_ros.procs import NODE_MODULES
 from irst_ros.ros.executor import LoopExecutor
@@ -80,11 +81,17 @@ def run_many(factories: Sequence[Callable[[], Node]], name: str,
     try:
         return _run_many(factories, name, args, nodes)
     except KeyboardInterrupt:  # between two steps of start-up or shutdown
-        _ignore_signals()
-        for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        _end(nodes)
         return 0
+
+
+def _end(nodes: list[Node]) -> None:
+    """Destroy the nodes and shut rclpy down, signals ignored from here on."""
+    _ignore_signals()
+    for node in nodes:
+        node.destroy_node()
+    nodes.clear()
+    rclpy.try_shutdown()
 
 
 def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str] | None,
@@ -101,18 +108,16 @@ def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str
     except STARTUP_ERRORS as exc:
         _ignore_signals()
         print(f'{name}: {exc}', file=sys.stderr)
-        for node in nodes:
-            node.destroy_node()
-        nodes.clear()
-        rclpy.try_shutdown()
+        _end(nodes)
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
-        _ignore_signals()
-        for node in nodes:
-            node.destroy_node()
-        nodes.clear()
-        rclpy.try_shutdown()
+        _end(nodes)
         return 0
+    # Signals held since start-up (irst_ros.entry): one that came meanwhile ends it here.
+    if signal.sigpending() & HELD:
+        _end(nodes)
+        return 0
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
     executor = LoopExecutor()
     for node in nodes:
         executor.add_node(node)
@@ -126,10 +131,7 @@ def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str
         for node in nodes:
             flush_publishers(node, max(0.0, deadline - time.monotonic()))
         executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        nodes.clear()
-        rclpy.try_shutdown()
+        _end(nodes)
     return 0
 
 
