@@ -83,7 +83,7 @@ def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[
         r = results[-1]
         print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
               f'(real-time factor {r.real_time_factor:.2f} with start-up and shut-down)')
-        if r.loop:
+        if 'cpu' in r.loop:
             cpu = ', '.join(f'{k} {100 * v:.0f}%' for k, v in r.loop['cpu'].items())
             print(f'  loop: {r.loop["steps_per_s"]:.0f} steps/s of wall time; CPU: {cpu}')
     return results

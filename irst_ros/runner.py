@@ -178,10 +178,9 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         (directory / 'diagnostics.json').write_text(json.dumps(health, indent=1))
     wall = time.monotonic() - start
     bag = directory / 'bag'
-    loop = meter.result()
-    if loop:
-        loop['layout'] = layout
-        loop['processes'] = {**holds, 'runner': ['irst_runner']}
+    # The window needs two samples a second apart: a run shorter than that has none.
+    loop = {**meter.result(), 'layout': layout,
+            'processes': {**holds, 'runner': ['irst_runner']}}
     (directory / 'loop.json').write_text(json.dumps(loop, indent=1))
     sim_s = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
     return RunResult(scenario.name, dict(run or {}), directory, len(states), wall, sim_s,

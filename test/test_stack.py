@@ -290,7 +290,9 @@ def test_every_layout_gives_the_same_run_bit_for_bit(tmp_path):
         with np.load(out / 'run.npz') as run:
             runs[layout] = (run['x'].copy(), run['effort'].copy())
         loop = json.loads((out / 'loop.json').read_text())
-        assert loop['layout'] == layout and set(loop['cpu']) == set(loop['processes'])
+        assert loop['layout'] == layout
+        # CPU per process, where the run was long enough for a measuring window
+        assert set(loop.get('cpu', loop['processes'])) == set(loop['processes'])
         counts = {name: n for name, _, n in info(out / 'bag').topics}
         assert counts['/irst/joint_states'] == 1001 and counts['/irst/disturbance'] == 1001
     for layout in ('composed', 'single'):
