@@ -82,7 +82,6 @@ def stack_from_arguments(args: dict[str, str]) -> tuple[StackPlan, Path]:
     return stack, directory
 
 
-
 def defaults() -> dict[str, str]:
     """Return every argument at its default value."""
     return {name: default for name, default, _ in ARGUMENTS}

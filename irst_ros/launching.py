@@ -24,6 +24,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from irst_ros.launch_args import ARGUMENTS, stack_from_arguments
+from irst_ros.procs import container_arguments, ros_args
 
 PACKAGE = 'irst_ros'
 
@@ -40,15 +41,11 @@ def _actions(context: LaunchContext) -> list[Any]:
                           namespace=stack.namespace, output='screen',
                           parameters=[str(f) for f in stack.parameter_files(node, directory)])
         else:  # one process, several nodes: the same arguments, in a container
-            arguments: list[str] = []
-            for node in nodes:
-                arguments += (['--'] if arguments else []) + [
-                    node.exe, '--ros-args', '-r', f'__ns:={stack.namespace}',
-                    '-r', f'__node:={node.label}']
-                for f in stack.parameter_files(node, directory):
-                    arguments += ['--params-file', str(f)]
             action = Node(package=PACKAGE, executable='container', output='screen',
-                          arguments=arguments)
+                          arguments=container_arguments([(n.exe, ros_args(
+                              name=n.label, namespace=stack.namespace,
+                              params_files=stack.parameter_files(n, directory)))
+                              for n in nodes]))
         actions.append(action)
         plant = any(n.label == 'plant' for n in nodes)
         actions.append(RegisterEventHandler(OnProcessExit(

@@ -18,8 +18,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from irst_ros.config import defaults_file, write_overrides
-
-from irst_ros.entry import MODULES as _MODULES  # noqa: E402
+from irst_ros.entry import MODULES as _MODULES
 
 NODE_MODULES = {exe: m for exe, m in _MODULES.items() if exe != 'container'}
 """Executable name -> node module, for the executables that are one node."""
@@ -41,26 +40,39 @@ def pick_domain_id() -> int:
     return random.Random(os.getpid() ^ time.time_ns()).randint(1, 100)
 
 
-def node_argv(exe: str, *, name: str, namespace: str, params_files: Sequence[str | Path],
-              remaps: Sequence[str] = ()) -> list[str]:
-    """Return the argv of node ``exe`` named ``name`` in ``namespace``, with exactly these
-    parameter files (as ``ros2 run`` / ``ros2 launch`` would pass them)."""
-    cmd = [sys.executable, '-m', 'irst_ros.entry', exe, '--ros-args', '-r',
-           f'__ns:={namespace}', '-r', f'__node:={name}']
+def ros_args(*, name: str, namespace: str, params_files: Sequence[str | Path],
+             remaps: Sequence[str] = ()) -> list[str]:
+    """Return the ``--ros-args`` of one node named ``name`` in ``namespace``, with exactly
+    these parameter files (as ``ros2 run`` / ``ros2 launch`` would pass them)."""
+    args = ['--ros-args', '-r', f'__ns:={namespace}', '-r', f'__node:={name}']
     for remap in remaps:
-        cmd += ['-r', remap]
+        args += ['-r', remap]
     for path in params_files:
-        cmd += ['--params-file', str(path)]
-    return cmd
+        args += ['--params-file', str(path)]
+    return args
 
 
-def container_argv(nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
-    """Return the argv of one process running several nodes (:mod:`irst_ros.container`):
-    ``nodes`` = ``[(exe, its --ros-args ...)]``."""
-    cmd = [sys.executable, '-m', 'irst_ros.entry', 'container']
-    for i, (exe, args) in enumerate(nodes):
-        cmd += (['--'] if i else []) + [exe, *args]
-    return cmd
+def node_argv(exe: str, **kwargs: Any) -> list[str]:
+    """Return the argv of node ``exe`` in its own process; ``kwargs`` as :func:`ros_args`."""
+    return process_argv([(exe, ros_args(**kwargs))])
+
+
+def container_arguments(nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
+    """Return the arguments of :mod:`irst_ros.container` for ``nodes`` =
+    ``[(exe, its ros_args)]``: ``EXE ARGS -- EXE ARGS ...``."""
+    out: list[str] = []
+    for exe, args in nodes:
+        out += (['--'] if out else []) + [exe, *args]
+    return out
+
+
+def process_argv(nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
+    """Return the argv of one process running ``nodes`` = ``[(exe, its ros_args)]``: the
+    node's own executable for one, a container (:func:`container_arguments`) for more."""
+    if len(nodes) == 1:
+        ((exe, args),) = nodes
+        return [sys.executable, '-m', 'irst_ros.entry', exe, *args]
+    return [sys.executable, '-m', 'irst_ros.entry', 'container', *container_arguments(nodes)]
 
 
 def node_command(exe: str, *, work_dir: Path, params_files: Sequence[str | Path] = (),

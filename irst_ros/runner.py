@@ -21,7 +21,7 @@ import numpy as np
 
 from irst_ros.bag.reader import cdr_stamp_ns, decode_joint_state
 from irst_ros.errors import IrstError
-from irst_ros.procs import NodeProcess, container_argv, node_argv, ros_env, start_node
+from irst_ros.procs import NodeProcess, process_argv, ros_args, ros_env, start_node
 from irst_ros.scenario import Scenario, StackPlan, plan
 
 
@@ -229,13 +229,10 @@ def commands(stack: StackPlan, work_dir: Path) -> list[tuple[str, list[str]]]:
     """Return ``(process label, argv)`` of every process of ``stack`` in start order (the
     plant's first): a node's own executable, or a container of several; the overrides
     files go to ``work_dir``."""
-    out = []
-    for label, nodes in stack.processes():
-        argvs = [node_argv(n.exe, name=n.label, namespace=stack.namespace,
-                           params_files=stack.parameter_files(n, work_dir)) for n in nodes]
-        out.append((label, argvs[0] if len(argvs) == 1 else container_argv(
-            [(n.exe, argv[4:]) for n, argv in zip(nodes, argvs)])))
-    return out
+    return [(label, process_argv([
+        (n.exe, ros_args(name=n.label, namespace=stack.namespace,
+                         params_files=stack.parameter_files(n, work_dir))) for n in nodes]))
+        for label, nodes in stack.processes()]
 
 
 def _recorded(bag: Path, stack: StackPlan) -> int:

@@ -298,3 +298,31 @@ def test_every_layout_gives_the_same_run_bit_for_bit(tmp_path):
     for layout in ('composed', 'single'):
         np.testing.assert_array_equal(runs[layout][0], runs['separate'][0])
         np.testing.assert_array_equal(runs[layout][1], runs['separate'][1])
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize('delay', [0.1, 0.4, 0.8])
+def test_ctrl_c_while_a_container_starts_ends_it_cleanly(tmp_path, delay):
+    """Signals are held until the nodes exist (irst_ros.entry): a Ctrl-C (twice, as a
+    terminal and launch send it) during the imports or the node creation ends the
+    process with 0, no traceback, instead of being lost or shutting rclpy down under
+    the nodes."""
+    from irst_ros.runner import commands
+    from irst_ros.scenario import Scenario, plan
+    stack = plan(Scenario.load('scan'), leave_out=['stability_monitor', 'recorder'])
+    ((_, argv),) = commands(stack, tmp_path)
+    log = open(tmp_path / 'loop.log', 'w')
+    proc = subprocess.Popen(argv, env=ros_env(fresh_domain_id()), stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    try:
+        rc = proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        log.close()
+    out = (tmp_path / 'loop.log').read_text()
+    assert rc == 0 and 'Traceback' not in out, out

@@ -438,7 +438,8 @@ class Plant(Node):
             # Every reader matched: only the start delay is left, which is no problem.
             missing = [f'{short} more joint_states readers'] if short > 0 else []
         if self._paused:
-            missing = []
+            missing = []  # nothing is awaited while the plant stands
+            problems.insert(0, f'paused at t = {self._step * cfg.dt:.6g} s')
         if missing and waited > cfg.warn_after:
             level = diagnostics.WARN
             problems.append(f'waiting {waited:.1f} s for {", ".join(missing)}')
@@ -450,8 +451,6 @@ class Plant(Node):
         if self._safety_stop:
             level = diagnostics.ERROR
             problems.insert(0, f'SAFETY STOP: {self._safety_stop}')
-        if self._paused:
-            problems.insert(0, f'paused at t = {self._step * cfg.dt:.6g} s')
         steps = max(self._window_steps, 1)
         share = [n / steps for n in self._window_saturated]
         if max(share) > 0.0:
