@@ -198,6 +198,27 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_loops(args: argparse.Namespace) -> int:
+    """Margins, Bode, Nyquist, gang of four and the MIMO view of a scenario's loops."""
+    from irst_ros.analysis.loops import margins_of, setup_from_scenario, write_loops_report
+    from irst_ros.scenario import Scenario
+    scenario = Scenario.load(args.scenario)
+    setup = setup_from_scenario(scenario, overrides=_split_overrides(_parse_set(args.set)),
+                                omega=args.omega, delay_periods=args.delay_periods)
+    out = Path(args.output) if args.output else Path('runs') / \
+        f'loops-{scenario.name}-{time.strftime("%Y%m%d-%H%M%S")}'
+    report = write_loops_report(setup, out)
+    margins = margins_of(setup)
+    op = setup.op
+    print(f'loops of {scenario.name} at pitch {op.theta:.4g} rad, roll {op.phi:.4g} rad, '
+          f'azimuth rate {op.omega:.4g} rad/s (sampled every {setup.period:g} s):')
+    for axis, m in margins.sampled.items():
+        flag = '' if m.closed_loop_stable else '  (closed loop UNSTABLE)'
+        print(f'  {axis:8s} {m.summary()}, bandwidth {m.bandwidth_rad_s:.3g} rad/s{flag}')
+    print(f'report: {report}')
+    return 0
+
+
 def cmd_scenarios(args: argparse.Namespace) -> int:
     """List the named scenarios and what each shows."""
     from irst_ros.scenario import Scenario, available
@@ -311,6 +332,19 @@ def build_parser() -> argparse.ArgumentParser:
     at.add_argument('--duration', type=float, default=10.0, help='simulated s per cell')
     at.add_argument('--output', default=None, help='PNG path (default runs/atlas-<time>.png)')
     at.set_defaults(func=cmd_atlas)
+    lp = sub.add_parser('loops', help="margins, Bode, Nyquist and the MIMO view of a "
+                                      "scenario's loops (no stack is started)")
+    lp.add_argument('scenario', nargs='?', default='scan', help='scenario (default scan)')
+    lp.add_argument('--omega', type=float, default=None,
+                    help="azimuth rate of the operating point (rad/s; default: the "
+                         "scenario's azimuth rate setpoint)")
+    lp.add_argument('--delay-periods', type=int, default=0,
+                    help='computation delay in controller periods (0 in lockstep)')
+    lp.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
+                    help='override a parameter, as irst up --set does; repeatable')
+    lp.add_argument('--output', default=None,
+                    help='report directory (default runs/loops-<scenario>-<time>)')
+    lp.set_defaults(func=cmd_loops)
     ls = sub.add_parser('scenarios', help='list the scenarios')
     ls.set_defaults(func=cmd_scenarios)
     return parser

@@ -88,6 +88,23 @@ class Gains:
         except KeyError as exc:
             raise ParameterError(f'missing controller parameter {exc.args[0]!r}') from None
 
+    @classmethod
+    def velocity_feedback(cls, *, k_v: float, feedforward: float = 0.0) -> Gains:
+        """The paper's eq 30, torque = k_v q' (+ feedforward); k_v in N m s/rad."""
+        return cls('velocity_feedback', k_v, 0.0, 0.0, 0.0, 0.0, 0.0, feedforward)
+
+    @classmethod
+    def rate_pi(cls, *, kp: float, ki: float = 0.0, rate_setpoint: float = 0.0,
+                feedforward: float = 0.0) -> Gains:
+        """Rate PI: kp (N m s/rad), ki (N m/rad), rate_setpoint (rad/s)."""
+        return cls('rate_pi', 0.0, kp, ki, 0.0, 0.0, rate_setpoint, feedforward)
+
+    @classmethod
+    def position_pd(cls, *, kp: float, kd: float, ki: float = 0.0, setpoint: float = 0.0,
+                    feedforward: float = 0.0) -> Gains:
+        """Position PD(+I): kp (N m/rad), kd (N m s/rad), ki (N m/(rad s)), setpoint (rad)."""
+        return cls('position_pd', 0.0, kp, ki, kd, setpoint, 0.0, feedforward)
+
     def with_values(self, **changes: Any) -> Gains:
         """Return a validated copy with some values changed."""
         return Gains(**{**{f.name: getattr(self, f.name) for f in fields(self)}, **changes})

@@ -1,0 +1,272 @@
+"""``irst loops``: each axis' loop as a servo engineer reads it, from the plan alone.
+
+For a scenario (its gimbal, its laws, the operating point its setpoints hold) this
+writes, per axis: Bode plots of L (coupled and SISO, continuous and sampled), the
+Nyquist plot, the gang of four (S, T, PS, CS); the MIMO view (singular values of
+the 3 x 3 return ratio and of its sensitivity); and ``report.md`` with the margins
+table, python-control's own figures for the continuous loops beside ours, and what
+the gyroscopic coupling does to each axis. No stack is started.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from irst_ros.config import defaults_file, parameters_for
+from irst_ros.core.control import OPEN_LOOP, Gains
+from irst_ros.core.linearize import OperatingPoint
+from irst_ros.core.loops import broken_loop, frequency_grid, linear_plant, return_ratio
+from irst_ros.core.margins import MARGIN_FIELDS, AxisMargins, Margins, axis_margins
+from irst_ros.core.params import GimbalParams
+from irst_ros.core.plant_config import period_ns
+from irst_ros.core.state import AXES
+from irst_ros.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class LoopSetup:
+    """Everything the loop analysis of a scenario needs (SI)."""
+
+    name: str
+    gimbal: GimbalParams
+    laws: tuple[Gains, Gains, Gains]
+    op: OperatingPoint
+    period: float
+    model: str
+    delay_periods: int = 0
+
+
+def setup_from_scenario(scenario: Any, *, overrides: dict[str, dict[str, Any]] | None = None,
+                        omega: float | None = None, delay_periods: int = 0) -> LoopSetup:
+    """The gimbal, laws and operating point of ``scenario`` (a :class:`Scenario`).
+
+    The operating point is where the laws hold the gimbal: the azimuth rate of a
+    ``rate_pi`` azimuth law (``omega`` overrides it), the pitch and roll setpoints of
+    ``position_pd`` laws, else the plant's initial state. An axis without a controller
+    in the scenario is open loop. ``overrides`` as ``irst up --set`` gives them.
+    """
+    overrides = overrides or {}
+    files = [defaults_file(), scenario.path]
+
+    def values(label: str) -> dict[str, Any]:
+        return {**parameters_for(files, f'/irst/{label}'), **overrides.get('*', {}),
+                **overrides.get(label, {})}
+
+    plant = values('plant')
+    gimbal = GimbalParams.from_mapping({k: v for k, v in plant.items()
+                                        if k.startswith('gimbal.')})
+    laws = tuple(Gains.from_mapping(values(f'{a}_controller'))
+                 if f'{a}_controller' in scenario.nodes else OPEN_LOOP for a in AXES)
+    q0, qd0 = list(plant['initial_position']), list(plant['initial_velocity'])
+
+    def held(i: int) -> float:
+        return laws[i].setpoint if laws[i].law == 'position_pd' else float(q0[i])
+    if omega is None:
+        omega = laws[0].rate_setpoint if laws[0].law == 'rate_pi' else float(qd0[0])
+    if delay_periods < 0:
+        raise ConfigError(f'--delay-periods must be >= 0, got {delay_periods}')
+    return LoopSetup(name=scenario.name, gimbal=gimbal, laws=laws,  # type: ignore[arg-type]
+                     op=OperatingPoint(theta=held(1), phi=held(2), omega=float(omega)),
+                     period=period_ns(float(plant['rate_hz'])) * 1e-9,
+                     model=str(plant['model']), delay_periods=delay_periods)
+
+
+def margins_of(setup: LoopSetup, *, coupled: bool = True) -> AxisMargins:
+    """:func:`axis_margins` of the setup."""
+    return axis_margins(setup.gimbal, setup.op, setup.laws, period=setup.period,
+                        model=setup.model, delay_periods=setup.delay_periods, coupled=coupled)
+
+
+def python_control_margins(setup: LoopSetup) -> dict[str, tuple[float, float, float, float]]:
+    """python-control's (gain margin dB, phase margin deg, disk gain margin dB, disk phase
+    margin deg) of each continuous loop: the field's library, as a check on ours."""
+    import control
+    out = {}
+    omega = frequency_grid(period=None, points=4000)
+    for axis in AXES:
+        loop = broken_loop(setup.gimbal, setup.op, setup.laws, axis, model=setup.model)
+        sys = control.ss(loop.A, loop.B, loop.C, loop.D)
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            gm, pm, *_ = control.stability_margins(sys)
+            _, dgm, dpm = control.disk_margins(sys, omega)
+        out[axis] = (20 * math.log10(gm) if math.isfinite(gm) and gm > 0 else math.inf,
+                     float(pm), float(dgm), float(dpm))
+    return out
+
+
+def _fmt(v: float) -> str:
+    return 'inf' if v == math.inf else ('-inf' if v == -math.inf else
+                                        ('n/a' if math.isnan(v) else f'{v:.4g}'))
+
+
+def _table(rows: Sequence[tuple[str, str, Margins]]) -> list[str]:
+    shown = [f for f in MARGIN_FIELDS]
+    out = ['| axis | loop | ' + ' | '.join(shown) + ' |',
+           '|---|---|' + '---|' * len(shown)]
+    for axis, kind, m in rows:
+        out.append(f'| {axis} | {kind} | ' + ' | '.join(
+            _fmt(v) if f != 'closed_loop_stable' else ('yes' if v else 'NO')
+            for f, v in zip(MARGIN_FIELDS, m.values())) + ' |')
+    return out
+
+
+def _responses(setup: LoopSetup, axis: str, omega: np.ndarray, **kw: Any) -> dict[str, np.ndarray]:
+    p, op, laws = setup.gimbal, setup.op, setup.laws
+    plant = linear_plant(p, op, model=setup.model, coupled=kw.get('coupled', True))
+    L = broken_loop(p, op, laws, axis, model=setup.model, plant=plant, **kw).siso_response(omega)
+    P = broken_loop(p, op, laws, axis, model=setup.model, plant=plant, measured=True,
+                    **kw).siso_response(omega)
+    S = 1.0 / (1.0 + L)
+    return {'L': L, 'P': P, 'S': S, 'T': L * S, 'PS': P * S, 'CS': (L / P) * S}
+
+
+def write_loops_report(setup: LoopSetup, out: Path) -> Path:
+    """Write the plots and ``report.md`` of ``setup`` into ``out``; return the report."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    coupled, siso = margins_of(setup), margins_of(setup, coupled=False)
+    omega = frequency_grid(period=setup.period, points=1500)
+    sampled_kw = dict(period=setup.period, delay_periods=setup.delay_periods)
+    for axis in AXES:
+        views = {'coupled, continuous': _responses(setup, axis, omega),
+                 'coupled, sampled': _responses(setup, axis, omega, **sampled_kw),
+                 'SISO (coupling dropped)': _responses(setup, axis, omega, coupled=False)}
+        fig, (mag, ph) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        for label, r in views.items():
+            mag.semilogx(omega, 20 * np.log10(np.abs(r['L'])), label=label)
+            ph.semilogx(omega, np.degrees(np.unwrap(np.angle(r['L']))), label=label)
+        m = coupled.continuous[axis]
+        mag.axhline(0.0, color='k', lw=0.5)
+        ph.axhline(-180.0, color='k', lw=0.5)
+        mag.set_ylabel('|L| (dB)')
+        ph.set_ylabel('arg L (deg)')
+        ph.set_xlabel('frequency (rad/s)')
+        mag.set_title(f'{setup.name}: {axis} loop opened at its torque input\n'
+                      f'{m.summary()}')
+        mag.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / f'bode_{axis}.png', dpi=100)
+        plt.close(fig)
+
+        fig, ax = plt.subplots(figsize=(6, 6))
+        for label, r in views.items():
+            L = r['L']
+            ax.plot(L.real, L.imag, label=label)
+            ax.plot(L.real, -L.imag, ls=':', color=ax.lines[-1].get_color())
+        t = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(np.cos(t), np.sin(t), color='0.7', lw=0.5)
+        if math.isfinite(m.peak_sensitivity):
+            r = 1.0 / m.peak_sensitivity
+            ax.plot(-1 + r * np.cos(t), r * np.sin(t), color='r', lw=0.7, label='1/Ms about -1')
+        ax.plot([-1], [0], 'r+', ms=12)
+        ax.set_xlim(-3, 2)
+        ax.set_ylim(-2.5, 2.5)
+        ax.set_aspect('equal')
+        ax.set_xlabel('Re L')
+        ax.set_ylabel('Im L')
+        ax.set_title(f'{setup.name}: Nyquist, {axis}')
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / f'nyquist_{axis}.png', dpi=100)
+        plt.close(fig)
+
+        r = views['coupled, sampled']
+        unit = 'rad' if setup.laws[AXES.index(axis)].law == 'position_pd' else 'rad/s'
+        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
+        for a, key, label in zip(axes.flat, ('S', 'T', 'PS', 'CS'),
+                                 ('S = 1/(1+L)', 'T = L/(1+L)',
+                                  f'PS: torque disturbance -> {unit} per N m',
+                                  'CS: measurement -> torque')):
+            a.loglog(omega, np.abs(r[key]))
+            a.set_title(label, fontsize=9)
+            a.grid(True, which='both', lw=0.3)
+        for a in axes[1]:
+            a.set_xlabel('frequency (rad/s)')
+        fig.suptitle(f'{setup.name}: gang of four, {axis} (coupled, sampled)')
+        fig.tight_layout()
+        fig.savefig(out / f'gang_of_four_{axis}.png', dpi=100)
+        plt.close(fig)
+
+    # MIMO: singular values of L and of S = (I + L)^-1, at this point and at rest.
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5), sharex=True)
+    for op, style in ((setup.op, '-'), (OperatingPoint(theta=setup.op.theta,
+                                                       phi=setup.op.phi), '--')):
+        G = return_ratio(setup.gimbal, op, setup.laws, model=setup.model).frequency_response(omega)
+        sv_l = np.linalg.svd(G, compute_uv=False)
+        sv_s = np.linalg.svd(np.linalg.inv(np.eye(3)[None] + G), compute_uv=False)
+        tag = f'omega = {op.omega:.3g} rad/s'
+        for k in range(3):
+            a1.loglog(omega, sv_l[:, k], style, label=f'sigma_{k + 1}, {tag}')
+            a2.loglog(omega, sv_s[:, k], style, label=f'sigma_{k + 1}, {tag}')
+    a1.set_title('singular values of the 3 x 3 return ratio L')
+    a2.set_title('singular values of S = (I + L)^-1')
+    for a in (a1, a2):
+        a.set_xlabel('frequency (rad/s)')
+        a.grid(True, which='both', lw=0.3)
+    a1.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / 'singular_values.png', dpi=100)
+    plt.close(fig)
+
+    ref = python_control_margins(setup)
+    op = setup.op
+    lines = [f'# Loops of {setup.name}', '',
+             f'Operating point: pitch {op.theta:.4g} rad, roll {op.phi:.4g} rad, azimuth rate '
+             f'{op.omega:.4g} rad/s; model {setup.model}; controller period '
+             f'{setup.period:g} s, computation delay {setup.delay_periods} period(s).', '',
+             'Each loop is opened at its torque input with the other two closed '
+             '(negative-feedback convention, L = -G from injected to commanded torque). '
+             '"sampled" is the sampled-data loop: torque held for one period.', '',
+             '## Margins', '',
+             *_table([(a, kind, getattr(coupled, kind)[a]) for a in AXES
+                      for kind in ('continuous', 'sampled')]), '',
+             '## Margins with the coupling dropped (each axis as a SISO designer sees it)', '',
+             *_table([(a, kind, getattr(siso, kind)[a]) for a in AXES
+                      for kind in ('continuous', 'sampled')]), '',
+             '## What the coupling does', '']
+    for a in AXES:
+        c, s = coupled.continuous[a], siso.continuous[a]
+        lines.append(f'- {a}: phase margin {_fmt(c.phase_margin_deg)} deg coupled against '
+                     f'{_fmt(s.phase_margin_deg)} deg alone; gain margin '
+                     f'{_fmt(c.gain_margin_db)} against {_fmt(s.gain_margin_db)} dB; Ms '
+                     f'{_fmt(c.peak_sensitivity)} against {_fmt(s.peak_sensitivity)}; '
+                     f'bandwidth {_fmt(c.bandwidth_rad_s)} against {_fmt(s.bandwidth_rad_s)} '
+                     f'rad/s.')
+    lines += ['', f'At {op.omega:.3g} rad/s of azimuth rate the gyroscopic term I1C omega '
+              f'cos(theta) = {setup.gimbal.I1C * op.omega * math.cos(op.theta):.3g} N m s/rad '
+              'couples the pitch and roll rates, and the centrifugal stiffness changes pitch '
+              'by -D omega^2 (eq 21): the loops are not SISO at spin. The singular values '
+              'show it in the MIMO view (solid: this point; dashed: at rest).', '',
+              '![singular values](singular_values.png)', '',
+              '## Cross-check: python-control on the continuous loops', '',
+              '| axis | GM (dB) ours | python-control | PM (deg) ours | python-control | '
+              'disk GM (dB) ours | python-control | disk PM (deg) ours | python-control |',
+              '|---|---|---|---|---|---|---|---|---|']
+    for a in AXES:
+        m = coupled.continuous[a]
+        gm, pm, dgm, dpm = ref[a]
+        lines.append(f'| {a} | {_fmt(m.gain_margin_db)} | {_fmt(gm)} | '
+                     f'{_fmt(m.phase_margin_deg)} | {_fmt(pm)} | {_fmt(m.disk_gain_margin_db)} '
+                     f'| {_fmt(dgm)} | {_fmt(m.disk_phase_margin_deg)} | {_fmt(dpm)} |')
+    lines += ['', '## Plots', '']
+    for a in AXES:
+        lines += [f'### {a}', '', f'![bode {a}](bode_{a}.png)', '',
+                  f'![nyquist {a}](nyquist_{a}.png)', '',
+                  f'![gang of four {a}](gang_of_four_{a}.png)', '']
+    report = out / 'report.md'
+    report.write_text('\n'.join(lines) + '\n')
+    np.savez_compressed(out / 'margins.npz', fields=np.array(MARGIN_FIELDS),
+                        axes=np.array(AXES), coupled=np.array(coupled.values()),
+                        siso=np.array(siso.values()),
+                        operating_point=np.array([op.theta, op.phi, op.omega]))
+    return report

@@ -1,0 +1,238 @@
+"""Loop transfer functions of the linearized closed loop, broken at a torque input.
+
+A servo engineer judges a loop by its return ratio ``L``: the loop opened at one
+axis' torque input with every other axis closed, at the live operating point. This
+module builds ``L`` in state-space form from the linearization of
+:mod:`irst_ros.core.linearize` (so the gyroscopic and centrifugal terms of a spinning
+gimbal are in it), continuous or sampled-data, and evaluates frequency responses
+directly from the matrices. The margins themselves are python-control's job
+(:mod:`irst_ros.analysis.margins`); this module stays numpy/scipy.
+
+Sign convention: negative feedback. Opening axis ``i`` gives an injected torque
+``w`` (N m) and the torque ``y`` the law computes (N m); the loop closes with
+``w = y``, so ``L = -G_wy`` and the closed loop is stable when ``1 + L`` has no
+zeros in the right half plane (the Nyquist criterion in its usual form). A
+velocity-feedback law ``torque = k_v q'`` is then ``L = -k_v s / (I s^2 + c s + k)``:
+its gain margin is ``c / k_v``, the factor that takes it to the paper's case I.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import expm
+
+from irst_ros.core.control import Gains
+from irst_ros.core.linearize import (
+    STATE_NAMES, OperatingPoint, controller_matrices, plant_linearization)
+from irst_ros.core.params import GimbalParams
+from irst_ros.core.state import AXES, N_AXES, axis_index
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """``x' = A x + B u, y = C x + D u`` (continuous, ``dt`` None) or its sampled form
+    ``x[k+1] = A x[k] + B u[k]`` with sample period ``dt`` (s).
+
+    Shapes: A (n, n), B (n, m), C (p, n), D (p, m); inputs and outputs in N m.
+    """
+
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+    dt: float | None
+    states: tuple[str, ...]
+
+    def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """Return ``G(j omega)`` (or ``G(exp(j omega dt))``), shape (len(omega), p, m).
+
+        ``omega`` in rad/s, shape (k,). Through the eigendecomposition of A (one
+        division per mode and frequency), or a linear solve per frequency where A's
+        eigenvectors are too close to dependent for that to be accurate.
+        """
+        omega = np.asarray(omega, dtype=float).reshape(-1)
+        s = 1j * omega if self.dt is None else np.exp(1j * omega * self.dt)
+        lam, V = np.linalg.eig(self.A)
+        if np.linalg.cond(V) < 1e8:
+            cv, vb = self.C @ V, np.linalg.solve(V, self.B)      # (p, n), (n, m)
+            resolvent = 1.0 / (s[:, None] - lam[None, :])          # (k, n)
+            return np.einsum('pn,kn,nm->kpm', cv, resolvent, vb) + self.D
+        eye = np.eye(self.A.shape[0])
+        return np.stack([self.C @ np.linalg.solve(sk * eye - self.A, self.B) + self.D
+                         for sk in s])
+
+    def siso_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
+        """Return a one-input, one-output system's response, shape (len(omega),)."""
+        if self.B.shape[1] != 1 or self.C.shape[0] != 1:
+            raise ValueError(f'not a SISO system: {self.C.shape[0]} outputs x '
+                             f'{self.B.shape[1]} inputs')
+        return self.frequency_response(omega)[:, 0, 0]
+
+
+def _coupling_removed(A: Array, B: Array) -> tuple[Array, Array]:
+    """Each axis alone: drop every term through which one axis drives another."""
+    A, B = A.copy(), B.copy()
+    for i in range(N_AXES):
+        for j in range(N_AXES):
+            if i != j:
+                A[3 + i, j] = A[3 + i, 3 + j] = 0.0
+                B[3 + i, j] = 0.0
+    return A, B
+
+
+def _sampled(A: Array, B: Array, period: float) -> tuple[Array, Array]:
+    """Zero-order-hold discretization (Van Loan): Phi = e^{A T}, Gamma = int e^{A s} B ds."""
+    n, m = B.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = A, B
+    e = expm(block * period)
+    return e[:n, :n], e[:n, n:]
+
+
+class Plant:
+    """The plant linearized at one operating point, x' = A x + B u (continuous), with
+    its zero-order-hold forms cached per period. Shapes: A (6, 6), B (6, 3)."""
+
+    def __init__(self, A: Array, B: Array) -> None:
+        self.A, self.B = A, B
+        self._held: dict[float, tuple[Array, Array]] = {}
+
+    def sampled(self, period: float) -> tuple[Array, Array]:
+        """(Phi, Gamma) of the plant with its torque held for ``period`` s."""
+        if period not in self._held:
+            self._held[period] = _sampled(self.A, self.B, period)
+        return self._held[period]
+
+
+def linear_plant(p: GimbalParams, op: OperatingPoint, *, model: str = 'paper',
+                 coupled: bool = True) -> Plant:
+    """The plant linearized at ``op`` (``coupled=False``: cross-axis terms dropped)."""
+    A, B = plant_linearization(p, op, model)
+    return Plant(*((A, B) if coupled else _coupling_removed(A, B)))
+
+
+def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened: Sequence[int],
+             model: str, period: float | None, delay_periods: int,
+             coupled: bool, plant: Plant | None = None, measured: bool = False) -> StateSpace:
+    """The plant and laws with the torque inputs ``opened`` (axis indices) cut.
+
+    ``plant``: the linearized plant at ``op`` when the caller has it already."""
+    if len(laws) != N_AXES:
+        raise ValueError(f'need one law per axis ({", ".join(AXES)}), got {len(laws)}')
+    if period is not None and not period > 0.0:
+        raise ValueError(f'period must be positive (s), got {period}')
+    if delay_periods < 0 or int(delay_periods) != delay_periods:
+        raise ValueError(f'delay_periods must be a whole number >= 0, got {delay_periods}')
+    if delay_periods and period is None:
+        raise ValueError('a computation delay (delay_periods) needs a sample period')
+    plant = plant or linear_plant(p, op, model=model, coupled=coupled)
+    A, B = plant.A, plant.B
+    c = controller_matrices(laws)
+    nz = len(c.integrating)
+    closed = np.eye(N_AXES)
+    for i in opened:
+        closed[i, i] = 0.0
+    cut = np.eye(N_AXES)[:, list(opened)]             # (3, m): where w enters
+    Kx, Kz = c.Kx, c.Kz
+    names = [*STATE_NAMES, *(f'z_{a}' for a in c.integrating)]
+    if period is None:
+        top = np.hstack([A + B @ closed @ Kx, B @ closed @ Kz])
+        bottom = np.hstack([c.Zx, np.zeros((nz, nz))])
+        F = np.vstack([top, bottom])
+        G = np.vstack([B @ cut, np.zeros((nz, len(opened)))])
+    else:
+        phi, gamma = plant.sampled(period)
+        top = np.hstack([phi + gamma @ closed @ Kx, gamma @ closed @ Kz])
+        bottom = np.hstack([period * c.Zx, np.eye(nz)])
+        F = np.vstack([top, bottom])
+        G = np.vstack([gamma @ cut, np.zeros((nz, len(opened)))])
+    H = -np.hstack([Kx, Kz])[list(opened)]          # L = -G_wy
+    if measured:  # the quantity each opened axis' law regulates, instead of its torque
+        H = np.zeros((len(opened), F.shape[0]))
+        for row, i in enumerate(opened):
+            H[row, i if laws[i].law == 'position_pd' else 3 + i] = 1.0
+    D = np.zeros((len(opened), len(opened)))
+    # q1 is cyclic: unless a law reads it, it is a pole at 0 (or 1) that no input
+    # reaches the output through; drop it, as the closed-loop analysis does.
+    if not np.any(H[:, 0]) and not np.any(F[1:, 0]) and not np.any(Kx[:, 0]):
+        F, G, H, names = F[1:, 1:], G[1:], H[:, 1:], names[1:]
+    m = len(opened)
+    for _ in range(delay_periods):  # one sample of computation delay: a shift register
+        n = F.shape[0]
+        F = np.block([[F, G], [np.zeros((m, n)), np.zeros((m, m))]])
+        G = np.vstack([np.zeros((n, m)), np.eye(m)])
+        H = np.hstack([H, np.zeros((m, m))])
+        names += [f'delay_{AXES[i]}' for i in opened]
+    return StateSpace(F, G, H, D, period, tuple(names))
+
+
+def broken_loop(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], axis: str, *,
+                model: str = 'paper', period: float | None = None, delay_periods: int = 0,
+                coupled: bool = True, plant: Plant | None = None,
+                measured: bool = False) -> StateSpace:
+    """Return the return ratio L of ``axis``' loop, opened at its torque input.
+
+    The other two axes stay closed through their laws; the plant is linearized at
+    ``op`` (so at spin the pitch-roll gyroscopic coupling is in L).
+
+    Parameters
+    ----------
+    p, op, laws
+        Gimbal, operating point, and the laws of azimuth, pitch and roll.
+    axis : {'azimuth', 'pitch', 'roll'}
+    model : {'paper', 'exact'}
+    period : float, optional
+        Controller period (s): the sampled-data loop, torque held between samples.
+        None gives the continuous loop.
+    delay_periods : int
+        Whole controller periods between a state and the torque computed from it
+        (0 in lockstep, where the plant waits for its commands).
+    coupled : bool
+        False drops every cross-axis term: the axis as a SISO designer sees it.
+    plant : Plant, optional
+        :func:`linear_plant` at ``op`` (with the same ``model`` and ``coupled``), to
+        share one linearization between several loops.
+    measured : bool
+        True gives instead the plant P seen by the law through the same opened loop:
+        from the injected torque (N m) to what the law regulates, the angle (rad) for
+        ``position_pd`` and the rate (rad/s) otherwise; then L = C P for the law C.
+
+    Returns
+    -------
+    StateSpace
+        One input (injected torque, N m), one output (law torque, N m, or the measured
+        quantity).
+    """
+    return _open_at(p, op, laws, [axis_index(axis)], model, period, delay_periods, coupled,
+                    plant, measured)
+
+
+def return_ratio(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], *,
+                 model: str = 'paper', period: float | None = None,
+                 delay_periods: int = 0) -> StateSpace:
+    """Return the 3 x 3 return ratio L with every torque input opened (MIMO view).
+
+    Inputs and outputs in axis order (azimuth, pitch, roll), N m. Its singular values
+    show how strongly the axes interact; ``L`` of :func:`broken_loop` is one loop of it
+    closed around the other two.
+    """
+    return _open_at(p, op, laws, list(range(N_AXES)), model, period, delay_periods, True)
+
+
+def frequency_grid(*, period: float | None, low: float = 1e-2, high: float | None = None,
+                   points: int = 600) -> Array:
+    """Log-spaced frequencies (rad/s), shape (points,): up to 1e4 rad/s, or just below the
+    Nyquist frequency pi/period of a sampled loop."""
+    if high is None:
+        high = 1e4 if period is None else 0.999 * np.pi / period
+    return np.logspace(np.log10(low), np.log10(high), points)
+
+
+__all__ = ['Plant', 'StateSpace', 'broken_loop', 'frequency_grid', 'linear_plant',
+           'return_ratio']

@@ -1,0 +1,207 @@
+"""Loop margins against closed forms, the closed-loop analysis, python-control, and a
+brute-force computation from the state-space matrices (issue 15)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from irst_ros.core.control import Gains
+from irst_ros.core.linearize import OperatingPoint, closed_loop, sampled_closed_loop
+from irst_ros.core.loops import broken_loop, return_ratio
+from irst_ros.core.margins import MARGIN_FIELDS, AxisMargins, Margins, axis_margins, loop_margins
+from irst_ros.core.state import AXES
+
+PERIOD = 1e-3
+SCAN_OP = OperatingPoint(omega=2 * math.pi)
+
+
+def case_laws(p, f):
+    return [Gains.velocity_feedback(k_v=f * c) for c in p.damping]
+
+
+def scan_laws():
+    """The scan scenario's laws, from its file (the one source of truth)."""
+    from irst_ros.analysis.loops import setup_from_scenario
+    from irst_ros.scenario import Scenario
+    return list(setup_from_scenario(Scenario.load('scan')).laws)
+
+
+def points(p):
+    return [('case II', OperatingPoint(), case_laws(p, 0.5)),
+            ('case III', OperatingPoint(), case_laws(p, 1.5)),
+            ('scan', SCAN_OP, scan_laws()),
+            ('scan, tilted', OperatingPoint(theta=0.3, phi=-0.2, omega=2 * math.pi), scan_laws())]
+
+
+@pytest.mark.parametrize('f', [0.25, 0.5, 0.8, 1.5])
+def test_velocity_feedback_gain_margin_is_c_over_k(gimbal, f):
+    """L = -k_v s / (I s^2 + c s + k): -1 is reached at the natural frequency when k_v
+    grows by c / k_v (the paper's case I), and Ms = 1 / |1 - k_v/c|."""
+    m = axis_margins(gimbal, OperatingPoint(), case_laws(gimbal, f), period=PERIOD)
+    for axis, inertia, k in (('pitch', gimbal.pitch_inertia, gimbal.k2),
+                             ('roll', gimbal.I1C, gimbal.k3)):
+        c = m.continuous[axis]
+        assert c.gain_margin_db == pytest.approx(-20 * math.log10(f), abs=1e-6)
+        assert c.phase_crossover_rad_s == pytest.approx(math.sqrt(k / inertia), rel=1e-6)
+        # |L| peaks at k_v / c: below 1 it never crosses 0 dB.
+        assert (c.phase_margin_deg == math.inf) is (f < 1.0)
+        assert c.closed_loop_stable is (f < 1.0)
+        if f < 1.0:
+            assert c.peak_sensitivity == pytest.approx(1 / (1 - f), rel=1e-5)
+        else:
+            assert math.isnan(c.peak_sensitivity)
+        # Sampled at 1 kHz, the margin moves by less than 0.05 dB.
+        assert m.sampled[axis].gain_margin_db == pytest.approx(c.gain_margin_db, abs=0.05)
+    # Azimuth has no stiffness: its phase crossover is at 0 rad/s, L(0) = -k_v / c.
+    az = m.continuous['azimuth']
+    assert az.phase_crossover_rad_s == 0.0
+    assert az.gain_margin_db == pytest.approx(-20 * math.log10(f), abs=1e-9)
+
+
+def test_closing_a_broken_loop_gives_the_closed_loop_eigenvalues(gimbal):
+    """w = y closes the loop again: the eigenvalues are the monitor's, continuous and sampled."""
+    for _, op, laws in points(gimbal):
+        want = np.sort_complex(np.linalg.eigvals(closed_loop(gimbal, op, laws).A))
+        want_d = np.sort_complex(np.linalg.eigvals(
+            sampled_closed_loop(gimbal, op, laws, PERIOD).A))
+        for axis in AXES:
+            for period, ref in ((None, want), (PERIOD, want_d)):
+                loop = broken_loop(gimbal, op, laws, axis, period=period)
+                got = np.sort_complex(np.linalg.eigvals(loop.A - loop.B @ loop.C))
+                np.testing.assert_allclose(got, ref, atol=1e-8)
+
+
+def brute_force(loop, lo=1e-2, hi=None, n=120_000):
+    """Margins by direct solves on a very fine grid: no eigendecomposition, no root finding."""
+    hi = hi or (1e4 if loop.dt is None else 0.999 * math.pi / loop.dt)
+    w = np.logspace(math.log10(lo), math.log10(hi), n)
+    s = 1j * w if loop.dt is None else np.exp(1j * w * loop.dt)
+    n = loop.A.shape[0]
+    L = np.concatenate([  # batched solves of (s I - A) x = B, in slices to bound memory
+        (loop.C @ np.linalg.solve(si[:, None, None] * np.eye(n) - loop.A,
+                                  np.broadcast_to(loop.B, (si.size, *loop.B.shape))))[:, 0, 0]
+        for si in np.array_split(s, 20)]) + loop.D[0, 0]
+    crossing = np.nonzero(np.diff(np.signbit(np.abs(L) - 1.0)))[0]
+    pms = [((math.degrees(np.angle(L[k])) + 360.0) % 360.0 - 180.0, w[k]) for k in crossing]
+    S = 1 / (1 + L)
+    return pms, float(np.abs(S).max()), float(np.abs(L * S).max())
+
+
+@pytest.mark.parametrize('period', [None, PERIOD])
+def test_margins_match_a_brute_force_computation(gimbal, period):
+    for name, op, laws in points(gimbal):
+        for axis in AXES:
+            loop = broken_loop(gimbal, op, laws, axis, period=period)
+            m = loop_margins(loop)
+            pms, ms, mt = brute_force(loop)
+            if pms:
+                nearest = min(abs(x[0]) for x in pms)  # of two as near, the negative one
+                pm, wgc = min((x for x in pms if abs(x[0]) <= nearest + 0.02),
+                              key=lambda x: x[0])
+                assert m.phase_margin_deg == pytest.approx(pm, abs=0.05), (name, axis)
+                assert m.gain_crossover_rad_s == pytest.approx(wgc, rel=1e-4), (name, axis)
+            else:
+                assert m.phase_margin_deg == math.inf, (name, axis)
+            if m.closed_loop_stable:
+                assert m.peak_sensitivity == pytest.approx(ms, rel=1e-4), (name, axis)
+                assert m.peak_complementary == pytest.approx(mt, rel=1e-4), (name, axis)
+
+
+def test_margins_match_python_control_on_continuous_loops(gimbal):
+    control = pytest.importorskip('control')
+    for name, op, laws in points(gimbal):
+        for axis in AXES:
+            loop = broken_loop(gimbal, op, laws, axis)
+            m = loop_margins(loop)
+            sys = control.ss(loop.A, loop.B, loop.C, loop.D)
+            with warnings.catch_warnings():
+                warnings.simplefilter('ignore')
+                gm, pm, _, wpc, wgc, _ = control.stability_margins(sys)
+                _, dgm, dpm = control.disk_margins(sys, np.logspace(-2, 4, 6000))
+                _, pms, _, _, wgcs, _ = control.stability_margins(sys, returnall=True)
+            if math.isfinite(pm):
+                # python-control breaks a tie (a resonance crossed twice, +-48 deg)
+                # either way; ours is the negative one. Either is one of its crossovers.
+                assert abs(m.phase_margin_deg) == pytest.approx(abs(pm), abs=1e-3), (name, axis)
+                k = int(np.argmin(np.abs(np.asarray(pms) - m.phase_margin_deg)))
+                assert m.phase_margin_deg == pytest.approx(pms[k], abs=1e-3), (name, axis)
+                assert m.gain_crossover_rad_s == pytest.approx(wgcs[k], rel=1e-5), (name, axis)
+            if math.isfinite(gm) and wpc > 0:
+                assert m.gain_margin_db == pytest.approx(20 * math.log10(gm), abs=1e-4)
+            if m.closed_loop_stable:
+                assert m.disk_gain_margin_db == pytest.approx(dgm, abs=0.01), (name, axis)
+                assert m.disk_phase_margin_deg == pytest.approx(dpm, abs=0.01), (name, axis)
+
+
+def test_a_computation_delay_costs_phase_omega_times_delay(gimbal):
+    """z^-d is exp(-j w d T) on the unit circle: the crossover stays, the phase margin
+    falls by w_gc d T, and the delay margin by d T."""
+    laws = scan_laws()
+    for axis in AXES:
+        m0 = loop_margins(broken_loop(gimbal, SCAN_OP, laws, axis, period=PERIOD))
+        for d in (1, 3):
+            m = loop_margins(broken_loop(gimbal, SCAN_OP, laws, axis, period=PERIOD,
+                                         delay_periods=d))
+            assert m.gain_crossover_rad_s == pytest.approx(m0.gain_crossover_rad_s, rel=1e-6)
+            assert m.phase_margin_deg == pytest.approx(
+                m0.phase_margin_deg - math.degrees(m0.gain_crossover_rad_s * d * PERIOD),
+                abs=1e-4)
+            assert m.delay_margin_s == pytest.approx(m0.delay_margin_s - d * PERIOD, abs=1e-6)
+
+
+def test_a_delay_just_inside_the_delay_margin_is_stable_and_just_outside_is_not(gimbal):
+    """The delay margin of the sampled loop, checked by closing it with whole-period
+    delays: a gain PD on roll with a small margin, so a few periods cross it."""
+    laws = scan_laws()
+    laws[2] = Gains.position_pd(kp=400.0, kd=12.0)
+    m = loop_margins(broken_loop(gimbal, OperatingPoint(), laws, 'roll', period=PERIOD))
+    d_max = m.delay_margin_s / PERIOD
+    assert 2 < d_max < 200
+    inside = broken_loop(gimbal, OperatingPoint(), laws, 'roll', period=PERIOD,
+                         delay_periods=int(math.floor(d_max)))
+    outside = broken_loop(gimbal, OperatingPoint(), laws, 'roll', period=PERIOD,
+                          delay_periods=int(math.ceil(d_max)))
+    radius = [np.abs(np.linalg.eigvals(s.A - s.B @ s.C)).max() for s in (inside, outside)]
+    assert radius[0] < 1.0 < radius[1]
+
+
+def test_the_coupling_at_spin_changes_pitch_and_roll_but_not_at_rest(gimbal):
+    laws = scan_laws()
+    rest_c = axis_margins(gimbal, OperatingPoint(), laws, period=PERIOD)
+    rest_s = axis_margins(gimbal, OperatingPoint(), laws, period=PERIOD, coupled=False)
+    spin_c = axis_margins(gimbal, SCAN_OP, laws, period=PERIOD)
+    spin_s = axis_margins(gimbal, SCAN_OP, laws, period=PERIOD, coupled=False)
+    for axis in ('pitch', 'roll'):
+        assert rest_c.continuous[axis].values() == pytest.approx(
+            rest_s.continuous[axis].values(), rel=1e-9, nan_ok=True)
+        assert abs(spin_c.continuous[axis].phase_margin_deg
+                   - spin_s.continuous[axis].phase_margin_deg) > 1.0
+    # At rest the 3 x 3 return ratio is diagonal; at spin it is not.
+    w = np.logspace(-1, 2, 50)
+    for op, coupled in ((OperatingPoint(), False), (SCAN_OP, True)):
+        G = return_ratio(gimbal, op, laws).frequency_response(w)
+        off = np.abs(G[:, 1, 2]).max() + np.abs(G[:, 2, 1]).max()
+        assert bool(off > 1e-3) is coupled
+
+
+def test_margins_round_trip_through_the_topic_layout(gimbal):
+    m = axis_margins(gimbal, SCAN_OP, scan_laws(), period=PERIOD)
+    values = m.values()
+    assert len(values) == 2 * 3 * len(MARGIN_FIELDS)
+    back = AxisMargins.from_values(values, op=SCAN_OP, period=PERIOD, delay_periods=0)
+    assert back == m
+    with pytest.raises(ValueError, match='figures'):
+        Margins.from_values(values[:3])
+
+
+def test_margins_refuse_a_mimo_loop(gimbal):
+    with pytest.raises(ValueError, match='SISO'):
+        loop_margins(return_ratio(gimbal, OperatingPoint(), scan_laws()))
+    with pytest.raises(ValueError, match='delay'):
+        broken_loop(gimbal, OperatingPoint(), scan_laws(), 'pitch', delay_periods=1)
+    with pytest.raises(ValueError, match='axis'):
+        broken_loop(gimbal, OperatingPoint(), scan_laws(), 'yaw')
