@@ -1,4 +1,4 @@
-"""Stability monitor: time to recompute the eigenvalues after a gain change."""
+"""Stability monitor: time to recompute the eigenvalues and the margins after a gain change."""
 
 from __future__ import annotations
 
@@ -45,8 +45,31 @@ def run(quick: bool = False) -> list[Row]:
     t_analyse = timed(lambda kp: analyse(p, op, with_kp(kp), period))
     t_gate = timed(lambda kp: gate(p, op, with_kp(kp), period))
     t_eig = timed(lambda kp: closed_loop(p, op, with_kp(kp)))
+    from irst_ros.core.loops import broken_loop
+    from irst_ros.core.margins import axis_margins, loop_margins
+    t_margins = timed(lambda kp: axis_margins(p, op, with_kp(kp), period=period))
+    t_one = timed(lambda kp: loop_margins(broken_loop(p, op, with_kp(kp), 'pitch',
+                                                      period=period)))
+    import warnings
+
+    import control
+    loop = broken_loop(p, op, laws, 'pitch')
+    sys = control.ss(loop.A, loop.B, loop.C, loop.D)
+    start = time.perf_counter()
+    reps = 5 if quick else 20
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        for _ in range(reps):
+            control.stability_margins(sys)
+    t_control = (time.perf_counter() - start) / reps
     well_under = 0.5 * period
     return [
+        Row(NAME, "margins of the six loops after a gain change (each axis continuous and "
+            "sampled: GM, PM, delay margin, bandwidth, Ms, Mt, disk margin)", 1e6 * t_margins,
+            'us', 'control period', 1e6 * period, '< half a period', t_margins < well_under),
+        Row(NAME, 'margins of one sampled loop (pitch)', 1e6 * t_one, 'us'),
+        Row(NAME, "python-control 0.10.2 stability_margins, one continuous loop (GM, PM "
+            "only), for comparison", 1e6 * t_control, 'us'),
         Row(NAME, 'full report after a gain change (analyse: eigenvalues, Lyapunov, '
             'sampled-data, cases)', 1e6 * t_analyse, 'us', 'control period', 1e6 * period,
             '< half a period', t_analyse < well_under),

@@ -36,6 +36,8 @@
     feedforward: 0.0        # constant torque added to the law (N*m)
     tuning_enabled: true    # accept <axis>/tune/<gain> topics
     allow_unstable: false   # refuse gains whose predicted closed loop is unstable
+    min_phase_margin_deg: 0.0   # gate floor on every axis' sampled loop (deg; 0 is off)
+    min_gain_margin_db: 0.0     # gate floor, in magnitude (dB; 0 is off)
     operating_point:
       time_constant: 2.0    # s: lag of the operating point the monitor and gate use
 
@@ -76,6 +78,8 @@
       window: 10.0          # simulated s of history for the observed rates
     recompute:
       every: 100            # states between recomputations at a steady point
+    margins:
+      period: 0.1           # simulated s between margin updates while only the operating point moves
     controlled_axes: [azimuth, pitch, roll]   # the others are taken as open loop
     answer_every_state: false   # true when the plant waits for the monitor (lockstep)
 

@@ -205,3 +205,18 @@ def test_margins_refuse_a_mimo_loop(gimbal):
         broken_loop(gimbal, OperatingPoint(), scan_laws(), 'pitch', delay_periods=1)
     with pytest.raises(ValueError, match='axis'):
         broken_loop(gimbal, OperatingPoint(), scan_laws(), 'yaw')
+
+
+def test_the_gate_refuses_a_stable_but_fragile_gain_with_its_margins(gimbal):
+    from irst_ros.core.stability import gate
+    laws = case_laws(gimbal, 0.5)
+    fragile = [laws[0], Gains.velocity_feedback(k_v=0.75 * gimbal.c2), laws[2]]  # 2.5 dB
+    assert gate(gimbal, OperatingPoint(), fragile, PERIOD) is None          # floors off
+    reason = gate(gimbal, OperatingPoint(), fragile, PERIOD, min_gain_margin_db=4.0)
+    assert reason is not None and 'fragile: the pitch loop has GM 2.5 dB' in reason, reason
+    assert gate(gimbal, OperatingPoint(), laws, PERIOD, min_gain_margin_db=4.0) is None
+    # Phase margin floor on the scan's laws: roll has 64.5 deg sampled.
+    scan = scan_laws()
+    assert gate(gimbal, SCAN_OP, scan, PERIOD, min_phase_margin_deg=60.0) is None
+    reason = gate(gimbal, SCAN_OP, scan, PERIOD, min_phase_margin_deg=70.0)
+    assert reason is not None and 'the roll loop has' in reason and 'PM 64.5 deg' in reason

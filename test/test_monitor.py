@@ -9,6 +9,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64, Float64MultiArray
 
+from irst_ros.core.margins import MARGIN_FIELDS, AxisMargins
 from irst_ros.ros import qos
 
 from conftest import default_gimbal
@@ -32,6 +33,9 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     harness.node.create_subscription(Float64MultiArray, 'stability/eigenvalues',
                                      lambda m: eigen.append(np.array(m.data)),
                                      qos.ANSWER_RECORDING)
+    margins: list = []
+    harness.node.create_subscription(Float64MultiArray, 'stability/margins',
+                                     margins.append, qos.ANSWER_RECORDING)
     states = record_states(harness)
     _, plant = start_stack(harness, 'case2', sync_monitor=True, leave_out=('recorder',),
                            overrides={'plant': {'stop_after': 5.0,
@@ -59,6 +63,14 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     # The answer to the state made with the new torque already has the new eigenvalues:
     # the plant could not make the next state before the monitor had answered.
     assert shows_new_gain(first) and not shows_new_gain(first - 5)
+    # The margins follow too: velocity feedback's gain margin is c / k_v (20 log10).
+    labels = [d.label for d in margins[-1].layout.dim]
+    assert labels == ['kind(continuous,sampled)', 'axis(azimuth,pitch,roll)',
+                      f'figure({",".join(MARGIN_FIELDS)})']
+    pitch_gm = [AxisMargins.from_values(m.data, op=None, period=1e-3, delay_periods=0)
+                .continuous['pitch'].gain_margin_db for m in margins]
+    assert pitch_gm[0] == pytest.approx(20 * np.log10(p.c2 / 0.2), abs=1e-6)
+    assert pitch_gm[-1] == pytest.approx(20 * np.log10(p.c2 / 0.3), abs=1e-6)
 
 
 def test_gated_tuning_refuses_unstable_gains_by_both_routes(harness):
@@ -86,6 +98,16 @@ def test_gated_tuning_refuses_unstable_gains_by_both_routes(harness):
     harness.spin_until(lambda: topic_reason() is not None, 30, 'the topic refusal')
     # The same refusal; only the live operating point it names has moved on.
     assert topic_reason().split(' at pitch')[0] == reason.split(' at pitch')[0]
+    # A robustness floor refuses a stable gain that leaves too little margin: k_v = 0.3
+    # leaves pitch 20 log10(0.4 / 0.3) = 2.5 dB; 0.25 leaves 4.1 dB.
+    assert harness.call(setter, SetParameters.Request(
+        parameters=[_param('min_gain_margin_db', 4.0)])).results[0].successful
+    fragile = harness.call(setter, SetParameters.Request(parameters=[_param('k_v', 0.3)]))
+    assert not fragile.results[0].successful
+    assert 'fragile: the pitch loop has GM 2.5 dB' in fragile.results[0].reason, \
+        fragile.results[0].reason
+    assert harness.call(setter, SetParameters.Request(
+        parameters=[_param('k_v', 0.25)])).results[0].successful
     # With allow_unstable the same gain goes through.
     assert harness.call(setter, SetParameters.Request(
         parameters=[_param('allow_unstable', True)])).results[0].successful

@@ -183,6 +183,8 @@ class ControllerConfig:
     period: float
     tuning_enabled: bool
     allow_unstable: bool
+    min_phase_margin_deg: float = 0.0
+    min_gain_margin_db: float = 0.0
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -203,4 +205,7 @@ class ControllerConfig:
                    damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
                    period=period_ns(real('rate_hz', values['rate_hz'])) * 1e-9,
                    tuning_enabled=bool(values['tuning_enabled']),
-                   allow_unstable=bool(values['allow_unstable']))
+                   allow_unstable=bool(values['allow_unstable']),
+                   min_phase_margin_deg=real('min_phase_margin_deg',
+                                             values['min_phase_margin_deg']),
+                   min_gain_margin_db=real('min_gain_margin_db', values['min_gain_margin_db']))

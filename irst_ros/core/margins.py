@@ -168,18 +168,32 @@ def _roots(f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     return lo + (hi - lo) * f_lo / (f_lo - f_hi)
 
 
-def _peak(g: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-          omega: NDArray[np.float64], values: NDArray[np.float64]) -> float:
-    """The maximum of ``g``, located on the grid and refined by two zooms around it."""
-    k = int(np.argmax(values))
-    best = float(values[k])
-    lo, hi = omega[max(k - 1, 0)], omega[min(k + 1, omega.size - 1)]
+_PEAKS: tuple[Callable[[NDArray[np.complex128]], NDArray[np.float64]], ...] = (
+    lambda S: np.abs(S),          # Ms
+    lambda S: np.abs(1.0 - S),    # Mt: T = 1 - S
+    lambda S: np.abs(S - 0.5),    # the skew-0 disk margin's 1 / alpha
+)
+
+
+def _peaks(L: _Response, omega: NDArray[np.float64],
+           S: NDArray[np.complex128]) -> list[float]:
+    """The maxima of :data:`_PEAKS` over frequency: located on the grid, then refined by
+    two zooms around each, all three evaluated in one call of L per zoom."""
+    windows, best = [], []
+    for g in _PEAKS:
+        v = g(S)
+        k = int(np.argmax(v))
+        best.append(float(v[k]))
+        windows.append((omega[max(k - 1, 0)], omega[min(k + 1, omega.size - 1)]))
     for _ in range(2):
-        w = _zoom(np.array([lo]), np.array([hi]))[0]
-        v = g(w)
-        j = int(np.argmax(v))
-        best = max(best, float(v[j]))
-        lo, hi = w[max(j - 1, 0)], w[min(j + 1, w.size - 1)]
+        lo, hi = (np.array(b) for b in zip(*windows))
+        w = _zoom(lo, np.maximum(hi, lo * (1 + 1e-12)))
+        s_zoom = 1.0 / (1.0 + L(w.reshape(-1)).reshape(w.shape))
+        for i, g in enumerate(_PEAKS):
+            v = g(s_zoom[i])
+            j = int(np.argmax(v))
+            best[i] = max(best[i], float(v[j]))
+            windows[i] = (w[i, max(j - 1, 0)], w[i, min(j + 1, ZOOM_POINTS - 1)])
     return best
 
 
@@ -246,13 +260,10 @@ def loop_margins(loop: StateSpace, omega: NDArray[np.float64] | None = None) -> 
     T = values * S
     above = np.nonzero(np.abs(T) >= 1.0 / math.sqrt(2.0))[0]
     if stable:
-        def s_of(w: NDArray[np.float64]) -> NDArray[np.complex128]:
-            return 1.0 / (1.0 + L(w))
-        ms = _peak(lambda w: np.abs(s_of(w)), omega, np.abs(S))
-        mt = _peak(lambda w: np.abs(1.0 - s_of(w)), omega, np.abs(T))
+        ms, mt, half = _peaks(L, omega, S)
         # Skew 0: alpha = 1 / max |S - 1/2|; gains (2 +- alpha)/(2 -+ alpha), phase
         # +- 2 atan(alpha / 2).
-        alpha = 1.0 / _peak(lambda w: np.abs(s_of(w) - 0.5), omega, np.abs(S - 0.5))
+        alpha = 1.0 / half
         disk_gm = 20.0 * math.log10((2.0 + alpha) / (2.0 - alpha)) if alpha < 2.0 else math.inf
         disk_pm = math.degrees(2.0 * math.atan(alpha / 2.0))
     else:

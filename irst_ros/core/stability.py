@@ -197,11 +197,17 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
 
 
 def gate(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: float,
-         model: str = 'paper') -> str | None:
-    """Return why these gains are refused (predicted unstable), or None to accept them.
+         model: str = 'paper', *, min_phase_margin_deg: float = 0.0,
+         min_gain_margin_db: float = 0.0) -> str | None:
+    """Return why these gains are refused (predicted unstable, or too fragile), or None
+    to accept them.
 
     Marginal (case I) loops are accepted: they neither grow nor decay. Both the
-    continuous and the sampled-data loop must not grow.
+    continuous and the sampled-data loop must not grow. With a robustness floor
+    (``min_phase_margin_deg`` in deg, ``min_gain_margin_db`` in dB; 0 is off), every
+    closed axis' sampled-data loop must also keep a phase margin and a gain margin
+    (in magnitude: a loop whose gain may only shrink has a negative one) of at least
+    that much; the reason then names the axis and its margins.
     """
     report = analyse(p, op, laws, period, model)
     if report.verdict == 'unstable':
@@ -211,6 +217,16 @@ def gate(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: flo
         return (f'stable in continuous time but unstable when sampled every {period:g} s '
                 f'(|mu| = {report.sampled_max_modulus:.6g}, rate '
                 f'{report.sampled_max_rate:.4g} 1/s); set allow_unstable to true to accept it')
+    if min_phase_margin_deg > 0.0 or min_gain_margin_db > 0.0:
+        from irst_ros.core.margins import axis_margins
+        margins = axis_margins(p, op, laws, period=period, model=model).sampled
+        for axis, m in margins.items():
+            if (abs(m.phase_margin_deg) < min_phase_margin_deg
+                    or abs(m.gain_margin_db) < min_gain_margin_db):
+                return (f'stable but fragile: the {axis} loop has {m.summary()}, below the '
+                        f'floors min_phase_margin_deg = {min_phase_margin_deg:g}, '
+                        f'min_gain_margin_db = {min_gain_margin_db:g}; lower them (0 is off) '
+                        f'or set allow_unstable to true to accept it')
     return None
 
 

@@ -47,6 +47,10 @@ CONTROLLER_SPECS = [
     ParamSpec('tuning_enabled', 'accept gains on <axis>/tune/<gain> topics', kind='bool'),
     ParamSpec('allow_unstable', 'accept gains whose predicted closed loop is unstable',
               kind='bool'),
+    ParamSpec('min_phase_margin_deg', 'stability gate floor: refuse gains that leave any '
+              "axis' sampled loop less phase margin (deg; 0 is off)", 0.0, 180.0),
+    ParamSpec('min_gain_margin_db', 'stability gate floor: refuse gains that leave any '
+              "axis' sampled loop less gain margin (dB, in magnitude; 0 is off)", 0.0, 100.0),
     ParamSpec('operating_point.time_constant',
               'lag (s) of the operating point the stability gate predicts at', 1e-3, 1e3),
 ]
@@ -97,7 +101,9 @@ class Controller(Node):
             laws = (tracker.laws(own=(cfg.axis, cfg.gains), unknown=OPEN_LOOP) if tracker
                     else [cfg.gains if a == cfg.axis else OPEN_LOOP
                           for a in ('azimuth', 'pitch', 'roll')])
-            reason = gate(cfg.gimbal, self._op.point, laws, cfg.period, cfg.model)
+            reason = gate(cfg.gimbal, self._op.point, laws, cfg.period, cfg.model,
+                          min_phase_margin_deg=cfg.min_phase_margin_deg,
+                          min_gain_margin_db=cfg.min_gain_margin_db)
             if reason is not None:
                 raise ParameterError(f'{cfg.axis} {cfg.gains.law} gains refused: {reason}')
         return cfg

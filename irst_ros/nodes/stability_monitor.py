@@ -3,7 +3,11 @@
 Learns every controller's law from ``/parameter_events`` (and ``get_parameters`` at
 start), follows the operating point from ``joint_states``, and answers each state
 with ``stability/max_real`` (std_msgs/Float64, 1/s) and ``stability/eigenvalues``
-(std_msgs/Float64MultiArray: real parts, then imaginary parts). ``/diagnostics``
+(std_msgs/Float64MultiArray: real parts, then imaginary parts). With every
+recomputation it publishes ``stability/margins`` (std_msgs/Float64MultiArray, shape
+[kind][axis][figure] in the orders of :data:`irst_ros.core.margins.LOOP_KINDS`,
+:data:`~irst_ros.core.state.AXES` and :data:`~irst_ros.core.margins.MARGIN_FIELDS`;
+the layout's dimension labels say so too). ``/diagnostics``
 carries the case of each axis, the Lyapunov verdict, the sampled-data rates, the
 eq 23 residual, the distance from eq 33, and the observed decay or growth rate of
 pitch and roll beside the predicted one.
@@ -11,6 +15,7 @@ pitch and roll beside the predicted one.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import Any
 
@@ -18,10 +23,11 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 
 from irst_ros.core.inputs import StampFilter
 from irst_ros.core.linearize import OperatingPointFilter
+from irst_ros.core.margins import LOOP_KINDS, MARGIN_FIELDS, AxisMargins, axis_margins
 from irst_ros.core.metrics import envelope_rate
 from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.core.plant_config import period_ns
@@ -44,10 +50,22 @@ MONITOR_SPECS = [
               read_only=True, kind='string_array'),
     ParamSpec('recompute.every', 'states between recomputations at a steady point', 1, 1e6,
               kind='integer'),
+    ParamSpec('margins.period', 'simulated s between margin recomputations while only the '
+              'operating point moves (a gain change recomputes them at once; 0: with every '
+              'eigenvalue recomputation)', 0.0, 3600.0),
     ParamSpec('answer_every_state', 'publish for every state (the plant waits for it in '
               'lockstep); otherwise only when the eigenvalues are recomputed', read_only=True,
               kind='bool'),
 ]
+
+MARGINS_LAYOUT = MultiArrayLayout(dim=[
+    MultiArrayDimension(label=f'{name}({",".join(items)})', size=len(items),
+                        stride=stride)
+    for name, items, stride in (
+        ('kind', LOOP_KINDS, len(LOOP_KINDS) * len(AXES) * len(MARGIN_FIELDS)),
+        ('axis', AXES, len(AXES) * len(MARGIN_FIELDS)),
+        ('figure', MARGIN_FIELDS, len(MARGIN_FIELDS)))])
+"""``stability/margins``' layout: each dimension's label names its entries in order."""
 
 BATCH_PERIOD_S = 0.005
 """Wall time states gather between takes when the plant does not wait for the monitor."""
@@ -65,6 +83,7 @@ class MonitorConfig:
         self.tau = float(values['operating_point.time_constant'])
         self.window = float(values['observe.window'])
         self.every = int(values['recompute.every'])
+        self.margins_period = float(values['margins.period'])
         self.answer_every_state = bool(values['answer_every_state'])
         try:
             self.controllers = controllers_for(list(values['controlled_axes']))
@@ -95,6 +114,11 @@ class StabilityMonitor(Node):
         self._max_real_pub = self.create_publisher(Float64, 'stability/max_real', qos.COMMAND)
         self._eig_pub = self.create_publisher(Float64MultiArray, 'stability/eigenvalues',
                                               qos.COMMAND)
+        self._margins: AxisMargins | None = None
+        self._margins_due = True   # a gain change, or margins.period of simulated time
+        self._margins_t = -math.inf
+        self._margins_pub = self.create_publisher(Float64MultiArray, 'stability/margins',
+                                                  qos.COMMAND)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         # Gain events first: taken in one wake-up with a state, they are applied before it.
@@ -104,6 +128,7 @@ class StabilityMonitor(Node):
 
     def _configure(self, cfg: MonitorConfig) -> None:
         self._cfg = cfg
+        self._margins_due = True
         # Following asynchronously, it takes states in batches (irst_ros.ros.executor);
         # when the plant waits for its answers it must answer at once.
         self.batch_period = 0.0 if cfg.answer_every_state else BATCH_PERIOD_S
@@ -112,6 +137,7 @@ class StabilityMonitor(Node):
 
     def _gains_changed(self, axis: str) -> None:
         self._dirty = True
+        self._margins_due = True
         if self._held and self._tracker.complete:
             held, self._held = self._held, []
             for msg in held:
@@ -151,7 +177,7 @@ class StabilityMonitor(Node):
                  or abs(op.omega - last.omega) > OMEGA_STEP * max(1.0, abs(op.omega)))
         recompute = self._dirty or self._report is None or moved or self._since >= cfg.every
         if recompute:
-            self._recompute(op)
+            self._recompute(op, t)
         if not (recompute or cfg.answer_every_state):
             return
         report = self._report
@@ -160,10 +186,19 @@ class StabilityMonitor(Node):
         self._eig_pub.publish(Float64MultiArray(
             data=[*report.eigenvalues.real.tolist(), *report.eigenvalues.imag.tolist()]))
 
-    def _recompute(self, op: Any) -> None:
+    def _recompute(self, op: Any, t: float) -> None:
         laws = self._tracker.laws()
         assert laws is not None
-        report = analyse(self._cfg.gimbal, op, laws, self._cfg.period, self._cfg.model)
+        cfg = self._cfg
+        report = analyse(cfg.gimbal, op, laws, cfg.period, cfg.model)
+        # The margins cost about ten eigenvalue analyses (BENCHMARKS.md): at once after a
+        # gain change, else at most every margins.period while the scan spins up.
+        if self._margins_due or t - self._margins_t >= cfg.margins_period or t < self._margins_t:
+            self._margins = axis_margins(cfg.gimbal, op, laws, period=cfg.period,
+                                         model=cfg.model)
+            self._margins_pub.publish(Float64MultiArray(layout=MARGINS_LAYOUT,
+                                                        data=self._margins.values()))
+            self._margins_due, self._margins_t = False, t
         if self._report is not None and report.verdict != self._report.verdict:
             self.get_logger().info(f'closed loop now {report.summary()}')
         self._report = report
@@ -208,6 +243,10 @@ class StabilityMonitor(Node):
                 **{f'predicted_rate.{a}': r for a, r in report.mode_rates.items()},
                 **{f'observed_rate.{a}': r for a, r in self._observed.items()},
                 'answered': self._answered, 'recomputed': self._recomputed}
+            if self._margins is not None:
+                for axis, m in self._margins.sampled.items():
+                    values[f'margins.{axis}'] = m.summary()
+                    values[f'margins.{axis}.bandwidth_rad_s'] = m.bandwidth_rad_s
             if report.paper_eigenvalues is not None:
                 values['paper_eq33_eigenvalues'] = ', '.join(
                     f'{z.real:.4g}{z.imag:+.4g}j' for z in report.paper_eigenvalues)
