@@ -64,12 +64,12 @@ def run(quick: bool = False) -> list[Row]:
     t_control = (time.perf_counter() - start) / reps
     well_under = 0.5 * period
     return [
-        Row(NAME, "margins of the six loops after a gain change (each axis continuous and "
-            "sampled: GM, PM, delay margin, bandwidth, Ms, Mt, disk margin)", 1e6 * t_margins,
+        Row(NAME, 'margins of the six loops after a gain change (each axis continuous and '
+            'sampled: GM, PM, delay margin, bandwidth, Ms, Mt, disk margin)', 1e6 * t_margins,
             'us', 'control period', 1e6 * period, '< half a period', t_margins < well_under),
         Row(NAME, 'margins of one sampled loop (pitch)', 1e6 * t_one, 'us'),
-        Row(NAME, "python-control 0.10.2 stability_margins, one continuous loop (GM, PM "
-            "only), for comparison", 1e6 * t_control, 'us'),
+        Row(NAME, 'python-control 0.10.2 stability_margins, one continuous loop (GM, PM '
+            'only), for comparison', 1e6 * t_control, 'us'),
         Row(NAME, 'full report after a gain change (analyse: eigenvalues, Lyapunov, '
             'sampled-data, cases)', 1e6 * t_analyse, 'us', 'control period', 1e6 * period,
             '< half a period', t_analyse < well_under),
