@@ -117,6 +117,8 @@
       step: {enabled: false, amplitude: 0.0, start: 0.0}
       sine: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, phase: 0.0, start: 0.0}
       chirp: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, frequency_end_hz: 10.0, start: 0.0, duration: 10.0}
+      log_chirp: {enabled: false, amplitude: 0.0, frequency_hz: 0.1, frequency_end_hz: 50.0, start: 0.0, duration: 60.0}
+      stepped: {enabled: false, amplitude: 0.0, frequency_hz: 0.1, frequency_end_hz: 50.0, points: 20, dwell: 2.0, start: 0.0}
       noise: {enabled: false, std: 0.0, bandwidth_hz: 20.0, seed: 1}
       pulse: {enabled: false, amplitude: 0.0, period: 1.0, width: 0.01, start: 0.0}
     pitch:
@@ -125,6 +127,8 @@
       step: {enabled: false, amplitude: 0.0, start: 0.0}
       sine: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, phase: 0.0, start: 0.0}
       chirp: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, frequency_end_hz: 10.0, start: 0.0, duration: 10.0}
+      log_chirp: {enabled: false, amplitude: 0.0, frequency_hz: 0.1, frequency_end_hz: 50.0, start: 0.0, duration: 60.0}
+      stepped: {enabled: false, amplitude: 0.0, frequency_hz: 0.1, frequency_end_hz: 50.0, points: 20, dwell: 2.0, start: 0.0}
       noise: {enabled: false, std: 0.0, bandwidth_hz: 20.0, seed: 1}
       pulse: {enabled: false, amplitude: 0.0, period: 1.0, width: 0.01, start: 0.0}
     roll:
@@ -133,5 +137,7 @@
       step: {enabled: false, amplitude: 0.0, start: 0.0}
       sine: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, phase: 0.0, start: 0.0}
       chirp: {enabled: false, amplitude: 0.0, frequency_hz: 1.0, frequency_end_hz: 10.0, start: 0.0, duration: 10.0}
+      log_chirp: {enabled: false, amplitude: 0.0, frequency_hz: 0.1, frequency_end_hz: 50.0, start: 0.0, duration: 60.0}
+      stepped: {enabled: false, amplitude: 0.0, frequency_hz: 0.1, frequency_end_hz: 50.0, points: 20, dwell: 2.0, start: 0.0}
       noise: {enabled: false, std: 0.0, bandwidth_hz: 20.0, seed: 1}
       pulse: {enabled: false, amplitude: 0.0, period: 1.0, width: 0.01, start: 0.0}

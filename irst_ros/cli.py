@@ -16,6 +16,7 @@ from irst_ros.errors import IrstError
 import numpy as np
 
 from irst_ros.procs import pick_domain_id
+from irst_ros.core.state import AXES
 from irst_ros.scenario import LAYOUTS
 
 
@@ -125,6 +126,10 @@ def cmd_up(args: argparse.Namespace) -> int:
 
     scenario = Scenario.load(args.scenario)
     overrides = _split_overrides(_parse_set(args.set))
+    if args.sweep_axis:
+        from irst_ros.scenario import sweep_overrides
+        for label, values in sweep_overrides(scenario, args.sweep_axis).items():
+            overrides.setdefault(label, {}).update(values)
     if args.duration is not None:
         overrides.setdefault('plant', {})['stop_after'] = args.duration
     stamp = time.strftime('%Y%m%d-%H%M%S')
@@ -270,6 +275,26 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     """Metrics and plots of a bag, beside the monitor's predictions recorded in it."""
     from irst_ros.analysis.bag_report import analyze
     report = analyze(args.path, args.output, args.torque_limit)
+    if args.frf:
+        from irst_ros.analysis.frf import write_frf_report
+        from irst_ros.analysis.loops import setup_from_scenario
+        from irst_ros.config import defaults_file, parameters_for
+        from irst_ros.scenario import Scenario, sweep_of
+        scenario = Scenario.load(args.scenario)
+        overrides = _split_overrides(_parse_set(args.set))
+        setup = setup_from_scenario(scenario, overrides=overrides)
+        sweep = sweep_of(scenario, overrides)
+        limit = args.torque_limit if args.torque_limit is not None else float(
+            parameters_for([defaults_file(), scenario.path], '/irst/plant')['torque_limit'])
+        band = tuple(args.band) if args.band else (sweep.band_hz if sweep else None)
+        figures = write_frf_report(
+            Path(args.path), report.parent, setup, limit, axis=args.axis, band_hz=band,
+            stepped=sweep.values if sweep is not None and sweep.kind == 'stepped' else None)
+        print(f'frequency response of {figures["axis"]}: {figures["coherent_points"]} of '
+              f'{figures["points"]} frequencies coherent; PS within '
+              f'{figures["ps_max_error_db"]:.3g} dB and {figures["ps_max_error_deg"]:.3g} deg '
+              f'of the prediction; saturation {100 * figures["saturation_share"]:.2f} %')
+        print(f'frf: {report.parent / "frf.md"}')
     print(f'report: {report}')
     return 0
 
@@ -289,6 +314,8 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument('--layout', choices=LAYOUTS, default='composed',
                     help='nodes to processes: composed (the loop in one process, monitor and '
                          'recorder in another; default), separate (one each), single (one)')
+    up.add_argument('--sweep-axis', choices=AXES, default=None,
+                    help="inject the scenario's frequency sweep on this axis (frf)")
     up.add_argument('--leave-out', action='append', default=[], metavar='NODE',
                     help='do not start this node (e.g. disturbance); repeatable')
     up.add_argument('--output', default=None,
@@ -319,6 +346,18 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument('--output', default=None, help='report directory (default <bag>_analysis)')
     an.add_argument('--torque-limit', type=float, default=None,
                     help='motor limit (N*m) for the saturation share (default: config)')
+    an.add_argument('--frf', action='store_true',
+                    help='the measured frequency response of a recorded sweep, overlaid on '
+                         'the prediction (frf.md, frf.png, frf.json)')
+    an.add_argument('--scenario', default='frf',
+                    help='--frf: the scenario that made the bag, for the prediction '
+                         '(default frf)')
+    an.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
+                    help='--frf: the overrides the run had (as irst up --set)')
+    an.add_argument('--axis', choices=AXES, default=None,
+                    help='--frf: the swept axis (default: the one with the injection)')
+    an.add_argument('--band', type=float, nargs=2, metavar=('LOW', 'HIGH'), default=None,
+                    help="--frf: frequencies to compare (Hz; default: the sweep's band)")
     an.set_defaults(func=cmd_analyze)
     at = sub.add_parser('atlas', help='stability atlas: pitch k_v against the azimuth rate')
     at.add_argument('--scenario', default='case2', help="whose gimbal (default case2's)")

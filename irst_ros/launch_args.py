@@ -13,7 +13,8 @@ from typing import Any
 
 from irst_ros.errors import ConfigError
 from irst_ros.scenario import (
-    LAYOUTS, MODES, NAMESPACE, NODE_LABELS, Scenario, StackPlan, available, plan)
+    LAYOUTS, MODES, NAMESPACE, NODE_LABELS, Scenario, StackPlan, available, plan,
+    sweep_overrides)
 
 ARGUMENTS = (
     ('scenario', 'scan', 'a scenario of config/scenarios (irst scenarios lists them)'),
@@ -28,6 +29,8 @@ ARGUMENTS = (
                    '(default runs/<scenario>-<time>)'),
     ('sync_monitor', 'false', 'lockstep: the plant waits for the monitor at every step'),
     ('layout', 'composed', f'nodes to processes: {" | ".join(LAYOUTS)}'),
+    ('sweep_axis', '', "axis to inject the scenario's frequency sweep on (frf; default: "
+                       "the scenario's)"),
 )
 
 
@@ -61,6 +64,8 @@ def stack_from_arguments(args: dict[str, str]) -> tuple[StackPlan, Path]:
         except ValueError:
             raise ConfigError(f'duration:={args["duration"]!r} is not a number of '
                               f'seconds') from None
+    if args['sweep_axis']:
+        overrides.update(sweep_overrides(scenario, args['sweep_axis']))
     try:
         run = scenario.runs[int(args['run'])]
     except (ValueError, IndexError):

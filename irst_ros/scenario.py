@@ -153,6 +153,65 @@ class StackPlan:
         return files
 
 
+@dataclass(frozen=True)
+class Sweep:
+    """A scenario's frequency sweep: the axis it is injected on, the disturbance component
+    (one of :data:`irst_ros.core.disturbance.SWEEPS`) and its field values (SI)."""
+
+    axis: str
+    kind: str
+    values: dict[str, float]
+
+    @property
+    def band_hz(self) -> tuple[float, float]:
+        """(lowest, highest) frequency swept (Hz)."""
+        return self.values['frequency_hz'], self.values['frequency_end_hz']
+
+
+def sweep_of(scenario: Scenario, overrides: dict[str, dict[str, Any]] | None = None
+             ) -> Sweep | None:
+    """Return the sweep ``scenario`` (with ``overrides``) injects, or None.
+
+    Raises
+    ------
+    ConfigError
+        If it enables more than one sweep: a frequency response needs one input.
+    """
+    from irst_ros.core.disturbance import COMPONENT_FIELDS, SWEEPS
+    values = {**parameters_for([defaults_file(), scenario.path], f'{NAMESPACE}/disturbance'),
+              **(overrides or {}).get('disturbance', {})}
+    found = [(a, k) for a in AXES for k in SWEEPS if values.get(f'{a}.{k}.enabled')]
+    if len(found) > 1:
+        raise ConfigError(f'scenario {scenario.name} enables {len(found)} sweeps ('
+                          + ', '.join(f'{a}.{k}' for a, k in found)
+                          + '); a frequency response needs exactly one')
+    if not found:
+        return None
+    axis, kind = found[0]
+    return Sweep(axis, kind, {f: float(values[f'{axis}.{kind}.{f}'])
+                              for f in COMPONENT_FIELDS[kind]})
+
+
+def sweep_overrides(scenario: Scenario, axis: str) -> dict[str, dict[str, Any]]:
+    """Disturbance overrides that move the scenario's sweep to ``axis`` (same signal).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown axis, or a scenario without a sweep.
+    """
+    if axis not in AXES:
+        raise ConfigError(f'sweep axis must be one of {", ".join(AXES)}, got {axis!r}')
+    sweep = sweep_of(scenario)
+    if sweep is None:
+        raise ConfigError(f'scenario {scenario.name} injects no sweep to move; choose one '
+                          f'that does (frf)')
+    moved: dict[str, Any] = {f'{sweep.axis}.{sweep.kind}.enabled': False}
+    moved.update({f'{axis}.{sweep.kind}.{k}': v for k, v in sweep.values.items()})
+    moved[f'{axis}.{sweep.kind}.enabled'] = True
+    return {'disturbance': moved}
+
+
 def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str] = (),
          overrides: dict[str, dict[str, Any]] | None = None,
          run: dict[str, Any] | None = None, sync_monitor: bool = False,

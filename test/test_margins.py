@@ -220,3 +220,15 @@ def test_the_gate_refuses_a_stable_but_fragile_gain_with_its_margins(gimbal):
     assert gate(gimbal, SCAN_OP, scan, PERIOD, min_phase_margin_deg=60.0) is None
     reason = gate(gimbal, SCAN_OP, scan, PERIOD, min_phase_margin_deg=70.0)
     assert reason is not None and 'the roll loop has' in reason and 'PM 64.5 deg' in reason
+
+
+def test_open_loop_axes_have_no_margins_to_lose(gimbal):
+    """fig2's laws: every axis open loop (k_v = 0, a feed-forward torque): L = 0."""
+    laws = [Gains.velocity_feedback(k_v=0.0, feedforward=10.0),
+            Gains.velocity_feedback(k_v=0.0), Gains.velocity_feedback(k_v=0.0)]
+    for op in (OperatingPoint(), OperatingPoint(theta=0.5, omega=3.0)):
+        m = axis_margins(gimbal, op, laws, period=PERIOD)
+        for kind in (m.continuous, m.sampled):
+            for axis in AXES:
+                assert kind[axis].gain_margin_db == math.inf
+                assert kind[axis].phase_margin_deg == math.inf

@@ -326,3 +326,43 @@ def test_ctrl_c_while_a_container_starts_ends_it_cleanly(tmp_path, delay):
         log.close()
     out = (tmp_path / 'loop.log').read_text()
     assert rc == 0 and 'Traceback' not in out, out
+
+
+def test_the_measured_frequency_response_of_the_running_stack_overlays_the_prediction(
+        tmp_path):
+    """Issue 15: scenario frf through real processes and DDS, its bag analysed; the
+    closed-loop response measured by H1 is within 1 dB and 5 deg of the linear sampled
+    loop wherever coherence exceeds 0.9, over the sweep's band."""
+    out = tmp_path / 'frf'
+    done = irst('up', 'frf', '--output', str(out), timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    done = irst('analyze', str(out / 'bag'), '--frf', timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    figures = json.loads((out / 'bag_analysis' / 'frf.json').read_text())
+    assert figures['axis'] == 'pitch' and figures['saturation_share'] == 0.0
+    assert figures['band_hz'][0] < 0.4 and figures['band_hz'][1] > 39.0
+    assert figures['coherent_points'] > 0.8 * figures['points']
+    assert figures['ps_max_error_db'] < 1.0 and figures['ps_max_error_deg'] < 5.0, figures
+    assert figures['operating_point']['omega'] == pytest.approx(2 * np.pi, rel=1e-3)
+    assert (out / 'bag_analysis' / 'frf.png').stat().st_size > 10_000
+
+
+def test_the_sweep_moves_to_the_chosen_axis_in_both_front_ends(tmp_path):
+    from irst_ros.errors import ConfigError
+    from irst_ros.launch_args import defaults, stack_from_arguments
+    from irst_ros.scenario import sweep_of, sweep_overrides
+    frf = Scenario.load('frf')
+    assert sweep_of(frf).axis == 'pitch' and sweep_of(frf).band_hz == (0.3, 40.0)
+    moved = sweep_overrides(frf, 'roll')
+    assert sweep_of(frf, moved).axis == 'roll'
+    stack, _ = stack_from_arguments({**defaults(), 'scenario': 'frf', 'sweep_axis': 'roll',
+                                     'output': str(tmp_path / 'run')})
+    disturbance = next(n for n in stack.nodes if n.label == 'disturbance')
+    assert disturbance.overrides['roll.log_chirp.enabled'] is True
+    assert disturbance.overrides['pitch.log_chirp.enabled'] is False
+    with pytest.raises(ConfigError, match='injects no sweep'):
+        sweep_overrides(Scenario.load('scan'), 'roll')
+    with pytest.raises(ConfigError, match='must be one of'):
+        sweep_overrides(frf, 'yaw')
+    done = irst('analyze', str(tmp_path / 'nosuch'), '--frf', timeout=60)
+    assert done.returncode == 2 and 'not a bag' in done.stderr

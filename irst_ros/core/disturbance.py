@@ -10,6 +10,12 @@ step       ``amplitude`` for ``t >= start``
 sine       ``amplitude * sin(2 pi frequency_hz (t - start) + phase)`` for ``t >= start``
 chirp      linear sweep ``frequency_hz`` -> ``frequency_end_hz`` over ``duration`` from
            ``start``, amplitude ``amplitude``, zero outside the sweep
+log_chirp  logarithmic sweep ``frequency_hz`` -> ``frequency_end_hz`` over ``duration``
+           from ``start`` (equal time per octave: the excitation a frequency-response
+           measurement wants), amplitude ``amplitude``, zero outside the sweep
+stepped    stepped sine: ``points`` log-spaced frequencies from ``frequency_hz`` to
+           ``frequency_end_hz``, ``dwell`` s each from ``start``, each dwell starting at
+           phase 0; zero after the last (:func:`stepped_frequencies` gives the steps)
 noise      band-limited noise of standard deviation ``std`` up to ``bandwidth_hz``: a
            sum of ``NOISE_TONES`` sines with seeded random frequencies and phases
            (Gaussian by the central limit theorem; reproducible from ``seed``)
@@ -41,12 +47,24 @@ COMPONENT_FIELDS: dict[str, dict[str, tuple[str, float, float]]] = {
     'chirp': {'amplitude': ('N*m', -1e4, 1e4), 'frequency_hz': ('Hz', 0.0, 1e4),
               'frequency_end_hz': ('Hz', 0.0, 1e4), 'start': ('s', 0.0, 1e9),
               'duration': ('s', 1e-6, 1e9)},
+    'log_chirp': {'amplitude': ('N*m', -1e4, 1e4), 'frequency_hz': ('Hz', 1e-4, 1e4),
+                  'frequency_end_hz': ('Hz', 1e-4, 1e4), 'start': ('s', 0.0, 1e9),
+                  'duration': ('s', 1e-6, 1e9)},
+    'stepped': {'amplitude': ('N*m', -1e4, 1e4), 'frequency_hz': ('Hz', 1e-4, 1e4),
+                'frequency_end_hz': ('Hz', 1e-4, 1e4), 'points': ('', 1, 10_000),
+                'dwell': ('s', 1e-3, 1e6), 'start': ('s', 0.0, 1e9)},
     'noise': {'std': ('N*m', 0.0, 1e4), 'bandwidth_hz': ('Hz', 1e-3, 1e4),
               'seed': ('', 0, 2**31 - 1)},
     'pulse': {'amplitude': ('N*m', -1e4, 1e4), 'period': ('s', 0.0, 1e9),
               'width': ('s', 0.0, 1e9), 'start': ('s', 0.0, 1e9)},
 }
 """Every component's fields with unit and admissible range; ROS descriptors come from here."""
+
+INTEGER_FIELDS = ('seed', 'points')
+"""Fields that are whole numbers (integer ROS parameters)."""
+
+SWEEPS = ('chirp', 'log_chirp', 'stepped')
+"""Components that sweep a frequency band (a frequency-response measurement's input)."""
 
 
 @dataclass(frozen=True)
@@ -86,11 +104,38 @@ class AxisDisturbance:
                 continue
             comp = {name: _number(f'{prefix}.{kind}.{name}', get(f'{kind}.{name}'), lo, hi)
                     for name, (_, lo, hi) in spec.items()}
+            if kind in ('log_chirp', 'stepped') and \
+                    comp['frequency_end_hz'] < comp['frequency_hz']:
+                raise ParameterError(
+                    f'{prefix}.{kind}: frequency_end_hz ({comp["frequency_end_hz"]:g} Hz) is '
+                    f'below frequency_hz ({comp["frequency_hz"]:g} Hz); a sweep goes upwards')
+            if kind == 'stepped' and comp['points'] != int(comp['points']):
+                raise ParameterError(f'{prefix}.stepped.points must be a whole number, got '
+                                     f'{comp["points"]:g}')
             if kind == 'pulse' and comp['period'] > 0 and comp['width'] > comp['period']:
                 raise ParameterError(f'{prefix}.pulse.width ({comp["width"]} s) exceeds its '
                                      f'period ({comp["period"]} s)')
             components.append(Component(kind, comp))
         return cls(scale, tuple(components))
+
+    def check_rate(self, rate_hz: float, prefix: str) -> None:
+        """Refuse a tone or sweep at or above the Nyquist frequency of ``rate_hz`` (Hz):
+        sampled at the control rate it would alias to a lower frequency.
+
+        Raises
+        ------
+        ParameterError
+            Naming the component and field, the limit, and the fix.
+        """
+        nyquist = 0.5 * rate_hz
+        for comp in self.components:
+            for name in ('frequency_hz', 'frequency_end_hz'):
+                f = comp.values.get(name)
+                if f is not None and f >= nyquist:
+                    raise ParameterError(
+                        f'{prefix}.{comp.kind}.{name} = {f:g} Hz is at or above the Nyquist '
+                        f'frequency {nyquist:g} Hz of rate_hz {rate_hz:g}: it would alias; '
+                        f'keep the band below {nyquist:g} Hz or raise rate_hz')
 
     def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
         """Return the disturbance torque (N m) at simulated time(s) ``t`` (s)."""
@@ -166,6 +211,34 @@ def _chirp(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64
     return np.where(inside, v['amplitude'] * np.sin(phase), 0.0)
 
 
+def _log_chirp(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64]:
+    s = t - v['start']
+    f0, f1, span = v['frequency_hz'], v['frequency_end_hz'], v['duration']
+    if f1 == f0:
+        phase = 2.0 * np.pi * f0 * s
+    else:  # f(s) = f0 (f1/f0)^(s/T); phase = 2 pi f0 T (k^(s/T) - 1) / ln k
+        k = math.log(f1 / f0)
+        phase = 2.0 * np.pi * f0 * span / k * np.expm1(k * np.clip(s, 0.0, span) / span)
+    inside = (s >= 0.0) & (s <= span)
+    return np.where(inside, v['amplitude'] * np.sin(phase), 0.0)
+
+
+def stepped_frequencies(values: Mapping[str, float]) -> NDArray[np.float64]:
+    """The frequencies (Hz) of a ``stepped`` component, shape (points,), log-spaced."""
+    n = int(values['points'])
+    return np.geomspace(values['frequency_hz'], values['frequency_end_hz'], n)
+
+
+def _stepped(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64]:
+    s = t - v['start']
+    freqs = stepped_frequencies(v)
+    k = np.floor(s / v['dwell']).astype(np.int64)
+    inside = (s >= 0.0) & (k < freqs.size)
+    f = freqs[np.clip(k, 0, freqs.size - 1)]
+    local = s - k * v['dwell']
+    return np.where(inside, v['amplitude'] * np.sin(2.0 * np.pi * f * local), 0.0)
+
+
 @lru_cache(maxsize=64)
 def noise_tones(seed: int, bandwidth_hz: float) -> tuple[NDArray[np.float64],
                                                           NDArray[np.float64]]:
@@ -188,7 +261,7 @@ def _pulse(t: NDArray[np.float64], v: Mapping[str, float]) -> NDArray[np.float64
 
 
 _SIGNALS = {'constant': _constant, 'step': _step, 'sine': _sine, 'chirp': _chirp,
-            'noise': _noise, 'pulse': _pulse}
+            'log_chirp': _log_chirp, 'stepped': _stepped, 'noise': _noise, 'pulse': _pulse}
 assert set(_SIGNALS) == set(COMPONENT_FIELDS)
 
 

@@ -57,6 +57,8 @@ class StateSpace:
         eigenvectors are too close to dependent for that to be accurate.
         """
         omega = np.asarray(omega, dtype=float).reshape(-1)
+        if not omega.size:
+            return np.zeros((0, self.C.shape[0], self.B.shape[1]), dtype=complex)
         s = 1j * omega if self.dt is None else np.exp(1j * omega * self.dt)
         lam, V = np.linalg.eig(self.A)
         if np.linalg.cond(V) < 1e8:

@@ -17,7 +17,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from irst_ros.core.disturbance import COMPONENT_FIELDS, AxisDisturbance, Lookahead
+from irst_ros.core.disturbance import (
+    COMPONENT_FIELDS, INTEGER_FIELDS, AxisDisturbance, Lookahead)
 from irst_ros.core.inputs import DISTURBANCE_INPUT, StampFilter
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
@@ -39,7 +40,7 @@ def disturbance_specs() -> list[ParamSpec]:
             specs.append(ParamSpec(f'{axis}.{kind}.enabled', f'{axis}: add the {kind}',
                                    kind='bool'))
             for name, (unit, lo, hi) in fields.items():
-                integer = name == 'seed'
+                integer = name in INTEGER_FIELDS
                 specs.append(ParamSpec(
                     f'{axis}.{kind}.{name}', f'{axis} {kind} {name}' + (f' ({unit})' if unit
                                                                         else ''),
@@ -56,8 +57,10 @@ class DisturbanceConfig:
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> DisturbanceConfig:
-        return cls(bool(values['enabled']),
-                   tuple(AxisDisturbance.from_mapping(values, a) for a in AXES))  # type: ignore
+        axes = tuple(AxisDisturbance.from_mapping(values, a) for a in AXES)
+        for axis, signal in zip(AXES, axes):
+            signal.check_rate(float(values['rate_hz']), axis)
+        return cls(bool(values['enabled']), axes)  # type: ignore[arg-type]
 
 
 class Disturbance(Node):

@@ -117,6 +117,7 @@ class StabilityMonitor(Node):
         self._margins: AxisMargins | None = None
         self._margins_due = True   # a gain change, or margins.period of simulated time
         self._margins_t = -math.inf
+        self._margins_failed = 0
         self._margins_pub = self.create_publisher(Float64MultiArray, 'stability/margins',
                                                   qos.COMMAND)
         self._diag_pub = self.create_publisher(
@@ -194,11 +195,19 @@ class StabilityMonitor(Node):
         # The margins cost about ten eigenvalue analyses (BENCHMARKS.md): at once after a
         # gain change, else at most every margins.period while the scan spins up.
         if self._margins_due or t - self._margins_t >= cfg.margins_period or t < self._margins_t:
-            self._margins = axis_margins(cfg.gimbal, op, laws, period=cfg.period,
-                                         model=cfg.model)
-            self._margins_pub.publish(Float64MultiArray(layout=MARGINS_LAYOUT,
-                                                        data=self._margins.values()))
             self._margins_due, self._margins_t = False, t
+            try:
+                self._margins = axis_margins(cfg.gimbal, op, laws, period=cfg.period,
+                                             model=cfg.model)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                # A bug, not an input; the eigenvalues above still stand, so keep going.
+                self._margins_failed += 1
+                self.get_logger().error(f'margins not computed at {op}: {exc!r} '
+                                        f'({self._margins_failed} so far)',
+                                        throttle_duration_sec=1.0)
+            else:
+                self._margins_pub.publish(Float64MultiArray(layout=MARGINS_LAYOUT,
+                                                            data=self._margins.values()))
         if self._report is not None and report.verdict != self._report.verdict:
             self.get_logger().info(f'closed loop now {report.summary()}')
         self._report = report
@@ -243,6 +252,7 @@ class StabilityMonitor(Node):
                 **{f'predicted_rate.{a}': r for a, r in report.mode_rates.items()},
                 **{f'observed_rate.{a}': r for a, r in self._observed.items()},
                 'answered': self._answered, 'recomputed': self._recomputed}
+            values['margins_failed'] = self._margins_failed
             if self._margins is not None:
                 for axis, m in self._margins.sampled.items():
                     values[f'margins.{axis}'] = m.summary()
