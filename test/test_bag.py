@@ -245,7 +245,16 @@ def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path):
     assert 'azimuth_settling_1pct_s' not in m   # case2 holds no azimuth rate (no rate_pi)
     assert (tmp_path / 'analysis' / 'states.png').stat().st_size > 1000
     assert (tmp_path / 'analysis' / 'eigenvalues.png').stat().st_size > 1000
-    assert 'Measured beside predicted' in (tmp_path / 'analysis' / 'report.md').read_text()
+    report = (tmp_path / 'analysis' / 'report.md').read_text()
+    assert 'Measured beside predicted' in report
+    # The margins the monitor recorded (typed, from stability/margins): case II's velocity
+    # feedback at k = c/2 has a gain margin of 20 log10(2) dB on every axis.
+    assert '## Margins (the last the monitor published)' in report
+    assert f'| pitch | continuous | {20 * np.log10(2):.4g} |' in report
+    rec = np.load(out / 'run.npz')
+    late = rec['t'] >= 0.25 * rec['t'][-1]
+    assert m['pitch_los_rms_urad'] == pytest.approx(
+        np.sqrt(np.mean(rec['x'][late, 1] ** 2)) * 1e6, rel=1e-6)
 
 
 def test_analyze_a_corrupt_bag_gives_one_line(tmp_path):

@@ -325,6 +325,7 @@ def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
             '/irst/disturbance': 'sensor_msgs/msg/JointState',
             '/irst/stability/max_real': 'std_msgs/msg/Float64',
             '/irst/stability/eigenvalues': 'std_msgs/msg/Float64MultiArray',
+            '/irst/stability/margins': 'std_msgs/msg/Float64MultiArray',
             '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
             '/clock': 'rosgraph_msgs/msg/Clock',
         }

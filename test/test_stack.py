@@ -59,6 +59,9 @@ def test_every_scenario_runs_headless_to_completion(tmp_path, name):
         assert np.array_equal(states['log_time'] * 1e-9, states['t'])
     report = (out / 'report.md').read_text()
     assert 'Stability monitor' in report and f'report: {out / "report.md"}' in done.stdout
+    # The loops of the plan (computed beside the run) and the pointing error.
+    assert '| pitch | sampled |' in report and (out / 'loops' / 'bode.png').is_file()
+    assert 'Line-of-sight error' in report
 
 
 def test_fig2_pitch_stays_at_zero_from_zero_and_swings_more_from_30_degrees(tmp_path):

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from irst_ros.analysis.report import metrics, plot_eigenvalues, plot_run
+from irst_ros.analysis.report import metrics, plot_eigenvalues, plot_los, plot_run
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import decode_joint_state, info, iter_raw
 
@@ -35,6 +36,7 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     total = bag.message_count
     tick = {'next': 0}
     t, x, effort, eig, eig_index = [], [], [], [], []
+    margins: list[list[float]] = []
     commands: dict[str, list[float]] = {}
     monitor: dict[str, Any] = {}
     azimuth: dict[str, Any] = {}   # the azimuth controller's law, from /parameter_events
@@ -50,6 +52,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
         elif topic == f'{NS}/stability/eigenvalues':
             eig.append(list(deserialize_message(data, Float64MultiArray).data))
             eig_index.append(len(t))
+        elif topic == f'{NS}/stability/margins':
+            margins.append(list(deserialize_message(data, Float64MultiArray).data))
         elif topic.endswith('/torque_cmd'):
             commands.setdefault(topic, []).append(deserialize_message(data, Float64).data)
         elif topic == '/parameter_events':
@@ -79,13 +83,33 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
         row[:len(e)] = e
     rec = {'t': np.array(t), 'x': np.array(x), 'effort': np.array(effort),
            'eigenvalues': eigenvalues,
-           'eigenvalues_state_index': np.array(eig_index, dtype=int)}
+           'eigenvalues_state_index': np.array(eig_index, dtype=int),
+           'margins': np.array(margins[-1] if margins else [])}
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
         monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])
     for topic, values in commands.items():
         axis = topic.split('/')[-2]
         monitor[f'saturation_share.{axis}'] = float(np.mean(np.abs(values) >= torque_limit))
     return rec, monitor
+
+
+def _margins_table(values: np.ndarray) -> list[str]:
+    """The last ``stability/margins`` the monitor published, as a table."""
+    from irst_ros.core.margins import AxisMargins, MARGIN_FIELDS
+    from irst_ros.core.state import AXES
+    try:
+        m = AxisMargins.from_values(list(values), op=None, period=float('nan'),
+                                    delay_periods=0)
+    except ValueError as exc:
+        return [f'The recorded margins do not have the layout this version reads ({exc}).', '']
+    out = ['## Margins (the last the monitor published)', '',
+           '| axis | loop | ' + ' | '.join(MARGIN_FIELDS) + ' |',
+           '|---|---|' + '---|' * len(MARGIN_FIELDS)]
+    for kind in ('continuous', 'sampled'):
+        for axis in AXES:
+            out.append(f'| {axis} | {kind} | ' + ' | '.join(
+                f'{v:.4g}' for v in getattr(m, kind)[axis].values()) + ' |')
+    return out + ['']
 
 
 def analyze(path: str | Path, output: str | Path | None = None,
@@ -103,11 +127,18 @@ def analyze(path: str | Path, output: str | Path | None = None,
     rec, monitor = read_bag(path, torque_limit)
     m = metrics(rec, monitor.get('azimuth_rate_setpoint'))
     plot_run(rec, f'{path.name}', out / 'states.png')
+    los = plot_los(rec, None, path.name, out / 'los.png')
     eig_png = plot_eigenvalues(rec, monitor.get('paper_eq33_eigenvalues'), out / 'eigenvalues.png')
     lines = [f'# Analysis of {path}', '', f'{len(rec["t"])} states over '
              f'{m["duration_s"]:.3f} s of simulated time.', '', '![states](states.png)', '']
     if eig_png is not None:
         lines += ['![eigenvalues](eigenvalues.png)', '']
+    if los is not None:
+        lines += [f'Line-of-sight error over the last three quarters (against 0 rad): pitch '
+                  f'{m["pitch_los_rms_urad"]:.4g} µrad RMS, roll {m["roll_los_rms_urad"]:.4g} '
+                  f'µrad RMS.', '', '![line of sight](los.png)', '']
+    if rec['margins'].size:
+        lines += _margins_table(rec['margins'])
     lines += ['| metric | value |', '|---|---|']
     lines += [f'| {k} | {v:.5g} |' for k, v in m.items()]
     if monitor:
@@ -120,6 +151,6 @@ def analyze(path: str | Path, output: str | Path | None = None,
         lines += [f'| {k} | {v} |' for k, v in monitor.items()]
     report = out / 'report.md'
     report.write_text('\n'.join(lines) + '\n')
-    (out / 'metrics.json').write_text(__import__('json').dumps(
+    (out / 'metrics.json').write_text(json.dumps(
         {**m, **{k: v for k, v in monitor.items()}}, indent=1, default=str))
     return report

@@ -127,75 +127,89 @@ def _responses(setup: LoopSetup, axis: str, omega: np.ndarray, **kw: Any) -> dic
     return {'L': L, 'P': P, 'S': S, 'T': L * S, 'PS': P * S, 'CS': (L / P) * S}
 
 
-def write_loops_report(setup: LoopSetup, out: Path) -> Path:
-    """Write the plots and ``report.md`` of ``setup`` into ``out``; return the report."""
+def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
+                       title: str | None = None) -> Path:
+    """Write the plots and ``report.md`` of ``setup`` into ``out``; return the report.
+
+    Four figures: ``bode.png``, ``nyquist.png``, ``gang_of_four.png`` (every axis in
+    each) and ``singular_values.png``. ``cross_check`` adds python-control's figures for
+    the continuous loops beside ours (it costs about 3 s, mostly its import).
+    """
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
     coupled, siso = margins_of(setup), margins_of(setup, coupled=False)
-    omega = frequency_grid(period=setup.period, points=1500)
+    omega = frequency_grid(period=setup.period, points=800)
     sampled_kw = dict(period=setup.period, delay_periods=setup.delay_periods)
-    for axis in AXES:
-        views = {'coupled, continuous': _responses(setup, axis, omega),
-                 'coupled, sampled': _responses(setup, axis, omega, **sampled_kw),
-                 'SISO (coupling dropped)': _responses(setup, axis, omega, coupled=False)}
-        fig, (mag, ph) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-        for label, r in views.items():
+    views = {axis: {'coupled, continuous': _responses(setup, axis, omega),
+                    'coupled, sampled': _responses(setup, axis, omega, **sampled_kw),
+                    'SISO (coupling dropped)': _responses(setup, axis, omega, coupled=False)}
+             for axis in AXES}
+    fig, grid = plt.subplots(2, 3, figsize=(14, 6.5), sharex=True)
+    for col, axis in enumerate(AXES):
+        mag, ph = grid[0, col], grid[1, col]
+        for label, r in views[axis].items():
             mag.semilogx(omega, 20 * np.log10(np.abs(r['L'])), label=label)
             ph.semilogx(omega, np.degrees(np.unwrap(np.angle(r['L']))), label=label)
-        m = coupled.continuous[axis]
         mag.axhline(0.0, color='k', lw=0.5)
         ph.axhline(-180.0, color='k', lw=0.5)
-        mag.set_ylabel('|L| (dB)')
-        ph.set_ylabel('arg L (deg)')
+        mag.set_title(f'{axis}: {coupled.sampled[axis].summary()}', fontsize=8)
         ph.set_xlabel('frequency (rad/s)')
-        mag.set_title(f'{setup.name}: {axis} loop opened at its torque input\n'
-                      f'{m.summary()}')
-        mag.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / f'bode_{axis}.png', dpi=100)
-        plt.close(fig)
+        mag.grid(True, lw=0.3)
+        ph.grid(True, lw=0.3)
+    grid[0, 0].set_ylabel('|L| (dB)')
+    grid[1, 0].set_ylabel('arg L (deg)')
+    grid[0, 0].legend(fontsize=7)
+    fig.suptitle(f'{title or setup.name}: each loop opened at its torque input (Bode)')
+    fig.tight_layout()
+    fig.savefig(out / 'bode.png', dpi=80)
+    plt.close(fig)
 
-        fig, ax = plt.subplots(figsize=(6, 6))
-        for label, r in views.items():
+    fig, row = plt.subplots(1, 3, figsize=(14, 4.8))
+    t = np.linspace(0, 2 * np.pi, 200)
+    for ax, axis in zip(row, AXES):
+        for label, r in views[axis].items():
             L = r['L']
             ax.plot(L.real, L.imag, label=label)
             ax.plot(L.real, -L.imag, ls=':', color=ax.lines[-1].get_color())
-        t = np.linspace(0, 2 * np.pi, 200)
         ax.plot(np.cos(t), np.sin(t), color='0.7', lw=0.5)
+        m = coupled.sampled[axis]
         if math.isfinite(m.peak_sensitivity):
-            r = 1.0 / m.peak_sensitivity
-            ax.plot(-1 + r * np.cos(t), r * np.sin(t), color='r', lw=0.7, label='1/Ms about -1')
+            radius = 1.0 / m.peak_sensitivity
+            ax.plot(-1 + radius * np.cos(t), radius * np.sin(t), color='r', lw=0.7,
+                    label='1/Ms about -1')
         ax.plot([-1], [0], 'r+', ms=12)
         ax.set_xlim(-3, 2)
         ax.set_ylim(-2.5, 2.5)
         ax.set_aspect('equal')
         ax.set_xlabel('Re L')
-        ax.set_ylabel('Im L')
-        ax.set_title(f'{setup.name}: Nyquist, {axis}')
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / f'nyquist_{axis}.png', dpi=100)
-        plt.close(fig)
+        ax.set_title(f'{axis}', fontsize=9)
+    row[0].set_ylabel('Im L')
+    row[0].legend(fontsize=7)
+    fig.suptitle(f'{title or setup.name}: Nyquist')
+    fig.tight_layout()
+    fig.savefig(out / 'nyquist.png', dpi=80)
+    plt.close(fig)
 
-        r = views['coupled, sampled']
-        unit = 'rad' if setup.laws[AXES.index(axis)].law == 'position_pd' else 'rad/s'
-        fig, axes = plt.subplots(2, 2, figsize=(9, 6), sharex=True)
-        for a, key, label in zip(axes.flat, ('S', 'T', 'PS', 'CS'),
-                                 ('S = 1/(1+L)', 'T = L/(1+L)',
-                                  f'PS: torque disturbance -> {unit} per N m',
-                                  'CS: measurement -> torque')):
+    fig, grid = plt.subplots(4, 3, figsize=(14, 9), sharex=True)
+    for col, axis in enumerate(AXES):
+        r = views[axis]['coupled, sampled']
+        unit = 'rad' if setup.laws[col].law == 'position_pd' else 'rad/s'
+        for row_i, (key, label) in enumerate((
+                ('S', 'S = 1/(1+L)'), ('T', 'T = L/(1+L)'),
+                ('PS', f'PS: torque disturbance -> {unit} per N m'),
+                ('CS', 'CS: measurement -> torque'))):
+            a = grid[row_i, col]
             a.loglog(omega, np.abs(r[key]))
-            a.set_title(label, fontsize=9)
-            a.grid(True, which='both', lw=0.3)
-        for a in axes[1]:
-            a.set_xlabel('frequency (rad/s)')
-        fig.suptitle(f'{setup.name}: gang of four, {axis} (coupled, sampled)')
-        fig.tight_layout()
-        fig.savefig(out / f'gang_of_four_{axis}.png', dpi=100)
-        plt.close(fig)
+            a.set_title(f'{axis}: {label}', fontsize=8)
+            a.grid(True, lw=0.3)
+        grid[3, col].set_xlabel('frequency (rad/s)')
+    fig.suptitle(f'{title or setup.name}: gang of four (coupled, sampled)')
+    fig.tight_layout()
+    fig.savefig(out / 'gang_of_four.png', dpi=80)
+    plt.close(fig)
 
     # MIMO: singular values of L and of S = (I + L)^-1, at this point and at rest.
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5), sharex=True)
@@ -212,13 +226,12 @@ def write_loops_report(setup: LoopSetup, out: Path) -> Path:
     a2.set_title('singular values of S = (I + L)^-1')
     for a in (a1, a2):
         a.set_xlabel('frequency (rad/s)')
-        a.grid(True, which='both', lw=0.3)
+        a.grid(True, lw=0.3)
     a1.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / 'singular_values.png', dpi=100)
+    fig.savefig(out / 'singular_values.png', dpi=80)
     plt.close(fig)
 
-    ref = python_control_margins(setup)
     op = setup.op
     lines = [f'# Loops of {setup.name}', '',
              f'Operating point: pitch {op.theta:.4g} rad, roll {op.phi:.4g} rad, azimuth rate '
@@ -247,22 +260,23 @@ def write_loops_report(setup: LoopSetup, out: Path) -> Path:
               'couples the pitch and roll rates, and the centrifugal stiffness changes pitch '
               'by -D omega^2 (eq 21): the loops are not SISO at spin. The singular values '
               'show it in the MIMO view (solid: this point; dashed: at rest).', '',
-              '![singular values](singular_values.png)', '',
-              '## Cross-check: python-control on the continuous loops', '',
-              '| axis | GM (dB) ours | python-control | PM (deg) ours | python-control | '
-              'disk GM (dB) ours | python-control | disk PM (deg) ours | python-control |',
-              '|---|---|---|---|---|---|---|---|---|']
-    for a in AXES:
-        m = coupled.continuous[a]
-        gm, pm, dgm, dpm = ref[a]
-        lines.append(f'| {a} | {_fmt(m.gain_margin_db)} | {_fmt(gm)} | '
-                     f'{_fmt(m.phase_margin_deg)} | {_fmt(pm)} | {_fmt(m.disk_gain_margin_db)} '
-                     f'| {_fmt(dgm)} | {_fmt(m.disk_phase_margin_deg)} | {_fmt(dpm)} |')
-    lines += ['', '## Plots', '']
-    for a in AXES:
-        lines += [f'### {a}', '', f'![bode {a}](bode_{a}.png)', '',
-                  f'![nyquist {a}](nyquist_{a}.png)', '',
-                  f'![gang of four {a}](gang_of_four_{a}.png)', '']
+              '![singular values](singular_values.png)', '']
+    if cross_check:
+        ref = python_control_margins(setup)
+        lines += ['## Cross-check: python-control on the continuous loops', '',
+                  '| axis | GM (dB) ours | python-control | PM (deg) ours | python-control | '
+                  'disk GM (dB) ours | python-control | disk PM (deg) ours | python-control |',
+                  '|---|---|---|---|---|---|---|---|---|']
+        for a in AXES:
+            m = coupled.continuous[a]
+            gm, pm, dgm, dpm = ref[a]
+            lines.append(f'| {a} | {_fmt(m.gain_margin_db)} | {_fmt(gm)} | '
+                         f'{_fmt(m.phase_margin_deg)} | {_fmt(pm)} | '
+                         f'{_fmt(m.disk_gain_margin_db)} | {_fmt(dgm)} | '
+                         f'{_fmt(m.disk_phase_margin_deg)} | {_fmt(dpm)} |')
+        lines.append('')
+    lines += ['## Plots', '', '![bode](bode.png)', '', '![nyquist](nyquist.png)', '',
+              '![gang of four](gang_of_four.png)', '']
     report = out / 'report.md'
     report.write_text('\n'.join(lines) + '\n')
     np.savez_compressed(out / 'margins.npz', fields=np.array(MARGIN_FIELDS),

@@ -9,7 +9,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from irst_ros.core.metrics import envelope_rate, rms, settling_time
+from irst_ros.core.metrics import URAD, envelope_rate, los_spectrum, rms, settling_time
 from irst_ros.errors import IrstError
 
 
@@ -22,8 +22,11 @@ def load_record(path: Path) -> dict[str, np.ndarray]:
         raise IrstError(f'{path} is not a run record: {exc}') from None
 
 
-def metrics(rec: dict[str, np.ndarray], rate_setpoint: float | None) -> dict[str, float]:
-    """Return the run's figures: rates (1/s), RMS and peaks (rad, N m), settling (s)."""
+def metrics(rec: dict[str, np.ndarray], rate_setpoint: float | None,
+            setpoints: dict[str, float] | None = None) -> dict[str, float]:
+    """Return the run's figures: rates (1/s), RMS and peaks (rad, N m), settling (s), and
+    the line-of-sight error of pitch and roll against their ``setpoints`` (rad; default
+    0) in microradians over the last three quarters."""
     t, x, effort = rec['t'], rec['x'], rec['effort']
     if t.size < 2:
         raise IrstError('the run recorded fewer than two states')
@@ -36,6 +39,9 @@ def metrics(rec: dict[str, np.ndarray], rate_setpoint: float | None) -> dict[str
         out[f'{name}_rms'] = rms(x[late, col])
         out[f'{name}_peak'] = float(np.abs(x[late, col]).max())
         out[f'{name}_envelope_rate'] = envelope_rate(t, x[:, col])
+        error = x[late, col] - (setpoints or {}).get(name, 0.0)
+        out[f'{name}_los_rms_urad'] = rms(error) / URAD
+        out[f'{name}_los_peak_urad'] = float(np.abs(error).max()) / URAD
     for i, axis in enumerate(('azimuth', 'pitch', 'roll')):
         out[f'{axis}_torque_rms'] = rms(effort[1:, i])
         out[f'{axis}_torque_peak'] = float(np.abs(effort[1:, i]).max())
@@ -63,6 +69,38 @@ def plot_run(rec: dict[str, np.ndarray], title: str, path: Path) -> Path:
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def plot_los(rec: dict[str, np.ndarray], setpoints: dict[str, float] | None, title: str,
+             path: Path) -> Path | None:
+    """Write the pitch and roll line-of-sight error's PSD and cumulative RMS (µrad) over
+    the last three quarters of the run; None when it is too short for a spectrum."""
+    t, x = rec['t'], rec['x']
+    late = t >= t[0] + 0.25 * (t[-1] - t[0])
+    if late.sum() < 64:
+        return None
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, (a_psd, a_cum) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    span = float(t[late][-1] - t[late][0])
+    for name, col, color in (('pitch', 1, 'tab:blue'), ('roll', 2, 'tab:red')):
+        error = x[late, col] - (setpoints or {}).get(name, 0.0)
+        f, psd, cum = los_spectrum(t[late], error, segment_s=min(4.0, span / 2))
+        a_psd.loglog(f[1:], psd[1:] / URAD ** 2, color=color, label=name)
+        a_cum.semilogx(f[1:], cum[1:] / URAD, color=color,
+                       label=f'{name}: {cum[-1] / URAD:.4g} µrad RMS')
+    a_psd.set_ylabel('PSD (µrad²/Hz)')
+    a_cum.set_ylabel('cumulative RMS (µrad)')
+    a_cum.set_xlabel('frequency (Hz)')
+    for a in (a_psd, a_cum):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle(f'{title}: line-of-sight error', fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
@@ -106,15 +144,90 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _loops_section(loops: Path | None, error: str, directory: Path) -> list[str]:
+    """The margins table and the loop plots that ``irst loops`` wrote into ``loops``."""
+    if loops is None:
+        return ['## Loops', '', f'Not available: {error or "not computed"}.', '']
+    text = (loops / 'report.md').read_text()
+    table = text.split('## Margins\n', 1)[1].split('\n## ', 1)[0].strip()
+    rel = loops.relative_to(directory)
+    return ["## Loops (the plan's linearization at the scenario's operating point)", '',
+            table, '', f'Coupling, MIMO view and python-control cross-check: '
+            f'[{rel}/report.md]({rel}/report.md).', '', f'![bode]({rel}/bode.png)', '',
+            f'![nyquist]({rel}/nyquist.png)', '']
+
+
+STEP_FIELDS = ('initial', 'target', 'rise_time_s', 'overshoot_pct', 'settling_time_s',
+               'steady_state_error')
+"""Figures of one step response (units of the stepped quantity; times in s)."""
+
+
+def step_metrics(rec: dict[str, np.ndarray], targets: dict[str, tuple[int, float]]
+                 ) -> dict[str, dict[str, float]]:
+    """Rise time (10-90 %), overshoot, settling time (2 %) and steady-state error of each
+    stepped axis, by python-control's ``step_info`` on the recorded response (nan where
+    the response never reaches 90 % of the step in the run).
+
+    ``targets``: ``{axis: (state column, target)}``; the step is from the recorded
+    initial value to the target, at the start of the run.
+    """
+    import control
+    t, x = rec['t'], rec['x']
+    out = {}
+    for axis, (col, target) in targets.items():
+        y = x[:, col]
+        y0 = float(y[0])
+        if target == y0:
+            continue
+        span = (y - y0) / (target - y0)
+        figures = {'rise_time_s': math.nan, 'overshoot_pct': math.nan,
+                   'settling_time_s': math.nan}
+        if np.any(span >= 0.9):  # python-control's step_info needs the 90 % crossing
+            info = control.step_info(y - y0, t - t[0], yfinal=target - y0,
+                                     SettlingTimeThreshold=0.02, RiseTimeLimits=(0.1, 0.9))
+            figures = {'rise_time_s': float(info['RiseTime']),
+                       'overshoot_pct': float(info['Overshoot']),
+                       'settling_time_s': float(info['SettlingTime'])}
+        out[axis] = {'initial': y0, 'target': float(target), **figures,
+                     'steady_state_error': float(target - np.mean(y[-max(1, y.size // 20):]))}
+    return out
+
+
+def targets_of(laws: Sequence[Any], initial_position: Sequence[float],
+               initial_velocity: Sequence[float]) -> tuple[dict[str, float],
+                                                           dict[str, tuple[int, float]]]:
+    """The pitch and roll angle setpoints (rad) the LOS error is measured from, and the
+    steps the laws take at the start (a setpoint away from the initial state), as
+    :func:`step_metrics` takes them."""
+    axes = ('azimuth', 'pitch', 'roll')
+    setpoints = {a: g.setpoint for a, g in zip(axes, laws) if g.law == 'position_pd'}
+    steps: dict[str, tuple[int, float]] = {}
+    for i, (a, g) in enumerate(zip(axes, laws)):
+        if g.law == 'position_pd' and g.setpoint != initial_position[i]:
+            steps[a] = (i, g.setpoint)
+        elif g.law == 'rate_pi' and g.rate_setpoint != initial_velocity[i]:
+            steps[a] = (3 + i, g.rate_setpoint)
+    return setpoints, steps
+
+
 def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
-                 rate_setpoint: float | None) -> Path:
-    """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``."""
+                 rate_setpoint: float | None, *, loops: Path | None = None,
+                 loops_error: str = '', setpoints: dict[str, float] | None = None,
+                 step_targets: dict[str, tuple[int, float]] | None = None) -> Path:
+    """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``;
+    ``loops``: the directory ``irst loops`` wrote for the same plan, if it did;
+    ``setpoints``: pitch and roll angle setpoints (rad) the LOS error is measured from;
+    ``step_targets``: as :func:`step_metrics` takes them, for a step scenario."""
     lines = [f'# irst_ros run: {scenario.name}', '', scenario.description, '']
+    lines += _loops_section(loops, loops_error, directory)
     for result in runs:
         rec = load_record(result.record)
         label = ', '.join(f'{k} = {v:g}' for k, v in result.run.items()) or 'single run'
-        m = metrics(rec, rate_setpoint)
+        m = metrics(rec, rate_setpoint, setpoints)
         figure = plot_run(rec, f'{scenario.name} ({label})', result.directory / 'states.png')
+        los = plot_los(rec, setpoints, f'{scenario.name} ({label})',
+                       result.directory / 'los.png')
+        steps = step_metrics(rec, step_targets) if step_targets else {}
         monitor = json.loads((result.directory / 'monitor.json').read_text())
         eig_png = plot_eigenvalues(rec, monitor.get('paper_eq33_eigenvalues'),
                                    result.directory / 'eigenvalues.png')
@@ -125,6 +238,20 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                   f'{result.real_time_factor:.2f}).', '', f'![states]({rel})', '']
         if eig_png is not None:
             lines += [f'![eigenvalues]({eig_png.relative_to(directory)})', '']
+        if los is not None:
+            lines += [f'Line-of-sight error over the last three quarters: pitch '
+                      f'{m["pitch_los_rms_urad"]:.4g} µrad RMS ({m["pitch_los_peak_urad"]:.4g} '
+                      f'peak), roll {m["roll_los_rms_urad"]:.4g} µrad RMS '
+                      f'({m["roll_los_peak_urad"]:.4g} peak).', '',
+                      f'![line of sight]({los.relative_to(directory)})', '']
+        if steps:
+            lines += ['Step response (python-control step_info on the recorded response):',
+                      '', '| axis | ' + ' | '.join(STEP_FIELDS) + ' |',
+                      '|---|' + '---|' * len(STEP_FIELDS)]
+            lines += [f'| {a} | ' + ' | '.join(_fmt(v[f]) for f in STEP_FIELDS) + ' |'
+                      for a, v in steps.items()]
+            lines.append('')
+            (result.directory / 'step.json').write_text(json.dumps(steps, indent=1))
         lines += ['| metric | value |', '|---|---|']
         lines += [f'| {k} | {_fmt(v)} |' for k, v in m.items()]
         if monitor:

@@ -85,3 +85,41 @@ class LatencyHistogram:
         cumulative = np.cumsum(self.counts)
         i = int(np.searchsorted(cumulative, rank, side='left'))
         return float('inf') if i >= self.counts.shape[0] else (i + 1) * self.BIN_S
+
+
+URAD = 1e-6
+"""One microradian (rad): line-of-sight figures are read in it."""
+
+
+def los_spectrum(t: ArrayLike, error: ArrayLike, *, segment_s: float = 4.0
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Power spectral density of a line-of-sight error and its cumulative RMS.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Evenly spaced sample times (s).
+    error : array_like, shape (n,)
+        Pointing error (rad).
+    segment_s : float
+        Welch segment length (s): the frequency resolution is 1 / segment_s.
+
+    Returns
+    -------
+    frequency_hz : ndarray, shape (k,)
+    psd : ndarray, shape (k,)
+        One-sided PSD (rad^2/Hz), mean removed.
+    cumulative_rms : ndarray, shape (k,)
+        RMS (rad) of the error's content from 0 Hz up to each frequency: the curve that
+        shows which band the jitter comes from; its last value is the total RMS.
+    """
+    from scipy import signal
+    t = np.asarray(t, dtype=float)
+    e = np.asarray(error, dtype=float)
+    if t.size < 8:
+        raise ValueError(f'{t.size} samples: too few for a spectrum')
+    fs = 1.0 / float(np.median(np.diff(t)))
+    nperseg = int(min(e.size, max(8, round(segment_s * fs))))
+    f, psd = signal.welch(e, fs=fs, nperseg=nperseg, detrend='constant', window='hann')
+    df = f[1] - f[0] if f.size > 1 else 0.0
+    return f, psd, np.sqrt(np.cumsum(psd) * df)
