@@ -319,12 +319,21 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     """Metrics and plots of a bag, beside the monitor's predictions recorded in it."""
     from irst_ros.analysis.bag_report import analyze
     report = analyze(args.path, args.output, args.torque_limit)
+    if args.loops:
+        from irst_ros.analysis.loops import setup_from_bag, write_loops_report
+        from irst_ros.scenario import Scenario
+        setup = setup_from_bag(Path(args.path), Scenario.load(args.scenario or 'scan'),
+                               overrides=_split_overrides(_parse_set(args.set)))
+        loops = write_loops_report(setup, report.parent / 'loops')
+        op = setup.op
+        print(f'loops at the recorded operating point (pitch {op.theta:.3g} rad, roll '
+              f'{op.phi:.3g} rad, azimuth rate {op.omega:.4g} rad/s): {loops}')
     if args.frf:
         from irst_ros.analysis.frf import write_frf_report
         from irst_ros.analysis.loops import setup_from_scenario
         from irst_ros.config import defaults_file, parameters_for
         from irst_ros.scenario import Scenario, sweep_of
-        scenario = Scenario.load(args.scenario)
+        scenario = Scenario.load(args.scenario or 'frf')
         overrides = _split_overrides(_parse_set(args.set))
         setup = setup_from_scenario(scenario, overrides=overrides)
         sweep = sweep_of(scenario, overrides)
@@ -393,11 +402,14 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument('--frf', action='store_true',
                     help='the measured frequency response of a recorded sweep, overlaid on '
                          'the prediction (frf.md, frf.png, frf.json)')
-    an.add_argument('--scenario', default='frf',
-                    help='--frf: the scenario that made the bag, for the prediction '
-                         '(default frf)')
+    an.add_argument('--loops', action='store_true',
+                    help='margins, Bode, Nyquist and the MIMO view of the loops at the '
+                         "bag's operating point, with the gain changes it recorded")
+    an.add_argument('--scenario', default=None,
+                    help='--frf, --loops: the scenario that made the bag (default frf for '
+                         '--frf, scan for --loops)')
     an.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
-                    help='--frf: the overrides the run had (as irst up --set)')
+                    help='--frf, --loops: the overrides the run had (as irst up --set)')
     an.add_argument('--axis', choices=AXES, default=None,
                     help='--frf: the swept axis (default: the one with the injection)')
     an.add_argument('--band', type=float, nargs=2, metavar=('LOW', 'HIGH'), default=None,

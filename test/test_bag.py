@@ -251,6 +251,14 @@ def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path):
     # feedback at k = c/2 has a gain margin of 20 log10(2) dB on every axis.
     assert '## Margins (the last the monitor published)' in report
     assert f'| pitch | continuous | {20 * np.log10(2):.4g} |' in report
+    # The loops as the bag recorded them: case II's gains at the recorded point.
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(out / 'bag'),
+                           '--output', str(tmp_path / 'analysis2'), '--loops', '--scenario',
+                           'case2'], cwd=REPO, capture_output=True, text=True, timeout=300,
+                          env=env)
+    assert done.returncode == 0, done.stderr
+    loops = (tmp_path / 'analysis2' / 'loops' / 'report.md').read_text()
+    assert f'| pitch | continuous | {20 * np.log10(2):.4g} |' in loops
     rec = np.load(out / 'run.npz')
     late = rec['t'] >= 0.25 * rec['t'][-1]
     assert m['pitch_los_rms_urad'] == pytest.approx(

@@ -232,3 +232,22 @@ def test_open_loop_axes_have_no_margins_to_lose(gimbal):
             for axis in AXES:
                 assert kind[axis].gain_margin_db == math.inf
                 assert kind[axis].phase_margin_deg == math.inf
+
+
+def test_a_bag_s_recorded_gain_changes_are_in_its_loops(monkeypatch, tmp_path):
+    """irst analyze --loops: the scenario's laws with the bag's /parameter_events on top,
+    at the operating point of the bag's last quarter."""
+    import irst_ros.analysis.loops as loops
+    import irst_ros.bag.reader as reader
+    from irst_ros.scenario import Scenario
+    t = np.arange(1000) * 1e-3
+    x = np.zeros((1000, 6))
+    x[:, 1] = np.where(t >= 0.75, 0.02, 0.5)   # only the last quarter counts
+    monkeypatch.setattr(loops, 'recorded_gain_changes',
+                        lambda bag: {'pitch_controller': {'k_v': 0.3}})
+    monkeypatch.setattr(reader, 'read_joint_states', lambda bag: {'t': t, 'x': x})
+    setup = loops.setup_from_bag(tmp_path, Scenario.load('case2'))
+    assert setup.op == OperatingPoint(theta=0.02, phi=0.0, omega=0.0)
+    assert setup.laws[1].k_v == 0.3 and setup.laws[2].k_v == 0.05
+    pitch = loops.margins_of(setup).continuous['pitch']
+    assert pitch.gain_margin_db == pytest.approx(20 * math.log10(0.4 / 0.3), abs=1e-6)

@@ -34,8 +34,8 @@ def test_step_figures_of_a_second_order_response():
     y = 1 - np.exp(-z * w * t) * (np.cos(wd * t) + z / math.sqrt(1 - z * z) * np.sin(wd * t))
     rec = {'t': t, 'x': np.column_stack([np.zeros_like(t), 0.01 * y, np.zeros((t.size, 4))])}
     steps = step_metrics(rec, {'pitch': (1, 0.01)})['pitch']
-    assert steps['overshoot_pct'] == pytest.approx(100 * math.exp(-math.pi * z / math.sqrt(1 - z * z)),
-                                                   rel=1e-3)
+    overshoot = 100 * math.exp(-math.pi * z / math.sqrt(1 - z * z))
+    assert steps['overshoot_pct'] == pytest.approx(overshoot, rel=1e-3)
     assert steps['settling_time_s'] == pytest.approx(t[np.abs(y - 1) > 0.02][-1], abs=2e-4)
     assert steps['steady_state_error'] == pytest.approx(0.0, abs=1e-6)
     # A response that never reaches 90 % has no rise or settling time.

@@ -77,6 +77,43 @@ def setup_from_scenario(scenario: Any, *, overrides: dict[str, dict[str, Any]] |
                      model=str(plant['model']), delay_periods=delay_periods)
 
 
+def recorded_gain_changes(bag: Path) -> dict[str, dict[str, Any]]:
+    """Every controller parameter a bag's ``/parameter_events`` set, the last value of
+    each: ``{'pitch_controller': {'k_v': 0.3}, ...}`` (as ``--set`` overrides)."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.parameter import parameter_value_to_python
+    from rclpy.serialization import deserialize_message
+
+    from irst_ros.bag.reader import iter_raw
+    out: dict[str, dict[str, Any]] = {}
+    for _, _, data, _ in iter_raw(bag, {'/parameter_events'}):
+        event = deserialize_message(data, ParameterEvent)
+        label = event.node.rsplit('/', 1)[-1]
+        if label.endswith('_controller'):
+            for p in [*event.new_parameters, *event.changed_parameters]:
+                out.setdefault(label, {})[p.name] = parameter_value_to_python(p.value)
+    return out
+
+
+def setup_from_bag(bag: Path, scenario: Any, *,
+                   overrides: dict[str, dict[str, Any]] | None = None) -> LoopSetup:
+    """The loops as a bag recorded them: the scenario's gimbal and laws, with every gain
+    change the bag's ``/parameter_events`` hold applied, at the operating point of the
+    last quarter of its states (mean pitch, roll and azimuth rate)."""
+    from dataclasses import replace
+
+    from irst_ros.bag.reader import read_joint_states
+    merged = {k: dict(v) for k, v in (overrides or {}).items()}
+    for label, values in recorded_gain_changes(bag).items():
+        merged.setdefault(label, {}).update(values)
+    setup = setup_from_scenario(scenario, overrides=merged)
+    states = read_joint_states(bag)
+    late = states['x'][3 * len(states['t']) // 4:]
+    op = OperatingPoint(theta=float(late[:, 1].mean()), phi=float(late[:, 2].mean()),
+                        omega=float(late[:, 3].mean()))
+    return replace(setup, name=f'{Path(bag).name} ({scenario.name})', op=op)
+
+
 def margins_of(setup: LoopSetup, *, coupled: bool = True) -> AxisMargins:
     """:func:`axis_margins` of the setup."""
     return axis_margins(setup.gimbal, setup.op, setup.laws, period=setup.period,
