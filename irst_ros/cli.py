@@ -145,8 +145,11 @@ def cmd_up(args: argparse.Namespace) -> int:
     try:
         results = _run_all(scenario, out, domain, args.mode, tuple(args.leave_out),
                            overrides, args.layout)
-    finally:
-        loops_error = _finish_loops_report(loops)
+    except BaseException:
+        loops.kill()   # interrupted or failed: the analysis of the plan is not wanted
+        loops.wait()
+        raise
+    loops_error = _finish_loops_report(loops)
     values = parameters_for([scenario.path], '/irst/azimuth_controller')
     setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
     from irst_ros.analysis.loops import setup_from_scenario
@@ -201,8 +204,8 @@ def _finish_loops_report(proc: Any, timeout: float = 120.0) -> str:
         proc.kill()
         proc.wait()
         return f'the loop analysis took over {timeout:g} s and was stopped'
-    except BaseException:
-        proc.kill()   # interrupted: do not leave it behind
+    except BaseException:  # Ctrl-C while waiting: do not leave it behind
+        proc.kill()
         proc.wait()
         raise
     return '' if rc == 0 else f'the loop analysis failed (exit {rc}; see loops.log)'

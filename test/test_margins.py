@@ -139,12 +139,14 @@ def test_margins_match_python_control_on_continuous_loops(gimbal):
 
 def test_a_computation_delay_costs_phase_omega_times_delay(gimbal):
     """z^-d is exp(-j w d T) on the unit circle: the crossover stays, the phase margin
-    falls by w_gc d T, and the delay margin by d T."""
+    falls by w_gc d T, and the delay margin by d T. At rest, where the axes do not
+    interact (the delay is on every axis, so at spin the closed ones change too)."""
     laws = scan_laws()
+    rest = OperatingPoint()
     for axis in AXES:
-        m0 = loop_margins(broken_loop(gimbal, SCAN_OP, laws, axis, period=PERIOD))
+        m0 = loop_margins(broken_loop(gimbal, rest, laws, axis, period=PERIOD))
         for d in (1, 3):
-            m = loop_margins(broken_loop(gimbal, SCAN_OP, laws, axis, period=PERIOD,
+            m = loop_margins(broken_loop(gimbal, rest, laws, axis, period=PERIOD,
                                          delay_periods=d))
             assert m.gain_crossover_rad_s == pytest.approx(m0.gain_crossover_rad_s, rel=1e-6)
             assert m.phase_margin_deg == pytest.approx(
@@ -251,3 +253,17 @@ def test_a_bag_s_recorded_gain_changes_are_in_its_loops(monkeypatch, tmp_path):
     assert setup.laws[1].k_v == 0.3 and setup.laws[2].k_v == 0.05
     pitch = loops.margins_of(setup).continuous['pitch']
     assert pitch.gain_margin_db == pytest.approx(20 * math.log10(0.4 / 0.3), abs=1e-6)
+
+
+def test_the_six_loops_from_the_input_sensitivity_equal_each_loop_built_alone(gimbal):
+    """axis_margins reads every loop off S = (I + G)^-1 of one closed loop; each loop
+    opened on its own must give the same figures."""
+    for _, op, laws in points(gimbal):
+        for delay in (0, 2):
+            fast = axis_margins(gimbal, op, laws, period=PERIOD, delay_periods=delay)
+            for kind, period, d in (('continuous', None, 0), ('sampled', PERIOD, delay)):
+                for axis in AXES:
+                    alone = loop_margins(broken_loop(gimbal, op, laws, axis, period=period,
+                                                     delay_periods=d))
+                    assert getattr(fast, kind)[axis].values() == pytest.approx(
+                        alone.values(), rel=1e-6, abs=1e-9, nan_ok=True), (op, kind, axis)

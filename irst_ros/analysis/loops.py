@@ -200,7 +200,7 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
     grid[1, 0].set_ylabel('arg L (deg)')
     grid[0, 0].legend(fontsize=7)
     fig.suptitle(f'{title or setup.name}: each loop opened at its torque input (Bode)')
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
     fig.savefig(out / 'bode.png', dpi=80)
     plt.close(fig)
 
@@ -226,13 +226,15 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
     row[0].set_ylabel('Im L')
     row[0].legend(fontsize=7)
     fig.suptitle(f'{title or setup.name}: Nyquist')
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
     fig.savefig(out / 'nyquist.png', dpi=80)
     plt.close(fig)
 
     fig, grid = plt.subplots(4, 3, figsize=(14, 9), sharex=True)
     for col, axis in enumerate(AXES):
-        r = views[axis]['coupled, sampled']
+        # Continuous: a law reads both angle and rate, so C = L/P is only defined where
+        # P is not ~0, and the held plant has a zero at the Nyquist frequency.
+        r = views[axis]['coupled, continuous']
         unit = 'rad' if setup.laws[col].law == 'position_pd' else 'rad/s'
         for row_i, (key, label) in enumerate((
                 ('S', 'S = 1/(1+L)'), ('T', 'T = L/(1+L)'),
@@ -243,8 +245,8 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
             a.set_title(f'{axis}: {label}', fontsize=8)
             a.grid(True, lw=0.3)
         grid[3, col].set_xlabel('frequency (rad/s)')
-    fig.suptitle(f'{title or setup.name}: gang of four (coupled, sampled)')
-    fig.tight_layout()
+    fig.suptitle(f'{title or setup.name}: gang of four (coupled, continuous)')
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
     fig.savefig(out / 'gang_of_four.png', dpi=80)
     plt.close(fig)
 
@@ -265,7 +267,7 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
         a.set_xlabel('frequency (rad/s)')
         a.grid(True, lw=0.3)
     a1.legend(fontsize=7)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
     fig.savefig(out / 'singular_values.png', dpi=80)
     plt.close(fig)
 

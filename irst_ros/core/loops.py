@@ -29,7 +29,7 @@ from irst_ros.core.control import Gains
 from irst_ros.core.linearize import (
     STATE_NAMES, OperatingPoint, controller_matrices, plant_linearization)
 from irst_ros.core.params import GimbalParams
-from irst_ros.core.state import AXES, N_AXES, axis_index
+from irst_ros.core.state import AXES, N_AXES, N_STATE, axis_index
 
 Array = NDArray[np.float64]
 
@@ -134,27 +134,44 @@ def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened:
     if delay_periods and period is None:
         raise ValueError('a computation delay (delay_periods) needs a sample period')
     plant = plant or linear_plant(p, op, model=model, coupled=coupled)
-    A, B = plant.A, plant.B
     c = controller_matrices(laws)
     nz = len(c.integrating)
+    d = int(delay_periods)
+    names = list(STATE_NAMES)
+    if period is None:
+        PF, PG = plant.A, plant.B
+    else:
+        # x[k+1] = Phi x[k] + Gamma r_d[k]; r_1[k+1] = u[k], r_j+1[k+1] = r_j[k]: every
+        # axis' torque takes effect d periods after the state it was computed from.
+        phi, gamma = plant.sampled(period)
+        n = N_STATE + N_AXES * d
+        PF, PG = np.zeros((n, n)), np.zeros((n, N_AXES))
+        PF[:N_STATE, :N_STATE] = phi
+        if d == 0:
+            PG[:N_STATE] = gamma
+        else:
+            PF[:N_STATE, n - N_AXES:] = gamma
+            PG[N_STATE:N_STATE + N_AXES] = np.eye(N_AXES)
+            for j in range(1, d):
+                rows = N_STATE + N_AXES * j
+                PF[rows:rows + N_AXES, rows - N_AXES:rows] = np.eye(N_AXES)
+        names += [f'delay{j + 1}_{a}' for j in range(d) for a in AXES]
+    n = PF.shape[0]
+    Kx = np.hstack([c.Kx, np.zeros((N_AXES, n - N_STATE))])   # the laws read x only
+    Zx = np.hstack([c.Zx, np.zeros((nz, n - N_STATE))])
     closed = np.eye(N_AXES)
     for i in opened:
         closed[i, i] = 0.0
     cut = np.eye(N_AXES)[:, list(opened)]             # (3, m): where w enters
-    Kx, Kz = c.Kx, c.Kz
-    names = [*STATE_NAMES, *(f'z_{a}' for a in c.integrating)]
+    top = np.hstack([PF + PG @ closed @ Kx, PG @ closed @ c.Kz])
     if period is None:
-        top = np.hstack([A + B @ closed @ Kx, B @ closed @ Kz])
-        bottom = np.hstack([c.Zx, np.zeros((nz, nz))])
-        F = np.vstack([top, bottom])
-        G = np.vstack([B @ cut, np.zeros((nz, len(opened)))])
+        bottom = np.hstack([Zx, np.zeros((nz, nz))])
     else:
-        phi, gamma = plant.sampled(period)
-        top = np.hstack([phi + gamma @ closed @ Kx, gamma @ closed @ Kz])
-        bottom = np.hstack([period * c.Zx, np.eye(nz)])
-        F = np.vstack([top, bottom])
-        G = np.vstack([gamma @ cut, np.zeros((nz, len(opened)))])
-    H = -np.hstack([Kx, Kz])[list(opened)]          # L = -G_wy
+        bottom = np.hstack([period * Zx, np.eye(nz)])
+    F = np.vstack([top, bottom])
+    G = np.vstack([PG @ cut, np.zeros((nz, len(opened)))])
+    names += [f'z_{a}' for a in c.integrating]
+    H = -np.hstack([Kx, c.Kz])[list(opened)]          # L = -G_wy
     if measured:  # the quantity each opened axis' law regulates, instead of its torque
         H = np.zeros((len(opened), F.shape[0]))
         for row, i in enumerate(opened):
@@ -164,13 +181,6 @@ def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened:
     # reaches the output through; drop it, as the closed-loop analysis does.
     if not np.any(H[:, 0]) and not np.any(F[1:, 0]) and not np.any(Kx[:, 0]):
         F, G, H, names = F[1:, 1:], G[1:], H[:, 1:], names[1:]
-    m = len(opened)
-    for _ in range(delay_periods):  # one sample of computation delay: a shift register
-        n = F.shape[0]
-        F = np.block([[F, G], [np.zeros((m, n)), np.zeros((m, m))]])
-        G = np.vstack([np.zeros((n, m)), np.eye(m)])
-        H = np.hstack([H, np.zeros((m, m))])
-        names += [f'delay_{AXES[i]}' for i in opened]
     return StateSpace(F, G, H, D, period, tuple(names))
 
 
@@ -193,8 +203,8 @@ def broken_loop(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], axis
         Controller period (s): the sampled-data loop, torque held between samples.
         None gives the continuous loop.
     delay_periods : int
-        Whole controller periods between a state and the torque computed from it
-        (0 in lockstep, where the plant waits for its commands).
+        Whole controller periods between a state and the torques computed from it, on
+        every axis (0 in lockstep, where the plant waits for its commands).
     coupled : bool
         False drops every cross-axis term: the axis as a SISO designer sees it.
     plant : Plant, optional

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from irst_ros.core.control import Gains
 from irst_ros.core.linearize import OperatingPoint
-from irst_ros.core.loops import StateSpace, broken_loop, frequency_grid, linear_plant
+from irst_ros.core.loops import StateSpace, _open_at, broken_loop, frequency_grid, linear_plant
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.state import AXES
 
@@ -135,6 +135,9 @@ class _Response:
 
 
 
+MAX_LOOP_GAIN = 1e6
+"""Phase crossovers where |L| exceeds this are ignored (rounding, not margins)."""
+
 ZOOM_POINTS = 24
 """Points of each refinement round between two grid neighbours (two rounds)."""
 
@@ -175,7 +178,7 @@ _PEAKS: tuple[Callable[[NDArray[np.complex128]], NDArray[np.float64]], ...] = (
 )
 
 
-def _peaks(L: _Response, omega: NDArray[np.float64],
+def _peaks(L: Callable[[NDArray[np.float64]], NDArray[np.complex128]], omega: NDArray[np.float64],
            S: NDArray[np.complex128]) -> list[float]:
     """The maxima of :data:`_PEAKS` over frequency: located on the grid, then refined by
     two zooms around each, all three evaluated in one call of L per zoom."""
@@ -195,6 +198,42 @@ def _peaks(L: _Response, omega: NDArray[np.float64],
             best[i] = max(best[i], float(v[j]))
             windows[i] = (w[i, max(j - 1, 0)], w[i, min(j + 1, ZOOM_POINTS - 1)])
     return best
+
+
+class _InputSensitivity:
+    """Every axis' return ratio from one eigendecomposition of the closed loop.
+
+    With the MIMO return ratio G (all torque inputs opened; state-space F, G_in, H),
+    the loop of axis i opened alone, the others closed, has 1 + L_i = 1 / S_ii, where
+    S = (I + G)^-1 = I - H (zI - F_cl)^-1 G_in is the input sensitivity and
+    F_cl = F - G_in H the closed loop. The six loops of :func:`axis_margins` then cost
+    two eigendecompositions instead of six loop builds and six.
+    """
+
+    def __init__(self, rr: StateSpace) -> None:
+        self.dt = rr.dt
+        closed = rr.A - rr.B @ rr.C
+        lam, V = np.linalg.eig(closed)
+        self.modal = np.linalg.cond(V) < 1e8
+        if rr.dt is None:
+            self.stable = bool(np.all(lam.real < 0.0))
+        else:
+            self.stable = bool(np.all(np.abs(lam) < 1.0))
+        if self.modal:
+            self.lam = lam
+            self.residue = (rr.C @ V) * np.linalg.solve(V, rr.B).T     # (3, n)
+
+    def loop(self, i: int) -> Callable[[NDArray[np.float64]], NDArray[np.complex128]]:
+        """L_i as a function of frequency (rad/s)."""
+        lam, residue = self.lam, self.residue[i]
+
+        def L(omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+            omega = np.asarray(omega, dtype=float).reshape(-1)
+            s = 1j * omega if self.dt is None else np.exp(1j * omega * self.dt)
+            S = 1.0 - (residue[None, :] / (s[:, None] - lam[None, :])).sum(axis=1)
+            with np.errstate(divide='ignore', invalid='ignore'):
+                return 1.0 / S - 1.0
+        return L
 
 
 def _nearest(margins: NDArray[np.float64]) -> int:
@@ -221,12 +260,18 @@ def loop_margins(loop: StateSpace, omega: NDArray[np.float64] | None = None) -> 
     """
     omega = frequency_grid(period=loop.dt, points=GRID_POINTS) if omega is None \
         else np.asarray(omega, dtype=float)
-    L = _Response(loop)
+    return _margins_from(_Response(loop), omega, loop.dt, _closed_loop_stable(loop))
+
+
+def _margins_from(L: Callable[[NDArray[np.float64]], NDArray[np.complex128]],
+                  omega: NDArray[np.float64], dt: float | None, stable: bool) -> Margins:
+    """The figures of the return ratio ``L`` (a function of frequency, rad/s) of a loop
+    with sample period ``dt`` (None: continuous) whose closed loop is ``stable``."""
     values = L(omega)
     # Phase crossovers: Im L = 0 with Re L < 0; also at 0 rad/s (and at the Nyquist
     # frequency of a sampled loop), where L is real whenever it is finite.
     w_pc = _roots(lambda w: L(w).imag, omega, values.imag)
-    ends = [0.0] if loop.dt is None else [0.0, math.pi / loop.dt]
+    ends = [0.0] if dt is None else [0.0, math.pi / dt]
     for w_end in ends:
         try:
             with np.errstate(divide='ignore', invalid='ignore'):
@@ -236,7 +281,9 @@ def loop_margins(loop: StateSpace, omega: NDArray[np.float64] | None = None) -> 
         if np.isfinite(z) and abs(z.imag) <= 1e-9 * max(abs(z), 1e-300):
             w_pc = np.append(w_pc, w_end)
     z_pc = L(w_pc)
-    keep = (z_pc.real < 0.0) & (np.abs(z_pc) > 0.0)
+    # A "crossover" where |L| > MAX_LOOP_GAIN is rounding in an integrator's range, not a
+    # margin anyone can use (below -120 dB).
+    keep = (z_pc.real < 0.0) & (np.abs(z_pc) > 0.0) & (np.abs(z_pc) < MAX_LOOP_GAIN)
     gms = -20.0 * np.log10(np.abs(z_pc[keep]))
     if gms.size:
         i = _nearest(gms)
@@ -255,7 +302,6 @@ def loop_margins(loop: StateSpace, omega: NDArray[np.float64] | None = None) -> 
             if positive.any() else math.inf
     else:
         phase_margin, gain_crossover, delay_margin = math.inf, math.nan, math.inf
-    stable = _closed_loop_stable(loop)
     S = 1.0 / (1.0 + values)
     T = values * S
     above = np.nonzero(np.abs(T) >= 1.0 / math.sqrt(2.0))[0]
@@ -315,12 +361,19 @@ def axis_margins(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], *,
     ``coupled=False`` gives each axis as a SISO designer sees it (cross-axis terms dropped).
     """
     plant = linear_plant(p, op, model=model, coupled=coupled)  # shared by the six loops
-    kw = dict(model=model, coupled=coupled, plant=plant)
-    return AxisMargins(
-        op, period, delay_periods,
-        {a: loop_margins(broken_loop(p, op, laws, a, **kw)) for a in AXES},  # type: ignore[arg-type]
-        {a: loop_margins(broken_loop(p, op, laws, a, period=period,  # type: ignore[arg-type]
-                                     delay_periods=delay_periods, **kw)) for a in AXES})
+    kinds = []
+    for period_of, delay in ((None, 0), (period, delay_periods)):
+        sens = _InputSensitivity(_open_at(p, op, laws, range(3), model, period_of, delay,
+                                          coupled, plant))
+        omega = frequency_grid(period=period_of, points=GRID_POINTS)
+        if sens.modal:
+            kinds.append({a: _margins_from(sens.loop(i), omega, period_of, sens.stable)
+                          for i, a in enumerate(AXES)})
+        else:  # a defective closed loop: each loop on its own (slower, exact)
+            kinds.append({a: loop_margins(broken_loop(
+                p, op, laws, a, model=model, period=period_of, delay_periods=delay,
+                coupled=coupled, plant=plant)) for a in AXES})
+    return AxisMargins(op, period, delay_periods, kinds[0], kinds[1])
 
 
 __all__ = ['GRID_POINTS', 'LOOP_KINDS', 'MARGIN_FIELDS', 'AxisMargins', 'Margins',
