@@ -50,6 +50,13 @@ def run(quick: bool = False) -> list[Row]:
     t_margins = timed(lambda kp: axis_margins(p, op, with_kp(kp), period=period))
     t_one = timed(lambda kp: loop_margins(broken_loop(p, op, with_kp(kp), 'pitch',
                                                       period=period)))
+
+    def one_by_one(kp: float) -> None:  # the path axis_margins replaced: six loop builds
+        g = with_kp(kp)
+        for axis in ('azimuth', 'pitch', 'roll'):
+            for per in (None, period):
+                loop_margins(broken_loop(p, op, g, axis, period=per))
+    t_one_by_one = timed(one_by_one)
     import warnings
 
     import control
@@ -67,6 +74,9 @@ def run(quick: bool = False) -> list[Row]:
         Row(NAME, 'margins of the six loops after a gain change (each axis continuous and '
             'sampled: GM, PM, delay margin, bandwidth, Ms, Mt, disk margin)', 1e6 * t_margins,
             'us', 'control period', 1e6 * period, '< half a period', t_margins < well_under),
+        Row(NAME, 'the same six loops built and decomposed one by one (before: six loop '
+            'builds and eigendecompositions instead of two closed loops)', 1e6 * t_one_by_one,
+            'us', 'six loops from two closed loops', 1e6 * t_margins),
         Row(NAME, 'margins of one sampled loop (pitch)', 1e6 * t_one, 'us'),
         Row(NAME, 'python-control 0.10.2 stability_margins, one continuous loop (GM, PM '
             'only), for comparison', 1e6 * t_control, 'us'),

@@ -140,28 +140,22 @@ def cmd_up(args: argparse.Namespace) -> int:
     print(f'irst up {scenario.name}: {scenario.description}')
     print(f'  {args.mode}, ROS_DOMAIN_ID={domain} (localhost only), nodes: '
           f'{", ".join(n for n in scenario.nodes if n not in args.leave_out)}; output {out}')
-    out.mkdir(parents=True, exist_ok=True)
-    loops = _start_loops_report(args, out / 'loops')
-    try:
-        results = _run_all(scenario, out, domain, args.mode, tuple(args.leave_out),
-                           overrides, args.layout)
-    except BaseException:
-        loops.kill()   # interrupted or failed: the analysis of the plan is not wanted
-        loops.wait()
-        raise
-    loops_error = _finish_loops_report(loops)
+    results = _run_all(scenario, out, domain, args.mode, tuple(args.leave_out), overrides,
+                       args.layout)
     values = parameters_for([scenario.path], '/irst/azimuth_controller')
     setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
-    from irst_ros.analysis.loops import setup_from_scenario
+    from irst_ros.analysis.loops import margins_of, setup_from_scenario, write_loops_report
     from irst_ros.analysis.report import targets_of
     from irst_ros.config import defaults_file
     plant = {**parameters_for([defaults_file(), scenario.path], '/irst/plant'),
              **overrides.get('*', {}), **overrides.get('plant', {})}
-    setpoints, steps = targets_of(setup_from_scenario(scenario, overrides=overrides).laws,
-                                  plant['initial_position'], plant['initial_velocity'])
-    report = write_report(out, scenario, results, setpoint,
-                          loops=None if loops_error else out / 'loops', loops_error=loops_error,
-                          setpoints=setpoints, step_targets=steps)
+    setup = setup_from_scenario(scenario, overrides=overrides)
+    setpoints, steps = targets_of(setup.laws, plant['initial_position'],
+                                  plant['initial_velocity'])
+    # The plan's loops: margins, Bode and Nyquist (irst loops draws the rest).
+    write_loops_report(setup, out / 'loops', cross_check=False, figures=('bode', 'nyquist'))
+    report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
+                          margins=margins_of(setup), setpoints=setpoints, step_targets=steps)
     for r in results:
         m = r.monitor
         if m:
@@ -179,36 +173,6 @@ def cmd_up(args: argparse.Namespace) -> int:
     print(f'record: {", ".join(str(r.record) for r in results)}')
     print(f'report: {report}')
     return 0
-
-
-def _start_loops_report(args: argparse.Namespace, out: Path) -> Any:
-    """``irst loops`` of the run's scenario and overrides in a background process at the
-    lowest CPU priority: it needs only the plan, and its plots (about 8 s of CPU) then
-    take the idle share of the cores while the stack runs, not the loop's."""
-    import os
-    import subprocess
-    argv = [sys.executable, '-m', 'irst_ros.cli', 'loops', args.scenario, '--output', str(out)]
-    for item in args.set:
-        argv += ['--set', item]
-    log = open(out.parent / 'loops.log', 'w')
-    return subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, preexec_fn=lambda: os.nice(19))
-
-
-def _finish_loops_report(proc: Any, timeout: float = 120.0) -> str:
-    """Wait for :func:`_start_loops_report`'s process; return '' or why it failed."""
-    import subprocess
-    try:
-        rc = proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-        return f'the loop analysis took over {timeout:g} s and was stopped'
-    except BaseException:  # Ctrl-C while waiting: do not leave it behind
-        proc.kill()
-        proc.wait()
-        raise
-    return '' if rc == 0 else f'the loop analysis failed (exit {rc}; see loops.log)'
 
 
 def cmd_atlas(args: argparse.Namespace) -> int:

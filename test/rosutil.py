@@ -130,6 +130,23 @@ def start_stack(h: Harness, scenario_name: str, **plan_kwargs: Any):
     return scenario, plant
 
 
+def start_layout(h: Harness, scenario_name: str, layout: str, **plan_kwargs: Any
+                 ) -> dict[str, NodeProcess]:
+    """Start a scenario's plan in ``layout`` as ``irst up`` does (the runner's own
+    commands: a container per process of several nodes); return {process label: process}.
+    """
+    from irst_ros.runner import commands
+    from irst_ros.scenario import Scenario, plan
+    plan_kwargs.setdefault('bag', h.tmp_path / 'bag')
+    plan_kwargs.setdefault('observers', 1)
+    stack = plan(Scenario.load(scenario_name), layout=layout, **plan_kwargs)
+    out = {}
+    for label, argv in commands(stack, h.tmp_path):
+        out[label] = start_node(label, argv, h.env, h.tmp_path / f'{label}.log')
+        h.procs.append(out[label])
+    return out
+
+
 def run_stack(h: Harness, scenario_name: str, timeout: float = 240.0, **plan_kwargs: Any):
     """Run a scenario to its end (the plant exits); return (t, x, effort) arrays.
 

@@ -1,5 +1,12 @@
 """Faults injected into a running stack: a lost or killed controller, divergence, a
-full disk under the recorder. Each checks what the stack did and that it went on."""
+full disk under the recorder. Each checks what the stack did and that it went on.
+
+Layouts: ``start_stack`` and ``harness.start`` run one node per process (the
+``separate`` layout, issue 8's promises); ``start_layout`` runs the runner's own
+process commands, and the tests that use it name their layout (``composed``: the
+loop in one process, the followers in another). test_stack.py's
+``test_a_node_that_dies_stops_the_run_and_is_named`` covers a crash in ``irst up``'s
+default composed layout."""
 
 from __future__ import annotations
 
@@ -16,7 +23,7 @@ from std_srvs.srv import Trigger
 from irst_ros.core.safety import SafetyConfig, safe_torque, stale_axes, trip_reason
 from irst_ros.errors import ParameterError
 from irst_ros.ros import qos
-from rosutil import as_arrays, record_states, start_stack
+from rosutil import as_arrays, record_states, start_layout, start_stack
 
 SAFETY = {'safety.command_timeout': 0.25, 'safety.torque': 'brake', 'safety.brake_gain': 2.0,
           'safety.max_rate': 100.0}
@@ -191,3 +198,44 @@ def test_a_request_for_sros2_security_is_refused_when_the_middleware_lacks_it(tm
     assert done.returncode == 2
     assert 'built without the DDS security plugins' in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_composed_killing_the_followers_never_stalls_the_loop(harness):
+    """composed: the monitor and recorder share a process; SIGKILL it mid-run and the
+    loop (plant, controllers, disturbance in the other process) steps on to its end."""
+    states = record_states(harness)
+    procs = start_layout(harness, 'scan', 'composed',
+                         overrides={'plant': {'stop_after': 4.0}})
+    assert set(procs) == {'loop', 'followers'}
+    harness.spin_until(lambda: len(states) > 1000, 120, '1 s of the run')
+    followers = procs['followers']
+    os.kill(followers.pid, signal.SIGKILL)
+    followers.popen.wait(timeout=10)
+    harness.procs.remove(followers)   # its death is the point, not a failure
+    killed_at = len(states)
+    harness.spin_until(lambda: procs['loop'].poll() == 0, 120, 'the loop to finish')
+    harness.spin_for(0.3)
+    t, _, _ = as_arrays(states)
+    assert len(states) > killed_at + 2000 and t[-1] == pytest.approx(4.0)
+    np.testing.assert_array_equal(np.round(np.diff(t) * 1e3), np.ones(len(t) - 1))
+
+
+def test_composed_a_controller_killed_with_its_process_stops_a_lockstep_loop_cleanly(
+        harness):
+    """composed: a controller cannot die alone (its process is the loop's); SIGKILL of
+    the loop process ends every loop node at once, and the followers go on waiting,
+    unharmed, for states that no longer come."""
+    states = record_states(harness)
+    procs = start_layout(harness, 'case2', 'composed', leave_out=('recorder',),
+                         overrides={'plant': {'stop_after': 30.0}})
+    assert set(procs) == {'loop', 'stability_monitor'}
+    harness.spin_until(lambda: len(states) > 500, 120, '0.5 s of the run')
+    loop = procs['loop']
+    os.kill(loop.pid, signal.SIGKILL)
+    loop.popen.wait(timeout=10)
+    harness.procs.remove(loop)
+    harness.spin_for(1.0)
+    stopped = len(states)
+    harness.spin_for(1.0)
+    assert len(states) == stopped
+    assert procs['stability_monitor'].poll() is None, 'the monitor died with the loop'

@@ -143,6 +143,12 @@ def _fmt(v: float) -> str:
                                         ('n/a' if math.isnan(v) else f'{v:.4g}'))
 
 
+def margins_table(margins: AxisMargins) -> list[str]:
+    """Markdown rows of every axis' margins, continuous and sampled."""
+    return _table([(a, kind, getattr(margins, kind)[a]) for a in AXES
+                   for kind in ('continuous', 'sampled')])
+
+
 def _table(rows: Sequence[tuple[str, str, Margins]]) -> list[str]:
     shown = [f for f in MARGIN_FIELDS]
     out = ['| axis | loop | ' + ' | '.join(shown) + ' |',
@@ -164,13 +170,18 @@ def _responses(setup: LoopSetup, axis: str, omega: np.ndarray, **kw: Any) -> dic
     return {'L': L, 'P': P, 'S': S, 'T': L * S, 'PS': P * S, 'CS': (L / P) * S}
 
 
+FIGURES = ('bode', 'nyquist', 'gang_of_four', 'singular_values')
+"""The loop report's figures (``<name>.png``), every axis in each."""
+
+
 def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
-                       title: str | None = None) -> Path:
+                       title: str | None = None,
+                       figures: tuple[str, ...] = FIGURES) -> Path:
     """Write the plots and ``report.md`` of ``setup`` into ``out``; return the report.
 
-    Four figures: ``bode.png``, ``nyquist.png``, ``gang_of_four.png`` (every axis in
-    each) and ``singular_values.png``. ``cross_check`` adds python-control's figures for
-    the continuous loops beside ours (it costs about 3 s, mostly its import).
+    ``figures``: which of :data:`FIGURES` to draw (each takes about a second).
+    ``cross_check`` adds python-control's figures for the continuous loops beside ours
+    (about 3 s, mostly its import).
     """
     import matplotlib
     matplotlib.use('Agg')
@@ -184,92 +195,104 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
                     'coupled, sampled': _responses(setup, axis, omega, **sampled_kw),
                     'SISO (coupling dropped)': _responses(setup, axis, omega, coupled=False)}
              for axis in AXES}
-    fig, grid = plt.subplots(2, 3, figsize=(14, 6.5), sharex=True)
-    for col, axis in enumerate(AXES):
-        mag, ph = grid[0, col], grid[1, col]
-        for label, r in views[axis].items():
-            mag.semilogx(omega, 20 * np.log10(np.abs(r['L'])), label=label)
-            ph.semilogx(omega, np.degrees(np.unwrap(np.angle(r['L']))), label=label)
-        mag.axhline(0.0, color='k', lw=0.5)
-        ph.axhline(-180.0, color='k', lw=0.5)
-        mag.set_title(f'{axis}: {coupled.sampled[axis].summary()}', fontsize=8)
-        ph.set_xlabel('frequency (rad/s)')
-        mag.grid(True, lw=0.3)
-        ph.grid(True, lw=0.3)
-    grid[0, 0].set_ylabel('|L| (dB)')
-    grid[1, 0].set_ylabel('arg L (deg)')
-    grid[0, 0].legend(fontsize=7)
-    fig.suptitle(f'{title or setup.name}: each loop opened at its torque input (Bode)')
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
-    fig.savefig(out / 'bode.png', dpi=80)
-    plt.close(fig)
+    def draw_bode() -> None:
+        fig, grid = plt.subplots(2, 3, figsize=(14, 6.5), sharex=True)
+        for col, axis in enumerate(AXES):
+            mag, ph = grid[0, col], grid[1, col]
+            for label, r in views[axis].items():
+                mag.semilogx(omega, 20 * np.log10(np.abs(r['L'])), label=label)
+                ph.semilogx(omega, np.degrees(np.unwrap(np.angle(r['L']))), label=label)
+            mag.axhline(0.0, color='k', lw=0.5)
+            ph.axhline(-180.0, color='k', lw=0.5)
+            mag.set_title(f'{axis}: {coupled.sampled[axis].summary()}', fontsize=8)
+            ph.set_xlabel('frequency (rad/s)')
+            mag.grid(True, lw=0.3)
+            ph.grid(True, lw=0.3)
+        grid[0, 0].set_ylabel('|L| (dB)')
+        grid[1, 0].set_ylabel('arg L (deg)')
+        grid[0, 0].legend(fontsize=7)
+        fig.suptitle(f'{title or setup.name}: each loop opened at its torque input (Bode)')
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
+        fig.savefig(out / 'bode.png', dpi=80)
+        plt.close(fig)
 
-    fig, row = plt.subplots(1, 3, figsize=(14, 4.8))
-    t = np.linspace(0, 2 * np.pi, 200)
-    for ax, axis in zip(row, AXES):
-        for label, r in views[axis].items():
-            L = r['L']
-            ax.plot(L.real, L.imag, label=label)
-            ax.plot(L.real, -L.imag, ls=':', color=ax.lines[-1].get_color())
-        ax.plot(np.cos(t), np.sin(t), color='0.7', lw=0.5)
-        m = coupled.sampled[axis]
-        if math.isfinite(m.peak_sensitivity):
-            radius = 1.0 / m.peak_sensitivity
-            ax.plot(-1 + radius * np.cos(t), radius * np.sin(t), color='r', lw=0.7,
-                    label='1/Ms about -1')
-        ax.plot([-1], [0], 'r+', ms=12)
-        ax.set_xlim(-3, 2)
-        ax.set_ylim(-2.5, 2.5)
-        ax.set_aspect('equal')
-        ax.set_xlabel('Re L')
-        ax.set_title(f'{axis}', fontsize=9)
-    row[0].set_ylabel('Im L')
-    row[0].legend(fontsize=7)
-    fig.suptitle(f'{title or setup.name}: Nyquist')
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
-    fig.savefig(out / 'nyquist.png', dpi=80)
-    plt.close(fig)
+    def draw_nyquist() -> None:
+        fig, row = plt.subplots(1, 3, figsize=(14, 4.8))
+        t = np.linspace(0, 2 * np.pi, 200)
+        for ax, axis in zip(row, AXES):
+            for label, r in views[axis].items():
+                L = r['L']
+                ax.plot(L.real, L.imag, label=label)
+                ax.plot(L.real, -L.imag, ls=':', color=ax.lines[-1].get_color())
+            ax.plot(np.cos(t), np.sin(t), color='0.7', lw=0.5)
+            m = coupled.sampled[axis]
+            if math.isfinite(m.peak_sensitivity):
+                radius = 1.0 / m.peak_sensitivity
+                ax.plot(-1 + radius * np.cos(t), radius * np.sin(t), color='r', lw=0.7,
+                        label='1/Ms about -1')
+            ax.plot([-1], [0], 'r+', ms=12)
+            ax.set_xlim(-3, 2)
+            ax.set_ylim(-2.5, 2.5)
+            ax.set_aspect('equal')
+            ax.set_xlabel('Re L')
+            ax.set_title(f'{axis}', fontsize=9)
+        row[0].set_ylabel('Im L')
+        row[0].legend(fontsize=7)
+        fig.suptitle(f'{title or setup.name}: Nyquist')
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
+        fig.savefig(out / 'nyquist.png', dpi=80)
+        plt.close(fig)
 
-    fig, grid = plt.subplots(4, 3, figsize=(14, 9), sharex=True)
-    for col, axis in enumerate(AXES):
-        # Continuous: a law reads both angle and rate, so C = L/P is only defined where
-        # P is not ~0, and the held plant has a zero at the Nyquist frequency.
-        r = views[axis]['coupled, continuous']
-        unit = 'rad' if setup.laws[col].law == 'position_pd' else 'rad/s'
-        for row_i, (key, label) in enumerate((
-                ('S', 'S = 1/(1+L)'), ('T', 'T = L/(1+L)'),
-                ('PS', f'PS: torque disturbance -> {unit} per N m'),
-                ('CS', 'CS: measurement -> torque'))):
-            a = grid[row_i, col]
-            a.loglog(omega, np.abs(r[key]))
-            a.set_title(f'{axis}: {label}', fontsize=8)
+    def draw_gang_of_four() -> None:
+        fig, grid = plt.subplots(4, 3, figsize=(14, 9), sharex=True)
+        for col, axis in enumerate(AXES):
+            # Continuous: a law reads both angle and rate, so C = L/P is only defined where
+            # P is not ~0, and the held plant has a zero at the Nyquist frequency.
+            r = views[axis]['coupled, continuous']
+            unit = 'rad' if setup.laws[col].law == 'position_pd' else 'rad/s'
+            for row_i, (key, label) in enumerate((
+                    ('S', 'S = 1/(1+L)'), ('T', 'T = L/(1+L)'),
+                    ('PS', f'PS: torque disturbance -> {unit} per N m'),
+                    ('CS', 'CS: measurement -> torque'))):
+                a = grid[row_i, col]
+                a.loglog(omega, np.abs(r[key]))
+                a.set_title(f'{axis}: {label}', fontsize=8)
+                a.grid(True, lw=0.3)
+            grid[3, col].set_xlabel('frequency (rad/s)')
+        fig.suptitle(f'{title or setup.name}: gang of four (coupled, continuous)')
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
+        fig.savefig(out / 'gang_of_four.png', dpi=80)
+        plt.close(fig)
+
+    def draw_singular_values() -> None:
+        # MIMO: singular values of L and of S = (I + L)^-1, at this point and at rest.
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5), sharex=True)
+        for op, style in ((setup.op, '-'), (OperatingPoint(theta=setup.op.theta,
+                                                           phi=setup.op.phi), '--')):
+            G = return_ratio(setup.gimbal, op, setup.laws,
+                             model=setup.model).frequency_response(omega)
+            sv_l = np.linalg.svd(G, compute_uv=False)
+            sv_s = np.linalg.svd(np.linalg.inv(np.eye(3)[None] + G), compute_uv=False)
+            tag = f'omega = {op.omega:.3g} rad/s'
+            for k in range(3):
+                a1.loglog(omega, sv_l[:, k], style, label=f'sigma_{k + 1}, {tag}')
+                a2.loglog(omega, sv_s[:, k], style, label=f'sigma_{k + 1}, {tag}')
+        a1.set_title('singular values of the 3 x 3 return ratio L')
+        a2.set_title('singular values of S = (I + L)^-1')
+        for a in (a1, a2):
+            a.set_xlabel('frequency (rad/s)')
             a.grid(True, lw=0.3)
-        grid[3, col].set_xlabel('frequency (rad/s)')
-    fig.suptitle(f'{title or setup.name}: gang of four (coupled, continuous)')
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
-    fig.savefig(out / 'gang_of_four.png', dpi=80)
-    plt.close(fig)
+        a1.legend(fontsize=7)
+        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
+        fig.savefig(out / 'singular_values.png', dpi=80)
+        plt.close(fig)
 
-    # MIMO: singular values of L and of S = (I + L)^-1, at this point and at rest.
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5), sharex=True)
-    for op, style in ((setup.op, '-'), (OperatingPoint(theta=setup.op.theta,
-                                                       phi=setup.op.phi), '--')):
-        G = return_ratio(setup.gimbal, op, setup.laws, model=setup.model).frequency_response(omega)
-        sv_l = np.linalg.svd(G, compute_uv=False)
-        sv_s = np.linalg.svd(np.linalg.inv(np.eye(3)[None] + G), compute_uv=False)
-        tag = f'omega = {op.omega:.3g} rad/s'
-        for k in range(3):
-            a1.loglog(omega, sv_l[:, k], style, label=f'sigma_{k + 1}, {tag}')
-            a2.loglog(omega, sv_s[:, k], style, label=f'sigma_{k + 1}, {tag}')
-    a1.set_title('singular values of the 3 x 3 return ratio L')
-    a2.set_title('singular values of S = (I + L)^-1')
-    for a in (a1, a2):
-        a.set_xlabel('frequency (rad/s)')
-        a.grid(True, lw=0.3)
-    a1.legend(fontsize=7)
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
-    fig.savefig(out / 'singular_values.png', dpi=80)
-    plt.close(fig)
+    draw = {'bode': draw_bode, 'nyquist': draw_nyquist, 'gang_of_four': draw_gang_of_four,
+            'singular_values': draw_singular_values}
+    for name in figures:
+        if name not in draw:
+            raise ValueError(f'unknown figure {name!r}; choose among {", ".join(FIGURES)}')
+        draw[name]()
 
     op = setup.op
     lines = [f'# Loops of {setup.name}', '',
@@ -280,11 +303,9 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
              '(negative-feedback convention, L = -G from injected to commanded torque). '
              '"sampled" is the sampled-data loop: torque held for one period.', '',
              '## Margins', '',
-             *_table([(a, kind, getattr(coupled, kind)[a]) for a in AXES
-                      for kind in ('continuous', 'sampled')]), '',
+             *margins_table(coupled), '',
              '## Margins with the coupling dropped (each axis as a SISO designer sees it)', '',
-             *_table([(a, kind, getattr(siso, kind)[a]) for a in AXES
-                      for kind in ('continuous', 'sampled')]), '',
+             *margins_table(siso), '',
              '## What the coupling does', '']
     for a in AXES:
         c, s = coupled.continuous[a], siso.continuous[a]
@@ -299,7 +320,8 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
               'couples the pitch and roll rates, and the centrifugal stiffness changes pitch '
               'by -D omega^2 (eq 21): the loops are not SISO at spin. The singular values '
               'show it in the MIMO view (solid: this point; dashed: at rest).', '',
-              '![singular values](singular_values.png)', '']
+              *(['![singular values](singular_values.png)'] if 'singular_values' in figures
+                else []), '']
     if cross_check:
         ref = python_control_margins(setup)
         lines += ['## Cross-check: python-control on the continuous loops', '',
@@ -314,8 +336,8 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
                          f'{_fmt(m.disk_gain_margin_db)} | {_fmt(dgm)} | '
                          f'{_fmt(m.disk_phase_margin_deg)} | {_fmt(dpm)} |')
         lines.append('')
-    lines += ['## Plots', '', '![bode](bode.png)', '', '![nyquist](nyquist.png)', '',
-              '![gang of four](gang_of_four.png)', '']
+    lines += ['## Plots', '', *(f'![{name}]({name}.png)' for name in figures
+                                 if name != 'singular_values'), '']
     report = out / 'report.md'
     report.write_text('\n'.join(lines) + '\n')
     np.savez_compressed(out / 'margins.npz', fields=np.array(MARGIN_FIELDS),

@@ -144,16 +144,15 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def _loops_section(loops: Path | None, error: str, directory: Path) -> list[str]:
-    """The margins table and the loop plots that ``irst loops`` wrote into ``loops``."""
-    if loops is None:
-        return ['## Loops', '', f'Not available: {error or "not computed"}.', '']
-    text = (loops / 'report.md').read_text()
-    table = text.split('## Margins\n', 1)[1].split('\n## ', 1)[0].strip()
+def _loops_section(loops: Path, margins: Any, directory: Path) -> list[str]:
+    """The plan's margins (an AxisMargins) and the Bode and Nyquist plots ``irst loops``'
+    report wrote into ``loops``."""
+    from irst_ros.analysis.loops import margins_table
     rel = loops.relative_to(directory)
     return ["## Loops (the plan's linearization at the scenario's operating point)", '',
-            table, '', f'Coupling, MIMO view and python-control cross-check: '
-            f'[{rel}/report.md]({rel}/report.md).', '', f'![bode]({rel}/bode.png)', '',
+            *margins_table(margins), '', f'Coupling and what it changes: '
+            f'[{rel}/report.md]({rel}/report.md); `irst loops` adds the gang of four, the '
+            f"MIMO view and python-control's figures.", '', f'![bode]({rel}/bode.png)', '',
             f'![nyquist]({rel}/nyquist.png)', '']
 
 
@@ -212,14 +211,15 @@ def targets_of(laws: Sequence[Any], initial_position: Sequence[float],
 
 def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                  rate_setpoint: float | None, *, loops: Path | None = None,
-                 loops_error: str = '', setpoints: dict[str, float] | None = None,
+                 margins: Any = None, setpoints: dict[str, float] | None = None,
                  step_targets: dict[str, tuple[int, float]] | None = None) -> Path:
     """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``;
-    ``loops``: the directory ``irst loops`` wrote for the same plan, if it did;
+    ``loops`` and ``margins``: the loop report of the same plan and its AxisMargins;
     ``setpoints``: pitch and roll angle setpoints (rad) the LOS error is measured from;
     ``step_targets``: as :func:`step_metrics` takes them, for a step scenario."""
     lines = [f'# irst_ros run: {scenario.name}', '', scenario.description, '']
-    lines += _loops_section(loops, loops_error, directory)
+    if loops is not None and margins is not None:
+        lines += _loops_section(loops, margins, directory)
     for result in runs:
         rec = load_record(result.record)
         label = ', '.join(f'{k} = {v:g}' for k, v in result.run.items()) or 'single run'
