@@ -170,6 +170,15 @@ def _responses(setup: LoopSetup, axis: str, omega: np.ndarray, **kw: Any) -> dic
     return {'L': L, 'P': P, 'S': S, 'T': L * S, 'PS': P * S, 'CS': (L / P) * S}
 
 
+def _save(fig: Any, path: Path) -> None:
+    """Lay the figure out by hand (``tight_layout`` took half the report's time) and save."""
+    import matplotlib.pyplot as plt
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25,
+                        hspace=0.35)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 FIGURES = ('bode', 'nyquist', 'gang_of_four', 'singular_values')
 """The loop report's figures (``<name>.png``), every axis in each."""
 
@@ -195,6 +204,7 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
                     'coupled, sampled': _responses(setup, axis, omega, **sampled_kw),
                     'SISO (coupling dropped)': _responses(setup, axis, omega, coupled=False)}
              for axis in AXES}
+
     def draw_bode() -> None:
         fig, grid = plt.subplots(2, 3, figsize=(14, 6.5), sharex=True)
         for col, axis in enumerate(AXES):
@@ -212,9 +222,7 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
         grid[1, 0].set_ylabel('arg L (deg)')
         grid[0, 0].legend(fontsize=7)
         fig.suptitle(f'{title or setup.name}: each loop opened at its torque input (Bode)')
-        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
-        fig.savefig(out / 'bode.png', dpi=80)
-        plt.close(fig)
+        _save(fig, out / 'bode.png')
 
     def draw_nyquist() -> None:
         fig, row = plt.subplots(1, 3, figsize=(14, 4.8))
@@ -239,9 +247,7 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
         row[0].set_ylabel('Im L')
         row[0].legend(fontsize=7)
         fig.suptitle(f'{title or setup.name}: Nyquist')
-        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
-        fig.savefig(out / 'nyquist.png', dpi=80)
-        plt.close(fig)
+        _save(fig, out / 'nyquist.png')
 
     def draw_gang_of_four() -> None:
         fig, grid = plt.subplots(4, 3, figsize=(14, 9), sharex=True)
@@ -260,9 +266,7 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
                 a.grid(True, lw=0.3)
             grid[3, col].set_xlabel('frequency (rad/s)')
         fig.suptitle(f'{title or setup.name}: gang of four (coupled, continuous)')
-        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
-        fig.savefig(out / 'gang_of_four.png', dpi=80)
-        plt.close(fig)
+        _save(fig, out / 'gang_of_four.png')
 
     def draw_singular_values() -> None:
         # MIMO: singular values of L and of S = (I + L)^-1, at this point and at rest.
@@ -283,9 +287,7 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
             a.set_xlabel('frequency (rad/s)')
             a.grid(True, lw=0.3)
         a1.legend(fontsize=7)
-        fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25, hspace=0.35)
-        fig.savefig(out / 'singular_values.png', dpi=80)
-        plt.close(fig)
+        _save(fig, out / 'singular_values.png')
 
     draw = {'bode': draw_bode, 'nyquist': draw_nyquist, 'gang_of_four': draw_gang_of_four,
             'singular_values': draw_singular_values}
