@@ -198,11 +198,14 @@ def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
     time.sleep(0.5)
     pids = json.loads((out / 'processes.json').read_text())
     started = time.monotonic()
+    first: tuple[float, int] | None = None   # (when, count) of the first flushed states
     while True:   # well into the run: the flushed metadata counts 1000 states
         try:
             counts = {n: c for n, _, c in info(out / 'bag').topics}
         except BagError:
             counts = {}
+        if first is None and counts.get(JS, 0) > 0:
+            first = (time.monotonic(), counts[JS])
         if counts.get(JS, 0) >= 1000:
             break
         assert time.monotonic() - started < 120 and proc.poll() is None
@@ -216,8 +219,11 @@ def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
     kept, _ = recover(out / 'bag')
     bag = read_joint_states(out / 'bag')
     # The runner stopped the stack right after the recorder died; at most the last second
-    # of states (at the run's pace, plus the runner's reaction time) is missing.
-    rate = n_seen / (killed_at - started)
+    # of states (at the run's pace, plus the runner's reaction time) is missing. The pace
+    # is taken from the first flush on: before it the plant waits for its readers and
+    # for the recorder's start delay, and counting that time would understate it.
+    assert first is not None
+    rate = (n_seen - first[1]) / (killed_at - first[0])
     assert len(bag['t']) >= n_seen - 1.5 * rate
     np.testing.assert_array_equal(bag['t'], t_seen[:len(bag['t'])])
 
