@@ -83,9 +83,7 @@ def test_lockstep_resumes_after_a_controller_is_killed_and_restarted(harness):
                                   overrides={'plant': {'stop_after': 6.0}})
     pitch = next(p for p in harness.procs if p.label == 'pitch_controller')
     harness.spin_until(lambda: len(states) > 1500, 120, '1.5 s of the run')
-    os.kill(pitch.pid, signal.SIGKILL)
-    pitch.popen.wait(timeout=10)
-    harness.procs.remove(pitch)  # its death is the point, not a failure
+    _kill(harness, pitch)
     harness.spin_for(1.0)
     stalled = len(states)
     harness.spin_for(1.0)
@@ -200,6 +198,13 @@ def test_a_request_for_sros2_security_is_refused_when_the_middleware_lacks_it(tm
     assert len(done.stderr.strip().splitlines()) == 1
 
 
+def _kill(harness, proc) -> None:
+    """SIGKILL one of the harness's processes; its death is the point, not a failure."""
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.popen.wait(timeout=10)
+    harness.procs.remove(proc)
+
+
 def test_composed_killing_the_followers_never_stalls_the_loop(harness):
     """composed: the monitor and recorder share a process; SIGKILL it mid-run and the
     loop (plant, controllers, disturbance in the other process) steps on to its end."""
@@ -208,10 +213,7 @@ def test_composed_killing_the_followers_never_stalls_the_loop(harness):
                          overrides={'plant': {'stop_after': 4.0}})
     assert set(procs) == {'loop', 'followers'}
     harness.spin_until(lambda: len(states) > 1000, 120, '1 s of the run')
-    followers = procs['followers']
-    os.kill(followers.pid, signal.SIGKILL)
-    followers.popen.wait(timeout=10)
-    harness.procs.remove(followers)   # its death is the point, not a failure
+    _kill(harness, procs['followers'])
     killed_at = len(states)
     harness.spin_until(lambda: procs['loop'].poll() == 0, 120, 'the loop to finish')
     harness.spin_for(0.3)
@@ -230,10 +232,7 @@ def test_composed_a_controller_killed_with_its_process_stops_a_lockstep_loop_cle
                          overrides={'plant': {'stop_after': 30.0}})
     assert set(procs) == {'loop', 'stability_monitor'}
     harness.spin_until(lambda: len(states) > 500, 120, '0.5 s of the run')
-    loop = procs['loop']
-    os.kill(loop.pid, signal.SIGKILL)
-    loop.popen.wait(timeout=10)
-    harness.procs.remove(loop)
+    _kill(harness, procs['loop'])
     harness.spin_for(1.0)
     stopped = len(states)
     harness.spin_for(1.0)

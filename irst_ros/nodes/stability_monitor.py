@@ -3,8 +3,9 @@
 Learns every controller's law from ``/parameter_events`` (and ``get_parameters`` at
 start), follows the operating point from ``joint_states``, and answers each state
 with ``stability/max_real`` (std_msgs/Float64, 1/s) and ``stability/eigenvalues``
-(std_msgs/Float64MultiArray: real parts, then imaginary parts). With every
-recomputation it publishes ``stability/margins`` (std_msgs/Float64MultiArray, shape
+(std_msgs/Float64MultiArray: real parts, then imaginary parts). At once after a gain
+change, and at most every ``margins.period`` of simulated time while only the
+operating point moves, it publishes ``stability/margins`` (std_msgs/Float64MultiArray, shape
 [kind][axis][figure] in the orders of :data:`irst_ros.core.margins.LOOP_KINDS`,
 :data:`~irst_ros.core.state.AXES` and :data:`~irst_ros.core.margins.MARGIN_FIELDS`;
 the layout's dimension labels say so too). ``/diagnostics``
