@@ -5,8 +5,8 @@ axis' torque input with every other axis closed, at the live operating point. Th
 module builds ``L`` in state-space form from the linearization of
 :mod:`irst_ros.core.linearize` (so the gyroscopic and centrifugal terms of a spinning
 gimbal are in it), continuous or sampled-data, and evaluates frequency responses
-directly from the matrices. The margins themselves are python-control's job
-(:mod:`irst_ros.analysis.margins`); this module stays numpy/scipy.
+directly from the matrices. :mod:`irst_ros.core.margins` reads the margins off
+them; this module stays numpy/scipy.
 
 Sign convention: negative feedback. Opening axis ``i`` gives an injected torque
 ``w`` (N m) and the torque ``y`` the law computes (N m); the loop closes with
@@ -18,6 +18,7 @@ its gain margin is ``c / k_v``, the factor that takes it to the paper's case I.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -52,19 +53,19 @@ class StateSpace:
     def frequency_response(self, omega: ArrayLike) -> NDArray[np.complex128]:
         """Return ``G(j omega)`` (or ``G(exp(j omega dt))``), shape (len(omega), p, m).
 
-        ``omega`` in rad/s, shape (k,). Through the eigendecomposition of A (one
-        division per mode and frequency), or a linear solve per frequency where A's
-        eigenvectors are too close to dependent for that to be accurate.
+        ``omega`` in rad/s, shape (k,). Through the modal form of :func:`modal_residues`
+        (one division per mode and frequency), or a linear solve per frequency where
+        A's eigenvectors are too close to dependent for that to be accurate.
         """
         omega = np.asarray(omega, dtype=float).reshape(-1)
         if not omega.size:
             return np.zeros((0, self.C.shape[0], self.B.shape[1]), dtype=complex)
         s = 1j * omega if self.dt is None else np.exp(1j * omega * self.dt)
-        lam, V = np.linalg.eig(self.A)
-        if np.linalg.cond(V) < 1e8:
-            cv, vb = self.C @ V, np.linalg.solve(V, self.B)      # (p, n), (n, m)
+        modal = modal_residues(self.A, self.B, self.C)
+        if modal is not None:
+            lam, residue = modal
             resolvent = 1.0 / (s[:, None] - lam[None, :])          # (k, n)
-            return np.einsum('pn,kn,nm->kpm', cv, resolvent, vb) + self.D
+            return np.einsum('pmn,kn->kpm', residue, resolvent) + self.D
         eye = np.eye(self.A.shape[0])
         return np.stack([self.C @ np.linalg.solve(sk * eye - self.A, self.B) + self.D
                          for sk in s])
@@ -75,6 +76,25 @@ class StateSpace:
             raise ValueError(f'not a SISO system: {self.C.shape[0]} outputs x '
                              f'{self.B.shape[1]} inputs')
         return self.frequency_response(omega)[:, 0, 0]
+
+
+MODAL_CONDITION = 1e8
+"""Largest condition number of A's eigenvectors for which the modal form is used."""
+
+
+def modal_residues(A: Array, B: Array, C: Array) -> tuple[NDArray[np.complex128],
+                                                          NDArray[np.complex128]] | None:
+    """The modal form of ``C (sI - A)^-1 B = sum_n residue[:, :, n] / (s - lam[n])``.
+
+    Returns ``(lam, residue)``, shapes (n,) and (p, m, n), or None when A's
+    eigenvectors are too close to dependent (condition above :data:`MODAL_CONDITION`)
+    for the sum to be accurate: then solve per frequency instead.
+    """
+    lam, V = np.linalg.eig(A)
+    if not np.linalg.cond(V) < MODAL_CONDITION:
+        return None
+    cv, vb = C @ V, np.linalg.solve(V, B)                    # (p, n), (n, m)
+    return lam, cv[:, None, :] * vb.T[None, :, :]
 
 
 def _coupling_removed(A: Array, B: Array) -> tuple[Array, Array]:
@@ -99,22 +119,38 @@ def _sampled(A: Array, B: Array, period: float) -> tuple[Array, Array]:
 
 class Plant:
     """The plant linearized at one operating point, x' = A x + B u (continuous), with
-    its zero-order-hold forms cached per period. Shapes: A (6, 6), B (6, 3)."""
+    its zero-order-hold forms cached per period. Shapes: A (6, 6), B (6, 3); read-only."""
 
     def __init__(self, A: Array, B: Array) -> None:
-        self.A, self.B = A, B
+        self.A, self.B = _frozen(A), _frozen(B)
         self._held: dict[float, tuple[Array, Array]] = {}
 
     def sampled(self, period: float) -> tuple[Array, Array]:
-        """(Phi, Gamma) of the plant with its torque held for ``period`` s."""
+        """(Phi, Gamma) of the plant with its torque held for ``period`` s (read-only)."""
         if period not in self._held:
-            self._held[period] = _sampled(self.A, self.B, period)
+            phi, gamma = _sampled(self.A, self.B, period)
+            self._held[period] = _frozen(phi), _frozen(gamma)
         return self._held[period]
+
+
+def _frozen(a: Array) -> Array:
+    a.flags.writeable = False
+    return a
 
 
 def linear_plant(p: GimbalParams, op: OperatingPoint, *, model: str = 'paper',
                  coupled: bool = True) -> Plant:
-    """The plant linearized at ``op`` (``coupled=False``: cross-axis terms dropped)."""
+    """The plant linearized at ``op`` (``coupled=False``: cross-axis terms dropped).
+
+    Remembered for the last few (gimbal, operating point, model) asked for: a gain
+    change alters the laws, not the plant, so the monitor's margins after one reuse
+    the linearization and its zero-order holds.
+    """
+    return _linear_plant(p, op, model, coupled)
+
+
+@functools.lru_cache(maxsize=16)
+def _linear_plant(p: GimbalParams, op: OperatingPoint, model: str, coupled: bool) -> Plant:
     A, B = plant_linearization(p, op, model)
     return Plant(*((A, B) if coupled else _coupling_removed(A, B)))
 
@@ -246,5 +282,5 @@ def frequency_grid(*, period: float | None, low: float = 1e-2, high: float | Non
     return np.logspace(np.log10(low), np.log10(high), points)
 
 
-__all__ = ['Plant', 'StateSpace', 'broken_loop', 'frequency_grid', 'linear_plant',
-           'return_ratio']
+__all__ = ['MODAL_CONDITION', 'Plant', 'StateSpace', 'broken_loop', 'frequency_grid',
+           'linear_plant', 'modal_residues', 'return_ratio']

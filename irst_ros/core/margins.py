@@ -25,6 +25,8 @@ for a closed loop that is unstable (the peaks) is ``nan``.
 
 from __future__ import annotations
 
+import cmath
+import functools
 import math
 from dataclasses import astuple, dataclass, fields
 from typing import Callable, Sequence
@@ -34,7 +36,8 @@ from numpy.typing import NDArray
 
 from irst_ros.core.control import Gains
 from irst_ros.core.linearize import OperatingPoint
-from irst_ros.core.loops import StateSpace, _open_at, broken_loop, frequency_grid, linear_plant
+from irst_ros.core.loops import (
+    StateSpace, _open_at, broken_loop, frequency_grid, linear_plant, modal_residues)
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.state import AXES
 
@@ -111,28 +114,115 @@ MARGIN_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Margins))
 """Names of the figures of one loop, in topic order."""
 
 
-class _Response:
-    """L at any frequency, through A's eigendecomposition (cheap to evaluate often)."""
+class _Loops:
+    """The return ratios L_r of several loops (rows r) at any frequency, from one modal
+    form shared by all of them: ``v_r(s) = offset_r + sum_n residue[r, n] / (s - lam_n)``,
+    and ``L_r = v_r`` or, for ``inverse``, ``L_r = 1 / v_r - 1`` (``v`` a sensitivity).
 
-    def __init__(self, loop: StateSpace) -> None:
-        if loop.B.shape[1] != 1 or loop.C.shape[0] != 1:
-            raise ValueError(f'margins need a SISO loop, got {loop.C.shape[0]} outputs x '
-                             f'{loop.B.shape[1]} inputs')
-        self.loop = loop
-        lam, V = np.linalg.eig(loop.A)
-        self.modal = np.linalg.cond(V) < 1e8
-        if self.modal:
-            self.lam = lam
-            self.residue = (loop.C @ V)[0] * np.linalg.solve(V, loop.B)[:, 0]
-        self.d = float(loop.D[0, 0])
+    One call evaluates any mix of rows and frequencies, so the grid, each refinement
+    round and the final crossings of every loop cost one numpy evaluation each.
+    """
 
-    def __call__(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
-        omega = np.asarray(omega, dtype=float).reshape(-1)
-        if not self.modal:
-            return self.loop.siso_response(omega)
-        s = 1j * omega if self.loop.dt is None else np.exp(1j * omega * self.loop.dt)
-        return (self.residue[None, :] / (s[:, None] - self.lam[None, :])).sum(axis=1) + self.d
+    def __init__(self, dt: float | None, lam: NDArray[np.complex128],
+                 residue: NDArray[np.complex128], offset: NDArray[np.complex128],
+                 inverse: bool) -> None:
+        self.dt, self.lam, self.residue, self.offset, self.inverse = \
+            dt, lam, residue, offset, inverse
+        self.rows = residue.shape[0]
 
+    def _s(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        return 1j * omega if self.dt is None else np.exp(1j * omega * self.dt)
+
+    def _from(self, v: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        if not self.inverse:
+            return v
+        with np.errstate(divide='ignore', invalid='ignore'):
+            return 1.0 / v - 1.0
+
+    def grid(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """L of every row on ``omega`` (rad/s, shape (k,)): shape (rows, k)."""
+        with np.errstate(divide='ignore', invalid='ignore'):
+            resolvent = 1.0 / (self._s(omega)[:, None] - self.lam[None, :])   # (k, n)
+            return self._from(self.residue @ resolvent.T + self.offset[:, None])
+
+    def __call__(self, omega: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.complex128]:
+        """L of row ``rows[m]`` at ``omega[m, j]`` (rad/s); omega (m,) or (m, z), rows (m,)."""
+        with np.errstate(divide='ignore', invalid='ignore'):
+            resolvent = 1.0 / (self._s(omega)[..., None] - self.lam)      # (m[, z], n)
+            residue = self.residue[rows]
+            if omega.ndim == 2:
+                v = (resolvent @ residue[:, :, None])[:, :, 0] + self.offset[rows][:, None]
+            else:
+                v = np.einsum('mn,mn->m', resolvent, residue) + self.offset[rows]
+            return self._from(v)
+
+
+class _Solved:
+    """The same interface for loops whose A is defective: a linear solve per frequency
+    (slower, exact where the modal sum is not)."""
+
+    def __init__(self, loops: Sequence[StateSpace]) -> None:
+        for loop in loops:
+            if loop.B.shape[1] != 1 or loop.C.shape[0] != 1:
+                raise ValueError(f'margins need a SISO loop, got {loop.C.shape[0]} outputs x '
+                                 f'{loop.B.shape[1]} inputs')
+        self.loops, self.rows = list(loops), len(loops)
+
+    def _one(self, loop: StateSpace, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        out = np.empty(omega.size, dtype=complex)
+        for j, w in enumerate(omega):
+            try:
+                out[j] = loop.siso_response(np.array([w]))[0]
+            except np.linalg.LinAlgError:   # a pole there (an integrator at 0 rad/s)
+                out[j] = np.nan
+        return out
+
+    def grid(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        return np.stack([loop.siso_response(omega) for loop in self.loops])
+
+    def __call__(self, omega: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.complex128]:
+        out = np.empty(omega.shape, dtype=complex)
+        for r in np.unique(rows):
+            at = rows == r
+            out[at] = self._one(self.loops[r], omega[at].reshape(-1)).reshape(omega[at].shape)
+        return out
+
+
+def _loops_of(loop: StateSpace) -> _Loops | _Solved:
+    """The evaluator of one SISO return ratio."""
+    if loop.B.shape[1] != 1 or loop.C.shape[0] != 1:
+        raise ValueError(f'margins need a SISO loop, got {loop.C.shape[0]} outputs x '
+                         f'{loop.B.shape[1]} inputs')
+    modal = modal_residues(loop.A, loop.B, loop.C)
+    if modal is None:
+        return _Solved([loop])
+    lam, residue = modal
+    return _Loops(loop.dt, lam, residue[0], loop.D[0].astype(complex), inverse=False)
+
+
+def _stable(mu: NDArray[np.complex128], dt: float | None) -> bool:
+    return bool(np.all(mu.real < 0.0)) if dt is None else bool(np.all(np.abs(mu) < 1.0))
+
+
+def _input_sensitivity(rr: StateSpace) -> tuple[_Loops | None, bool]:
+    """Every axis' return ratio from one eigendecomposition of the closed loop, and
+    whether that closed loop is stable.
+
+    With the MIMO return ratio G (all torque inputs opened; state-space F, G_in, H),
+    the loop of axis i opened alone, the others closed, has 1 + L_i = 1 / S_ii, where
+    S = (I + G)^-1 = I - H (zI - F_cl)^-1 G_in is the input sensitivity and
+    F_cl = F - G_in H the closed loop. The six loops of :func:`axis_margins` then cost
+    two eigendecompositions instead of six loop builds and six. None (with the
+    stability) when F_cl is defective.
+    """
+    closed = rr.A - rr.B @ rr.C
+    modal = modal_residues(closed, rr.B, rr.C)
+    if modal is None:
+        return None, _stable(np.linalg.eigvals(closed), rr.dt)
+    lam, residue = modal
+    diagonal = np.einsum('iin->in', residue)                   # (3, n): S_ii's residues
+    return _Loops(rr.dt, lam, -diagonal, np.ones(diagonal.shape[0], dtype=complex),
+                  inverse=True), _stable(lam, rr.dt)
 
 
 MAX_LOOP_GAIN = 1e6
@@ -141,6 +231,8 @@ MAX_LOOP_GAIN = 1e6
 ZOOM_POINTS = 24
 """Points of each refinement round between two grid neighbours (two rounds)."""
 
+ZOOM_ROUNDS = 2
+"""Refinement rounds around each crossing and peak found on the grid."""
 
 _ZOOM = np.linspace(0.0, 1.0, ZOOM_POINTS)
 
@@ -150,106 +242,23 @@ def _zoom(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.float6
     return lo[:, None] * (hi / lo)[:, None] ** _ZOOM[None, :]
 
 
-def _roots(f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-           omega: NDArray[np.float64], values: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Every root of ``f`` bracketed by a sign change of ``values`` (= f(omega)) on the
-    grid: two zooms into each bracket, then linear interpolation (relative error of
-    order (grid step / ZOOM_POINTS^2)^2). Vectorized over all brackets."""
-    k = np.nonzero(np.signbit(values[:-1]) != np.signbit(values[1:]))[0]
-    lo, hi = omega[k], omega[k + 1]
-    for _ in range(2):
-        if not lo.size:
-            break
-        w = _zoom(lo, hi)
-        v = f(w.reshape(-1)).reshape(w.shape)
-        j = np.argmax(np.signbit(v[:, :-1]) != np.signbit(v[:, 1:]), axis=1)
-        rows = np.arange(lo.size)
-        lo, hi = w[rows, j], w[rows, j + 1]
-        f_lo, f_hi = v[rows, j], v[rows, j + 1]
-    if not lo.size:
-        return lo
-    return lo + (hi - lo) * f_lo / (f_lo - f_hi)
+_PEAK_CENTRES = np.array([0.0, 1.0, 0.5])
+"""The peaks are of |S - c|: Ms (c = 0), Mt (|T| = |1 - S|, c = 1) and the skew-0 disk
+margin's 1 / alpha (c = 1/2)."""
 
 
-_PEAKS: tuple[Callable[[NDArray[np.complex128]], NDArray[np.float64]], ...] = (
-    lambda S: np.abs(S),          # Ms
-    lambda S: np.abs(1.0 - S),    # Mt: T = 1 - S
-    lambda S: np.abs(S - 0.5),    # the skew-0 disk margin's 1 / alpha
-)
-
-
-def _peaks(L: Callable[[NDArray[np.float64]], NDArray[np.complex128]], omega: NDArray[np.float64],
-           S: NDArray[np.complex128]) -> list[float]:
-    """The maxima of :data:`_PEAKS` over frequency: located on the grid, then refined by
-    two zooms around each, all three evaluated in one call of L per zoom."""
-    windows, best = [], []
-    for g in _PEAKS:
-        v = g(S)
-        k = int(np.argmax(v))
-        best.append(float(v[k]))
-        windows.append((omega[max(k - 1, 0)], omega[min(k + 1, omega.size - 1)]))
-    for _ in range(2):
-        lo, hi = (np.array(b) for b in zip(*windows))
-        w = _zoom(lo, np.maximum(hi, lo * (1 + 1e-12)))
-        s_zoom = 1.0 / (1.0 + L(w.reshape(-1)).reshape(w.shape))
-        for i, g in enumerate(_PEAKS):
-            v = g(s_zoom[i])
-            j = int(np.argmax(v))
-            best[i] = max(best[i], float(v[j]))
-            windows[i] = (w[i, max(j - 1, 0)], w[i, min(j + 1, ZOOM_POINTS - 1)])
-    return best
-
-
-class _InputSensitivity:
-    """Every axis' return ratio from one eigendecomposition of the closed loop.
-
-    With the MIMO return ratio G (all torque inputs opened; state-space F, G_in, H),
-    the loop of axis i opened alone, the others closed, has 1 + L_i = 1 / S_ii, where
-    S = (I + G)^-1 = I - H (zI - F_cl)^-1 G_in is the input sensitivity and
-    F_cl = F - G_in H the closed loop. The six loops of :func:`axis_margins` then cost
-    two eigendecompositions instead of six loop builds and six.
-    """
-
-    def __init__(self, rr: StateSpace) -> None:
-        self.dt = rr.dt
-        closed = rr.A - rr.B @ rr.C
-        lam, V = np.linalg.eig(closed)
-        self.modal = np.linalg.cond(V) < 1e8
-        if rr.dt is None:
-            self.stable = bool(np.all(lam.real < 0.0))
-        else:
-            self.stable = bool(np.all(np.abs(lam) < 1.0))
-        if self.modal:
-            self.lam = lam
-            self.residue = (rr.C @ V) * np.linalg.solve(V, rr.B).T     # (3, n)
-
-    def loop(self, i: int) -> Callable[[NDArray[np.float64]], NDArray[np.complex128]]:
-        """L_i as a function of frequency (rad/s)."""
-        lam, residue = self.lam, self.residue[i]
-
-        def L(omega: NDArray[np.float64]) -> NDArray[np.complex128]:
-            omega = np.asarray(omega, dtype=float).reshape(-1)
-            s = 1j * omega if self.dt is None else np.exp(1j * omega * self.dt)
-            S = 1.0 - (residue[None, :] / (s[:, None] - lam[None, :])).sum(axis=1)
-            with np.errstate(divide='ignore', invalid='ignore'):
-                return 1.0 / S - 1.0
-        return L
-
-
-def _nearest(margins: NDArray[np.float64]) -> int:
-    """Index of the margin nearest to instability (smallest magnitude); of two as near
-    (within 1e-6 of it, as for a resonance crossed twice), the negative one."""
-    smallest = float(np.abs(margins).min())
-    near = np.nonzero(np.abs(margins) <= smallest + 1e-6 * max(smallest, 1.0))[0]
-    return int(near[np.argmin(margins[near])])
+def _nearest(margins: list[tuple[float, float]]) -> tuple[float, float]:
+    """Of (margin, frequency) pairs, the margin nearest to instability (smallest
+    magnitude); of two as near (within 1e-6 of it, as for a resonance crossed twice),
+    the negative one."""
+    smallest = min(abs(m) for m, _ in margins)
+    tie = smallest + 1e-6 * max(smallest, 1.0)
+    return min((m, w) for m, w in margins if abs(m) <= tie)
 
 
 def _closed_loop_stable(loop: StateSpace) -> bool:
     # Negative feedback w = -y_L: the closed-loop matrix is A - B C (D = 0).
-    mu = np.linalg.eigvals(loop.A - loop.B @ loop.C / (1.0 + loop.D[0, 0]))
-    if loop.dt is None:
-        return bool(np.all(mu.real < 0.0))
-    return bool(np.all(np.abs(mu) < 1.0))
+    return _stable(np.linalg.eigvals(loop.A - loop.B @ loop.C / (1.0 + loop.D[0, 0])), loop.dt)
 
 
 def loop_margins(loop: StateSpace, omega: NDArray[np.float64] | None = None) -> Margins:
@@ -258,70 +267,117 @@ def loop_margins(loop: StateSpace, omega: NDArray[np.float64] | None = None) -> 
     ``omega``: the grid (rad/s) crossings and peaks are located on before they are
     refined; by default :data:`GRID_POINTS` points of :func:`frequency_grid`.
     """
-    omega = frequency_grid(period=loop.dt, points=GRID_POINTS) if omega is None \
-        else np.asarray(omega, dtype=float)
-    return _margins_from(_Response(loop), omega, loop.dt, _closed_loop_stable(loop))
+    omega = _grid(loop.dt) if omega is None else np.asarray(omega, dtype=float)
+    return _margins_of(_loops_of(loop), omega, loop.dt, _closed_loop_stable(loop))[0]
 
 
-def _margins_from(L: Callable[[NDArray[np.float64]], NDArray[np.complex128]],
-                  omega: NDArray[np.float64], dt: float | None, stable: bool) -> Margins:
-    """The figures of the return ratio ``L`` (a function of frequency, rad/s) of a loop
-    with sample period ``dt`` (None: continuous) whose closed loop is ``stable``."""
-    values = L(omega)
-    # Phase crossovers: Im L = 0 with Re L < 0; also at 0 rad/s (and at the Nyquist
-    # frequency of a sampled loop), where L is real whenever it is finite.
-    w_pc = _roots(lambda w: L(w).imag, omega, values.imag)
-    ends = [0.0] if dt is None else [0.0, math.pi / dt]
-    for w_end in ends:
-        try:
-            with np.errstate(divide='ignore', invalid='ignore'):
-                z = L(np.array([w_end]))[0]
-        except np.linalg.LinAlgError:  # a pole there (an integrator at 0 rad/s)
-            continue
-        if np.isfinite(z) and abs(z.imag) <= 1e-9 * max(abs(z), 1e-300):
-            w_pc = np.append(w_pc, w_end)
-    z_pc = L(w_pc)
-    # A "crossover" where |L| > MAX_LOOP_GAIN is rounding in an integrator's range, not a
-    # margin anyone can use (below -120 dB).
-    keep = (z_pc.real < 0.0) & (np.abs(z_pc) > 0.0) & (np.abs(z_pc) < MAX_LOOP_GAIN)
-    gms = -20.0 * np.log10(np.abs(z_pc[keep]))
-    if gms.size:
-        i = _nearest(gms)
-        gain_margin, phase_crossover = float(gms[i]), float(w_pc[keep][i])
-    else:
-        gain_margin, phase_crossover = math.inf, math.nan
-    # Gain crossovers: |L| = 1.
-    w_gc = _roots(lambda w: np.abs(L(w)) - 1.0, omega, np.abs(values) - 1.0)
-    pms = (180.0 + np.degrees(np.angle(L(w_gc))) + 180.0) % 360.0 - 180.0
-    pms[pms == -180.0] = 180.0
-    if pms.size:
-        i = _nearest(pms)
-        phase_margin, gain_crossover = float(pms[i]), float(w_gc[i])
-        positive = w_gc > 0.0
-        delay_margin = float(np.min(np.radians(pms[positive] % 360.0) / w_gc[positive])) \
-            if positive.any() else math.inf
-    else:
-        phase_margin, gain_crossover, delay_margin = math.inf, math.nan, math.inf
+def _margins_of(L: _Loops | _Solved, omega: NDArray[np.float64], dt: float | None,
+                stable: bool) -> list[Margins]:
+    """The figures of every row of ``L`` (loops with sample period ``dt``, None:
+    continuous, whose closed loop is ``stable``), all rows located on the grid
+    ``omega`` (rad/s) and refined together: one evaluation of L per round."""
+    n_rows = L.rows
+    values = L.grid(omega)                                             # (rows, k)
     S = 1.0 / (1.0 + values)
-    T = values * S
-    above = np.nonzero(np.abs(T) >= 1.0 / math.sqrt(2.0))[0]
+    # Brackets of the roots of Im L (phase crossovers) and of |L| - 1 (gain crossovers)
+    # on the grid, then windows around the grid maxima of the three peaks.
+    f_grid = np.concatenate([values.imag, np.abs(values) - 1.0])      # (2 rows, k)
+    branch, k = np.nonzero(np.signbit(f_grid[:, :-1]) != np.signbit(f_grid[:, 1:]))
+    n_roots = branch.size
+    is_gain = (branch >= n_rows)[:, None]
+    row = branch % n_rows
+    lo, hi = omega[k], omega[k + 1]
+    centre = np.zeros(0)
     if stable:
-        ms, mt, half = _peaks(L, omega, S)
-        # Skew 0: alpha = 1 / max |S - 1/2|; gains (2 +- alpha)/(2 -+ alpha), phase
-        # +- 2 atan(alpha / 2).
-        alpha = 1.0 / half
-        disk_gm = 20.0 * math.log10((2.0 + alpha) / (2.0 - alpha)) if alpha < 2.0 else math.inf
-        disk_pm = math.degrees(2.0 * math.atan(alpha / 2.0))
-    else:
-        ms = mt = disk_gm = disk_pm = math.nan
-    return Margins(
-        gain_margin_db=gain_margin, phase_margin_deg=phase_margin,
-        delay_margin_s=delay_margin,
-        phase_crossover_rad_s=phase_crossover, gain_crossover_rad_s=gain_crossover,
-        bandwidth_rad_s=float(omega[above[-1]]) if above.size else 0.0,
-        peak_sensitivity=ms, peak_complementary=mt,
-        disk_gain_margin_db=disk_gm, disk_phase_margin_deg=disk_pm,
-        closed_loop_stable=stable)
+        peaks = np.abs(S[None, :, :] - _PEAK_CENTRES[:, None, None])   # (3, rows, k)
+        best = peaks.max(axis=2)
+        at_max = peaks.argmax(axis=2).reshape(-1)
+        centre = np.repeat(_PEAK_CENTRES, n_rows)
+        row = np.concatenate([row, np.arange(len(_PEAK_CENTRES) * n_rows) % n_rows])
+        lo = np.concatenate([lo, omega[np.maximum(at_max - 1, 0)]])
+        hi = np.concatenate([hi, omega[np.minimum(at_max + 1, omega.size - 1)]])
+    f_lo = f_hi = lo[:0]
+    at = np.arange(row.size)
+    back = np.where(at < n_roots, 0, 1)  # a bracket starts at its sign change, a window before
+    for _ in range(ZOOM_ROUNDS if row.size else 0):
+        w = _zoom(lo, np.maximum(hi, lo * (1 + 1e-12)))
+        z = L(w, row)
+        # Crossings: the first sign change in each bracket.
+        f = np.where(is_gain, np.abs(z[:n_roots]) - 1.0, z[:n_roots].imag)
+        j = np.argmax(np.signbit(f[:, :-1]) != np.signbit(f[:, 1:]), axis=1)
+        f_lo, f_hi = f[at[:n_roots], j], f[at[:n_roots], j + 1]
+        if stable:  # peaks: the largest value in each window
+            v = np.abs(1.0 / (1.0 + z[n_roots:]) - centre[:, None])
+            jp = np.argmax(v, axis=1)
+            best = np.fmax(best, v[at[:jp.size], jp].reshape(best.shape))
+            j = np.concatenate([j, jp])
+        lo = w[at, np.maximum(j - back, 0)]
+        hi = w[at, np.minimum(j + 1, ZOOM_POINTS - 1)]
+    # Linear interpolation in the last bracket: relative error of order
+    # (grid step / ZOOM_POINTS^2)^2.
+    roots = lo[:n_roots] + (hi[:n_roots] - lo[:n_roots]) * f_lo / (f_lo - f_hi)
+    # L is real at 0 rad/s (and at the Nyquist frequency of a sampled loop) wherever it
+    # is finite: a phase crossover there too.
+    ends = [0.0] if dt is None else [0.0, math.pi / dt]
+    z_all = L(np.concatenate([roots, np.repeat(ends, n_rows)]),
+              np.concatenate([row[:n_roots], np.arange(len(ends) * n_rows) % n_rows]))
+    bandwidth = [float(omega[above[-1]]) if above.size else 0.0 for above in
+                 (np.nonzero(np.abs(v * s) >= 1.0 / math.sqrt(2.0))[0] for v, s in zip(values, S))]
+    # The rest works on a few crossings per loop: Python scalars are faster than numpy.
+    roots_w, z_list = roots.tolist(), z_all.tolist()
+    gain_rows, root_rows = is_gain[:, 0].tolist(), row[:n_roots].tolist()
+    out = []
+    for r in range(n_rows):
+        phase_x, gain_x = [], []
+        for w_r, z_r, gain, rr in zip(roots_w, z_list, gain_rows, root_rows):
+            if rr == r:
+                (gain_x if gain else phase_x).append((w_r, z_r))
+        for e, w_end in enumerate(ends):
+            z_r = z_list[n_roots + e * n_rows + r]
+            if cmath.isfinite(z_r) and abs(z_r.imag) <= 1e-9 * max(abs(z_r), 1e-300):
+                phase_x.append((w_end, z_r))
+        # A "crossover" where |L| > MAX_LOOP_GAIN is rounding in an integrator's range,
+        # not a margin anyone can use (below -120 dB).
+        gms = [(-20.0 * math.log10(abs(z_r)), w_r) for w_r, z_r in phase_x
+               if z_r.real < 0.0 and 0.0 < abs(z_r) < MAX_LOOP_GAIN]
+        gain_margin, phase_crossover = _nearest(gms) if gms else (math.inf, math.nan)
+        pms = []
+        for w_r, z_r in gain_x:
+            pm = (180.0 + math.degrees(cmath.phase(z_r)) + 180.0) % 360.0 - 180.0
+            pms.append((180.0 if pm == -180.0 else pm, w_r))
+        if pms:
+            phase_margin, gain_crossover = _nearest(pms)
+            delays = [math.radians(pm % 360.0) / w_r for pm, w_r in pms if w_r > 0.0]
+            delay_margin = min(delays) if delays else math.inf
+        else:
+            phase_margin, gain_crossover, delay_margin = math.inf, math.nan, math.inf
+        if stable:
+            ms, mt, half = (float(b) for b in best[:, r])
+            # Skew 0: alpha = 1 / max |S - 1/2|; gains (2 +- alpha)/(2 -+ alpha), phase
+            # +- 2 atan(alpha / 2).
+            alpha = 1.0 / half
+            disk_gm = 20.0 * math.log10((2.0 + alpha) / (2.0 - alpha)) if alpha < 2.0 \
+                else math.inf
+            disk_pm = math.degrees(2.0 * math.atan(alpha / 2.0))
+        else:
+            ms = mt = disk_gm = disk_pm = math.nan
+        out.append(Margins(
+            gain_margin_db=gain_margin, phase_margin_deg=phase_margin,
+            delay_margin_s=delay_margin,
+            phase_crossover_rad_s=phase_crossover, gain_crossover_rad_s=gain_crossover,
+            bandwidth_rad_s=bandwidth[r],
+            peak_sensitivity=ms, peak_complementary=mt,
+            disk_gain_margin_db=disk_gm, disk_phase_margin_deg=disk_pm,
+            closed_loop_stable=stable))
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def _grid(period: float | None) -> NDArray[np.float64]:
+    """The default grid of a loop sampled every ``period`` s (None: continuous), read-only."""
+    omega = frequency_grid(period=period, points=GRID_POINTS)
+    omega.flags.writeable = False
+    return omega
 
 
 @dataclass(frozen=True)
@@ -363,16 +419,14 @@ def axis_margins(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], *,
     plant = linear_plant(p, op, model=model, coupled=coupled)  # shared by the six loops
     kinds = []
     for period_of, delay in ((None, 0), (period, delay_periods)):
-        sens = _InputSensitivity(_open_at(p, op, laws, range(3), model, period_of, delay,
-                                          coupled, plant))
-        omega = frequency_grid(period=period_of, points=GRID_POINTS)
-        if sens.modal:
-            kinds.append({a: _margins_from(sens.loop(i), omega, period_of, sens.stable)
-                          for i, a in enumerate(AXES)})
-        else:  # a defective closed loop: each loop on its own (slower, exact)
-            kinds.append({a: loop_margins(broken_loop(
+        loops, stable = _input_sensitivity(_open_at(p, op, laws, range(3), model, period_of,
+                                                    delay, coupled, plant))
+        if loops is None:  # a defective closed loop: each loop built on its own
+            loops = _Solved([broken_loop(
                 p, op, laws, a, model=model, period=period_of, delay_periods=delay,
-                coupled=coupled, plant=plant)) for a in AXES})
+                coupled=coupled, plant=plant) for a in AXES])
+        omega = _grid(period_of)
+        kinds.append(dict(zip(AXES, _margins_of(loops, omega, period_of, stable))))
     return AxisMargins(op, period, delay_periods, kinds[0], kinds[1])
 
 
