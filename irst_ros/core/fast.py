@@ -35,8 +35,13 @@ class FastPlant:
         """Return dx/dt for state ``x`` (6,) and torques ``u`` (3,), as floats."""
         return list(self._deriv(x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2]))
 
-    def _deriv(self, q2: float, q3: float, w1: float, w2: float, w3: float,
-               u1: float, u2: float, u3: float) -> tuple[float, ...]:
+    def terms(self, q2: float, q3: float, w1: float, w2: float, w3: float,
+              u1: float, u2: float, u3: float) -> tuple[float, ...]:
+        """The equation at one state: M's entries and the right-hand side b, with
+        ``M(q) q'' = b = F - N(q, q') - P(q)``.
+
+        Returns (m11, m12, m13, m22, m33, b1, b2, b3); M23 = 0 (kg m^2, N m).
+        """
         p = self.params
         s, c = sin(q2), cos(q2)
         if self._exact:
@@ -67,6 +72,11 @@ class FastPlant:
                     - m13_2 * w1 * w3) - p.c2 * w2 - p.k2 * q2)
         b3 = (u3 - (dm13 * w1 - 0.5 * m11_3 * w1 * w1 - m12_3 * w1 * w2
                     - 0.5 * m22_3 * w2 * w2) - p.c3 * w3 - p.k3 * q3)
+        return m11, m12, m13, m22, m33, b1, b2, b3
+
+    def _deriv(self, q2: float, q3: float, w1: float, w2: float, w3: float,
+               u1: float, u2: float, u3: float) -> tuple[float, ...]:
+        m11, m12, m13, m22, m33, b1, b2, b3 = self.terms(q2, q3, w1, w2, w3, u1, u2, u3)
         det = m11 * m22 * m33 - m12 * m12 * m33 - m13 * m13 * m22
         a1 = (m22 * m33 * b1 - m12 * m33 * b2 - m13 * m22 * b3) / det
         a2 = (-m12 * m33 * b1 + (m11 * m33 - m13 * m13) * b2 + m12 * m13 * b3) / det
