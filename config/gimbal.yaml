@@ -56,6 +56,10 @@
       retransmit_after: 0.25  # wall s waiting for an answer before the state is sent again
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
       start_delay: 0.5      # wall s after they match, so each reader has matched back too
+    friction:               # bearing and seal friction beyond the viscous c (all 0: none)
+      coulomb: [0.0, 0.0, 0.0]            # sliding friction per axis (N*m, >= 0)
+      static: [0.0, 0.0, 0.0]             # breakaway torque (N*m, >= coulomb)
+      stribeck_velocity: [0.01, 0.01, 0.01]  # rate over which static falls to Coulomb (rad/s, > 0)
     safety:
       command_timeout: 0.25 # realtime: s without a torque_cmd (once heard) before the safe torque
       torque: brake         # zero (motors off) | brake (-brake_gain * rate)

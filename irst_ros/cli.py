@@ -7,6 +7,7 @@ non-zero; tracebacks are for bugs.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -154,8 +155,13 @@ def cmd_up(args: argparse.Namespace) -> int:
                                   plant['initial_velocity'])
     # The plan's loops: margins, Bode and Nyquist (irst loops draws the rest).
     write_loops_report(setup, out / 'loops', cross_check=False, figures=('bode', 'nyquist'))
+    from irst_ros.core.friction import FRICTION_TOPIC, Friction
+    from irst_ros.scenario import NAMESPACE
+    friction_model = Friction.from_values(plant)
+    friction = f'{NAMESPACE}/{FRICTION_TOPIC}' if friction_model.enabled else None
     report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
-                          margins=margins_of(setup), setpoints=setpoints, step_targets=steps)
+                          margins=margins_of(setup), setpoints=setpoints, step_targets=steps,
+                          friction_topic=friction, friction_axes=friction_model.axes)
     for r in results:
         m = r.monitor
         if m:
@@ -167,6 +173,11 @@ def cmd_up(args: argparse.Namespace) -> int:
               f'|pitch| <= {float(np.abs(rec["x"][len(rec["t"]) // 4:, 1]).max()):.4g} rad, '
               f'|roll| <= {float(np.abs(rec["x"][len(rec["t"]) // 4:, 2]).max()):.4g} rad '
               f'over the last three quarters')
+        if friction is not None and (r.directory / 'friction.json').is_file():
+            figures = json.loads((r.directory / 'friction.json').read_text())
+            print('  friction: ' + '; '.join(
+                f'{a} stuck {100 * v["stuck_share"]:.0f}% of the time, {v["slips"]:.0f} slips'
+                for a, v in figures.items()))
     bags = [str(r.bag) for r in results if r.bag is not None]
     if bags:
         print(f'bag: {", ".join(bags)}')

@@ -16,6 +16,7 @@ from typing import Any, Sequence
 
 from irst_ros.config import (
     config_dir, defaults_file, parameters_for, read_parameter_file, write_overrides)
+from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.inputs import DISTURBANCE_INPUT, TORQUE_INPUTS
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError
@@ -212,6 +213,15 @@ def sweep_overrides(scenario: Scenario, axis: str) -> dict[str, dict[str, Any]]:
     return {'disturbance': moved}
 
 
+def _friction_on(plant_values: dict[str, Any]) -> bool:
+    """Whether the plant will publish ``friction`` (a refusal of bad values is the
+    plant's; here anything not clearly friction is none)."""
+    try:
+        return any(float(v) > 0.0 for v in plant_values.get('friction.static', ()))
+    except (TypeError, ValueError):
+        return False
+
+
 def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str] = (),
          overrides: dict[str, dict[str, Any]] | None = None,
          run: dict[str, Any] | None = None, sync_monitor: bool = False,
@@ -265,6 +275,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
         raise ConfigError('nothing would answer the plant: in lockstep at least one controller '
                           'or the disturbance node must run')
     duration = float(overrides.get('plant', {}).get('stop_after', scenario.duration))
+    plant_values = {**parameters_for([defaults_file(), scenario.path], f'{namespace}/plant'),
+                    **overrides.get('*', {}), **overrides.get('plant', {})}
     launches = []
     for label in labels:
         values = dict(common)
@@ -275,9 +287,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             if 'recorder' in labels:
                 values['lockstep.start_delay'] = RECORDER_START_DELAY_S
             if run and 'q2_deg' in run:
-                position = list(parameters_for(
-                    [defaults_file(), scenario.path], f'{namespace}/plant')
-                    ['initial_position'])
+                position = list(plant_values['initial_position'])
                 position[1] = math.radians(run['q2_deg'])
                 values['initial_position'] = position
         elif mode == 'lockstep' and label == 'recorder':
@@ -291,7 +301,9 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                 ['joint_states=sensor_msgs/msg/JointState']
                 + [f'{t}=std_msgs/msg/Float64' for t in wait_for if t in TORQUE_INPUTS]
                 + ([f'{DISTURBANCE_INPUT}=sensor_msgs/msg/JointState']
-                   if DISTURBANCE_INPUT in wait_for else []))
+                   if DISTURBANCE_INPUT in wait_for else [])
+                + ([f'{FRICTION_TOPIC}=sensor_msgs/msg/JointState']
+                   if _friction_on(plant_values) else []))
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'

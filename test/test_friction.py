@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 
 from irst_ros.core.dynamics import accelerations, mass_matrix, total_energy
 from irst_ros.core.fast import FastPlant
-from irst_ros.core.friction import Friction, FrictionPlant
+from irst_ros.core.friction import Friction, FrictionPlant, integrator_for
 from irst_ros.core.params import ParameterError
 
 DT, SUBSTEPS = 1e-3, 4
@@ -148,6 +148,19 @@ def test_energy_lost_equals_the_work_of_friction(gimbal):
     done = float(np.dot(u, x[-1, :3] - np.array(x0[:3])))
     assert plant.friction_work < -0.1
     assert gained == pytest.approx(done + plant.friction_work, abs=1e-9)
+
+
+def test_the_default_plant_is_the_ideal_one_and_a_scenario_turns_friction_on():
+    """Everything off (config/gimbal.yaml) gives the ideal integrator itself, so the
+    plant is bit for bit what it was before friction existed; the friction scenario
+    turns it on."""
+    from irst_ros.config import config_dir, defaults_file, parameters_for
+    from irst_ros.core.plant_config import PlantConfig
+    for files, kind in (([defaults_file()], FastPlant),
+                        ([defaults_file(), config_dir() / 'scenarios' / 'friction.yaml'],
+                         FrictionPlant)):
+        cfg = PlantConfig.from_values(parameters_for(files, '/irst/plant'))
+        assert type(integrator_for(cfg.gimbal, cfg.model, cfg.friction)) is kind
 
 
 def test_no_friction_is_the_ideal_plant(gimbal):

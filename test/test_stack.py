@@ -369,3 +369,58 @@ def test_the_sweep_moves_to_the_chosen_axis_in_both_front_ends(tmp_path):
         sweep_overrides(frf, 'yaw')
     done = irst('analyze', str(tmp_path / 'nosuch'), '--frf', timeout=60)
     assert done.returncode == 2 and 'not a bag' in done.stderr
+
+
+def test_the_friction_scenario_sticks_and_slips_as_the_core_loop_does(tmp_path):
+    """`irst up friction` across real processes: the recorded states equal the core's
+    loop (FrictionPlant and the laws) bit for bit, the bag's friction topic (read with
+    rosbags) holds the plant's friction torque for every state, and the report gives
+    the stick-slip figures."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    from irst_ros.analysis.loops import setup_from_scenario
+    from irst_ros.config import defaults_file, parameters_for
+    from irst_ros.core.control import LawState, control_step
+    from irst_ros.core.friction import Friction, FrictionPlant
+    from irst_ros.core.inputs import applied_torque
+    out = tmp_path / 'friction'
+    done = irst('up', 'friction', '--duration', '6.0', '--output', str(out))
+    assert done.returncode == 0, done.stdout + done.stderr
+    scenario = Scenario.load('friction')
+    setup = setup_from_scenario(scenario)
+    plant_values = parameters_for([defaults_file(), scenario.path], '/irst/plant')
+    friction = Friction.from_values(plant_values)
+    limit = float(plant_values['torque_limit'])
+    plant = FrictionPlant(setup.gimbal, friction, setup.model)
+    x, laws = [0.0] * 6, [LawState() for _ in range(3)]
+    xs, torques = [x], [[0.0, 0.0, 0.0]]
+    for _ in range(6000):
+        cmd = []
+        for j in range(3):
+            torque, laws[j], _ = control_step(setup.laws[j], laws[j], x[j], x[3 + j],
+                                              setup.period, setup.gimbal.damping[j], limit)
+            cmd.append(torque)
+        x = plant.step(x, applied_torque(cmd, [0.0, 0.0, 0.0], limit)[0], setup.period,
+                       int(plant_values['substeps']))
+        xs.append(x)
+        torques.append(plant.friction_torque)
+    states = read_joint_states(out / 'bag')
+    np.testing.assert_array_equal(states['x'], np.array(xs))
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(out / 'bag') as reader:
+        got = [store.deserialize_cdr(raw, c.msgtype) for c, _, raw in reader.messages()
+               if c.topic == '/irst/friction']
+    assert len(got) == 6001
+    got.sort(key=lambda m: (m.header.stamp.sec, m.header.stamp.nanosec))
+    assert list(got[0].name) == ['azimuth', 'pitch', 'roll']
+    np.testing.assert_array_equal(np.array([list(m.effort) for m in got[1:]]),
+                                  np.array(torques[1:]))
+    # Stuck for the first seconds while the integrator winds up, then one slip at least.
+    azimuth = np.array(xs)[:, 3]
+    assert azimuth[1000] == 0.0 and azimuth.max() > 0.01
+    figures = json.loads((out / 'friction.json').read_text())
+    assert figures['pitch']['stuck_share'] == 1.0 and figures['azimuth']['slips'] >= 1
+    assert 0.0 < figures['azimuth']['stuck_share'] < 1.0
+    assert '### Friction' in (out / 'report.md').read_text()
+    assert 'friction: azimuth stuck' in done.stdout

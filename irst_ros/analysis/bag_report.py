@@ -9,9 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from irst_ros.analysis.report import metrics, plot_eigenvalues, plot_los, plot_run
+from irst_ros.analysis.report import (
+    friction_section, metrics, plot_eigenvalues, plot_los, plot_run)
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import decode_joint_state, info, iter_raw
+from irst_ros.core.friction import FRICTION_TOPIC
 
 NS = '/irst'
 
@@ -37,6 +39,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     tick = {'next': 0}
     t, x, effort, eig, eig_index = [], [], [], [], []
     margins: list[list[float]] = []
+    friction_t: list[float] = []
+    friction: list[list[float]] = []     # the plant's friction torques, with friction on
     commands: dict[str, list[float]] = {}
     monitor: dict[str, Any] = {}
     azimuth: dict[str, Any] = {}   # the azimuth controller's law, from /parameter_events
@@ -49,6 +53,10 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
             t.append(stamp * 1e-9)
             x.append([*q[:3], *qd[:3]])
             effort.append(list(e[:3]))
+        elif topic == f'{NS}/{FRICTION_TOPIC}':
+            stamp, _, _, e = decode_joint_state(data)
+            friction_t.append(stamp * 1e-9)
+            friction.append(list(e[:3]))
         elif topic == f'{NS}/stability/eigenvalues':
             eig.append(list(deserialize_message(data, Float64MultiArray).data))
             eig_index.append(len(t))
@@ -84,7 +92,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     rec = {'t': np.array(t), 'x': np.array(x), 'effort': np.array(effort),
            'eigenvalues': eigenvalues,
            'eigenvalues_state_index': np.array(eig_index, dtype=int),
-           'margins': np.array(margins[-1] if margins else [])}
+           'margins': np.array(margins[-1] if margins else []),
+           'friction_t': np.array(friction_t), 'friction_effort': np.array(friction)}
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
         monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])
     for topic, values in commands.items():
@@ -139,6 +148,12 @@ def analyze(path: str | Path, output: str | Path | None = None,
                   f'µrad RMS.', '', '![line of sight](los.png)', '']
     if rec['margins'].size:
         lines += _margins_table(rec['margins'])
+    if rec['friction_t'].size:
+        friction_lines, figures = friction_section(
+            rec, {'t': rec['friction_t'], 'effort': rec['friction_effort']},
+            monitor.get('azimuth_rate_setpoint'), path.name, out, out)
+        lines += friction_lines
+        m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
     lines += ['| metric | value |', '|---|---|']
     lines += [f'| {k} | {v:.5g} |' for k, v in m.items()]
     if monitor:

@@ -9,7 +9,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from irst_ros.core.metrics import URAD, envelope_rate, los_spectrum, rms, settling_time
+from irst_ros.core.metrics import (
+    URAD, envelope_rate, los_spectrum, rms, settling_time, stick_slip)
 from irst_ros.errors import IrstError
 
 
@@ -90,6 +91,9 @@ def plot_los(rec: dict[str, np.ndarray], setpoints: dict[str, float] | None, tit
     span = float(t[late][-1] - t[late][0])
     for name, col, color in (('pitch', 1, 'tab:blue'), ('roll', 2, 'tab:red')):
         error = x[late, col] - (setpoints or {}).get(name, 0.0)
+        if not np.any(error):   # held exactly (a stuck axis): nothing to draw on log axes
+            a_cum.plot([], [], color=color, label=f'{name}: exactly 0 (held)')
+            continue
         f, psd, cum = los_spectrum(t[late], error, segment_s=min(4.0, span / 2))
         a_psd.loglog(f[1:], psd[1:] / URAD ** 2, color=color, label=name)
         a_cum.semilogx(f[1:], cum[1:] / URAD, color=color,
@@ -99,12 +103,113 @@ def plot_los(rec: dict[str, np.ndarray], setpoints: dict[str, float] | None, tit
     a_cum.set_xlabel('frequency (Hz)')
     for a in (a_psd, a_cum):
         a.grid(True, alpha=0.3)
-        a.legend(fontsize=8)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=8)
     fig.suptitle(f'{title}: line-of-sight error', fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
     return path
+
+
+def friction_metrics(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | None,
+                     rate_setpoint: float | None, axes: Sequence[str] | None = None
+                     ) -> dict[str, dict[str, float]]:
+    """Per axis with friction, :func:`irst_ros.core.metrics.stick_slip` over the last
+    three quarters of the run, and for a rate-held azimuth its rate error (rad/s, RMS
+    and peak). ``friction``: the plant's ``friction`` topic as read from the bag (t (m,),
+    effort (m, 3)), aligned to the states by stamp. ``axes``: those with friction; by
+    default those that ever stuck or felt a friction torque."""
+    t, x = rec['t'], rec['x']
+    late = t >= t[0] + 0.25 * (t[-1] - t[0])
+    torque = None
+    if friction is not None and friction['t'].size:
+        ns = np.round(t * 1e9).astype(np.int64)
+        at = {v: i for i, v in enumerate(np.round(friction['t'] * 1e9).astype(np.int64))}
+        rows = np.array([at.get(v, -1) for v in ns])
+        torque = np.where((rows >= 0)[:, None], friction['effort'][np.maximum(rows, 0)], np.nan)
+    out: dict[str, dict[str, float]] = {}
+    for i, axis in enumerate(('azimuth', 'pitch', 'roll')):
+        f_axis = None if torque is None else torque[late, i]
+        if axes is not None:
+            has = axis in axes
+        else:
+            has = bool(np.any(x[:, 3 + i] == 0.0)) or (
+                torque is not None and bool(np.nanmax(np.abs(torque[:, i])) > 0.0))
+        if not has:
+            continue
+        keep = np.ones(int(late.sum()), dtype=bool) if f_axis is None else np.isfinite(f_axis)
+        figures = stick_slip(t[late][keep], x[late, 3 + i][keep],
+                             None if f_axis is None else f_axis[keep])
+        if axis == 'azimuth' and rate_setpoint:
+            error = x[late, 3] - rate_setpoint
+            figures['rate_error_rms'] = rms(error)
+            figures['rate_error_peak'] = float(np.abs(error).max())
+        out[axis] = figures
+    return out
+
+
+def plot_friction(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | None,
+                  rate_setpoint: float | None, title: str, path: Path) -> Path:
+    """Write the azimuth rate against its setpoint with the stuck spans shaded, and the
+    friction torque of every axis (N m) when the bag holds it."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    t, x = rec['t'], rec['x']
+    rows = 2 if friction is not None and friction['t'].size else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 3 + 2.5 * (rows - 1)), sharex=True,
+                             squeeze=False)
+    a_rate = axes[0, 0]
+    a_rate.plot(t, x[:, 3], color='tab:blue', lw=0.8, label='azimuth rate')
+    if rate_setpoint:
+        a_rate.axhline(rate_setpoint, color='k', lw=0.8, ls='--', label='setpoint')
+    stuck = x[:, 3] == 0.0
+    a_rate.fill_between(t, 0, 1, where=stuck, transform=a_rate.get_xaxis_transform(),
+                        color='tab:red', alpha=0.15, lw=0, label='azimuth stuck')
+    a_rate.set_ylabel('rate (rad/s)')
+    a_rate.legend(fontsize=8, loc='upper right')
+    if rows == 2:
+        a_f = axes[1, 0]
+        for i, (axis, color) in enumerate(zip(('azimuth', 'pitch', 'roll'),
+                                              ('tab:blue', 'tab:green', 'tab:red'))):
+            a_f.plot(friction['t'], friction['effort'][:, i], color=color, lw=0.8, label=axis)
+        a_f.set_ylabel('friction torque (N m)')
+        a_f.legend(fontsize=8, loc='upper right')
+    axes[-1, 0].set_xlabel('t (s)')
+    for a in axes[:, 0]:
+        a.grid(True, alpha=0.3)
+    fig.suptitle(f'{title}: friction', fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def friction_section(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | None,
+                     rate_setpoint: float | None, title: str, directory: Path,
+                     base: Path, axes: Sequence[str] | None = None
+                     ) -> tuple[list[str], dict[str, dict[str, float]]]:
+    """The report's friction lines (plot in ``directory``, linked relative to ``base``)
+    and their figures (``axes``: as :func:`friction_metrics` takes them)."""
+    figures = friction_metrics(rec, friction, rate_setpoint, axes)
+    png = plot_friction(rec, friction, rate_setpoint, title, directory / 'friction.png')
+    names = sorted({k for v in figures.values() for k in v}, key=FRICTION_FIELDS.index)
+    lines = ['### Friction', '',
+             'Over the last three quarters. An axis with friction is stuck where its rate is '
+             'exactly 0; a slip is a breakaway from stuck. The stability monitor\'s '
+             'eigenvalues and margins leave Coulomb friction and stiction out (they are not '
+             'linear); the viscous damping c is in them.', '',
+             f'![friction]({png.relative_to(base)})', '',
+             '| axis | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
+    lines += [f'| {a} | ' + ' | '.join(_fmt(v.get(k, math.nan)) for k in names) + ' |'
+              for a, v in figures.items()]
+    return lines + [''], figures
+
+
+FRICTION_FIELDS = ('stuck_share', 'slips', 'stick_slip_hz', 'friction_rms', 'friction_peak',
+                   'friction_work_j', 'rate_error_rms', 'rate_error_peak')
+"""The friction table's columns, in order (units in :func:`friction_metrics`)."""
 
 
 def plot_eigenvalues(rec: dict[str, np.ndarray], paper: str | None, path: Path) -> Path | None:
@@ -209,14 +314,30 @@ def targets_of(laws: Sequence[Any], initial_position: Sequence[float],
     return setpoints, steps
 
 
+def _friction_of(bag: Path | None, topic: str) -> dict[str, np.ndarray] | None:
+    """The friction torques a run's bag holds (t (m,), effort (m, 3)), or None."""
+    if bag is None:
+        return None
+    from irst_ros.bag.errors import BagError
+    from irst_ros.bag.reader import read_joint_states
+    try:
+        return read_joint_states(bag, topic)
+    except BagError:
+        return None
+
+
 def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                  rate_setpoint: float | None, *, loops: Path | None = None,
                  margins: Any = None, setpoints: dict[str, float] | None = None,
-                 step_targets: dict[str, tuple[int, float]] | None = None) -> Path:
+                 step_targets: dict[str, tuple[int, float]] | None = None,
+                 friction_topic: str | None = None,
+                 friction_axes: Sequence[str] = ()) -> Path:
     """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``;
     ``loops`` and ``margins``: the loop report of the same plan and its AxisMargins;
     ``setpoints``: pitch and roll angle setpoints (rad) the LOS error is measured from;
-    ``step_targets``: as :func:`step_metrics` takes them, for a step scenario."""
+    ``step_targets``: as :func:`step_metrics` takes them, for a step scenario;
+    ``friction_topic``, ``friction_axes``: with friction on, the plant's friction topic
+    (read from each run's bag) and the axes with friction, for a friction section."""
     lines = [f'# irst_ros run: {scenario.name}', '', scenario.description, '']
     if loops is not None and margins is not None:
         lines += _loops_section(loops, margins, directory)
@@ -244,6 +365,13 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                       f'peak), roll {m["roll_los_rms_urad"]:.4g} µrad RMS '
                       f'({m["roll_los_peak_urad"]:.4g} peak).', '',
                       f'![line of sight]({los.relative_to(directory)})', '']
+        if friction_topic is not None:
+            torques = _friction_of(result.bag, friction_topic)
+            friction_lines, figures = friction_section(
+                rec, torques, rate_setpoint, f'{scenario.name} ({label})', result.directory,
+                directory, friction_axes)
+            lines += friction_lines
+            (result.directory / 'friction.json').write_text(json.dumps(figures, indent=1))
         if steps:
             lines += ['Step response (python-control step_info on the recorded response):',
                       '', '| axis | ' + ' | '.join(STEP_FIELDS) + ' |',

@@ -35,8 +35,12 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from irst_ros.core.fast import FastPlant
-from irst_ros.core.params import GimbalParams, ParameterError, real
+from irst_ros.core.params import GimbalParams, ParameterError, axis_vector, real
 from irst_ros.core.state import AXES
+
+FRICTION_TOPIC = 'friction'
+"""The plant's topic of friction torques (sensor_msgs/JointState, effort in N m), relative
+to its namespace; published only with friction on."""
 
 MAX_EVENTS_PER_SUBSTEP = 16
 """Stick and breakaway events handled in one RK4 substep before the rest of it is
@@ -90,6 +94,11 @@ class Friction:
         """Whether any axis has friction."""
         return any(t > 0.0 for t in self.static)
 
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """The axes with friction (static torque above 0)."""
+        return tuple(a for a, t in zip(AXES, self.static) if t > 0.0)
+
     def sliding(self, axis: int, rate: float) -> float:
         """Magnitude g(rate) (N m) of the sliding friction of axis ``axis`` (0, 1, 2)."""
         t_c, t_s = self.coulomb[axis], self.static[axis]
@@ -99,9 +108,8 @@ class Friction:
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> Friction:
         """From the plant's ``friction.*`` parameters; raise ParameterError."""
-        return cls(coulomb=tuple(values['friction.coulomb']),
-                   static=tuple(values['friction.static']),
-                   stribeck_velocity=tuple(values['friction.stribeck_velocity']))
+        return cls(**{name: axis_vector(f'friction.{name}', values[f'friction.{name}'])
+                      for name in ('coulomb', 'static', 'stribeck_velocity')})
 
 
 def _solve(m: Sequence[Sequence[float]], b: Sequence[float], free: Sequence[int]
@@ -328,4 +336,10 @@ class FrictionPlant:
         return state
 
 
-__all__ = ['Friction', 'FrictionPlant']
+def integrator_for(p: GimbalParams, model: str, friction: Friction) -> FastPlant | FrictionPlant:
+    """The plant's integrator: with no friction on any axis the ideal plant itself, so
+    that everything off is bit for bit the plant without this module."""
+    return FrictionPlant(p, friction, model) if friction.enabled else FastPlant(p, model)
+
+
+__all__ = ['FRICTION_TOPIC', 'Friction', 'FrictionPlant', 'integrator_for']

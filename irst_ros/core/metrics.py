@@ -1,6 +1,8 @@
-"""Measurements on recorded signals: envelope rates, settling, RMS."""
+"""Measurements on recorded signals: envelope rates, settling, RMS, LOS spectra, stick-slip."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -123,3 +125,31 @@ def los_spectrum(t: ArrayLike, error: ArrayLike, *, segment_s: float = 4.0
     f, psd = signal.welch(e, fs=fs, nperseg=nperseg, detrend='constant', window='hann')
     df = f[1] - f[0] if f.size > 1 else 0.0
     return f, psd, np.sqrt(np.cumsum(psd) * df)
+
+
+def stick_slip(t: ArrayLike, rate: ArrayLike, friction_torque: ArrayLike | None = None
+               ) -> dict[str, float]:
+    """Stick-slip figures of one axis whose plant models friction.
+
+    ``t`` (n,) s, ``rate`` (n,) rad/s: an axis with friction is stuck exactly where its
+    rate is 0 (the plant holds it there). ``friction_torque`` (n,) N m, optional.
+
+    Returns the stuck share (0-1), the slips (stuck to moving), their rate (Hz) over
+    the span of ``t``, and with the torques their RMS and peak (N m) and the work the
+    friction did, sum f q' dt over the samples (J; negative, an estimate at the
+    sample rate).
+    """
+    t = np.asarray(t, dtype=float)
+    rate = np.asarray(rate, dtype=float)
+    stuck = rate == 0.0
+    slips = int(np.count_nonzero(stuck[:-1] & ~stuck[1:]))
+    span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    out = {'stuck_share': float(stuck.mean()) if t.size else math.nan, 'slips': float(slips),
+           'stick_slip_hz': slips / span if span > 0.0 else math.nan}
+    if friction_torque is not None:
+        f = np.asarray(friction_torque, dtype=float)
+        out['friction_rms'] = rms(f)
+        out['friction_peak'] = float(np.abs(f).max()) if f.size else math.nan
+        dt = np.diff(t, append=t[-1])
+        out['friction_work_j'] = float(np.sum(f * rate * dt))
+    return out

@@ -152,6 +152,22 @@ def real(name: str, value: Any) -> float:
     return v
 
 
+def axis_vector(name: str, value: Any) -> tuple[float, float, float]:
+    """Return ``value`` as three finite floats [azimuth, pitch, roll], or raise
+    ParameterError naming ``name``."""
+    try:
+        items = list(value)
+    except TypeError:
+        raise ParameterError(f'{name} must be three numbers, got {value!r}') from None
+    if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in items):
+        raise ParameterError(f'{name} must be three numbers, got {value!r}')
+    v = tuple(float(x) for x in items)
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise ParameterError(f'{name} must be three finite numbers [azimuth, pitch, roll], '
+                             f'got {list(value)!r}')
+    return v  # type: ignore[return-value]
+
+
 def check_model(model: str) -> str:
     """Return ``model`` if it names a dynamics variant, else raise ParameterError."""
     if model not in MODELS:

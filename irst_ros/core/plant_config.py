@@ -6,8 +6,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from irst_ros.core.friction import Friction
 from irst_ros.core.inputs import check_wait_for
-from irst_ros.core.params import GimbalParams, check_model, real
+from irst_ros.core.params import GimbalParams, axis_vector, check_model, real
 from irst_ros.core.safety import SafetyConfig
 from irst_ros.errors import ParameterError
 
@@ -30,20 +31,6 @@ def period_ns(rate_hz: float) -> int:
     if not (math.isfinite(rate_hz) and 0.0 < rate_hz <= 1.0e5):
         raise ParameterError(f'rate_hz must be in (0, 100000] Hz, got {rate_hz}')
     return int(round(1.0e9 / rate_hz))
-
-
-def _vector(name: str, value: Any) -> tuple[float, float, float]:
-    try:
-        items = list(value)
-    except TypeError:
-        raise ParameterError(f'{name} must be three numbers, got {value!r}') from None
-    if any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in items):
-        raise ParameterError(f'{name} must be three numbers, got {value!r}')
-    v = tuple(float(x) for x in items)
-    if len(v) != 3 or not all(math.isfinite(x) for x in v):
-        raise ParameterError(f'{name} must be three finite numbers [azimuth, pitch, roll], '
-                             f'got {list(value)!r}')
-    return v  # type: ignore[return-value]
 
 
 def _whole(value: Any) -> bool:
@@ -82,6 +69,7 @@ class PlantConfig:
     min_subscribers: int
     start_delay: float
     safety: SafetyConfig
+    friction: Friction = Friction()
 
     @property
     def dt(self) -> float:
@@ -132,9 +120,10 @@ class PlantConfig:
             gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
             rate_hz=rate_hz, period_ns=period_ns(rate_hz), substeps=int(substeps),
             torque_limit=limit,
-            initial_position=_vector('initial_position', values['initial_position']),
-            initial_velocity=_vector('initial_velocity', values['initial_velocity']),
+            initial_position=axis_vector('initial_position', values['initial_position']),
+            initial_velocity=axis_vector('initial_velocity', values['initial_velocity']),
             max_input_magnitude=bound, stop_after=stop_after, wait_for=wait_for,
             warn_after=warn_after, min_subscribers=int(min_subscribers),
             start_delay=_non_negative('lockstep.start_delay', values['lockstep.start_delay']),
-            safety=SafetyConfig.from_values(values))
+            safety=SafetyConfig.from_values(values),
+            friction=Friction.from_values(values))

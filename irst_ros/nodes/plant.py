@@ -2,7 +2,9 @@
 
 Subscribes ``<axis>/torque_cmd`` (std_msgs/Float64, N m) and ``disturbance``
 (sensor_msgs/JointState, effort in N m per named axis) and publishes ``joint_states``
-(sensor_msgs/JointState) every control period.
+(sensor_msgs/JointState) every control period; with friction on (``friction.static``
+above 0 on an axis) also ``friction`` (sensor_msgs/JointState, effort: the friction
+torque of each axis, N m; an axis with friction is stuck where its rate is exactly 0).
 In ``lockstep`` mode it also publishes ``/clock`` and advances one period only when
 every input in ``lockstep.wait_for`` has answered the current state.
 """
@@ -21,7 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from irst_ros.core.fast import FastPlant
+from irst_ros.core.friction import FRICTION_TOPIC, FrictionPlant, integrator_for
 from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.core.inputs import (
     ALL_INPUTS, DISTURBANCE_INPUT, SYNC_TOPICS, TORQUE_INPUTS, LockstepGate, applied_torque,
@@ -62,6 +64,12 @@ PLANT_SPECS = [
               'every reader drops a repeated stamp', 1e-3, 1.0e6),
     ParamSpec('lockstep.warn_after', 'wall time (s) waiting for an input before it is reported',
               1e-3, 1.0e6),
+    ParamSpec('friction.coulomb', 'sliding friction of each axis beyond the viscous c '
+              '(N*m, >= 0)', kind='double_array'),
+    ParamSpec('friction.static', 'breakaway torque of each axis (N*m, >= coulomb; all 0: no '
+              'friction, the ideal plant)', kind='double_array'),
+    ParamSpec('friction.stribeck_velocity', 'rate over which the friction falls from static '
+              'to Coulomb (rad/s, > 0)', kind='double_array'),
     ParamSpec('safety.command_timeout', 'realtime: an axis whose newest torque_cmd is older '
               'than this (s) gets the safe torque; 0 disables', 0.0, 1.0e6),
     ParamSpec('safety.torque', 'safe torque: zero (motors off) or brake (-brake_gain * rate)',
@@ -82,6 +90,7 @@ class Plant(Node):
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
         super().__init__(options.pop('name', 'plant'), namespace='/irst', **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._friction_pub: Any = None   # created with friction on
         self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
                                      self._configure)
         cfg = self._guard.config
@@ -110,6 +119,7 @@ class Plant(Node):
         self._lost_events = 0
         self._safety_stop = ''
         self._msg = JointState(name=list(AXES))
+        self._friction_msg = JointState(name=list(AXES))
 
         self._js_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
         self._diag_pub = self.create_publisher(
@@ -174,8 +184,15 @@ class Plant(Node):
         self._publish_state()
 
     def _configure(self, cfg: PlantConfig) -> None:
+        physics = (cfg.gimbal, cfg.model, cfg.friction)
+        old = getattr(self, '_cfg', None)
         self._cfg = cfg
-        self._integrator = FastPlant(cfg.gimbal, cfg.model)
+        if old is not None and (old.gimbal, old.model, old.friction) == physics:
+            return  # e.g. a new torque limit: the friction modes carry on
+        self._integrator = integrator_for(cfg.gimbal, cfg.model, cfg.friction)
+        if cfg.friction.enabled and self._friction_pub is None:
+            # One sample per state, as the answers are: the recorder takes it as one.
+            self._friction_pub = self.create_publisher(JointState, FRICTION_TOPIC, qos.COMMAND)
 
     def _stats_reset(self) -> None:
         self._window_steps = 0
@@ -375,6 +392,8 @@ class Plant(Node):
         self._step += 1
         if self._reset_pending:
             self._x = [float(v) for v in cfg.initial_state]
+            if isinstance(self._integrator, FrictionPlant):
+                self._integrator.reset()
             self._reset_pending = False
             self._safety_stop = ''
             self.get_logger().info(f'reset to x0 at step {self._step}')
@@ -393,6 +412,11 @@ class Plant(Node):
         msg.velocity = self._x[3:6]
         msg.effort = self._effort
         self._js_pub.publish(msg)
+        if isinstance(self._integrator, FrictionPlant):
+            friction = self._friction_msg
+            friction.header.stamp = now
+            friction.effort = self._integrator.friction_torque
+            self._friction_pub.publish(friction)
         self._published_ns = time.monotonic_ns()
         self._answered = set()
         self._waiting_since = self._sent_at = self._steady.now()
@@ -470,6 +494,11 @@ class Plant(Node):
             'commands_lost': ', '.join(lost), 'command_losses': self._lost_events,
             'paused': self._paused, 'states_resent': self._resent,
         }
+        if isinstance(self._integrator, FrictionPlant):
+            fp = self._integrator
+            values.update({'friction.stuck': ', '.join(a for a, on in zip(AXES, fp.stuck) if on),
+                           'friction.work_j': fp.friction_work, 'friction.events': fp.events,
+                           'friction.events_capped': fp.events_capped})
         if cfg.mode == 'realtime':
             lat = self._latency
             values.update({

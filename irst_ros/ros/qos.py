@@ -41,7 +41,8 @@ STATE_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""``torque_cmd``, ``disturbance`` and the monitor's publishers: one answer per state."""
+"""``torque_cmd``, ``disturbance``, the monitor's publishers and the plant's ``friction``:
+one sample per state."""
 
 COMMAND_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                                   reliability=ReliabilityPolicy.RELIABLE,
