@@ -75,6 +75,25 @@ def run(quick: bool = False) -> list[Row]:
                         note=f'angle error vs DOP853 rtol 1e-13: FastPlant {err_fast:.1e} '
                              f'rad, solve_ivp {method} {err:.1e} rad'))
 
+    # Friction (issue 16): one control period of the plant as the node steps it, ideal
+    # and with Coulomb/Stribeck friction on every axis, sliding and stuck.
+    from irst_ros.core.friction import Friction, FrictionPlant
+    friction = Friction(coulomb=(0.3, 0.2, 0.05), static=(0.5, 0.3, 0.08),
+                        stribeck_velocity=(0.01, 0.01, 0.01))
+    moving = [0.0, 0.3, 0.1, 6.0, 0.5, -0.4]
+    t_ideal = _best(lambda: fast.step(moving, u, dt, substeps), 5, number // 4)
+    sliding = FrictionPlant(p, friction)
+    t_sliding = _best(lambda: sliding.step(moving, u, dt, substeps), 5, number // 4)
+    held = FrictionPlant(p, friction)
+    at_rest = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    small = [0.2, 0.1, 0.05]   # below every breakaway torque: all three stay stuck
+    t_stuck = _best(lambda: held.step(at_rest, small, dt, substeps), 5, number // 4)
+    rows.append(Row(NAME, f'plant period (1 kHz x {substeps} substeps), friction on every '
+                    'axis, all sliding', 1e6 * t_sliding, 'us', 'ideal plant, same run',
+                    1e6 * t_ideal))
+    rows.append(Row(NAME, f'plant period, friction on every axis, all stuck', 1e6 * t_stuck,
+                    'us', 'ideal plant, same run', 1e6 * t_ideal))
+
     # Batch: many gimbals (pitch stiffness swept), one RK4 step per 1 ms period.
     n = 16384 if quick else 65536
     batch = GimbalBatch.broadcast(p, n, k2=np.linspace(0.5, 10.0, n))

@@ -143,7 +143,8 @@ def cmd_up(args: argparse.Namespace) -> int:
           f'{", ".join(n for n in scenario.nodes if n not in args.leave_out)}; output {out}')
     results = _run_all(scenario, out, domain, args.mode, tuple(args.leave_out), overrides,
                        args.layout)
-    values = parameters_for([scenario.path], '/irst/azimuth_controller')
+    values = {**parameters_for([scenario.path], '/irst/azimuth_controller'),
+              **overrides.get('*', {}), **overrides.get('azimuth_controller', {})}
     setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
     from irst_ros.analysis.loops import margins_of, setup_from_scenario, write_loops_report
     from irst_ros.analysis.report import targets_of

@@ -221,6 +221,8 @@ def test_impossible_parameter_is_refused_and_the_old_value_stays(harness, name, 
     ({'substeps': 0}, 'substeps'),
     ({'mode': 'sometimes'}, 'mode'),
     ({'gimbal.I3A': 'heavy'}, 'gimbal.I3A'),
+    ({'friction.coulomb': [0.2, 0.0, 0.0], 'friction.static': [0.1, 0.0, 0.0]},
+     'friction.static of azimuth'),
 ])
 def test_bad_startup_config_stops_with_one_line(tmp_path, override, names):
     argv = node_command('plant', work_dir=tmp_path, overrides=override)
@@ -323,3 +325,32 @@ def test_pause_step_and_resume(harness, mode):
     if mode == 'lockstep':
         got = as_array(responder.states[:200])
         np.testing.assert_allclose(got, core_run(X0, 200), rtol=0, atol=1e-12)
+
+
+def test_a_stuck_axis_holds_below_breakaway_and_the_friction_topic_says_with_what(harness):
+    """The plant node with friction on roll: a torque below the breakaway leaves roll
+    at exactly 0 rad, and ``friction`` carries the holding torque; above it, roll moves.
+    A breakaway below the Coulomb torque, set live, is refused and changes nothing."""
+    harness.start('plant', {'mode': 'realtime', 'friction.coulomb': [0.0, 0.0, 0.1],
+                            'friction.static': [0.0, 0.0, 0.15]})
+    states: list[JointState] = []
+    friction: list[JointState] = []
+    harness.node.create_subscription(JointState, 'joint_states', states.append,
+                                     qos.STATE_RECORDING)
+    harness.node.create_subscription(JointState, 'friction', friction.append,
+                                     qos.ANSWER_RECORDING)
+    pub = harness.node.create_publisher(Float64, 'roll/torque_cmd', qos.COMMAND)
+    pub.publish(Float64(data=0.14))
+    harness.spin_until(lambda: friction and friction[-1].effort[2] == pytest.approx(-0.14),
+                       30, 'the holding torque')
+    n = len(states)
+    harness.spin_until(lambda: len(states) > n + 100, 30, 'states while held')
+    assert all(m.position[2] == 0.0 and m.velocity[2] == 0.0 for m in states[n:])
+    setter = harness.node.create_client(SetParameters, '/irst/plant/set_parameters')
+    bad = ParameterMsg(name='friction.static', value=ParameterValue(
+        type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.0, 0.0, 0.05]))
+    result = harness.call(setter, SetParameters.Request(parameters=[bad]))
+    assert not result.results[0].successful
+    assert 'friction.static of roll' in result.results[0].reason
+    pub.publish(Float64(data=0.16))
+    harness.spin_until(lambda: states[-1].velocity[2] > 0.0, 30, 'roll to break away')

@@ -193,6 +193,12 @@ class FrictionPlant:
         """Accelerations (rad/s^2), friction torques (N m) and the stuck axes' holding
         torques at state ``x`` (6,), in the current modes. The last answer is kept: the
         end of one step is where the next starts."""
+        if not any(self.stuck):
+            # Friction is then a known torque: the ideal plant's own solve.
+            f = self._forces(x[3:6])
+            a = self._eq._deriv(x[1], x[2], x[3], x[4], x[5],
+                                u[0] + f[0], u[1] + f[1], u[2] + f[2])[3:]
+            return list(a), f, [0.0, 0.0, 0.0]
         key = (*x, *u, *self.stuck, *self.direction)
         if key == self._last_key:
             return self._last
