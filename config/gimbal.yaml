@@ -27,6 +27,7 @@
     # wildcard such as /**/*_controller; nodes that do not declare them ignore them.
     axis: ''                # set per node below, or with -p axis:=pitch
     law: velocity_feedback  # velocity_feedback | rate_pi | position_pd
+    state_topic: joint_states   # what the law reads: joint_states | measured/joint_states (sensors)
     k_v: 0.0                # eq 30 gain, torque = k_v * q' (N*m*s/rad)
     kp: 0.0
     ki: 0.0
@@ -55,11 +56,21 @@
       warn_after: 1.0       # wall seconds waiting for an input before it is reported
       retransmit_after: 0.25  # wall s waiting for an answer before the state is sent again
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
+      min_measured_subscribers: 0  # and, with sensors on, this many measured/joint_states readers
       start_delay: 0.5      # wall s after they match, so each reader has matched back too
     friction:               # bearing and seal friction beyond the viscous c (all 0: none)
       coulomb: [0.0, 0.0, 0.0]            # sliding friction per axis (N*m, >= 0)
       static: [0.0, 0.0, 0.0]             # breakaway torque (N*m, >= coulomb)
       stribeck_velocity: [0.01, 0.01, 0.01]  # rate over which static falls to Coulomb (rad/s, > 0)
+    sensors:                # what the loop closes on (enabled: false is the true state)
+      enabled: false
+      noise_density: [0.0, 0.0, 0.0]      # gyro white noise, sqrt of one-sided PSD (rad/s/sqrt(Hz))
+      bias: [0.0, 0.0, 0.0]               # gyro bias at the start (rad/s)
+      bias_walk: [0.0, 0.0, 0.0]          # gyro rate random walk (rad/s/sqrt(s))
+      bandwidth_hz: [0.0, 0.0, 0.0]       # gyro first-order bandwidth (Hz; 0: no lag; < rate_hz / 2)
+      delay_periods: 0                    # gyro delay in whole control periods
+      counts_per_rev: [0.0, 0.0, 0.0]     # encoder counts per revolution (0: exact angle)
+      seed: 0                             # noise seed (axis i uses seed + i)
     safety:
       command_timeout: 0.25 # realtime: s without a torque_cmd (once heard) before the safe torque
       torque: brake         # zero (motors off) | brake (-brake_gain * rate)

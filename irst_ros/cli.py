@@ -158,11 +158,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     write_loops_report(setup, out / 'loops', cross_check=False, figures=('bode', 'nyquist'))
     from irst_ros.core.friction import FRICTION_TOPIC, Friction
     from irst_ros.scenario import NAMESPACE
+    from irst_ros.core.sensors import MEASURED_TOPIC
     friction_model = Friction.from_values(plant)
     friction = f'{NAMESPACE}/{FRICTION_TOPIC}' if friction_model.enabled else None
+    measured = f'{NAMESPACE}/{MEASURED_TOPIC}' if plant.get('sensors.enabled') is True else None
     report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
                           margins=margins_of(setup), setpoints=setpoints, step_targets=steps,
-                          friction_topic=friction, friction_axes=friction_model.axes)
+                          friction_topic=friction, friction_axes=friction_model.axes,
+                          measured_topic=measured)
     for r in results:
         m = r.monitor
         if m:
@@ -179,6 +182,10 @@ def cmd_up(args: argparse.Namespace) -> int:
             print('  friction: ' + '; '.join(
                 f'{a} stuck {100 * v["stuck_share"]:.0f}% of the time, {v["slips"]:.0f} slips'
                 for a, v in figures.items()))
+        if measured is not None and (r.directory / 'sensors.json').is_file():
+            figures = json.loads((r.directory / 'sensors.json').read_text())
+            print('  sensors: gyro error RMS ' + ', '.join(
+                f'{a} {v["gyro_error_rms"]:.3g} rad/s' for a, v in figures.items()))
     bags = [str(r.bag) for r in results if r.bag is not None]
     if bags:
         print(f'bag: {", ".join(bags)}')

@@ -18,6 +18,7 @@ from irst_ros.config import (
     config_dir, defaults_file, parameters_for, read_parameter_file, write_overrides)
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.inputs import DISTURBANCE_INPUT, TORQUE_INPUTS
+from irst_ros.core.sensors import MEASURED_TOPIC
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError
 
@@ -277,13 +278,19 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     duration = float(overrides.get('plant', {}).get('stop_after', scenario.duration))
     plant_values = {**parameters_for([defaults_file(), scenario.path], f'{namespace}/plant'),
                     **overrides.get('*', {}), **overrides.get('plant', {})}
+    sensors = plant_values.get('sensors.enabled') is True
+    controllers = [n for n in labels if n.endswith('_controller')]
+    # With the sensors on, the laws read what they measure; every other reader, the truth.
+    measured_readers = (len(controllers) + ('recorder' in labels)) if sensors else 0
+    state_readers = len(labels) - 1 + observers - (len(controllers) if sensors else 0)
     launches = []
     for label in labels:
         values = dict(common)
         if label == 'plant':
             # [''] stands for none: ROS parameter files cannot type an empty list.
             values.update({'stop_after': duration, 'lockstep.wait_for': wait_for or [''],
-                           'lockstep.min_subscribers': len(labels) - 1 + observers})
+                           'lockstep.min_subscribers': state_readers,
+                           'lockstep.min_measured_subscribers': measured_readers})
             if 'recorder' in labels:
                 values['lockstep.start_delay'] = RECORDER_START_DELAY_S
             if run and 'q2_deg' in run:
@@ -303,7 +310,10 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                 + ([f'{DISTURBANCE_INPUT}=sensor_msgs/msg/JointState']
                    if DISTURBANCE_INPUT in wait_for else [])
                 + ([f'{FRICTION_TOPIC}=sensor_msgs/msg/JointState']
-                   if _friction_on(plant_values) else []))
+                   if _friction_on(plant_values) else [])
+                + ([f'{MEASURED_TOPIC}=sensor_msgs/msg/JointState'] if sensors else []))
+        if label in controllers and sensors:
+            values['state_topic'] = MEASURED_TOPIC
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'

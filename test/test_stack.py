@@ -424,3 +424,47 @@ def test_the_friction_scenario_sticks_and_slips_as_the_core_loop_does(tmp_path):
     assert 0.0 < figures['azimuth']['stuck_share'] < 1.0
     assert '### Friction' in (out / 'report.md').read_text()
     assert 'friction: azimuth stuck' in done.stdout
+
+
+def test_the_loops_close_on_what_the_sensors_read(tmp_path):
+    """`irst up sensors` across real processes: the controllers read
+    measured/joint_states, so the run equals the core loop whose laws read the sensor
+    model (gyro noise, bias walk, lag, delay, encoder counts) bit for bit, and the bag
+    holds both the truth and the readings; the report compares them."""
+    from irst_ros.analysis.loops import setup_from_scenario
+    from irst_ros.config import defaults_file, parameters_for
+    from irst_ros.core.control import LawState, control_step
+    from irst_ros.core.fast import FastPlant
+    from irst_ros.core.inputs import applied_torque
+    from irst_ros.core.plant_config import PlantConfig
+    from irst_ros.core.sensors import SensorModel
+    out = tmp_path / 'sensors'
+    done = irst('up', 'sensors', '--duration', '3.0', '--output', str(out))
+    assert done.returncode == 0, done.stdout + done.stderr
+    scenario = Scenario.load('sensors')
+    setup = setup_from_scenario(scenario)
+    cfg = PlantConfig.from_values(parameters_for([defaults_file(), scenario.path],
+                                                 '/irst/plant'))
+    plant, sensors = FastPlant(setup.gimbal, setup.model), SensorModel(cfg.sensors, cfg.dt)
+    x, laws = list(cfg.initial_state), [LawState() for _ in range(3)]
+    xs, seen = [x], []
+    for _ in range(3000):
+        angles, rates = sensors.read(x)
+        seen.append([*angles, *rates])
+        cmd = []
+        for j in range(3):
+            torque, laws[j], _ = control_step(setup.laws[j], laws[j], angles[j], rates[j],
+                                              cfg.dt, setup.gimbal.damping[j],
+                                              cfg.torque_limit)
+            cmd.append(torque)
+        x = plant.step(x, applied_torque(cmd, [0.0, 0.0, 0.0], cfg.torque_limit)[0], cfg.dt,
+                       cfg.substeps)
+        xs.append(x)
+    states = read_joint_states(out / 'bag')
+    np.testing.assert_array_equal(states['x'], np.array(xs))
+    measured = read_joint_states(out / 'bag', '/irst/measured/joint_states')
+    assert measured['t'].size == 3001
+    np.testing.assert_array_equal(measured['x'][:3000], np.array(seen))   # the last: after
+    figures = json.loads((out / 'sensors.json').read_text())
+    assert figures['pitch']['gyro_error_rms'] > 1e-3            # the noise is in the loop
+    assert '### Sensors' in (out / 'report.md').read_text()

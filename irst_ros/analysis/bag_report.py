@@ -10,10 +10,11 @@ from typing import Any
 import numpy as np
 
 from irst_ros.analysis.report import (
-    friction_section, metrics, plot_eigenvalues, plot_los, plot_run)
+    friction_section, metrics, plot_eigenvalues, plot_los, plot_run, sensor_section)
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import decode_joint_state, info, iter_raw
 from irst_ros.core.friction import FRICTION_TOPIC
+from irst_ros.core.sensors import MEASURED_TOPIC
 
 NS = '/irst'
 
@@ -41,6 +42,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     margins: list[list[float]] = []
     friction_t: list[float] = []
     friction: list[list[float]] = []     # the plant's friction torques, with friction on
+    measured_t: list[float] = []
+    measured: list[list[float]] = []     # what the sensors read, with the sensors on
     commands: dict[str, list[float]] = {}
     monitor: dict[str, Any] = {}
     azimuth: dict[str, Any] = {}   # the azimuth controller's law, from /parameter_events
@@ -53,6 +56,10 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
             t.append(stamp * 1e-9)
             x.append([*q[:3], *qd[:3]])
             effort.append(list(e[:3]))
+        elif topic == f'{NS}/{MEASURED_TOPIC}':
+            stamp, q, qd, _ = decode_joint_state(data)
+            measured_t.append(stamp * 1e-9)
+            measured.append([*q[:3], *qd[:3]])
         elif topic == f'{NS}/{FRICTION_TOPIC}':
             stamp, _, _, e = decode_joint_state(data)
             friction_t.append(stamp * 1e-9)
@@ -93,7 +100,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
            'eigenvalues': eigenvalues,
            'eigenvalues_state_index': np.array(eig_index, dtype=int),
            'margins': np.array(margins[-1] if margins else []),
-           'friction_t': np.array(friction_t), 'friction_effort': np.array(friction)}
+           'friction_t': np.array(friction_t), 'friction_effort': np.array(friction),
+           'measured_t': np.array(measured_t), 'measured_x': np.array(measured)}
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
         monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])
     for topic, values in commands.items():
@@ -153,6 +161,11 @@ def analyze(path: str | Path, output: str | Path | None = None,
             rec, {'t': rec['friction_t'], 'effort': rec['friction_effort']},
             monitor.get('azimuth_rate_setpoint'), path.name, out, out)
         lines += friction_lines
+        m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
+    if rec['measured_t'].size:
+        sensor_lines, figures = sensor_section(
+            rec, {'t': rec['measured_t'], 'x': rec['measured_x']}, path.name, out, out)
+        lines += sensor_lines
         m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
     lines += ['| metric | value |', '|---|---|']
     lines += [f'| {k} | {v:.5g} |' for k, v in m.items()]

@@ -124,10 +124,7 @@ def friction_metrics(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray]
     late = t >= t[0] + 0.25 * (t[-1] - t[0])
     torque = None
     if friction is not None and friction['t'].size:
-        ns = np.round(t * 1e9).astype(np.int64)
-        at = {v: i for i, v in enumerate(np.round(friction['t'] * 1e9).astype(np.int64))}
-        rows = np.array([at.get(v, -1) for v in ns])
-        torque = np.where((rows >= 0)[:, None], friction['effort'][np.maximum(rows, 0)], np.nan)
+        torque = _aligned(rec, friction, 'effort')
     out: dict[str, dict[str, float]] = {}
     for i, axis in enumerate(('azimuth', 'pitch', 'roll')):
         f_axis = None if torque is None else torque[late, i]
@@ -210,6 +207,89 @@ def friction_section(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray]
 FRICTION_FIELDS = ('stuck_share', 'slips', 'stick_slip_hz', 'friction_rms', 'friction_peak',
                    'friction_work_j', 'rate_error_rms', 'rate_error_peak')
 """The friction table's columns, in order (units in :func:`friction_metrics`)."""
+
+
+def _aligned(rec: dict[str, np.ndarray], other: dict[str, np.ndarray], key: str
+             ) -> np.ndarray:
+    """``other[key]`` (m, ...) at the states' stamps (n, ...), NaN where it has none."""
+    ns = np.round(rec['t'] * 1e9).astype(np.int64)
+    at = {v: i for i, v in enumerate(np.round(other['t'] * 1e9).astype(np.int64))}
+    rows = np.array([at.get(v, -1) for v in ns])
+    got = other[key][np.maximum(rows, 0)].astype(float)
+    got[rows < 0] = np.nan
+    return got
+
+
+def sensor_metrics(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray]
+                   ) -> dict[str, dict[str, float]]:
+    """Per axis, over the last three quarters: what the gyro and the encoder read against
+    the truth, RMS and peak (rad/s, rad), and the gyro error's mean (its bias, rad/s).
+    ``measured``: the plant's ``measured/joint_states`` as read from the bag (t, x)."""
+    t, x = rec['t'], rec['x']
+    late = t >= t[0] + 0.25 * (t[-1] - t[0])
+    seen = _aligned(rec, measured, 'x')
+    out: dict[str, dict[str, float]] = {}
+    for i, axis in enumerate(('azimuth', 'pitch', 'roll')):
+        rate_error = (seen[:, 3 + i] - x[:, 3 + i])[late]
+        angle_error = (seen[:, i] - x[:, i])[late]
+        rate_error, angle_error = rate_error[np.isfinite(rate_error)], \
+            angle_error[np.isfinite(angle_error)]
+        out[axis] = {'gyro_error_rms': rms(rate_error),
+                     'gyro_error_peak': float(np.abs(rate_error).max()),
+                     'gyro_error_mean': float(np.mean(rate_error)),
+                     'encoder_error_rms': rms(angle_error),
+                     'encoder_error_peak': float(np.abs(angle_error).max())}
+    return out
+
+
+SENSOR_FIELDS = ('gyro_error_rms', 'gyro_error_peak', 'gyro_error_mean', 'encoder_error_rms',
+                 'encoder_error_peak')
+"""The sensor table's columns, in order (units in :func:`sensor_metrics`)."""
+
+
+def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
+                   title: str, directory: Path, base: Path
+                   ) -> tuple[list[str], dict[str, dict[str, float]]]:
+    """The report's sensor lines: the table of :func:`sensor_metrics` and the gyro
+    error's amplitude spectral density (``sensors.png`` in ``directory``)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from scipy.signal import welch
+    figures = sensor_metrics(rec, measured)
+    t, x = rec['t'], rec['x']
+    late = t >= t[0] + 0.25 * (t[-1] - t[0])
+    seen = _aligned(rec, measured, 'x')
+    fs = 1.0 / float(np.median(np.diff(t)))
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for i, (axis, color) in enumerate(zip(('azimuth', 'pitch', 'roll'),
+                                          ('tab:blue', 'tab:green', 'tab:red'))):
+        error = (seen[:, 3 + i] - x[:, 3 + i])[late]
+        error = error[np.isfinite(error)]
+        if error.size < 256 or not np.any(error):
+            continue
+        f, psd = welch(error - error.mean(), fs=fs, nperseg=min(4096, error.size // 4))
+        ax.loglog(f[1:], np.sqrt(psd[1:]), color=color, lw=0.8, label=axis)
+    ax.set_xlabel('frequency (Hz)')
+    ax.set_ylabel('gyro error ASD (rad/s/√Hz)')
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    fig.suptitle(f'{title}: what the gyros read, less the true rate', fontsize=10)
+    fig.tight_layout()
+    png = directory / 'sensors.png'
+    fig.savefig(png, dpi=80)
+    plt.close(fig)
+    lines = ['### Sensors', '',
+             'The loops closed on `measured/joint_states` (gyro rates, encoder angles). '
+             'Against the truth (`joint_states`), over the last three quarters; the gyro '
+             'error includes its lag and delay. The line-of-sight error above is the true '
+             'angle\'s, so here it is the jitter the sensors cause.', '',
+             f'![gyro error spectrum]({png.relative_to(base)})', '',
+             '| axis | ' + ' | '.join(SENSOR_FIELDS) + ' |', '|---|' + '---|' * len(SENSOR_FIELDS)]
+    lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in SENSOR_FIELDS) + ' |'
+              for a, v in figures.items()]
+    return lines + [''], figures
 
 
 def plot_eigenvalues(rec: dict[str, np.ndarray], paper: str | None, path: Path) -> Path | None:
@@ -314,8 +394,8 @@ def targets_of(laws: Sequence[Any], initial_position: Sequence[float],
     return setpoints, steps
 
 
-def _friction_of(bag: Path | None, topic: str) -> dict[str, np.ndarray] | None:
-    """The friction torques a run's bag holds (t (m,), effort (m, 3)), or None."""
+def _joint_states_of(bag: Path | None, topic: str) -> dict[str, np.ndarray] | None:
+    """A JointState topic of a run's bag (t (m,), x (m, 6), effort (m, 3)), or None."""
     if bag is None:
         return None
     from irst_ros.bag.errors import BagError
@@ -331,13 +411,15 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                  margins: Any = None, setpoints: dict[str, float] | None = None,
                  step_targets: dict[str, tuple[int, float]] | None = None,
                  friction_topic: str | None = None,
-                 friction_axes: Sequence[str] = ()) -> Path:
+                 friction_axes: Sequence[str] = (), measured_topic: str | None = None) -> Path:
     """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``;
     ``loops`` and ``margins``: the loop report of the same plan and its AxisMargins;
     ``setpoints``: pitch and roll angle setpoints (rad) the LOS error is measured from;
     ``step_targets``: as :func:`step_metrics` takes them, for a step scenario;
     ``friction_topic``, ``friction_axes``: with friction on, the plant's friction topic
-    (read from each run's bag) and the axes with friction, for a friction section."""
+    (read from each run's bag) and the axes with friction, for a friction section;
+    ``measured_topic``: with the sensors on, the plant's measured states, for a sensor
+    section."""
     lines = [f'# irst_ros run: {scenario.name}', '', scenario.description, '']
     if loops is not None and margins is not None:
         lines += _loops_section(loops, margins, directory)
@@ -366,12 +448,19 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                       f'({m["roll_los_peak_urad"]:.4g} peak).', '',
                       f'![line of sight]({los.relative_to(directory)})', '']
         if friction_topic is not None:
-            torques = _friction_of(result.bag, friction_topic)
+            torques = _joint_states_of(result.bag, friction_topic)
             friction_lines, figures = friction_section(
                 rec, torques, rate_setpoint, f'{scenario.name} ({label})', result.directory,
                 directory, friction_axes)
             lines += friction_lines
             (result.directory / 'friction.json').write_text(json.dumps(figures, indent=1))
+        if measured_topic is not None:
+            measured = _joint_states_of(result.bag, measured_topic)
+            if measured is not None:
+                sensor_lines, figures = sensor_section(
+                    rec, measured, f'{scenario.name} ({label})', result.directory, directory)
+                lines += sensor_lines
+                (result.directory / 'sensors.json').write_text(json.dumps(figures, indent=1))
         if steps:
             lines += ['Step response (python-control step_info on the recorded response):',
                       '', '| axis | ' + ' | '.join(STEP_FIELDS) + ' |',

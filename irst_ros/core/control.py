@@ -185,6 +185,7 @@ class ControllerConfig:
     allow_unstable: bool
     min_phase_margin_deg: float = 0.0
     min_gain_margin_db: float = 0.0
+    state_topic: str = 'joint_states'
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -200,6 +201,11 @@ class ControllerConfig:
         limit = real('torque_limit', values['torque_limit'])
         if not (math.isfinite(limit) and limit > 0.0):
             raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
+        from irst_ros.core.sensors import MEASURED_TOPIC
+        state_topic = values.get('state_topic', 'joint_states')
+        if state_topic not in ('joint_states', MEASURED_TOPIC):
+            raise ParameterError(f'state_topic must be joint_states (the true state) or '
+                                 f'{MEASURED_TOPIC} (what the sensors read), got {state_topic!r}')
         return cls(axis=axis, gains=Gains.from_mapping(values), gimbal=gimbal,
                    model=check_model(values['model']),
                    damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
@@ -208,4 +214,5 @@ class ControllerConfig:
                    allow_unstable=bool(values['allow_unstable']),
                    min_phase_margin_deg=real('min_phase_margin_deg',
                                              values['min_phase_margin_deg']),
-                   min_gain_margin_db=real('min_gain_margin_db', values['min_gain_margin_db']))
+                   min_gain_margin_db=real('min_gain_margin_db', values['min_gain_margin_db']),
+                   state_topic=state_topic)

@@ -10,6 +10,7 @@ from irst_ros.core.friction import Friction
 from irst_ros.core.inputs import check_wait_for
 from irst_ros.core.params import GimbalParams, axis_vector, check_model, real
 from irst_ros.core.safety import SafetyConfig
+from irst_ros.core.sensors import Sensors
 from irst_ros.errors import ParameterError
 
 MODES = ('lockstep', 'realtime')
@@ -70,6 +71,8 @@ class PlantConfig:
     start_delay: float
     safety: SafetyConfig
     friction: Friction = Friction()
+    sensors: Sensors = Sensors()
+    min_measured_subscribers: int = 0
 
     @property
     def dt(self) -> float:
@@ -115,7 +118,13 @@ class PlantConfig:
         if not _whole(min_subscribers) or min_subscribers < 0:
             raise ParameterError(f'lockstep.min_subscribers must be a whole number >= 0, '
                                  f'got {min_subscribers}')
+        min_measured = values.get('lockstep.min_measured_subscribers', 0)
+        if not _whole(min_measured) or min_measured < 0:
+            raise ParameterError(f'lockstep.min_measured_subscribers must be a whole number '
+                                 f'>= 0, got {min_measured}')
         rate_hz = real('rate_hz', values['rate_hz'])
+        sensors = Sensors.from_values(values)
+        sensors.check_rate(rate_hz)
         return cls(
             gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
             rate_hz=rate_hz, period_ns=period_ns(rate_hz), substeps=int(substeps),
@@ -126,4 +135,5 @@ class PlantConfig:
             warn_after=warn_after, min_subscribers=int(min_subscribers),
             start_delay=_non_negative('lockstep.start_delay', values['lockstep.start_delay']),
             safety=SafetyConfig.from_values(values),
-            friction=Friction.from_values(values))
+            friction=Friction.from_values(values),
+            sensors=sensors, min_measured_subscribers=int(min_measured))

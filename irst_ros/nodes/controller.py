@@ -34,6 +34,8 @@ CONTROLLER_SPECS = [
     ParamSpec('axis', 'axis this controller drives: azimuth, pitch or roll', read_only=True,
               kind='string'),
     ParamSpec('law', 'control law: velocity_feedback, rate_pi or position_pd', kind='string'),
+    ParamSpec('state_topic', 'the JointState the law reads: joint_states (the true state) or '
+              'measured/joint_states (the plant\'s sensors)', read_only=True, kind='string'),
     ParamSpec('k_v', "velocity feedback gain of eq 30, torque = k_v * q' (N*m*s/rad)",
               -GAIN_MAX, GAIN_MAX),
     ParamSpec('kp', 'proportional gain (rate_pi: N*m*s/rad; position_pd: N*m/rad)',
@@ -82,7 +84,7 @@ class Controller(Node):
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.hot_entities = [self.create_subscription(
-            JointState, 'joint_states', self._on_state, qos.STATE_SUBSCRIPTION)]
+            JointState, self._cfg.state_topic, self._on_state, qos.STATE_SUBSCRIPTION)]
         for gain in TUNABLE:
             self.create_subscription(Float64, f'{axis}/tune/{gain}', self._tuner(gain),
                                      qos.TUNING)

@@ -24,6 +24,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from irst_ros.core.friction import FRICTION_TOPIC, FrictionPlant, integrator_for
+from irst_ros.core.sensors import MEASURED_TOPIC, SensorModel
 from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.core.inputs import (
     ALL_INPUTS, DISTURBANCE_INPUT, SYNC_TOPICS, TORQUE_INPUTS, LockstepGate, applied_torque,
@@ -56,6 +57,9 @@ PLANT_SPECS = [
     ParamSpec('lockstep.min_subscribers', 'hold state 0 until this many joint_states readers '
               'are matched, so a recorder sees every step (realtime too)', 0, 1000,
               read_only=True, kind='integer'),
+    ParamSpec('lockstep.min_measured_subscribers', 'with the sensors on, also hold state 0 '
+              'until this many measured/joint_states readers are matched', 0, 1000,
+              read_only=True, kind='integer'),
     ParamSpec('lockstep.start_delay', 'wall time (s) between the readers matching and state 0 '
               '(discovery is asymmetric: each reader must match the plant back)', 0.0, 60.0,
               read_only=True),
@@ -70,6 +74,21 @@ PLANT_SPECS = [
               'friction, the ideal plant)', kind='double_array'),
     ParamSpec('friction.stribeck_velocity', 'rate over which the friction falls from static '
               'to Coulomb (rad/s, > 0)', kind='double_array'),
+    ParamSpec('sensors.enabled', 'publish what the sensors read on measured/joint_states '
+              '(controllers read it when the plan says so)', kind='bool'),
+    ParamSpec('sensors.noise_density', 'gyro white noise: sqrt of its one-sided PSD '
+              '(rad/s/sqrt(Hz), >= 0)', kind='double_array'),
+    ParamSpec('sensors.bias', 'gyro bias at the start (rad/s)', kind='double_array'),
+    ParamSpec('sensors.bias_walk', 'gyro rate random walk (rad/s/sqrt(s), >= 0)',
+              kind='double_array'),
+    ParamSpec('sensors.bandwidth_hz', 'gyro first-order bandwidth (Hz; 0: no lag; below '
+              'rate_hz / 2)', kind='double_array'),
+    ParamSpec('sensors.delay_periods', 'gyro delay in whole control periods', 0, 1000,
+              kind='integer'),
+    ParamSpec('sensors.counts_per_rev', 'encoder counts per revolution (0: exact angle)',
+              kind='double_array'),
+    ParamSpec('sensors.seed', 'gyro noise seed (axis i draws from seed + i)', 0, 2**31 - 1,
+              kind='integer'),
     ParamSpec('safety.command_timeout', 'realtime: an axis whose newest torque_cmd is older '
               'than this (s) gets the safe torque; 0 disables', 0.0, 1.0e6),
     ParamSpec('safety.torque', 'safe torque: zero (motors off) or brake (-brake_gain * rate)',
@@ -91,6 +110,7 @@ class Plant(Node):
         super().__init__(options.pop('name', 'plant'), namespace='/irst', **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._friction_pub: Any = None   # created with friction on
+        self._measured_pub: Any = None   # created with the sensors on
         self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
                                      self._configure)
         cfg = self._guard.config
@@ -120,6 +140,7 @@ class Plant(Node):
         self._safety_stop = ''
         self._msg = JointState(name=list(AXES))
         self._friction_msg = JointState(name=list(AXES))
+        self._measured_msg = JointState(name=list(AXES))
 
         self._js_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
         self._diag_pub = self.create_publisher(
@@ -164,7 +185,10 @@ class Plant(Node):
             f'substeps, torque limit {cfg.torque_limit:g} N*m; x0 = {cfg.initial_state}')
 
     def _start_when_subscribed(self) -> None:
-        if self._js_pub.get_subscription_count() < self._cfg.min_subscribers:
+        measured = (self._measured_pub.get_subscription_count()
+                    if self._measured_pub is not None else 0)
+        if (self._js_pub.get_subscription_count() < self._cfg.min_subscribers
+                or measured < self._cfg.min_measured_subscribers):
             self._matched_at = None
             return
         now = self._steady.now()
@@ -187,6 +211,12 @@ class Plant(Node):
         physics = (cfg.gimbal, cfg.model, cfg.friction)
         old = getattr(self, '_cfg', None)
         self._cfg = cfg
+        if old is None or (old.sensors, old.period_ns) != (cfg.sensors, cfg.period_ns):
+            self._sensors = SensorModel(cfg.sensors, cfg.dt) if cfg.sensors.enabled else None
+            if self._sensors is not None and self._measured_pub is None:
+                # Read as joint_states is, and one sample per state, as the answers are.
+                self._measured_pub = self.create_publisher(JointState, MEASURED_TOPIC,
+                                                           qos.COMMAND)
         if old is not None and (old.gimbal, old.model, old.friction) == physics:
             return  # e.g. a new torque limit: the friction modes carry on
         self._integrator = integrator_for(cfg.gimbal, cfg.model, cfg.friction)
@@ -394,6 +424,8 @@ class Plant(Node):
             self._x = [float(v) for v in cfg.initial_state]
             if isinstance(self._integrator, FrictionPlant):
                 self._integrator.reset()
+            if self._sensors is not None:
+                self._sensors.reset()
             self._reset_pending = False
             self._safety_stop = ''
             self.get_logger().info(f'reset to x0 at step {self._step}')
@@ -412,6 +444,12 @@ class Plant(Node):
         msg.velocity = self._x[3:6]
         msg.effort = self._effort
         self._js_pub.publish(msg)
+        if self._sensors is not None:
+            measured = self._measured_msg
+            measured.header.stamp = now
+            measured.position, measured.velocity = self._sensors.read(self._x)
+            measured.effort = self._effort
+            self._measured_pub.publish(measured)
         if isinstance(self._integrator, FrictionPlant):
             friction = self._friction_msg
             friction.header.stamp = now
@@ -434,6 +472,8 @@ class Plant(Node):
         now = self._steady.now()
         if (now - self._sent_at).nanoseconds * 1e-9 >= overdue:
             self._js_pub.publish(self._msg)
+            if self._sensors is not None:
+                self._measured_pub.publish(self._measured_msg)   # the same reading again
             self._sent_at = now
             self._resent += 1
 
