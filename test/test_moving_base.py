@@ -1,0 +1,179 @@
+"""A moving base (issue 16): the equation of motion with the vehicle's rotation in it,
+against an independent symbolic derivation, conservation of angular momentum, the
+generated code's text, and the fixed base bit for bit."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from irst_ros.core import _base_terms
+from irst_ros.core.base import BaseMotion, MovingBasePlant, inertial_axis_rates
+from irst_ros.core.dynamics import stiffness_terms, velocity_terms
+from irst_ros.core.fast import FastPlant
+from irst_ros.core.params import ParameterError
+
+NAMES = ['I3A', 'I1B', 'I2B', 'I3B', 'I1C', 'I2C', 'I3C', 'c1', 'c2', 'c3', 'k2', 'k3']
+
+
+def _rot(axis: int, angle) -> sp.Matrix:
+    c, s = sp.cos(angle), sp.sin(angle)
+    if axis == 0:
+        return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
+    if axis == 1:
+        return sp.Matrix([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+@functools.lru_cache(maxsize=None)
+def derivation(model: str):
+    """Everything but M q'' of Lagrange's equations, with the base's attitude as three
+    Euler angles e (yaw-pitch-roll, prescribed functions of time) in every rotation, and
+    body rates from R^T dR/dt; plus the base's body rate and its derivative, and the
+    body rates of A, B and C (in their own axes), all as functions of the angles."""
+    q, w = sp.symbols('q1:4'), sp.symbols('w1:4')
+    e, de, dde = sp.symbols('e1:4'), sp.symbols('de1:4'), sp.symbols('dde1:4')
+    P = dict(zip(NAMES, sp.symbols(' '.join(NAMES), positive=True)))
+    coords, rates = (*e, *q), (*de, *w)
+
+    def body_rate(R: sp.Matrix) -> sp.Matrix:
+        dR = sum((R.diff(c) * r for c, r in zip(coords, rates)), sp.zeros(3, 3))
+        Om = R.T * dR
+        return sp.Matrix([Om[2, 1], Om[0, 2], Om[1, 0]])
+
+    R_0 = _rot(2, e[0]) * _rot(1, e[1]) * _rot(0, e[2])
+    R_A = R_0 * _rot(2, q[0])
+    R_B = R_A * _rot(1, q[1])
+    R_C = R_B * _rot(0, q[2])
+    w_0, w_A, w_B, w_C = (body_rate(R) for R in (R_0, R_A, R_B, R_C))
+    if model == 'paper':
+        w_C = _rot(0, q[2]) * w_C
+    I_A = sp.diag(0, 0, P['I3A'])
+    I_B = sp.diag(P['I1B'], P['I2B'], P['I3B'])
+    I_C = sp.diag(P['I1C'], P['I2C'], P['I3C'])
+    T = sum(((om.T * I * om)[0] for om, I in ((w_A, I_A), (w_B, I_B), (w_C, I_C))), 0) / 2
+    V = (P['k2'] * q[1] ** 2 + P['k3'] * q[2] ** 2) / 2
+    dT_dw = [sp.diff(T, wi) for wi in w]
+    # d/dt dT/dw at zero joint acceleration: through the angles, their rates, and the
+    # base's accelerations; minus dT/dq; plus damping and stiffness.
+    rest = [sum(sp.diff(dT_dw[i], c) * r for c, r in zip(coords, rates))
+            + sum(sp.diff(dT_dw[i], d) * a for d, a in zip(de, dde))
+            - sp.diff(T, q[i]) + P[f'c{i + 1}'] * w[i] + sp.diff(V, q[i]) for i in range(3)]
+    dw_0 = [sum(sp.diff(w_0[k], c) * r for c, r in zip(e, de))
+            + sum(sp.diff(w_0[k], d) * a for d, a in zip(de, dde)) for k in range(3)]
+    axis_rates = [w_A[2], w_B[1], w_C[0] if model == 'exact' else (_rot(0, q[2]).T * w_C)[0]]
+    args = (q, w, e, de, dde, [P[n] for n in NAMES])
+    return (sp.lambdify(args, rest, 'numpy'), sp.lambdify(args, [*w_0, *dw_0], 'numpy'),
+            sp.lambdify(args, axis_rates, 'numpy'))
+
+
+def random_state(rng):
+    return (rng.uniform(-3, 3, 3), rng.uniform(-2, 2, 3), rng.uniform(-0.5, 0.5, 3),
+            rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3))
+
+
+@pytest.mark.parametrize('model', ['paper', 'exact'])
+def test_base_terms_match_an_independent_lagrangian(gimbal, model):
+    """E(q, q', omega_b, omega_b') + N + P equals the Euler-Lagrange terms of a
+    derivation in which the base's attitude is three Euler angles, at random states
+    (the base's body rate and its derivative taken from that derivation)."""
+    p = dataclasses.replace(gimbal, I2C=0.35) if model == 'exact' else gimbal
+    rest, base_rate, _ = derivation(model)
+    terms = getattr(_base_terms, f'base_terms_{model}')
+    rng = np.random.default_rng(7)
+    params = [getattr(p, n) for n in NAMES]
+    for _ in range(25):
+        q, w, e, de, dde = random_state(rng)
+        expected = np.array(rest(q, w, e, de, dde, params), dtype=float)
+        wb_ab = np.array(base_rate(q, w, e, de, dde, params), dtype=float)
+        E = np.array(terms(p, *q, *w, *wb_ab))
+        x = np.array([*q, *w])
+        ours = velocity_terms(x, p, model) + stiffness_terms(q, p) + E
+        np.testing.assert_allclose(ours, expected, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize('model', ['paper', 'exact'])
+def test_inertial_axis_rates_are_the_bodies_rates_about_their_axes(model):
+    _, base_rate, axis_rates = derivation(model)
+    rng = np.random.default_rng(8)
+    params = [1.0] * len(NAMES)
+    for _ in range(25):
+        q, w, e, de, dde = random_state(rng)
+        wb = np.array(base_rate(q, w, e, de, dde, params), dtype=float)[:3]
+        expected = np.array(axis_rates(q, w, e, de, dde, params), dtype=float)
+        np.testing.assert_allclose(inertial_axis_rates(q, w, wb), expected, rtol=1e-12,
+                                   atol=1e-12)
+
+
+def test_the_generated_terms_are_what_the_derivation_writes():
+    """irst_ros/core/_base_terms.py is generated; regenerating gives the same text."""
+    import importlib.util
+    from pathlib import Path
+    tool = Path(__file__).resolve().parents[1] / 'tools' / 'derive_base_terms.py'
+    spec = importlib.util.spec_from_file_location('derive_base_terms', tool)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.source() == Path(_base_terms.__file__).read_text(), \
+        'stale: run python tools/derive_base_terms.py'
+
+
+def test_a_frictionless_azimuth_keeps_its_inertial_rate_while_the_base_yaws(gimbal):
+    """Pitch and roll at 0, no damping on azimuth, no torque: nothing acts about the
+    vertical, so A + B + C keep their inertial rate about it whatever the base's yaw
+    does (angular momentum) — the perfect isolation of a frictionless bearing."""
+    p = dataclasses.replace(gimbal, c1=0.0)
+    base = BaseMotion(amplitude=(0.0, 0.0, 0.2), frequency_hz=(0.1, 0.1, 0.5))
+    plant = MovingBasePlant(p, base)
+    x = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]
+    rates = []
+    for k in range(3000):
+        x = plant.step(x, [0.0, 0.0, 0.0], 1e-3, 4, t0=k * 1e-3)
+        rates.append(plant.inertial_rates[0])
+    assert np.ptp(rates) < 1e-9
+    assert rates[0] == pytest.approx(1.0 + base.rates(0.0)[2], abs=1e-9)   # q1'(0) + yaw rate
+    assert np.ptp([x[1], x[2]]) == 0.0   # pitch and roll untouched
+
+
+def test_a_still_base_is_the_ideal_plant_bit_for_bit(gimbal):
+    still, ideal = MovingBasePlant(gimbal, BaseMotion()), FastPlant(gimbal)
+    x = y = [0.1, 0.4, -0.2, 3.0, 0.5, -0.3]
+    for k in range(500):
+        x = still.step(x, [0.3, -0.2, 0.1], 1e-3, 4, t0=k * 1e-3)
+        y = ideal.step(y, [0.3, -0.2, 0.1], 1e-3, 4)
+    assert x == y
+
+
+def test_the_sea_has_the_rms_asked_for_and_the_rates_are_the_angles_derivative():
+    base = BaseMotion(sea_rms=(0.05, 0.02, 0.0), sea_peak_hz=(0.1, 0.15, 0.1), sea_seed=4)
+    t = np.arange(0.0, 2000.0, 0.05)
+    angles = base.angles(t)
+    assert np.sqrt(np.mean(angles[:, 0] ** 2)) == pytest.approx(0.05, rel=0.05)
+    assert np.sqrt(np.mean(angles[:, 1] ** 2)) == pytest.approx(0.02, rel=0.05)
+    assert np.all(angles[:, 2] == 0.0)
+    h = 1e-5
+    for tk in (3.0, 17.5):
+        numeric = (base.angles([tk + h]) - base.angles([tk - h]))[0] / (2 * h)
+        np.testing.assert_allclose(base.rates(tk)[:3], numeric, rtol=1e-6, atol=1e-10)
+        rate_num = (np.array(base.rates(tk + h)[:3]) - np.array(base.rates(tk - h)[:3])) / (2 * h)
+        np.testing.assert_allclose(base.rates(tk)[3:], rate_num, rtol=1e-6, atol=1e-10)
+
+
+@pytest.mark.parametrize('kwargs, words', [
+    (dict(amplitude=(-0.1, 0, 0)), 'base.amplitude of roll must be >= 0'),
+    (dict(frequency_hz=(0.1, 0.0, 0.1)), 'base.frequency_hz of pitch must be > 0'),
+    (dict(sea_seed=-1), 'base.sea_seed must be a whole number'),
+])
+def test_bad_base_motion_is_refused_with_its_name(kwargs, words):
+    with pytest.raises(ParameterError, match=words.replace('.', r'\.')):
+        BaseMotion(**kwargs)
+
+
+def test_base_motion_too_fast_for_the_control_rate_is_refused():
+    with pytest.raises(ParameterError, match='base motion of yaw reaches 60 Hz'):
+        BaseMotion(amplitude=(0, 0, 0.01), frequency_hz=(0.1, 0.1, 60.0)).check_rate(1000.0)
+    assert math.isfinite(BaseMotion(amplitude=(0.1, 0, 0)).rates(1.0)[0])
