@@ -27,7 +27,7 @@
     # wildcard such as /**/*_controller; nodes that do not declare them ignore them.
     axis: ''                # set per node below, or with -p axis:=pitch
     law: velocity_feedback  # velocity_feedback | rate_pi | position_pd
-    state_topic: joint_states   # what the law reads: joint_states | measured/joint_states (sensors)
+    state_topic: joint_states   # what the law reads: joint_states | measured/joint_states | inertial/joint_states
     k_v: 0.0                # eq 30 gain, torque = k_v * q' (N*m*s/rad)
     kp: 0.0
     ki: 0.0
@@ -56,7 +56,7 @@
       warn_after: 1.0       # wall seconds waiting for an input before it is reported
       retransmit_after: 0.25  # wall s waiting for an answer before the state is sent again
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
-      min_measured_subscribers: 0  # and, with sensors on, this many measured/joint_states readers
+      min_law_subscribers: 0  # and this many readers of what the laws read (sensors or a moving base)
       start_delay: 0.5      # wall s after they match, so each reader has matched back too
     friction:               # bearing and seal friction beyond the viscous c (all 0: none)
       coulomb: [0.0, 0.0, 0.0]            # sliding friction per axis (N*m, >= 0)
@@ -71,6 +71,13 @@
       delay_periods: 0                    # gyro delay in whole control periods
       counts_per_rev: [0.0, 0.0, 0.0]     # encoder counts per revolution (0: exact angle)
       seed: 0                             # noise seed (axis i uses seed + i)
+    base:                   # the vehicle under the gimbal turns (all amplitudes 0: a fixed base)
+      amplitude: [0.0, 0.0, 0.0]          # sine angle of base roll, pitch, yaw (rad)
+      frequency_hz: [0.1, 0.1, 0.1]       # of each sine (Hz, > 0)
+      phase: [0.0, 0.0, 0.0]              # of each sine (rad)
+      sea_rms: [0.0, 0.0, 0.0]            # RMS angle of the seeded sea motion per axis (rad)
+      sea_peak_hz: [0.1, 0.1, 0.1]        # its spectrum's peak (Hz, > 0)
+      sea_seed: 0
     safety:
       command_timeout: 0.25 # realtime: s without a torque_cmd (once heard) before the safe torque
       torque: brake         # zero (motors off) | brake (-brake_gain * rate)

@@ -162,10 +162,13 @@ def cmd_up(args: argparse.Namespace) -> int:
     friction_model = Friction.from_values(plant)
     friction = f'{NAMESPACE}/{FRICTION_TOPIC}' if friction_model.enabled else None
     measured = f'{NAMESPACE}/{MEASURED_TOPIC}' if plant.get('sensors.enabled') is True else None
+    from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC, BaseMotion
+    base_topics = ((f'{NAMESPACE}/{INERTIAL_TOPIC}', f'{NAMESPACE}/{BASE_TOPIC}')
+                   if BaseMotion.from_values(plant).enabled else None)
     report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
                           margins=margins_of(setup), setpoints=setpoints, step_targets=steps,
                           friction_topic=friction, friction_axes=friction_model.axes,
-                          measured_topic=measured)
+                          measured_topic=measured, base_topics=base_topics)
     for r in results:
         m = r.monitor
         if m:
@@ -182,6 +185,13 @@ def cmd_up(args: argparse.Namespace) -> int:
             print('  friction: ' + '; '.join(
                 f'{a} stuck {100 * v["stuck_share"]:.0f}% of the time, {v["slips"]:.0f} slips'
                 for a, v in figures.items()))
+        if base_topics is not None and (r.directory / 'base.json').is_file():
+            figures = json.loads((r.directory / 'base.json').read_text())
+            print(f'  line of sight in inertial space: elevation '
+                  f'{figures["los_elevation_rms_urad"]:.4g} µrad RMS, roll '
+                  f'{figures["los_roll_rms_urad"]:.4g} µrad RMS; isolation '
+                  f'{figures["isolation_elevation_db"]:.1f} / '
+                  f'{figures["isolation_roll_db"]:.1f} dB')
         if measured is not None and (r.directory / 'sensors.json').is_file():
             figures = json.loads((r.directory / 'sensors.json').read_text())
             print('  sensors: gyro error RMS ' + ', '.join(

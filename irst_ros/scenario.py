@@ -16,6 +16,7 @@ from typing import Any, Sequence
 
 from irst_ros.config import (
     config_dir, defaults_file, parameters_for, read_parameter_file, write_overrides)
+from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.inputs import DISTURBANCE_INPUT, TORQUE_INPUTS
 from irst_ros.core.sensors import MEASURED_TOPIC
@@ -223,6 +224,15 @@ def _friction_on(plant_values: dict[str, Any]) -> bool:
         return False
 
 
+def _base_moves(plant_values: dict[str, Any]) -> bool:
+    """Whether the plant's base will move (bad values are the plant's to refuse)."""
+    try:
+        return any(float(v) > 0.0 for key in ('base.amplitude', 'base.sea_rms')
+                   for v in plant_values.get(key, ()))
+    except (TypeError, ValueError):
+        return False
+
+
 def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str] = (),
          overrides: dict[str, dict[str, Any]] | None = None,
          run: dict[str, Any] | None = None, sync_monitor: bool = False,
@@ -279,10 +289,13 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     plant_values = {**parameters_for([defaults_file(), scenario.path], f'{namespace}/plant'),
                     **overrides.get('*', {}), **overrides.get('plant', {})}
     sensors = plant_values.get('sensors.enabled') is True
+    moving = _base_moves(plant_values)
     controllers = [n for n in labels if n.endswith('_controller')]
-    # With the sensors on, the laws read what they measure; every other reader, the truth.
-    measured_readers = (len(controllers) + ('recorder' in labels)) if sensors else 0
-    state_readers = len(labels) - 1 + observers - (len(controllers) if sensors else 0)
+    # With the sensors on the laws read what they measure, on a moving base the inertial
+    # axis angles and rates; every other reader, the truth.
+    law_topic = MEASURED_TOPIC if sensors else INERTIAL_TOPIC if moving else None
+    law_readers = (len(controllers) + ('recorder' in labels)) if law_topic else 0
+    state_readers = len(labels) - 1 + observers - (len(controllers) if law_topic else 0)
     launches = []
     for label in labels:
         values = dict(common)
@@ -290,7 +303,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             # [''] stands for none: ROS parameter files cannot type an empty list.
             values.update({'stop_after': duration, 'lockstep.wait_for': wait_for or [''],
                            'lockstep.min_subscribers': state_readers,
-                           'lockstep.min_measured_subscribers': measured_readers})
+                           'lockstep.min_law_subscribers': law_readers})
             if 'recorder' in labels:
                 values['lockstep.start_delay'] = RECORDER_START_DELAY_S
             if run and 'q2_deg' in run:
@@ -311,9 +324,10 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                    if DISTURBANCE_INPUT in wait_for else [])
                 + ([f'{FRICTION_TOPIC}=sensor_msgs/msg/JointState']
                    if _friction_on(plant_values) else [])
-                + ([f'{MEASURED_TOPIC}=sensor_msgs/msg/JointState'] if sensors else []))
-        if label in controllers and sensors:
-            values['state_topic'] = MEASURED_TOPIC
+                + ([f'{law_topic}=sensor_msgs/msg/JointState'] if law_topic else [])
+                + ([f'{BASE_TOPIC}=sensor_msgs/msg/JointState'] if moving else []))
+        if label in controllers and law_topic:
+            values['state_topic'] = law_topic
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'

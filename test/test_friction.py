@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 
 from irst_ros.core.dynamics import accelerations, mass_matrix, total_energy
 from irst_ros.core.fast import FastPlant
-from irst_ros.core.friction import Friction, FrictionPlant, integrator_for
+from irst_ros.core.friction import Friction, FrictionPlant
 from irst_ros.core.params import ParameterError
 
 DT, SUBSTEPS = 1e-3, 4
@@ -155,12 +155,12 @@ def test_the_default_plant_is_the_ideal_one_and_a_scenario_turns_friction_on():
     plant is bit for bit what it was before friction existed; the friction scenario
     turns it on."""
     from irst_ros.config import config_dir, defaults_file, parameters_for
-    from irst_ros.core.plant_config import PlantConfig
+    from irst_ros.core.plant_config import PlantConfig, integrator_for
     for files, kind in (([defaults_file()], FastPlant),
                         ([defaults_file(), config_dir() / 'scenarios' / 'friction.yaml'],
                          FrictionPlant)):
         cfg = PlantConfig.from_values(parameters_for(files, '/irst/plant'))
-        assert type(integrator_for(cfg.gimbal, cfg.model, cfg.friction)) is kind
+        assert type(integrator_for(cfg)) is kind
 
 
 def test_no_friction_is_the_ideal_plant(gimbal):

@@ -13,7 +13,8 @@ import pytest
 import sympy as sp
 
 from irst_ros.core import _base_terms
-from irst_ros.core.base import BaseMotion, MovingBasePlant, inertial_axis_rates
+from irst_ros.core.base import (
+    BaseMotion, MovingBasePlant, camera_rate, los_attitude, los_rates)
 from irst_ros.core.dynamics import stiffness_terms, velocity_terms
 from irst_ros.core.fast import FastPlant
 from irst_ros.core.params import ParameterError
@@ -66,10 +67,10 @@ def derivation(model: str):
             - sp.diff(T, q[i]) + P[f'c{i + 1}'] * w[i] + sp.diff(V, q[i]) for i in range(3)]
     dw_0 = [sum(sp.diff(w_0[k], c) * r for c, r in zip(e, de))
             + sum(sp.diff(w_0[k], d) * a for d, a in zip(de, dde)) for k in range(3)]
-    axis_rates = [w_A[2], w_B[1], w_C[0] if model == 'exact' else (_rot(0, q[2]).T * w_C)[0]]
     args = (q, w, e, de, dde, [P[n] for n in NAMES])
+    camera = _rot(0, q[2]) * w_C if model == 'paper' else w_C   # C's rate in C's axes
     return (sp.lambdify(args, rest, 'numpy'), sp.lambdify(args, [*w_0, *dw_0], 'numpy'),
-            sp.lambdify(args, axis_rates, 'numpy'))
+            sp.lambdify(args, list(camera), 'numpy'))
 
 
 def random_state(rng):
@@ -97,17 +98,44 @@ def test_base_terms_match_an_independent_lagrangian(gimbal, model):
         np.testing.assert_allclose(ours, expected, rtol=1e-10, atol=1e-10)
 
 
-@pytest.mark.parametrize('model', ['paper', 'exact'])
-def test_inertial_axis_rates_are_the_bodies_rates_about_their_axes(model):
-    _, base_rate, axis_rates = derivation(model)
+def test_the_camera_rate_and_the_base_rate_are_those_of_the_rotations():
+    """camera_rate against C's body rate from R^T dR/dt, and BaseMotion's omega_b and
+    its derivative against the base's, with the Euler angles (yaw, pitch, roll) and
+    their derivatives that BaseMotion prescribes."""
+    _, base_rate, camera = derivation('exact')
+    base = BaseMotion(amplitude=(0.3, 0.2, 0.4), frequency_hz=(0.3, 0.5, 0.2),
+                      phase=(0.1, 0.7, 1.3), sea_rms=(0.05, 0.03, 0.02), sea_seed=2)
     rng = np.random.default_rng(8)
     params = [1.0] * len(NAMES)
-    for _ in range(25):
-        q, w, e, de, dde = random_state(rng)
-        wb = np.array(base_rate(q, w, e, de, dde, params), dtype=float)[:3]
-        expected = np.array(axis_rates(q, w, e, de, dde, params), dtype=float)
-        np.testing.assert_allclose(inertial_axis_rates(q, w, wb), expected, rtol=1e-12,
+    for t in rng.uniform(0.0, 50.0, 20):
+        q, w = rng.uniform(-3, 3, 3), rng.uniform(-2, 2, 3)
+        angle, rate, accel = (v[0] for v in base._series([t]))       # roll, pitch, yaw
+        e, de, dde = angle[::-1], rate[::-1], accel[::-1]             # yaw, pitch, roll
+        expected = np.array(base_rate(q, w, e, de, dde, params), dtype=float)
+        np.testing.assert_allclose(base.rates(t), expected, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(camera_rate(q, w, expected[:3]),
+                                   np.array(camera(q, w, e, de, dde, params), dtype=float),
+                                   rtol=1e-12, atol=1e-12)
+
+
+def test_the_line_of_sight_is_q_on_a_fixed_base_and_its_rates_its_derivative():
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        q, w = rng.uniform(-1.2, 1.2, 3), rng.uniform(-2, 2, 3)
+        attitude = los_attitude((0.0, 0.0, 0.0), q)
+        np.testing.assert_allclose(attitude, q, atol=1e-12)
+        np.testing.assert_allclose(los_rates(attitude, camera_rate(q, w, (0, 0, 0))), w,
                                    atol=1e-12)
+    # On a moving base: the rates are the attitude's time derivative along a trajectory.
+    base = BaseMotion(amplitude=(0.2, 0.1, 0.3), frequency_hz=(0.5, 0.4, 0.3))
+    q0, w = np.array([0.3, -0.2, 0.1]), np.array([0.5, 0.2, -0.4])
+    h, t = 1e-6, 1.7
+
+    def attitude_at(tk):
+        return np.array(los_attitude(base.angles([tk])[0], q0 + w * (tk - t)))
+    numeric = (attitude_at(t + h) - attitude_at(t - h)) / (2 * h)
+    analytic = los_rates(attitude_at(t), camera_rate(q0, w, base.rates(t)[:3]))
+    np.testing.assert_allclose(analytic, numeric, rtol=1e-6, atol=1e-8)
 
 
 def test_the_generated_terms_are_what_the_derivation_writes():
@@ -124,18 +152,21 @@ def test_the_generated_terms_are_what_the_derivation_writes():
 
 def test_a_frictionless_azimuth_keeps_its_inertial_rate_while_the_base_yaws(gimbal):
     """Pitch and roll at 0, no damping on azimuth, no torque: nothing acts about the
-    vertical, so A + B + C keep their inertial rate about it whatever the base's yaw
-    does (angular momentum) — the perfect isolation of a frictionless bearing."""
+    vertical, so A + B + C keep their inertial rate about it (the line of sight's
+    heading rate) whatever the base's yaw does (angular momentum): the perfect
+    isolation of a frictionless bearing."""
     p = dataclasses.replace(gimbal, c1=0.0)
-    base = BaseMotion(amplitude=(0.0, 0.0, 0.2), frequency_hz=(0.1, 0.1, 0.5))
+    base = BaseMotion(amplitude=(0.0, 0.0, 0.2), frequency_hz=(0.1, 0.1, 0.5))   # yaw only
     plant = MovingBasePlant(p, base)
     x = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]
     rates = []
     for k in range(3000):
         x = plant.step(x, [0.0, 0.0, 0.0], 1e-3, 4, t0=k * 1e-3)
-        rates.append(plant.inertial_rates[0])
+        rates.append(plant.los_rate[0])
     assert np.ptp(rates) < 1e-9
     assert rates[0] == pytest.approx(1.0 + base.rates(0.0)[2], abs=1e-9)   # q1'(0) + yaw rate
+    plant.reset(x, 3.0)
+    assert plant.los_rate[0] == pytest.approx(rates[-1], abs=1e-9)
     assert np.ptp([x[1], x[2]]) == 0.0   # pitch and roll untouched
 
 
@@ -148,7 +179,7 @@ def test_a_still_base_is_the_ideal_plant_bit_for_bit(gimbal):
     assert x == y
 
 
-def test_the_sea_has_the_rms_asked_for_and_the_rates_are_the_angles_derivative():
+def test_the_sea_has_the_rms_asked_for_and_the_series_its_derivatives():
     base = BaseMotion(sea_rms=(0.05, 0.02, 0.0), sea_peak_hz=(0.1, 0.15, 0.1), sea_seed=4)
     t = np.arange(0.0, 2000.0, 0.05)
     angles = base.angles(t)
@@ -157,10 +188,11 @@ def test_the_sea_has_the_rms_asked_for_and_the_rates_are_the_angles_derivative()
     assert np.all(angles[:, 2] == 0.0)
     h = 1e-5
     for tk in (3.0, 17.5):
-        numeric = (base.angles([tk + h]) - base.angles([tk - h]))[0] / (2 * h)
-        np.testing.assert_allclose(base.rates(tk)[:3], numeric, rtol=1e-6, atol=1e-10)
-        rate_num = (np.array(base.rates(tk + h)[:3]) - np.array(base.rates(tk - h)[:3])) / (2 * h)
-        np.testing.assert_allclose(base.rates(tk)[3:], rate_num, rtol=1e-6, atol=1e-10)
+        (_, rate, accel), (before, rate_before, _), (after, rate_after, _) = (
+            base._series([v]) for v in (tk, tk - h, tk + h))
+        np.testing.assert_allclose(rate, (after - before) / (2 * h), rtol=1e-6, atol=1e-10)
+        np.testing.assert_allclose(accel, (rate_after - rate_before) / (2 * h), rtol=1e-6,
+                                   atol=1e-10)
 
 
 @pytest.mark.parametrize('kwargs, words', [

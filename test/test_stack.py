@@ -468,3 +468,45 @@ def test_the_loops_close_on_what_the_sensors_read(tmp_path):
     figures = json.loads((out / 'sensors.json').read_text())
     assert figures['pitch']['gyro_error_rms'] > 1e-3            # the noise is in the loop
     assert '### Sensors' in (out / 'report.md').read_text()
+
+
+def test_the_ship_holds_its_line_of_sight_as_the_core_loop_does(tmp_path):
+    """`irst up ship` across real processes: the laws read inertial/joint_states, and the
+    run equals the core loop (MovingBasePlant, laws on the line of sight in inertial
+    space) bit for bit; the bag holds the base motion; the report gives the isolation."""
+    from irst_ros.analysis.loops import setup_from_scenario
+    from irst_ros.config import defaults_file, parameters_for
+    from irst_ros.core.base import MovingBasePlant
+    from irst_ros.core.control import LawState, control_step
+    from irst_ros.core.inputs import applied_torque
+    from irst_ros.core.plant_config import PlantConfig
+    out = tmp_path / 'ship'
+    done = irst('up', 'ship', '--duration', '4.0', '--output', str(out))
+    assert done.returncode == 0, done.stdout + done.stderr
+    scenario = Scenario.load('ship')
+    setup = setup_from_scenario(scenario)
+    cfg = PlantConfig.from_values(parameters_for([defaults_file(), scenario.path],
+                                                 '/irst/plant'))
+    plant = MovingBasePlant(setup.gimbal, cfg.base, setup.model)
+    x, laws = list(cfg.initial_state), [LawState() for _ in range(3)]
+    plant.reset(x, 0.0)
+    xs, los = [x], [[*plant.los, *plant.los_rate]]
+    for k in range(4000):
+        cmd = []
+        for j in range(3):
+            torque, laws[j], _ = control_step(setup.laws[j], laws[j], plant.los[j],
+                                              plant.los_rate[j], cfg.dt,
+                                              setup.gimbal.damping[j], cfg.torque_limit)
+            cmd.append(torque)
+        x = plant.step(x, applied_torque(cmd, [0.0, 0.0, 0.0], cfg.torque_limit)[0], cfg.dt,
+                       cfg.substeps, t0=k * cfg.dt)
+        xs.append(x)
+        los.append([*plant.los, *plant.los_rate])
+    np.testing.assert_array_equal(read_joint_states(out / 'bag')['x'], np.array(xs))
+    inertial = read_joint_states(out / 'bag', '/irst/inertial/joint_states')
+    np.testing.assert_array_equal(inertial['x'], np.array(los))
+    base = read_joint_states(out / 'bag', '/irst/base/motion')
+    np.testing.assert_allclose(base['x'][:, :3], cfg.base.angles(base['t']), atol=1e-15)
+    figures = json.loads((out / 'base.json').read_text())
+    assert figures['isolation_elevation_db'] < -20 and figures['isolation_roll_db'] < -20
+    assert '### Moving base' in (out / 'report.md').read_text()

@@ -292,6 +292,97 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     return lines + [''], figures
 
 
+def base_metrics(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
+                 base: dict[str, np.ndarray], setpoints: dict[str, float] | None,
+                 rate_setpoint: float | None) -> dict[str, float]:
+    """A moving base's figures over the last three quarters: the line of sight's error
+    in inertial space (elevation and roll against their setpoints, µrad RMS and peak);
+    the same for a line of sight whose pitch and roll were locked to the base at their
+    setpoints ("free"); the isolation, 20 log10 of the two RMS (dB); the base's RMS
+    angles (rad); and with a rate-held azimuth the heading rate's error (rad/s RMS).
+    ``inertial``, ``base``: the plant's topics as read from the bag (t, x)."""
+    from irst_ros.core.base import BASE_AXES, los_attitudes
+    t, x = rec['t'], rec['x']
+    late = t >= t[0] + 0.25 * (t[-1] - t[0])
+    los, motion = _aligned(rec, inertial, 'x'), _aligned(rec, base, 'x')
+    keep = late & np.all(np.isfinite(los), axis=1) & np.all(np.isfinite(motion), axis=1)
+    sp = {'pitch': 0.0, 'roll': 0.0, **(setpoints or {})}
+    locked = np.column_stack([x[:, 0], np.full(t.size, sp['pitch']), np.full(t.size, sp['roll'])])
+    free = los_attitudes(motion[keep, :3], locked[keep])
+    out: dict[str, float] = {}
+    for name, col, key in (('elevation', 1, 'pitch'), ('roll', 2, 'roll')):
+        error, free_error = los[keep, col] - sp[key], free[:, col] - sp[key]
+        out[f'los_{name}_rms_urad'] = rms(error) / URAD
+        out[f'los_{name}_peak_urad'] = float(np.abs(error).max()) / URAD
+        out[f'free_{name}_rms_urad'] = rms(free_error) / URAD
+        out[f'isolation_{name}_db'] = 20.0 * math.log10(rms(error) / rms(free_error))
+    for i, axis in enumerate(BASE_AXES):
+        out[f'base_{axis}_rms_rad'] = rms(motion[keep, i])
+    if rate_setpoint:
+        out['heading_rate_error_rms'] = rms(los[keep, 3] - rate_setpoint)
+    return out
+
+
+def base_section(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
+                 base: dict[str, np.ndarray], setpoints: dict[str, float] | None,
+                 rate_setpoint: float | None, title: str, directory: Path, root: Path
+                 ) -> tuple[list[str], dict[str, float]]:
+    """The report's moving-base lines: :func:`base_metrics` and ``isolation.png`` (in
+    ``directory``): the line of sight's error spectrum beside the free one's, and
+    their ratio against frequency."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from scipy.signal import welch
+
+    from irst_ros.core.base import los_attitudes
+    figures = base_metrics(rec, inertial, base, setpoints, rate_setpoint)
+    t, x = rec['t'], rec['x']
+    late = t >= t[0] + 0.25 * (t[-1] - t[0])
+    los, motion = _aligned(rec, inertial, 'x'), _aligned(rec, base, 'x')
+    keep = late & np.all(np.isfinite(los), axis=1) & np.all(np.isfinite(motion), axis=1)
+    sp = {'pitch': 0.0, 'roll': 0.0, **(setpoints or {})}
+    locked = np.column_stack([x[:, 0], np.full(t.size, sp['pitch']), np.full(t.size, sp['roll'])])
+    free = los_attitudes(motion[keep, :3], locked[keep])
+    fs = 1.0 / float(np.median(np.diff(t)))
+    span = float(t[keep][-1] - t[keep][0])
+    nper = max(64, min(int(fs * min(20.0, span / 2)), int(keep.sum())))
+    fig, (a_asd, a_iso) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for name, col, key, color in (('elevation', 1, 'pitch', 'tab:blue'),
+                                  ('roll', 2, 'roll', 'tab:red')):
+        f, held = welch(los[keep, col] - sp[key], fs=fs, nperseg=nper)
+        _, loose = welch(free[:, col] - sp[key], fs=fs, nperseg=nper)
+        a_asd.loglog(f[1:], np.sqrt(held[1:]) / URAD, color=color, label=f'{name}, held')
+        a_asd.loglog(f[1:], np.sqrt(loose[1:]) / URAD, color=color, ls=':',
+                     label=f'{name}, locked to the base')
+        # Only where the base moves the free line of sight (not its spectral floor).
+        moved = loose[1:] >= 1e-8 * loose[1:].max()
+        with np.errstate(divide='ignore', invalid='ignore'):
+            a_iso.semilogx(f[1:][moved], 10.0 * np.log10(held[1:][moved] / loose[1:][moved]),
+                           color=color, lw=0.8,
+                           label=f'{name}: {figures[f"isolation_{name}_db"]:.1f} dB RMS')
+    a_asd.set_ylabel('LOS error ASD (µrad/√Hz)')
+    a_iso.set_ylabel('isolation (dB)')
+    a_iso.set_xlabel('frequency (Hz)')
+    for a in (a_asd, a_iso):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle(f'{title}: line of sight in inertial space', fontsize=10)
+    fig.tight_layout()
+    png = directory / 'isolation.png'
+    fig.savefig(png, dpi=80)
+    plt.close(fig)
+    lines = ['### Moving base', '',
+             'The line of sight in inertial space (`inertial/joint_states`: elevation and '
+             'roll of the camera), over the last three quarters, beside a line of sight '
+             'whose pitch and roll were locked to the base at their setpoints; the '
+             'isolation is the ratio of the two. The stability monitor linearizes about a '
+             'fixed base: the base\'s motion is a disturbance to it.', '',
+             f'![isolation]({png.relative_to(root)})', '', '| figure | value |', '|---|---|']
+    lines += [f'| {k} | {_fmt(v)} |' for k, v in figures.items()]
+    return lines + [''], figures
+
+
 def plot_eigenvalues(rec: dict[str, np.ndarray], paper: str | None, path: Path) -> Path | None:
     """Write the monitor's eigenvalues in the complex plane over the run, and eq 33's."""
     eig = rec.get('eigenvalues')
@@ -411,7 +502,8 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                  margins: Any = None, setpoints: dict[str, float] | None = None,
                  step_targets: dict[str, tuple[int, float]] | None = None,
                  friction_topic: str | None = None,
-                 friction_axes: Sequence[str] = (), measured_topic: str | None = None) -> Path:
+                 friction_axes: Sequence[str] = (), measured_topic: str | None = None,
+                 base_topics: tuple[str, str] | None = None) -> Path:
     """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``;
     ``loops`` and ``margins``: the loop report of the same plan and its AxisMargins;
     ``setpoints``: pitch and roll angle setpoints (rad) the LOS error is measured from;
@@ -419,7 +511,8 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
     ``friction_topic``, ``friction_axes``: with friction on, the plant's friction topic
     (read from each run's bag) and the axes with friction, for a friction section;
     ``measured_topic``: with the sensors on, the plant's measured states, for a sensor
-    section."""
+    section; ``base_topics``: on a moving base, the plant's inertial line of sight and
+    base motion topics, for an isolation section."""
     lines = [f'# irst_ros run: {scenario.name}', '', scenario.description, '']
     if loops is not None and margins is not None:
         lines += _loops_section(loops, margins, directory)
@@ -454,6 +547,14 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                 directory, friction_axes)
             lines += friction_lines
             (result.directory / 'friction.json').write_text(json.dumps(figures, indent=1))
+        if base_topics is not None:
+            inertial, motion = (_joint_states_of(result.bag, tp) for tp in base_topics)
+            if inertial is not None and motion is not None:
+                base_lines, figures = base_section(
+                    rec, inertial, motion, setpoints, rate_setpoint,
+                    f'{scenario.name} ({label})', result.directory, directory)
+                lines += base_lines
+                (result.directory / 'base.json').write_text(json.dumps(figures, indent=1))
         if measured_topic is not None:
             measured = _joint_states_of(result.bag, measured_topic)
             if measured is not None:

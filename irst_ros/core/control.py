@@ -201,11 +201,14 @@ class ControllerConfig:
         limit = real('torque_limit', values['torque_limit'])
         if not (math.isfinite(limit) and limit > 0.0):
             raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
+        from irst_ros.core.base import INERTIAL_TOPIC
         from irst_ros.core.sensors import MEASURED_TOPIC
         state_topic = values.get('state_topic', 'joint_states')
-        if state_topic not in ('joint_states', MEASURED_TOPIC):
-            raise ParameterError(f'state_topic must be joint_states (the true state) or '
-                                 f'{MEASURED_TOPIC} (what the sensors read), got {state_topic!r}')
+        if state_topic not in ('joint_states', MEASURED_TOPIC, INERTIAL_TOPIC):
+            raise ParameterError(
+                f'state_topic must be joint_states (the true state), {MEASURED_TOPIC} (what '
+                f'the sensors read) or {INERTIAL_TOPIC} (inertial axis angles and rates, on '
+                f'a moving base), got {state_topic!r}')
         return cls(axis=axis, gains=Gains.from_mapping(values), gimbal=gimbal,
                    model=check_model(values['model']),
                    damping=gimbal.damping[axis_index(axis)], torque_limit=limit,

@@ -342,10 +342,4 @@ class FrictionPlant:
         return state
 
 
-def integrator_for(p: GimbalParams, model: str, friction: Friction) -> FastPlant | FrictionPlant:
-    """The plant's integrator: with no friction on any axis the ideal plant itself, so
-    that everything off is bit for bit the plant without this module."""
-    return FrictionPlant(p, friction, model) if friction.enabled else FastPlant(p, model)
-
-
-__all__ = ['FRICTION_TOPIC', 'Friction', 'FrictionPlant', 'integrator_for']
+__all__ = ['FRICTION_TOPIC', 'Friction', 'FrictionPlant']

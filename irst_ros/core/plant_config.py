@@ -6,7 +6,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from irst_ros.core.friction import Friction
+from irst_ros.core.base import BaseMotion, MovingBasePlant
+from irst_ros.core.fast import FastPlant
+from irst_ros.core.friction import Friction, FrictionPlant
 from irst_ros.core.inputs import check_wait_for
 from irst_ros.core.params import GimbalParams, axis_vector, check_model, real
 from irst_ros.core.safety import SafetyConfig
@@ -72,7 +74,8 @@ class PlantConfig:
     safety: SafetyConfig
     friction: Friction = Friction()
     sensors: Sensors = Sensors()
-    min_measured_subscribers: int = 0
+    min_law_subscribers: int = 0
+    base: BaseMotion = BaseMotion()
 
     @property
     def dt(self) -> float:
@@ -118,16 +121,25 @@ class PlantConfig:
         if not _whole(min_subscribers) or min_subscribers < 0:
             raise ParameterError(f'lockstep.min_subscribers must be a whole number >= 0, '
                                  f'got {min_subscribers}')
-        min_measured = values.get('lockstep.min_measured_subscribers', 0)
-        if not _whole(min_measured) or min_measured < 0:
-            raise ParameterError(f'lockstep.min_measured_subscribers must be a whole number '
-                                 f'>= 0, got {min_measured}')
+        min_law = values.get('lockstep.min_law_subscribers', 0)
+        if not _whole(min_law) or min_law < 0:
+            raise ParameterError(f'lockstep.min_law_subscribers must be a whole number >= 0, '
+                                 f'got {min_law}')
         rate_hz = real('rate_hz', values['rate_hz'])
+        period = period_ns(rate_hz)   # refuses a rate that is no rate
         sensors = Sensors.from_values(values)
         sensors.check_rate(rate_hz)
+        base = BaseMotion.from_values(values)
+        base.check_rate(rate_hz)
+        friction = Friction.from_values(values)
+        if base.enabled and (friction.enabled or sensors.enabled):
+            raise ParameterError(
+                'a moving base (base.amplitude or base.sea_rms above 0) does not yet combine '
+                'with ' + ('friction' if friction.enabled else 'sensors.enabled') +
+                ': turn one of them off')
         return cls(
             gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
-            rate_hz=rate_hz, period_ns=period_ns(rate_hz), substeps=int(substeps),
+            rate_hz=rate_hz, period_ns=period, substeps=int(substeps),
             torque_limit=limit,
             initial_position=axis_vector('initial_position', values['initial_position']),
             initial_velocity=axis_vector('initial_velocity', values['initial_velocity']),
@@ -135,5 +147,15 @@ class PlantConfig:
             warn_after=warn_after, min_subscribers=int(min_subscribers),
             start_delay=_non_negative('lockstep.start_delay', values['lockstep.start_delay']),
             safety=SafetyConfig.from_values(values),
-            friction=Friction.from_values(values),
-            sensors=sensors, min_measured_subscribers=int(min_measured))
+            friction=friction,
+            sensors=sensors, min_law_subscribers=int(min_law), base=base)
+
+
+def integrator_for(cfg: PlantConfig) -> FastPlant | FrictionPlant | MovingBasePlant:
+    """The plant's integrator: with every model off (no friction, a fixed base) the
+    ideal plant itself, so that everything off is bit for bit the plant before them."""
+    if cfg.base.enabled:
+        return MovingBasePlant(cfg.gimbal, cfg.base, cfg.model)
+    if cfg.friction.enabled:
+        return FrictionPlant(cfg.gimbal, cfg.friction, cfg.model)
+    return FastPlant(cfg.gimbal, cfg.model)

@@ -95,7 +95,7 @@ class Sensors:
         """Refuse a gyro bandwidth at or above the Nyquist frequency of the control rate
         (Hz): a discrete lag there is no longer the lag asked for."""
         for axis, f_c in zip(AXES, self.bandwidth_hz):
-            if f_c >= 0.5 * rate_hz:
+            if f_c > 0.0 and f_c >= 0.5 * rate_hz:
                 raise ParameterError(
                     f'sensors.bandwidth_hz of {axis} ({f_c:g} Hz) is at or above the Nyquist '
                     f'frequency of the {rate_hz:g} Hz control rate ({0.5 * rate_hz:g} Hz); '

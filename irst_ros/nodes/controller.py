@@ -34,8 +34,9 @@ CONTROLLER_SPECS = [
     ParamSpec('axis', 'axis this controller drives: azimuth, pitch or roll', read_only=True,
               kind='string'),
     ParamSpec('law', 'control law: velocity_feedback, rate_pi or position_pd', kind='string'),
-    ParamSpec('state_topic', 'the JointState the law reads: joint_states (the true state) or '
-              'measured/joint_states (the plant\'s sensors)', read_only=True, kind='string'),
+    ParamSpec('state_topic', 'the JointState the law reads: joint_states (the true state), '
+              'measured/joint_states (the plant\'s sensors) or inertial/joint_states (inertial '
+              'axis angles and rates on a moving base)', read_only=True, kind='string'),
     ParamSpec('k_v', "velocity feedback gain of eq 30, torque = k_v * q' (N*m*s/rad)",
               -GAIN_MAX, GAIN_MAX),
     ParamSpec('kp', 'proportional gain (rate_pi: N*m*s/rad; position_pd: N*m/rad)',

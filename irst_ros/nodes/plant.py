@@ -23,13 +23,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from irst_ros.core.friction import FRICTION_TOPIC, FrictionPlant, integrator_for
+from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC, MovingBasePlant
+from irst_ros.core.friction import FRICTION_TOPIC, FrictionPlant
 from irst_ros.core.sensors import MEASURED_TOPIC, SensorModel
 from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.core.inputs import (
     ALL_INPUTS, DISTURBANCE_INPUT, SYNC_TOPICS, TORQUE_INPUTS, LockstepGate, applied_torque,
     check_input, disturbance_torques)
-from irst_ros.core.plant_config import PlantConfig
+from irst_ros.core.plant_config import PlantConfig, integrator_for
 from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
@@ -57,9 +58,20 @@ PLANT_SPECS = [
     ParamSpec('lockstep.min_subscribers', 'hold state 0 until this many joint_states readers '
               'are matched, so a recorder sees every step (realtime too)', 0, 1000,
               read_only=True, kind='integer'),
-    ParamSpec('lockstep.min_measured_subscribers', 'with the sensors on, also hold state 0 '
-              'until this many measured/joint_states readers are matched', 0, 1000,
-              read_only=True, kind='integer'),
+    ParamSpec('lockstep.min_law_subscribers', 'with sensors or a moving base, also hold '
+              'state 0 until this many readers of what the laws read (measured/joint_states '
+              'or inertial/joint_states) are matched', 0, 1000, read_only=True, kind='integer'),
+    ParamSpec('base.amplitude', 'sine angle of the base\'s roll, pitch and yaw (rad, >= 0; '
+              'all 0 with no sea: a fixed base)', kind='double_array'),
+    ParamSpec('base.frequency_hz', 'frequency of each base sine (Hz, > 0)',
+              kind='double_array'),
+    ParamSpec('base.phase', 'phase of each base sine (rad)', kind='double_array'),
+    ParamSpec('base.sea_rms', 'RMS angle of the seeded sea motion of each base axis (rad)',
+              kind='double_array'),
+    ParamSpec('base.sea_peak_hz', 'peak of the sea spectrum of each base axis (Hz, > 0)',
+              kind='double_array'),
+    ParamSpec('base.sea_seed', 'seed of the sea motion\'s phases', 0, 2**31 - 1,
+              kind='integer'),
     ParamSpec('lockstep.start_delay', 'wall time (s) between the readers matching and state 0 '
               '(discovery is asymmetric: each reader must match the plant back)', 0.0, 60.0,
               read_only=True),
@@ -111,6 +123,8 @@ class Plant(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._friction_pub: Any = None   # created with friction on
         self._measured_pub: Any = None   # created with the sensors on
+        self._inertial_pub: Any = None   # created with a moving base, and
+        self._base_pub: Any = None
         self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
                                      self._configure)
         cfg = self._guard.config
@@ -141,6 +155,8 @@ class Plant(Node):
         self._msg = JointState(name=list(AXES))
         self._friction_msg = JointState(name=list(AXES))
         self._measured_msg = JointState(name=list(AXES))
+        self._inertial_msg = JointState(name=list(AXES))
+        self._base_msg = JointState(name=list(BASE_AXES))
 
         self._js_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
         self._diag_pub = self.create_publisher(
@@ -185,10 +201,10 @@ class Plant(Node):
             f'substeps, torque limit {cfg.torque_limit:g} N*m; x0 = {cfg.initial_state}')
 
     def _start_when_subscribed(self) -> None:
-        measured = (self._measured_pub.get_subscription_count()
-                    if self._measured_pub is not None else 0)
+        law_pub = self._measured_pub or self._inertial_pub   # what the laws read, if not this
+        law_readers = law_pub.get_subscription_count() if law_pub is not None else 0
         if (self._js_pub.get_subscription_count() < self._cfg.min_subscribers
-                or measured < self._cfg.min_measured_subscribers):
+                or law_readers < self._cfg.min_law_subscribers):
             self._matched_at = None
             return
         now = self._steady.now()
@@ -208,7 +224,7 @@ class Plant(Node):
         self._publish_state()
 
     def _configure(self, cfg: PlantConfig) -> None:
-        physics = (cfg.gimbal, cfg.model, cfg.friction)
+        physics = (cfg.gimbal, cfg.model, cfg.friction, cfg.base)
         old = getattr(self, '_cfg', None)
         self._cfg = cfg
         if old is None or (old.sensors, old.period_ns) != (cfg.sensors, cfg.period_ns):
@@ -217,9 +233,17 @@ class Plant(Node):
                 # Read as joint_states is, and one sample per state, as the answers are.
                 self._measured_pub = self.create_publisher(JointState, MEASURED_TOPIC,
                                                            qos.COMMAND)
-        if old is not None and (old.gimbal, old.model, old.friction) == physics:
+        if old is not None and (old.gimbal, old.model, old.friction, old.base) == physics:
             return  # e.g. a new torque limit: the friction modes carry on
-        self._integrator = integrator_for(cfg.gimbal, cfg.model, cfg.friction)
+        self._integrator = integrator_for(cfg)
+        if isinstance(self._integrator, MovingBasePlant):
+            self._integrator.reset(self._x if hasattr(self, '_x') else cfg.initial_state,
+                                   self._step * cfg.dt if hasattr(self, '_step') else 0.0)
+            if self._inertial_pub is None:
+                # What the laws read on a moving base; one sample per state, as answers.
+                self._inertial_pub = self.create_publisher(JointState, INERTIAL_TOPIC,
+                                                           qos.COMMAND)
+                self._base_pub = self.create_publisher(JointState, BASE_TOPIC, qos.COMMAND)
         if cfg.friction.enabled and self._friction_pub is None:
             # One sample per state, as the answers are: the recorder takes it as one.
             self._friction_pub = self.create_publisher(JointState, FRICTION_TOPIC, qos.COMMAND)
@@ -404,7 +428,11 @@ class Plant(Node):
         cmd = self._motor_commands()
         u, saturated = applied_torque(cmd, self._disturbance, cfg.torque_limit)
         start = time.perf_counter()  # compute-time statistic only, not node time
-        x = self._integrator.step(self._x, u, cfg.dt, cfg.substeps)
+        if isinstance(self._integrator, MovingBasePlant):
+            x = self._integrator.step(self._x, u, cfg.dt, cfg.substeps,
+                                      t0=self._step * cfg.dt)
+        else:
+            x = self._integrator.step(self._x, u, cfg.dt, cfg.substeps)
         reason = trip_reason(x, cfg.safety.max_rate)
         if reason is not None and not self._safety_stop:
             self._safety_stop = f'{reason} at t = {(self._step + 1) * cfg.dt:.6g} s'
@@ -426,6 +454,8 @@ class Plant(Node):
                 self._integrator.reset()
             if self._sensors is not None:
                 self._sensors.reset()
+            if isinstance(self._integrator, MovingBasePlant):
+                self._integrator.reset(self._x, self._step * cfg.dt)
             self._reset_pending = False
             self._safety_stop = ''
             self.get_logger().info(f'reset to x0 at step {self._step}')
@@ -450,6 +480,17 @@ class Plant(Node):
             measured.position, measured.velocity = self._sensors.read(self._x)
             measured.effort = self._effort
             self._measured_pub.publish(measured)
+        if isinstance(self._integrator, MovingBasePlant):
+            inertial, base = self._inertial_msg, self._base_msg
+            inertial.header.stamp = base.header.stamp = now
+            inertial.position = self._integrator.los
+            inertial.velocity = self._integrator.los_rate
+            inertial.effort = self._effort
+            self._inertial_pub.publish(inertial)
+            t = self._step * self._cfg.dt
+            base.position = self._cfg.base.angles([t])[0].tolist()
+            base.velocity = list(self._cfg.base.rates(t)[:3])
+            self._base_pub.publish(base)
         if isinstance(self._integrator, FrictionPlant):
             friction = self._friction_msg
             friction.header.stamp = now
@@ -474,6 +515,8 @@ class Plant(Node):
             self._js_pub.publish(self._msg)
             if self._sensors is not None:
                 self._measured_pub.publish(self._measured_msg)   # the same reading again
+            if self._inertial_pub is not None and isinstance(self._integrator, MovingBasePlant):
+                self._inertial_pub.publish(self._inertial_msg)
             self._sent_at = now
             self._resent += 1
 
