@@ -77,14 +77,15 @@ def run(quick: bool = False) -> list[Row]:
 
     # Friction (issue 16): one control period of the plant as the node steps it, ideal
     # and with Coulomb/Stribeck friction on every axis, sliding and stuck.
-    from irst_ros.core.friction import Friction, FrictionPlant
+    from irst_ros.core.friction import Friction
+from irst_ros.core.servo import ServoPlant
     friction = Friction(coulomb=(0.3, 0.2, 0.05), static=(0.5, 0.3, 0.08),
                         stribeck_velocity=(0.01, 0.01, 0.01))
     moving = [0.0, 0.3, 0.1, 6.0, 0.5, -0.4]
     t_ideal = _best(lambda: fast.step(moving, u, dt, substeps), 5, number // 4)
-    sliding = FrictionPlant(p, friction)
+    sliding = ServoPlant(p, friction=friction)
     t_sliding = _best(lambda: sliding.step(moving, u, dt, substeps), 5, number // 4)
-    held = FrictionPlant(p, friction)
+    held = ServoPlant(p, friction=friction)
     at_rest = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     small = [0.2, 0.1, 0.05]   # below every breakaway torque: all three stay stuck
     t_stuck = _best(lambda: held.step(at_rest, small, dt, substeps), 5, number // 4)

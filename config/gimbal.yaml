@@ -71,6 +71,10 @@
       delay_periods: 0                    # gyro delay in whole control periods
       counts_per_rev: [0.0, 0.0, 0.0]     # encoder counts per revolution (0: exact angle)
       seed: 0                             # noise seed (axis i uses seed + i)
+    motor:                  # amplifier and motor (current_limit and bandwidth_hz 0: the torque as commanded)
+      torque_constant: [1.0, 1.0, 1.0]    # N*m/A (> 0)
+      current_limit: [0.0, 0.0, 0.0]      # A (0: none)
+      bandwidth_hz: [0.0, 0.0, 0.0]       # current loop, first order (Hz; 0: the current follows at once)
     base:                   # the vehicle under the gimbal turns (all amplitudes 0: a fixed base)
       amplitude: [0.0, 0.0, 0.0]          # sine angle of base roll, pitch, yaw (rad)
       frequency_hz: [0.1, 0.1, 0.1]       # of each sine (Hz, > 0)

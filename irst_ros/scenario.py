@@ -224,6 +224,39 @@ def _friction_on(plant_values: dict[str, Any]) -> bool:
         return False
 
 
+def _check_motor(scenario: Scenario, namespace: str, labels: Sequence[str],
+                 overrides: dict[str, dict[str, Any]], plant_values: dict[str, Any]) -> None:
+    """Refuse a current limit below the steady torque a law needs: the viscous torque of
+    a held rate (c x rate_setpoint), the spring torque of a held angle (k x setpoint),
+    plus any feed-forward. Bad motor values are the plant's to refuse."""
+    from irst_ros.core.motor import Motor
+    try:
+        limits = Motor.from_values(plant_values).torque_limits
+    except (KeyError, ValueError):
+        return
+    stiffness = {'azimuth': 0.0, 'pitch': 'gimbal.k2', 'roll': 'gimbal.k3'}
+    for i, axis in enumerate(AXES):
+        label = f'{axis}_controller'
+        if label not in labels or not math.isfinite(limits[i]):
+            continue
+        v = {**parameters_for([defaults_file(), scenario.path], f'{namespace}/{label}'),
+             **overrides.get('*', {}), **overrides.get(label, {})}
+        need = abs(float(v.get('feedforward', 0.0)))
+        if v.get('law') == 'rate_pi':
+            need = abs(float(v[f'gimbal.c{i + 1}']) * float(v['rate_setpoint'])
+                       + float(v.get('feedforward', 0.0)))
+        elif v.get('law') == 'position_pd' and stiffness[axis]:
+            need = abs(float(v[stiffness[axis]]) * float(v['setpoint'])
+                       + float(v.get('feedforward', 0.0)))
+        if need > limits[i]:
+            k_t = Motor.from_values(plant_values).torque_constant[i]
+            raise ConfigError(
+                f'motor.current_limit of {axis} ({limits[i] / k_t:g} A x {k_t:g} N*m/A = '
+                f'{limits[i]:g} N*m) is below the {need:.3g} N*m its {v["law"]} law needs to '
+                f'hold its setpoint in scenario {scenario.name}; raise the current limit or '
+                f'the torque constant')
+
+
 def _base_moves(plant_values: dict[str, Any]) -> bool:
     """Whether the plant's base will move (bad values are the plant's to refuse)."""
     try:
@@ -288,6 +321,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     duration = float(overrides.get('plant', {}).get('stop_after', scenario.duration))
     plant_values = {**parameters_for([defaults_file(), scenario.path], f'{namespace}/plant'),
                     **overrides.get('*', {}), **overrides.get('plant', {})}
+    _check_motor(scenario, namespace, labels, overrides, plant_values)
     sensors = plant_values.get('sensors.enabled') is True
     moving = _base_moves(plant_values)
     controllers = [n for n in labels if n.endswith('_controller')]

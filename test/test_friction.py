@@ -14,7 +14,8 @@ from scipy.integrate import solve_ivp
 
 from irst_ros.core.dynamics import accelerations, mass_matrix, total_energy
 from irst_ros.core.fast import FastPlant
-from irst_ros.core.friction import Friction, FrictionPlant
+from irst_ros.core.friction import Friction
+from irst_ros.core.servo import ServoPlant
 from irst_ros.core.params import ParameterError
 
 DT, SUBSTEPS = 1e-3, 4
@@ -34,7 +35,7 @@ def run(plant, x, torque, steps):
 def test_an_axis_breaks_away_only_above_its_static_torque(gimbal, share):
     """Roll at rest (pitch 0: decoupled): below T_s it stays put to the last bit, and
     the friction is exactly the torque applied; above it, it moves at once."""
-    plant = FrictionPlant(gimbal, Friction(**ROLL))
+    plant = ServoPlant(gimbal, friction=Friction(**ROLL))
     torque = [0.0, 0.0, share * 0.15]
     x = run(plant, [0.0] * 6, lambda k, x: torque, 1000)
     if share < 1.0:
@@ -52,7 +53,7 @@ def test_stuck_axes_hold_what_the_coupled_equation_asks(gimbal):
     reference dynamics (numpy, dynamics.py) — and pitch moves as if they were welded."""
     fr = Friction(coulomb=(0.5, 0.0, 0.5), static=(2.0, 0.0, 2.0),
                   stribeck_velocity=(0.01, 1.0, 0.01))
-    plant = FrictionPlant(gimbal, fr)
+    plant = ServoPlant(gimbal, friction=fr)
     x0 = [0.0, 0.6, 0.1, 0.0, 0.0, 0.0]
     u = [0.7, 0.3, -0.4]
     x1 = plant.step(x0, u, DT, SUBSTEPS)
@@ -118,7 +119,7 @@ def test_stick_slip_limit_cycle_matches_an_event_located_reference(gimbal):
     fr = Friction(**ROLL)
     kp, kd, rate = 10.0, 0.05, 0.05   # N m/rad, N m s/rad, rad/s
     steps = 3000
-    plant = FrictionPlant(gimbal, fr)
+    plant = ServoPlant(gimbal, friction=fr)
     x = run(plant, [0.0] * 6, lambda k, x: [0.0, 0.0, kp * (rate * k * DT - x[2]) - kd * x[5]],
             steps)
     ref = _reference_stick_slip(gimbal, fr, steps, rate, kp, kd)
@@ -139,7 +140,7 @@ def test_energy_lost_equals_the_work_of_friction(gimbal):
     p = dataclasses.replace(gimbal, c1=0.0, c2=0.0, c3=0.0)
     fr = Friction(coulomb=(0.2, 0.3, 0.05), static=(0.3, 0.4, 0.08),
                   stribeck_velocity=(0.02, 0.02, 0.02))
-    plant = FrictionPlant(p, fr)
+    plant = ServoPlant(p, friction=fr)
     x0 = [0.0, 0.5, -0.2, 2.0, -1.0, 0.5]
     u = [0.25, 0.0, 0.1]
     x = run(plant, x0, lambda k, x: u, 4000)
@@ -158,14 +159,14 @@ def test_the_default_plant_is_the_ideal_one_and_a_scenario_turns_friction_on():
     from irst_ros.core.plant_config import PlantConfig, integrator_for
     for files, kind in (([defaults_file()], FastPlant),
                         ([defaults_file(), config_dir() / 'scenarios' / 'friction.yaml'],
-                         FrictionPlant)):
+                         ServoPlant)):
         cfg = PlantConfig.from_values(parameters_for(files, '/irst/plant'))
         assert type(integrator_for(cfg)) is kind
 
 
 def test_no_friction_is_the_ideal_plant(gimbal):
     """Friction all zero: the same trajectory as the ideal plant to rounding."""
-    ideal, plant = FastPlant(gimbal), FrictionPlant(gimbal, Friction())
+    ideal, plant = FastPlant(gimbal), ServoPlant(gimbal, friction=Friction())
     x0 = [0.1, 0.4, -0.2, 1.0, 0.5, -0.3]
     u = [0.3, -0.2, 0.1]
     a = run(ideal, x0, lambda k, x: u, 500)

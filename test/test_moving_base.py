@@ -14,7 +14,8 @@ import sympy as sp
 
 from irst_ros.core import _base_terms
 from irst_ros.core.base import (
-    BaseMotion, MovingBasePlant, camera_rate, los_attitude, los_rates)
+    BaseMotion, camera_rate, los_attitude, los_rates)
+from irst_ros.core.servo import ServoPlant
 from irst_ros.core.dynamics import stiffness_terms, velocity_terms
 from irst_ros.core.fast import FastPlant
 from irst_ros.core.params import ParameterError
@@ -157,7 +158,7 @@ def test_a_frictionless_azimuth_keeps_its_inertial_rate_while_the_base_yaws(gimb
     isolation of a frictionless bearing."""
     p = dataclasses.replace(gimbal, c1=0.0)
     base = BaseMotion(amplitude=(0.0, 0.0, 0.2), frequency_hz=(0.1, 0.1, 0.5))   # yaw only
-    plant = MovingBasePlant(p, base)
+    plant = ServoPlant(p, base=base)
     x = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]
     rates = []
     for k in range(3000):
@@ -171,7 +172,7 @@ def test_a_frictionless_azimuth_keeps_its_inertial_rate_while_the_base_yaws(gimb
 
 
 def test_a_still_base_is_the_ideal_plant_bit_for_bit(gimbal):
-    still, ideal = MovingBasePlant(gimbal, BaseMotion()), FastPlant(gimbal)
+    still, ideal = ServoPlant(gimbal, base=BaseMotion()), FastPlant(gimbal)
     x = y = [0.1, 0.4, -0.2, 3.0, 0.5, -0.3]
     for k in range(500):
         x = still.step(x, [0.3, -0.2, 0.1], 1e-3, 4, t0=k * 1e-3)

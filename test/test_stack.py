@@ -373,7 +373,7 @@ def test_the_sweep_moves_to_the_chosen_axis_in_both_front_ends(tmp_path):
 
 def test_the_friction_scenario_sticks_and_slips_as_the_core_loop_does(tmp_path):
     """`irst up friction` across real processes: the recorded states equal the core's
-    loop (FrictionPlant and the laws) bit for bit, the bag's friction topic (read with
+    loop (ServoPlant with friction, and the laws) bit for bit, the bag's friction topic (read with
     rosbags) holds the plant's friction torque for every state, and the report gives
     the stick-slip figures."""
     from rosbags.rosbag2 import Reader
@@ -382,8 +382,9 @@ def test_the_friction_scenario_sticks_and_slips_as_the_core_loop_does(tmp_path):
     from irst_ros.analysis.loops import setup_from_scenario
     from irst_ros.config import defaults_file, parameters_for
     from irst_ros.core.control import LawState, control_step
-    from irst_ros.core.friction import Friction, FrictionPlant
+    from irst_ros.core.friction import Friction
     from irst_ros.core.inputs import applied_torque
+    from irst_ros.core.servo import ServoPlant
     out = tmp_path / 'friction'
     done = irst('up', 'friction', '--duration', '6.0', '--output', str(out))
     assert done.returncode == 0, done.stdout + done.stderr
@@ -392,7 +393,7 @@ def test_the_friction_scenario_sticks_and_slips_as_the_core_loop_does(tmp_path):
     plant_values = parameters_for([defaults_file(), scenario.path], '/irst/plant')
     friction = Friction.from_values(plant_values)
     limit = float(plant_values['torque_limit'])
-    plant = FrictionPlant(setup.gimbal, friction, setup.model)
+    plant = ServoPlant(setup.gimbal, setup.model, friction=friction)
     x, laws = [0.0] * 6, [LawState() for _ in range(3)]
     xs, torques = [x], [[0.0, 0.0, 0.0]]
     for _ in range(6000):
@@ -472,14 +473,14 @@ def test_the_loops_close_on_what_the_sensors_read(tmp_path):
 
 def test_the_ship_holds_its_line_of_sight_as_the_core_loop_does(tmp_path):
     """`irst up ship` across real processes: the laws read inertial/joint_states, and the
-    run equals the core loop (MovingBasePlant, laws on the line of sight in inertial
+    run equals the core loop (ServoPlant on the base, laws on the line of sight in inertial
     space) bit for bit; the bag holds the base motion; the report gives the isolation."""
     from irst_ros.analysis.loops import setup_from_scenario
     from irst_ros.config import defaults_file, parameters_for
-    from irst_ros.core.base import MovingBasePlant
     from irst_ros.core.control import LawState, control_step
     from irst_ros.core.inputs import applied_torque
     from irst_ros.core.plant_config import PlantConfig
+    from irst_ros.core.servo import ServoPlant
     out = tmp_path / 'ship'
     done = irst('up', 'ship', '--duration', '4.0', '--output', str(out))
     assert done.returncode == 0, done.stdout + done.stderr
@@ -487,7 +488,7 @@ def test_the_ship_holds_its_line_of_sight_as_the_core_loop_does(tmp_path):
     setup = setup_from_scenario(scenario)
     cfg = PlantConfig.from_values(parameters_for([defaults_file(), scenario.path],
                                                  '/irst/plant'))
-    plant = MovingBasePlant(setup.gimbal, cfg.base, setup.model)
+    plant = ServoPlant(setup.gimbal, setup.model, base=cfg.base)
     x, laws = list(cfg.initial_state), [LawState() for _ in range(3)]
     plant.reset(x, 0.0)
     xs, los = [x], [[*plant.los, *plant.los_rate]]

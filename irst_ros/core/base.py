@@ -34,9 +34,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from irst_ros.core import _base_terms
-from irst_ros.core.fast import FastPlant
-from irst_ros.core.params import GimbalParams, ParameterError, axis_vector, check_model
+from irst_ros.core.params import ParameterError, axis_vector
 
 BASE_AXES = ('roll', 'pitch', 'yaw')
 """The base's axes, in the order of omega_b (about the base's 1-, 2- and 3-axes) and of
@@ -231,65 +229,6 @@ def los_rates(attitude: Sequence[float], rate: Sequence[float]) -> tuple[float, 
     return d_psi, d_theta, d_phi
 
 
-class MovingBasePlant:
-    """RK4 of ``M q'' + N + P + E(q, q', omega_b, omega_b') = F`` with the base motion of
-    :class:`BaseMotion`.
-
-    :meth:`step` as :class:`irst_ros.core.fast.FastPlant`'s, plus the period's start
-    time ``t0`` (s), since the base moves with simulated time. After a step (or a
-    :meth:`reset`), :attr:`los` (heading, elevation, roll, rad; the heading unwrapped)
-    and :attr:`los_rate` (rad/s): the camera's attitude in inertial space.
-    """
-
-    def __init__(self, p: GimbalParams, base: BaseMotion, model: str = 'paper') -> None:
-        self.params, self.base, self.model = p, base, check_model(model)
-        self._eq = FastPlant(p, model)
-        self._terms = (_base_terms.base_terms_exact if model == 'exact'
-                       else _base_terms.base_terms_paper)
-        self.los, self.los_rate = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-
-    def reset(self, x: Sequence[float], t: float = 0.0) -> None:
-        """The line of sight of state ``x`` (6,) at time ``t`` (s), heading not unwrapped."""
-        self.los = [0.0, 0.0, 0.0]
-        self._observe(x, t, unwrap=False)
-
-    def _observe(self, x: Sequence[float], t: float, unwrap: bool = True) -> None:
-        attitude = list(los_attitude(self.base.angles([t])[0], x[0:3]))
-        if unwrap:   # the heading turns by whole revolutions while the azimuth scans
-            attitude[0] += 2.0 * math.pi * round((self.los[0] - attitude[0]) / (2.0 * math.pi))
-        self.los = attitude
-        self.los_rate = list(los_rates(attitude, camera_rate(x[0:3], x[3:6],
-                                                             self.base.rates(t)[:3])))
-
-    def _deriv(self, x: Sequence[float], u: Sequence[float],
-               motion: Sequence[float]) -> tuple[float, ...]:
-        wb1, wb2, wb3, ab1, ab2, ab3 = motion
-        e = self._terms(self.params, x[0], x[1], x[2], x[3], x[4], x[5],
-                        wb1, wb2, wb3, ab1, ab2, ab3)
-        return self._eq._deriv(x[1], x[2], x[3], x[4], x[5],
-                               u[0] - e[0], u[1] - e[1], u[2] - e[2])
-
-    def step(self, x: Sequence[float], u: Sequence[float], dt: float, substeps: int,
-             t0: float = 0.0) -> list[float]:
-        """Advance one control period ``dt`` (s) from time ``t0`` (s) with torques ``u``
-        (N m) held; ``x`` (6,) [q, q'] (rad, rad/s). Returns the state, floats."""
-        y = [float(v) for v in x]
-        torque = [float(v) for v in u]
-        h = dt / substeps
-        # The base's motion at every stage time of the period, in one evaluation.
-        motion = self.base.motion_at(t0 + 0.5 * h * np.arange(2 * substeps + 1))
-        for k in range(substeps):
-            start, mid, end = motion[2 * k], motion[2 * k + 1], motion[2 * k + 2]
-            k1 = self._deriv(y, torque, start)
-            k2 = self._deriv([a + 0.5 * h * b for a, b in zip(y, k1)], torque, mid)
-            k3 = self._deriv([a + 0.5 * h * b for a, b in zip(y, k2)], torque, mid)
-            k4 = self._deriv([a + h * b for a, b in zip(y, k3)], torque, end)
-            y = [a + h / 6.0 * (b + 2.0 * (c + d) + e)
-                 for a, b, c, d, e in zip(y, k1, k2, k3, k4)]
-        self._observe(y, t0 + dt)
-        return y
-
-
-__all__ = ['BASE_AXES', 'BASE_TOPIC', 'BaseMotion', 'INERTIAL_TOPIC', 'MovingBasePlant',
+__all__ = ['BASE_AXES', 'BASE_TOPIC', 'BaseMotion', 'INERTIAL_TOPIC', 
            'SEA_TONES', 'camera_rate', 'camera_rotation', 'los_attitude', 'los_attitudes',
            'los_rates']

@@ -6,13 +6,15 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from irst_ros.core.base import BaseMotion, MovingBasePlant
+from irst_ros.core.base import BaseMotion
 from irst_ros.core.fast import FastPlant
-from irst_ros.core.friction import Friction, FrictionPlant
+from irst_ros.core.friction import Friction
+from irst_ros.core.motor import Motor
 from irst_ros.core.inputs import check_wait_for
 from irst_ros.core.params import GimbalParams, axis_vector, check_model, real
 from irst_ros.core.safety import SafetyConfig
 from irst_ros.core.sensors import Sensors
+from irst_ros.core.servo import ServoPlant
 from irst_ros.errors import ParameterError
 
 MODES = ('lockstep', 'realtime')
@@ -76,6 +78,7 @@ class PlantConfig:
     sensors: Sensors = Sensors()
     min_law_subscribers: int = 0
     base: BaseMotion = BaseMotion()
+    motor: Motor = Motor()
 
     @property
     def dt(self) -> float:
@@ -132,11 +135,11 @@ class PlantConfig:
         base = BaseMotion.from_values(values)
         base.check_rate(rate_hz)
         friction = Friction.from_values(values)
-        if base.enabled and (friction.enabled or sensors.enabled):
+        motor = Motor.from_values(values)
+        if base.enabled and sensors.enabled:
             raise ParameterError(
                 'a moving base (base.amplitude or base.sea_rms above 0) does not yet combine '
-                'with ' + ('friction' if friction.enabled else 'sensors.enabled') +
-                ': turn one of them off')
+                'with sensors.enabled (the gyros would read inertial rates): turn one off')
         return cls(
             gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
             rate_hz=rate_hz, period_ns=period, substeps=int(substeps),
@@ -148,14 +151,13 @@ class PlantConfig:
             start_delay=_non_negative('lockstep.start_delay', values['lockstep.start_delay']),
             safety=SafetyConfig.from_values(values),
             friction=friction,
-            sensors=sensors, min_law_subscribers=int(min_law), base=base)
+            sensors=sensors, min_law_subscribers=int(min_law), base=base, motor=motor)
 
 
-def integrator_for(cfg: PlantConfig) -> FastPlant | FrictionPlant | MovingBasePlant:
-    """The plant's integrator: with every model off (no friction, a fixed base) the
-    ideal plant itself, so that everything off is bit for bit the plant before them."""
-    if cfg.base.enabled:
-        return MovingBasePlant(cfg.gimbal, cfg.base, cfg.model)
-    if cfg.friction.enabled:
-        return FrictionPlant(cfg.gimbal, cfg.friction, cfg.model)
+def integrator_for(cfg: PlantConfig) -> FastPlant | ServoPlant:
+    """The plant's integrator: with every model off (no friction, motor or moving base)
+    the ideal plant itself, so that everything off is bit for bit the plant before them."""
+    if cfg.base.enabled or cfg.friction.enabled or cfg.motor.enabled:
+        return ServoPlant(cfg.gimbal, cfg.model, friction=cfg.friction, base=cfg.base,
+                          motor=cfg.motor)
     return FastPlant(cfg.gimbal, cfg.model)

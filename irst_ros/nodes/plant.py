@@ -2,9 +2,11 @@
 
 Subscribes ``<axis>/torque_cmd`` (std_msgs/Float64, N m) and ``disturbance``
 (sensor_msgs/JointState, effort in N m per named axis) and publishes ``joint_states``
-(sensor_msgs/JointState) every control period; with friction on (``friction.static``
-above 0 on an axis) also ``friction`` (sensor_msgs/JointState, effort: the friction
-torque of each axis, N m; an axis with friction is stuck where its rate is exactly 0).
+(sensor_msgs/JointState) every control period. With the hardware models on it also
+publishes, each stamped with its state: ``friction`` (effort: the friction torque of
+each axis, N m; an axis with friction is stuck where its rate is exactly 0),
+``motor/current`` (effort: currents, A), ``measured/joint_states`` (what the sensors
+read), and on a moving base ``inertial/joint_states`` and ``base/motion``.
 In ``lockstep`` mode it also publishes ``/clock`` and advances one period only when
 every input in ``lockstep.wait_for`` has answered the current state.
 """
@@ -23,8 +25,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC, MovingBasePlant
-from irst_ros.core.friction import FRICTION_TOPIC, FrictionPlant
+from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
+from irst_ros.core.friction import FRICTION_TOPIC
+from irst_ros.core.motor import CURRENT_TOPIC
+from irst_ros.core.servo import ServoPlant
 from irst_ros.core.sensors import MEASURED_TOPIC, SensorModel
 from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.core.inputs import (
@@ -61,6 +65,12 @@ PLANT_SPECS = [
     ParamSpec('lockstep.min_law_subscribers', 'with sensors or a moving base, also hold '
               'state 0 until this many readers of what the laws read (measured/joint_states '
               'or inertial/joint_states) are matched', 0, 1000, read_only=True, kind='integer'),
+    ParamSpec('motor.torque_constant', 'motor torque per amp of each axis (N*m/A, > 0)',
+              kind='double_array'),
+    ParamSpec('motor.current_limit', 'amplifier current limit of each axis (A; 0: none)',
+              kind='double_array'),
+    ParamSpec('motor.bandwidth_hz', 'current-loop bandwidth of each axis (Hz; 0: the current '
+              'follows at once)', kind='double_array'),
     ParamSpec('base.amplitude', 'sine angle of the base\'s roll, pitch and yaw (rad, >= 0; '
               'all 0 with no sea: a fixed base)', kind='double_array'),
     ParamSpec('base.frequency_hz', 'frequency of each base sine (Hz, > 0)',
@@ -125,6 +135,8 @@ class Plant(Node):
         self._measured_pub: Any = None   # created with the sensors on
         self._inertial_pub: Any = None   # created with a moving base, and
         self._base_pub: Any = None
+        self._current_pub: Any = None    # created with the motor model on
+        self._current_msg = JointState(name=list(AXES))
         self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
                                      self._configure)
         cfg = self._guard.config
@@ -224,7 +236,7 @@ class Plant(Node):
         self._publish_state()
 
     def _configure(self, cfg: PlantConfig) -> None:
-        physics = (cfg.gimbal, cfg.model, cfg.friction, cfg.base)
+        physics = (cfg.gimbal, cfg.model, cfg.friction, cfg.base, cfg.motor)
         old = getattr(self, '_cfg', None)
         self._cfg = cfg
         if old is None or (old.sensors, old.period_ns) != (cfg.sensors, cfg.period_ns):
@@ -233,12 +245,16 @@ class Plant(Node):
                 # Read as joint_states is, and one sample per state, as the answers are.
                 self._measured_pub = self.create_publisher(JointState, MEASURED_TOPIC,
                                                            qos.COMMAND)
-        if old is not None and (old.gimbal, old.model, old.friction, old.base) == physics:
+        if old is not None and (old.gimbal, old.model, old.friction, old.base,
+                                old.motor) == physics:
             return  # e.g. a new torque limit: the friction modes carry on
         self._integrator = integrator_for(cfg)
-        if isinstance(self._integrator, MovingBasePlant):
+        if isinstance(self._integrator, ServoPlant):
             self._integrator.reset(self._x if hasattr(self, '_x') else cfg.initial_state,
                                    self._step * cfg.dt if hasattr(self, '_step') else 0.0)
+        if cfg.motor.enabled and self._current_pub is None:
+            self._current_pub = self.create_publisher(JointState, CURRENT_TOPIC, qos.COMMAND)
+        if cfg.base.enabled:
             if self._inertial_pub is None:
                 # What the laws read on a moving base; one sample per state, as answers.
                 self._inertial_pub = self.create_publisher(JointState, INERTIAL_TOPIC,
@@ -251,6 +267,7 @@ class Plant(Node):
     def _stats_reset(self) -> None:
         self._window_steps = 0
         self._window_saturated = [0, 0, 0]
+        self._window_current_saturated = [0, 0, 0]
         self._window_compute = 0.0
         self._window_compute_max = 0.0
         self._late = 0
@@ -428,11 +445,20 @@ class Plant(Node):
         cmd = self._motor_commands()
         u, saturated = applied_torque(cmd, self._disturbance, cfg.torque_limit)
         start = time.perf_counter()  # compute-time statistic only, not node time
-        if isinstance(self._integrator, MovingBasePlant):
-            x = self._integrator.step(self._x, u, cfg.dt, cfg.substeps,
-                                      t0=self._step * cfg.dt)
+        servo = self._integrator
+        if isinstance(servo, ServoPlant):
+            # The limited commands go through the motor; the disturbance acts directly.
+            limited = [a - d for a, d in zip(u, self._disturbance)]
+            x = servo.step(self._x, limited, cfg.dt, cfg.substeps, t0=self._step * cfg.dt,
+                           disturbance=self._disturbance)
+            if cfg.motor.enabled:
+                u = [k * i + d for k, i, d in zip(cfg.motor.torque_constant, servo.current,
+                                                  self._disturbance)]
+                self._window_current_saturated = [
+                    n + s for n, s in zip(self._window_current_saturated,
+                                          servo.current_saturated)]
         else:
-            x = self._integrator.step(self._x, u, cfg.dt, cfg.substeps)
+            x = servo.step(self._x, u, cfg.dt, cfg.substeps)
         reason = trip_reason(x, cfg.safety.max_rate)
         if reason is not None and not self._safety_stop:
             self._safety_stop = f'{reason} at t = {(self._step + 1) * cfg.dt:.6g} s'
@@ -450,12 +476,10 @@ class Plant(Node):
         self._step += 1
         if self._reset_pending:
             self._x = [float(v) for v in cfg.initial_state]
-            if isinstance(self._integrator, FrictionPlant):
-                self._integrator.reset()
+            if isinstance(self._integrator, ServoPlant):
+                self._integrator.reset(self._x, self._step * cfg.dt)
             if self._sensors is not None:
                 self._sensors.reset()
-            if isinstance(self._integrator, MovingBasePlant):
-                self._integrator.reset(self._x, self._step * cfg.dt)
             self._reset_pending = False
             self._safety_stop = ''
             self.get_logger().info(f'reset to x0 at step {self._step}')
@@ -480,7 +504,8 @@ class Plant(Node):
             measured.position, measured.velocity = self._sensors.read(self._x)
             measured.effort = self._effort
             self._measured_pub.publish(measured)
-        if isinstance(self._integrator, MovingBasePlant):
+        cfg = self._cfg
+        if cfg.base.enabled:
             inertial, base = self._inertial_msg, self._base_msg
             inertial.header.stamp = base.header.stamp = now
             inertial.position = self._integrator.los
@@ -491,7 +516,12 @@ class Plant(Node):
             base.position = self._cfg.base.angles([t])[0].tolist()
             base.velocity = list(self._cfg.base.rates(t)[:3])
             self._base_pub.publish(base)
-        if isinstance(self._integrator, FrictionPlant):
+        if cfg.motor.enabled:
+            current = self._current_msg
+            current.header.stamp = now
+            current.effort = self._integrator.current
+            self._current_pub.publish(current)
+        if cfg.friction.enabled:
             friction = self._friction_msg
             friction.header.stamp = now
             friction.effort = self._integrator.friction_torque
@@ -515,7 +545,7 @@ class Plant(Node):
             self._js_pub.publish(self._msg)
             if self._sensors is not None:
                 self._measured_pub.publish(self._measured_msg)   # the same reading again
-            if self._inertial_pub is not None and isinstance(self._integrator, MovingBasePlant):
+            if self._cfg.base.enabled:
                 self._inertial_pub.publish(self._inertial_msg)
             self._sent_at = now
             self._resent += 1
@@ -577,7 +607,14 @@ class Plant(Node):
             'commands_lost': ', '.join(lost), 'command_losses': self._lost_events,
             'paused': self._paused, 'states_resent': self._resent,
         }
-        if isinstance(self._integrator, FrictionPlant):
+        if cfg.motor.enabled:
+            current_share = [n / steps for n in self._window_current_saturated]
+            values.update({f'current_saturation_share.{a}': v
+                           for a, v in zip(AXES, current_share)})
+            if max(current_share) > 0.0:
+                problems.append('current-limited ' + ', '.join(
+                    f'{a} {100 * v:.0f}%' for a, v in zip(AXES, current_share) if v > 0))
+        if cfg.friction.enabled:
             fp = self._integrator
             values.update({'friction.stuck': ', '.join(a for a, on in zip(AXES, fp.stuck) if on),
                            'friction.work_j': fp.friction_work, 'friction.events': fp.events,
