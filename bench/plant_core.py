@@ -78,7 +78,7 @@ def run(quick: bool = False) -> list[Row]:
     # Friction (issue 16): one control period of the plant as the node steps it, ideal
     # and with Coulomb/Stribeck friction on every axis, sliding and stuck.
     from irst_ros.core.friction import Friction
-from irst_ros.core.servo import ServoPlant
+    from irst_ros.core.servo import ServoPlant
     friction = Friction(coulomb=(0.3, 0.2, 0.05), static=(0.5, 0.3, 0.08),
                         stribeck_velocity=(0.01, 0.01, 0.01))
     moving = [0.0, 0.3, 0.1, 6.0, 0.5, -0.4]
@@ -92,8 +92,38 @@ from irst_ros.core.servo import ServoPlant
     rows.append(Row(NAME, f'plant period (1 kHz x {substeps} substeps), friction on every '
                     'axis, all sliding', 1e6 * t_sliding, 'us', 'ideal plant, same run',
                     1e6 * t_ideal))
-    rows.append(Row(NAME, f'plant period, friction on every axis, all stuck', 1e6 * t_stuck,
+    rows.append(Row(NAME, 'plant period, friction on every axis, all stuck', 1e6 * t_stuck,
                     'us', 'ideal plant, same run', 1e6 * t_ideal))
+    from irst_ros.core.base import BaseMotion
+    from irst_ros.core.motor import Motor
+    from irst_ros.core.sensors import SensorModel, Sensors
+    base = BaseMotion(amplitude=(0.0873, 0.0349, 0.0175), frequency_hz=(0.1, 0.14, 0.08),
+                      sea_rms=(0.02, 0.01, 0.005), sea_seed=5)
+    motor = Motor(torque_constant=(2.0, 1.5, 0.5), current_limit=(10.0, 10.0, 10.0),
+                  bandwidth_hz=(500.0, 500.0, 500.0))
+    on_base = ServoPlant(p, base=base)
+    clock = [0.0]
+
+    def stepped(plant):  # type: ignore[no-untyped-def]
+        def run() -> None:
+            clock[0] += dt
+            plant.step(moving, u, dt, substeps, t0=clock[0])
+        return run
+    t_base = _best(stepped(on_base), 5, number // 8)
+    every = ServoPlant(p, friction=friction, base=base, motor=motor)
+    t_every = _best(stepped(every), 5, number // 8)
+    sensors = SensorModel(Sensors(enabled=True, noise_density=(1e-4,) * 3,
+                                  bias_walk=(1e-5,) * 3, bandwidth_hz=(100.0,) * 3,
+                                  delay_periods=1, counts_per_rev=(65536.0,) * 3), dt)
+    t_sensors = _best(lambda: sensors.read(moving), 5, number // 4)
+    rows.append(Row(NAME, 'plant period, moving base (sines and a sea on three axes)',
+                    1e6 * t_base, 'us', 'ideal plant, same run', 1e6 * t_ideal))
+    rows.append(Row(NAME, 'plant period, every model on: friction sliding on every axis, '
+                    'motor with current limit and 500 Hz current loop, moving base',
+                    1e6 * t_every, 'us', 'ideal plant, same run', 1e6 * t_ideal))
+    rows.append(Row(NAME, 'sensor readings of one period (gyro noise, bias walk, lag, delay; '
+                    'encoder)', 1e6 * t_sensors, 'us', 'ideal plant period, same run',
+                    1e6 * t_ideal))
 
     # Batch: many gimbals (pitch stiffness swept), one RK4 step per 1 ms period.
     n = 16384 if quick else 65536

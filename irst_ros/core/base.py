@@ -199,10 +199,28 @@ def los_attitudes(base_angles: ArrayLike, q: ArrayLike) -> NDArray[np.float64]:
                      np.arctan2(r[:, 2, 1], r[:, 2, 2])], axis=1)
 
 
+def _matmul(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]]) -> list[list[float]]:
+    return [[a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)]
+            for i in range(3)]
+
+
+def _rotation(axis: int, angle: float) -> list[list[float]]:
+    c, s = math.cos(angle), math.sin(angle)
+    if axis == 0:
+        return [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]
+    if axis == 1:
+        return [[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]
+    return [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
+
+
 def los_attitude(base_angles: Sequence[float], q: Sequence[float]) -> tuple[float, float, float]:
-    """:func:`los_attitudes` of one instant, as floats."""
-    heading, elevation, roll = los_attitudes(base_angles, q)[0]
-    return float(heading), float(elevation), float(roll)
+    """:func:`los_attitudes` of one instant, on floats (the plant's hot loop)."""
+    roll, pitch, yaw = (float(v) for v in base_angles)
+    r = _rotation(2, yaw)
+    for axis, angle in ((1, pitch), (0, roll), (2, q[0]), (1, q[1]), (0, q[2])):
+        r = _matmul(r, _rotation(axis, float(angle)))
+    return (math.atan2(r[1][0], r[0][0]), -math.asin(max(-1.0, min(1.0, r[2][0]))),
+            math.atan2(r[2][1], r[2][2]))
 
 
 def camera_rate(q: Sequence[float], w: Sequence[float], wb: Sequence[float]

@@ -163,13 +163,16 @@ class ServoPlant:
         self._last_key, self._last = key, (a, f, hold)
         return a, f, hold
 
-    def _rk4(self, x: Sequence[float], t: float, h: float) -> tuple[list[float], float]:
+    def _rk4(self, x: Sequence[float], t: float, h: float,
+             motion: Sequence[Sequence[float] | None] | None = None
+             ) -> tuple[list[float], float]:
         """One RK4 step of length ``h`` from time ``t`` in the current modes: the state
-        and the work of the friction over it (J)."""
+        and the work of the friction over it (J). ``motion``: the base's at the three
+        stage times, when known."""
         half = 0.5 * h
         times = (t, t + half, t + h)
-        # The base's motion at the three stage times, in one evaluation.
-        motion = self.base.motion_at(times) if self._moving else (None, None, None)
+        if motion is None:   # the base's motion at the three stage times, in one go
+            motion = self.base.motion_at(times) if self._moving else (None, None, None)
 
         def deriv(xs: Sequence[float], k: int) -> tuple[list[float], float]:
             a, f, _ = self._accel(xs, times[k], motion[k])
@@ -252,13 +255,14 @@ class ServoPlant:
                 break
         return hi
 
-    def _substep(self, x: list[float], t: float, h: float) -> list[float]:
+    def _substep(self, x: list[float], t: float, h: float,
+                 motion: Sequence[Sequence[float] | None]) -> list[float]:
         if not any(self._on):   # no friction: no modes, no events
-            return self._rk4(x, t, h)[0]
+            return self._rk4(x, t, h, motion)[0]
         remaining, end_t = h, t + h
         for _ in range(MAX_EVENTS_PER_SUBSTEP):
             self._settle(x, t)
-            trial, work = self._rk4(x, t, remaining)
+            trial, work = self._rk4(x, t, remaining, motion if remaining == h else None)
             end = self._margins(trial, end_t)
             # A stuck axis holds up to T_s inclusive (as in _settle); a sliding one has
             # stopped once its rate along its direction is no longer positive.
@@ -284,13 +288,14 @@ class ServoPlant:
         self.friction_work += work
         return trial
 
-    def _observe(self, x: Sequence[float], t: float, unwrap: bool = True) -> None:
+    def _observe(self, x: Sequence[float], t: float, unwrap: bool = True,
+                 motion: Sequence[float] | None = None) -> None:
         attitude = list(los_attitude(self.base.angles([t])[0], x[0:3]))
         if unwrap:   # the heading turns by whole revolutions while the azimuth scans
             attitude[0] += 2.0 * math.pi * round((self.los[0] - attitude[0]) / (2.0 * math.pi))
         self.los = attitude
-        self.los_rate = list(los_rates(attitude, camera_rate(x[0:3], x[3:6],
-                                                             self.base.rates(t)[:3])))
+        wb = (motion if motion is not None else self.base.rates(t))[:3]
+        self.los_rate = list(los_rates(attitude, camera_rate(x[0:3], x[3:6], wb)))
 
     def step(self, x: Sequence[float], u: Sequence[float], dt: float, substeps: int,
              t0: float = 0.0, disturbance: Sequence[float] = (0.0, 0.0, 0.0)) -> list[float]:
@@ -303,8 +308,11 @@ class ServoPlant:
         state = [float(v) for v in x]
         self._begin(u, disturbance, t0)
         h = dt / substeps
+        # The base's motion at every stage time of the period (and its end), in one go.
+        motion: list = ([None] * (2 * substeps + 1) if not self._moving else
+                        self.base.motion_at([t0 + 0.5 * h * j for j in range(2 * substeps + 1)]))
         for k in range(substeps):
-            state = self._substep(state, t0 + k * h, h)
+            state = self._substep(state, t0 + k * h, h, motion[2 * k:2 * k + 3])
         t1 = t0 + dt
         if any(self._on):
             self._settle(state, t1)
@@ -312,7 +320,7 @@ class ServoPlant:
         if self.motor.enabled:
             self.current = self._currents(t1)
         if self._moving:
-            self._observe(state, t1)
+            self._observe(state, t1, motion=motion[-1])
         return state
 
 
