@@ -165,10 +165,14 @@ def cmd_up(args: argparse.Namespace) -> int:
     from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC, BaseMotion
     base_topics = ((f'{NAMESPACE}/{INERTIAL_TOPIC}', f'{NAMESPACE}/{BASE_TOPIC}')
                    if BaseMotion.from_values(plant).enabled else None)
+    from irst_ros.core.motor import CURRENT_TOPIC, Motor
+    motor_model = Motor.from_values(plant)
+    motor = ((f'{NAMESPACE}/{CURRENT_TOPIC}', motor_model.current_limit)
+             if motor_model.enabled else None)
     report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
                           margins=margins_of(setup), setpoints=setpoints, step_targets=steps,
                           friction_topic=friction, friction_axes=friction_model.axes,
-                          measured_topic=measured, base_topics=base_topics)
+                          measured_topic=measured, base_topics=base_topics, motor=motor)
     for r in results:
         m = r.monitor
         if m:

@@ -354,3 +354,25 @@ def test_a_stuck_axis_holds_below_breakaway_and_the_friction_topic_says_with_wha
     assert 'friction.static of roll' in result.results[0].reason
     pub.publish(Float64(data=0.16))
     harness.spin_until(lambda: states[-1].velocity[2] > 0.0, 30, 'roll to break away')
+
+
+def test_the_motor_clips_in_current_and_the_plant_publishes_the_currents(harness):
+    """A command above K_t i_max drives the limited current (motor/current) and the
+    torque joint_states reports is K_t i; the 100 Hz current loop gets there."""
+    harness.start('plant', {'mode': 'realtime', 'motor.torque_constant': [2.0, 1.0, 1.0],
+                            'motor.current_limit': [1.5, 0.0, 0.0],
+                            'motor.bandwidth_hz': [100.0, 100.0, 100.0]})
+    states: list[JointState] = []
+    currents: list[JointState] = []
+    harness.node.create_subscription(JointState, 'joint_states', states.append,
+                                     qos.STATE_RECORDING)
+    harness.node.create_subscription(JointState, 'motor/current', currents.append,
+                                     qos.ANSWER_RECORDING)
+    pub = harness.node.create_publisher(Float64, 'azimuth/torque_cmd', qos.COMMAND)
+    pub.publish(Float64(data=10.0))
+    harness.spin_until(lambda: currents and currents[-1].effort[0] > 1.5 - 1e-9, 30,
+                       'the current to reach its limit')
+    assert max(m.effort[0] for m in currents) <= 1.5
+    harness.spin_until(lambda: states and states[-1].effort[0] > 3.0 - 1e-6, 30,
+                       'the motor torque K_t i')
+    assert states[-1].effort[0] <= 3.0

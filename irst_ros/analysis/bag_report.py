@@ -5,15 +5,17 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 from irst_ros.analysis.report import (
-    friction_section, metrics, plot_eigenvalues, plot_los, plot_run, sensor_section)
+    friction_section, metrics, motor_section, plot_eigenvalues, plot_los, plot_run,
+    sensor_section)
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import decode_joint_state, info, iter_raw
 from irst_ros.core.friction import FRICTION_TOPIC
+from irst_ros.core.motor import CURRENT_TOPIC
 from irst_ros.core.sensors import MEASURED_TOPIC
 
 NS = '/irst'
@@ -43,6 +45,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     friction_t: list[float] = []
     friction: list[list[float]] = []     # the plant's friction torques, with friction on
     measured_t: list[float] = []
+    current_t: list[float] = []
+    current: list[list[float]] = []      # the motor currents, with the motor model on
     measured: list[list[float]] = []     # what the sensors read, with the sensors on
     commands: dict[str, list[float]] = {}
     monitor: dict[str, Any] = {}
@@ -56,6 +60,10 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
             t.append(stamp * 1e-9)
             x.append([*q[:3], *qd[:3]])
             effort.append(list(e[:3]))
+        elif topic == f'{NS}/{CURRENT_TOPIC}':
+            stamp, _, _, e = decode_joint_state(data)
+            current_t.append(stamp * 1e-9)
+            current.append(list(e[:3]))
         elif topic == f'{NS}/{MEASURED_TOPIC}':
             stamp, q, qd, _ = decode_joint_state(data)
             measured_t.append(stamp * 1e-9)
@@ -101,7 +109,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
            'eigenvalues_state_index': np.array(eig_index, dtype=int),
            'margins': np.array(margins[-1] if margins else []),
            'friction_t': np.array(friction_t), 'friction_effort': np.array(friction),
-           'measured_t': np.array(measured_t), 'measured_x': np.array(measured)}
+           'measured_t': np.array(measured_t), 'measured_x': np.array(measured),
+           'current_t': np.array(current_t), 'current': np.array(current)}
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
         monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])
     for topic, values in commands.items():
@@ -130,10 +139,12 @@ def _margins_table(values: np.ndarray) -> list[str]:
 
 
 def analyze(path: str | Path, output: str | Path | None = None,
-            torque_limit: float | None = None) -> Path:
+            torque_limit: float | None = None,
+            current_limit: Sequence[float] | None = None) -> Path:
     """Write ``report.md`` and PNGs for the bag at ``path``; return the report's path.
 
-    ``torque_limit`` (N m) defaults to the one in ``config/gimbal.yaml``.
+    ``torque_limit`` (N m) defaults to the one in ``config/gimbal.yaml``, and so do the
+    motor's ``current_limit`` (A, (3,)).
     """
     if torque_limit is None:
         from irst_ros.config import defaults_file, parameters_for
@@ -161,6 +172,16 @@ def analyze(path: str | Path, output: str | Path | None = None,
             rec, {'t': rec['friction_t'], 'effort': rec['friction_effort']},
             monitor.get('azimuth_rate_setpoint'), path.name, out, out)
         lines += friction_lines
+        m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
+    if rec['current_t'].size:
+        from irst_ros.config import defaults_file, parameters_for
+        from irst_ros.core.motor import Motor
+        # The limits a bag does not record: the defaults', unless given.
+        limits = current_limit if current_limit is not None else Motor.from_values(
+            parameters_for([defaults_file()], '/irst/plant')).current_limit
+        motor_lines, figures = motor_section(
+            rec, {'t': rec['current_t'], 'effort': rec['current']}, limits)
+        lines += motor_lines
         m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
     if rec['measured_t'].size:
         sensor_lines, figures = sensor_section(

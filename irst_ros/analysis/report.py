@@ -284,7 +284,8 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
              'The loops closed on `measured/joint_states` (gyro rates, encoder angles). '
              'Against the truth (`joint_states`), over the last three quarters; the gyro '
              'error includes its lag and delay. The line-of-sight error above is the true '
-             'angle\'s, so here it is the jitter the sensors cause.', '',
+             'angle\'s. The stability monitor leaves the gyro\'s lag, delay and noise and '
+             'the encoder\'s counts out.', '',
              f'![gyro error spectrum]({png.relative_to(base)})', '',
              '| axis | ' + ' | '.join(SENSOR_FIELDS) + ' |', '|---|' + '---|' * len(SENSOR_FIELDS)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in SENSOR_FIELDS) + ' |'
@@ -380,6 +381,39 @@ def base_section(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
              'fixed base: the base\'s motion is a disturbance to it.', '',
              f'![isolation]({png.relative_to(root)})', '', '| figure | value |', '|---|---|']
     lines += [f'| {k} | {_fmt(v)} |' for k, v in figures.items()]
+    return lines + [''], figures
+
+
+def motor_metrics(rec: dict[str, np.ndarray], currents: dict[str, np.ndarray],
+                  current_limit: Sequence[float]) -> dict[str, dict[str, float]]:
+    """Per axis over the last three quarters: the motor current's RMS and peak (A) and
+    the share of states at the current limit (``current_limit`` (3,) A; 0: none, share
+    nan). ``currents``: the plant's ``motor/current`` as read from the bag (t, effort)."""
+    t = rec['t']
+    late = t >= t[0] + 0.25 * (t[-1] - t[0])
+    i_all = _aligned(rec, currents, 'effort')
+    out: dict[str, dict[str, float]] = {}
+    for k, axis in enumerate(('azimuth', 'pitch', 'roll')):
+        i = i_all[late, k]
+        i = i[np.isfinite(i)]
+        limit = float(current_limit[k])
+        out[axis] = {'current_rms_a': rms(i), 'current_peak_a': float(np.abs(i).max()),
+                     'at_current_limit_share': (float(np.mean(np.abs(i) >= limit * (1 - 1e-12)))
+                                                if limit > 0 else math.nan)}
+    return out
+
+
+def motor_section(rec: dict[str, np.ndarray], currents: dict[str, np.ndarray],
+                  current_limit: Sequence[float]) -> tuple[list[str], dict[str, dict[str, float]]]:
+    """The report's motor lines: the table of :func:`motor_metrics`."""
+    figures = motor_metrics(rec, currents, current_limit)
+    names = ('current_rms_a', 'current_peak_a', 'at_current_limit_share')
+    lines = ['### Motor', '', 'The motor currents (`motor/current`), over the last three '
+             'quarters. The stability monitor leaves the current limit and the current '
+             'loop\'s lag out.', '',
+             '| axis | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
+    lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in names) + ' |'
+              for a, v in figures.items()]
     return lines + [''], figures
 
 
@@ -503,7 +537,8 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                  step_targets: dict[str, tuple[int, float]] | None = None,
                  friction_topic: str | None = None,
                  friction_axes: Sequence[str] = (), measured_topic: str | None = None,
-                 base_topics: tuple[str, str] | None = None) -> Path:
+                 base_topics: tuple[str, str] | None = None,
+                 motor: tuple[str, Sequence[float]] | None = None) -> Path:
     """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``;
     ``loops`` and ``margins``: the loop report of the same plan and its AxisMargins;
     ``setpoints``: pitch and roll angle setpoints (rad) the LOS error is measured from;
@@ -512,7 +547,8 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
     (read from each run's bag) and the axes with friction, for a friction section;
     ``measured_topic``: with the sensors on, the plant's measured states, for a sensor
     section; ``base_topics``: on a moving base, the plant's inertial line of sight and
-    base motion topics, for an isolation section."""
+    base motion topics, for an isolation section; ``motor``: with the motor model on,
+    the plant's current topic and the current limits (A), for a motor section."""
     lines = [f'# irst_ros run: {scenario.name}', '', scenario.description, '']
     if loops is not None and margins is not None:
         lines += _loops_section(loops, margins, directory)
@@ -555,6 +591,12 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                     f'{scenario.name} ({label})', result.directory, directory)
                 lines += base_lines
                 (result.directory / 'base.json').write_text(json.dumps(figures, indent=1))
+        if motor is not None:
+            currents = _joint_states_of(result.bag, motor[0])
+            if currents is not None:
+                motor_lines, figures = motor_section(rec, currents, motor[1])
+                lines += motor_lines
+                (result.directory / 'motor.json').write_text(json.dumps(figures, indent=1))
         if measured_topic is not None:
             measured = _joint_states_of(result.bag, measured_topic)
             if measured is not None:
