@@ -70,8 +70,9 @@ def derivation(model: str):
             + sum(sp.diff(w_0[k], d) * a for d, a in zip(de, dde)) for k in range(3)]
     args = (q, w, e, de, dde, [P[n] for n in NAMES])
     camera = _rot(0, q[2]) * w_C if model == 'paper' else w_C   # C's rate in C's axes
-    return (sp.lambdify(args, rest, 'numpy'), sp.lambdify(args, [*w_0, *dw_0], 'numpy'),
-            sp.lambdify(args, list(camera), 'numpy'))
+    # cse: the expressions share most of their terms, and printing them whole is slow.
+    return tuple(sp.lambdify(args, expr, 'numpy', cse=True)
+                 for expr in (rest, [*w_0, *dw_0], list(camera)))
 
 
 def random_state(rng):

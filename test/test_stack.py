@@ -36,27 +36,26 @@ def start_irst(*args: str) -> subprocess.Popen:
                             start_new_session=True)
 
 
-@pytest.mark.parametrize('name', available())
-def test_every_scenario_runs_headless_to_completion(tmp_path, name):
-    out = tmp_path / name
-    done = irst('up', name, '--duration', '1.0', '--output', str(out))
+def check_recorded_run(out: Path, done: subprocess.CompletedProcess, name: str,
+                       states: int) -> None:
+    """What every `irst up` run must leave: a record per run with every state, in the
+    bag too at its own stamps, and a report with the monitor, the loops and the LOS."""
     assert done.returncode == 0, done.stdout + done.stderr
-    runs = len(Scenario.load(name).runs)
     records = sorted(out.rglob('run.npz'))
-    assert len(records) == runs
+    assert len(records) == len(Scenario.load(name).runs)
     for record in records:
         with np.load(record) as rec:
-            assert rec['t'].size == 1001 and np.all(np.diff(rec['t']) > 0)
+            assert rec['t'].size == states and np.all(np.diff(rec['t']) > 0)
             assert np.all(np.isfinite(rec['x']))
         assert (record.parent / 'states.png').stat().st_size > 1000
         # Every state in the bag too: the state writer keeps enough history that a
         # recorder that falls behind for a moment catches up (irst_ros.ros.qos).
         counts = {n: c for n, _, c in info(record.parent / 'bag').topics}
-        assert counts['/irst/joint_states'] == 1001
+        assert counts['/irst/joint_states'] == states
         # Logged at simulated time, the states at their own stamps, with no /clock read.
         assert '/clock' not in counts
-        states = read_joint_states(record.parent / 'bag')
-        assert np.array_equal(states['log_time'] * 1e-9, states['t'])
+        recorded = read_joint_states(record.parent / 'bag')
+        assert np.array_equal(recorded['log_time'] * 1e-9, recorded['t'])
     report = (out / 'report.md').read_text()
     assert 'Stability monitor' in report and f'report: {out / "report.md"}' in done.stdout
     # The loops of the plan (computed beside the run) and the pointing error.
@@ -64,9 +63,24 @@ def test_every_scenario_runs_headless_to_completion(tmp_path, name):
     assert 'Line-of-sight error' in report
 
 
+RUN_ELSEWHERE = ('fig2', 'friction', 'sensors', 'ship')
+"""Scenarios whose own end-to-end tests below run them and check_recorded_run too."""
+
+
+@pytest.mark.parametrize('name', [n for n in available() if n not in RUN_ELSEWHERE])
+def test_every_scenario_runs_headless_to_completion(tmp_path, name):
+    out = tmp_path / name
+    done = irst('up', name, '--duration', '1.0', '--output', str(out))
+    check_recorded_run(out, done, name, 1001)
+
+
+def test_every_scenario_has_an_end_to_end_test():
+    assert set(RUN_ELSEWHERE) <= set(available())
+
+
 def test_fig2_pitch_stays_at_zero_from_zero_and_swings_more_from_30_degrees(tmp_path):
     done = irst('up', 'fig2', '--duration', '2.0', '--output', str(tmp_path / 'f'))
-    assert done.returncode == 0, done.stderr
+    check_recorded_run(tmp_path / 'f', done, 'fig2', 2001)
     swing = []
     for i in (1, 2, 3):
         with np.load(tmp_path / 'f' / f'run{i}' / 'run.npz') as rec:
@@ -387,7 +401,7 @@ def test_the_friction_scenario_sticks_and_slips_as_the_core_loop_does(tmp_path):
     from irst_ros.core.servo import ServoPlant
     out = tmp_path / 'friction'
     done = irst('up', 'friction', '--duration', '6.0', '--output', str(out))
-    assert done.returncode == 0, done.stdout + done.stderr
+    check_recorded_run(out, done, 'friction', 6001)
     scenario = Scenario.load('friction')
     setup = setup_from_scenario(scenario)
     plant_values = parameters_for([defaults_file(), scenario.path], '/irst/plant')
@@ -441,7 +455,7 @@ def test_the_loops_close_on_what_the_sensors_read(tmp_path):
     from irst_ros.core.sensors import SensorModel
     out = tmp_path / 'sensors'
     done = irst('up', 'sensors', '--duration', '3.0', '--output', str(out))
-    assert done.returncode == 0, done.stdout + done.stderr
+    check_recorded_run(out, done, 'sensors', 3001)
     scenario = Scenario.load('sensors')
     setup = setup_from_scenario(scenario)
     cfg = PlantConfig.from_values(parameters_for([defaults_file(), scenario.path],
@@ -483,7 +497,7 @@ def test_the_ship_holds_its_line_of_sight_as_the_core_loop_does(tmp_path):
     from irst_ros.core.servo import ServoPlant
     out = tmp_path / 'ship'
     done = irst('up', 'ship', '--duration', '4.0', '--output', str(out))
-    assert done.returncode == 0, done.stdout + done.stderr
+    check_recorded_run(out, done, 'ship', 4001)
     scenario = Scenario.load('ship')
     setup = setup_from_scenario(scenario)
     cfg = PlantConfig.from_values(parameters_for([defaults_file(), scenario.path],

@@ -194,7 +194,7 @@ def friction_section(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray]
     names = sorted({k for v in figures.values() for k in v}, key=FRICTION_FIELDS.index)
     lines = ['### Friction', '',
              'Over the last three quarters. An axis with friction is stuck where its rate is '
-             'exactly 0; a slip is a breakaway from stuck. The stability monitor\'s '
+             "exactly 0; a slip is a breakaway from stuck. The stability monitor's "
              'eigenvalues and margins leave Coulomb friction and stiction out (they are not '
              'linear); the viscous damping c is in them.', '',
              f'![friction]({png.relative_to(base)})', '',
@@ -284,8 +284,8 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
              'The loops closed on `measured/joint_states` (gyro rates, encoder angles). '
              'Against the truth (`joint_states`), over the last three quarters; the gyro '
              'error includes its lag and delay. The line-of-sight error above is the true '
-             'angle\'s. The stability monitor leaves the gyro\'s lag, delay and noise and '
-             'the encoder\'s counts out.', '',
+             "angle's. The stability monitor leaves the gyro's lag, delay and noise and "
+             "the encoder's counts out.", '',
              f'![gyro error spectrum]({png.relative_to(base)})', '',
              '| axis | ' + ' | '.join(SENSOR_FIELDS) + ' |', '|---|' + '---|' * len(SENSOR_FIELDS)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in SENSOR_FIELDS) + ' |'
@@ -378,7 +378,7 @@ def base_section(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
              'roll of the camera), over the last three quarters, beside a line of sight '
              'whose pitch and roll were locked to the base at their setpoints; the '
              'isolation is the ratio of the two. The stability monitor linearizes about a '
-             'fixed base: the base\'s motion is a disturbance to it.', '',
+             "fixed base: the base's motion is a disturbance to it.", '',
              f'![isolation]({png.relative_to(root)})', '', '| figure | value |', '|---|---|']
     lines += [f'| {k} | {_fmt(v)} |' for k, v in figures.items()]
     return lines + [''], figures
@@ -410,7 +410,7 @@ def motor_section(rec: dict[str, np.ndarray], currents: dict[str, np.ndarray],
     names = ('current_rms_a', 'current_peak_a', 'at_current_limit_share')
     lines = ['### Motor', '', 'The motor currents (`motor/current`), over the last three '
              'quarters. The stability monitor leaves the current limit and the current '
-             'loop\'s lag out.', '',
+             "loop's lag out.", '',
              '| axis | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in names) + ' |'
               for a, v in figures.items()]

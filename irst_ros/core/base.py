@@ -96,7 +96,7 @@ class BaseMotion:
             if top > 0.05 * rate_hz:
                 raise ParameterError(
                     f'base motion of {axis} reaches {top:g} Hz, above a tenth of the '
-                    f'{rate_hz:g} Hz control rate\'s Nyquist frequency; vehicle motion is '
+                    f"{rate_hz:g} Hz control rate's Nyquist frequency; vehicle motion is "
                     f'slow: lower base.frequency_hz / base.sea_peak_hz')
 
     def tones(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -247,6 +247,6 @@ def los_rates(attitude: Sequence[float], rate: Sequence[float]) -> tuple[float, 
     return d_psi, d_theta, d_phi
 
 
-__all__ = ['BASE_AXES', 'BASE_TOPIC', 'BaseMotion', 'INERTIAL_TOPIC', 
+__all__ = ['BASE_AXES', 'BASE_TOPIC', 'BaseMotion', 'INERTIAL_TOPIC',
            'SEA_TONES', 'camera_rate', 'camera_rotation', 'los_attitude', 'los_attitudes',
            'los_rates']

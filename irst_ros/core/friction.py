@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from irst_ros.core.params import GimbalParams, ParameterError, axis_vector, real
+from irst_ros.core.params import ParameterError, axis_vector, real
 from irst_ros.core.state import AXES
 
 FRICTION_TOPIC = 'friction'

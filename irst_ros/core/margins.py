@@ -29,7 +29,7 @@ import cmath
 import functools
 import math
 from dataclasses import astuple, dataclass, fields
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -145,7 +145,8 @@ class _Loops:
             resolvent = 1.0 / (self._s(omega)[:, None] - self.lam[None, :])   # (k, n)
             return self._from(self.residue @ resolvent.T + self.offset[:, None])
 
-    def __call__(self, omega: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.complex128]:
+    def __call__(self, omega: NDArray[np.float64],
+                 rows: NDArray[np.intp]) -> NDArray[np.complex128]:
         """L of row ``rows[m]`` at ``omega[m, j]`` (rad/s); omega (m,) or (m, z), rows (m,)."""
         with np.errstate(divide='ignore', invalid='ignore'):
             resolvent = 1.0 / (self._s(omega)[..., None] - self.lam)      # (m[, z], n)
@@ -180,7 +181,8 @@ class _Solved:
     def grid(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
         return np.stack([loop.siso_response(omega) for loop in self.loops])
 
-    def __call__(self, omega: NDArray[np.float64], rows: NDArray[np.intp]) -> NDArray[np.complex128]:
+    def __call__(self, omega: NDArray[np.float64],
+                 rows: NDArray[np.intp]) -> NDArray[np.complex128]:
         out = np.empty(omega.shape, dtype=complex)
         for r in np.unique(rows):
             at = rows == r

@@ -35,7 +35,7 @@ CONTROLLER_SPECS = [
               kind='string'),
     ParamSpec('law', 'control law: velocity_feedback, rate_pi or position_pd', kind='string'),
     ParamSpec('state_topic', 'the JointState the law reads: joint_states (the true state), '
-              'measured/joint_states (the plant\'s sensors) or inertial/joint_states (inertial '
+              "measured/joint_states (the plant's sensors) or inertial/joint_states (inertial "
               'axis angles and rates on a moving base)', read_only=True, kind='string'),
     ParamSpec('k_v', "velocity feedback gain of eq 30, torque = k_v * q' (N*m*s/rad)",
               -GAIN_MAX, GAIN_MAX),

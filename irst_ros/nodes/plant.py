@@ -71,7 +71,7 @@ PLANT_SPECS = [
               kind='double_array'),
     ParamSpec('motor.bandwidth_hz', 'current-loop bandwidth of each axis (Hz; 0: the current '
               'follows at once)', kind='double_array'),
-    ParamSpec('base.amplitude', 'sine angle of the base\'s roll, pitch and yaw (rad, >= 0; '
+    ParamSpec('base.amplitude', "sine angle of the base's roll, pitch and yaw (rad, >= 0; "
               'all 0 with no sea: a fixed base)', kind='double_array'),
     ParamSpec('base.frequency_hz', 'frequency of each base sine (Hz, > 0)',
               kind='double_array'),
@@ -80,7 +80,7 @@ PLANT_SPECS = [
               kind='double_array'),
     ParamSpec('base.sea_peak_hz', 'peak of the sea spectrum of each base axis (Hz, > 0)',
               kind='double_array'),
-    ParamSpec('base.sea_seed', 'seed of the sea motion\'s phases', 0, 2**31 - 1,
+    ParamSpec('base.sea_seed', "seed of the sea motion's phases", 0, 2**31 - 1,
               kind='integer'),
     ParamSpec('lockstep.start_delay', 'wall time (s) between the readers matching and state 0 '
               '(discovery is asymmetric: each reader must match the plant back)', 0.0, 60.0,
