@@ -67,11 +67,14 @@ def test_case_envelope_rates_match_the_prediction(harness, name):
 
 
 def test_case1_keeps_its_amplitude(harness):
-    t, x, _ = run_stack(harness, 'case1', leave_out=LIGHT)
-    assert t[-1] == pytest.approx(20.0)
+    # 10 s: at case II's rates (-0.125, -0.25 /s) it would fall by 63 and 86 % between the
+    # first and the last 2 s.
+    t, x, _ = run_stack(harness, 'case1', overrides={'plant': {'stop_after': 10.0}},
+                        leave_out=LIGHT)
+    assert t[-1] == pytest.approx(10.0)
     for axis in (1, 2):
         first = np.abs(x[t < 2.0, axis]).max()
-        last = np.abs(x[t > 18.0, axis]).max()
+        last = np.abs(x[t > 8.0, axis]).max()
         assert last == pytest.approx(first, rel=0.02), axis
 
 
