@@ -107,6 +107,10 @@
     margins:
       period: 0.1           # simulated s between margin updates while only the operating point moves
     controlled_axes: [azimuth, pitch, roll]   # the others are taken as open loop
+    hardware:               # the plant's linear hardware in the margins (the plan sets them)
+      motor_bandwidth_hz: [0.0, 0.0, 0.0]
+      gyro_bandwidth_hz: [0.0, 0.0, 0.0]
+      gyro_delay_periods: 0
     answer_every_state: false   # true when the plant waits for the monitor (lockstep)
 
 /**/recorder:

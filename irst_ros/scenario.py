@@ -257,6 +257,18 @@ def _check_motor(scenario: Scenario, namespace: str, labels: Sequence[str],
                 f'the torque constant')
 
 
+def _hardware_of(plant_values: dict[str, Any]) -> Any:
+    """The plant's linear hardware (a LoopHardware) for the monitor's margins, or None
+    when its values are not valid (the plant refuses them with a reason)."""
+    from irst_ros.core.loops import loop_hardware
+    from irst_ros.core.motor import Motor
+    from irst_ros.core.sensors import Sensors
+    try:
+        return loop_hardware(Motor.from_values(plant_values), Sensors.from_values(plant_values))
+    except (KeyError, ValueError, TypeError):
+        return None
+
+
 def _base_moves(plant_values: dict[str, Any]) -> bool:
     """Whether the plant's base will move (bad values are the plant's to refuse)."""
     try:
@@ -364,6 +376,11 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             values['state_topic'] = law_topic
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
+            hardware = _hardware_of(plant_values)
+            if hardware is not None:
+                values.update({'hardware.motor_bandwidth_hz': list(hardware.motor_bandwidth_hz),
+                               'hardware.gyro_bandwidth_hz': list(hardware.gyro_bandwidth_hz),
+                               'hardware.gyro_delay_periods': hardware.gyro_delay_periods})
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'
         values.update(overrides.get(label, {}))
         if label == 'plant':

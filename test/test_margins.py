@@ -267,3 +267,58 @@ def test_the_six_loops_from_the_input_sensitivity_equal_each_loop_built_alone(gi
                                                      delay_periods=d))
                     assert getattr(fast, kind)[axis].values() == pytest.approx(
                         alone.values(), rel=1e-6, abs=1e-9, nan_ok=True), (op, kind, axis)
+
+
+def test_the_hardware_lags_enter_the_loop_as_the_product_they_are(gimbal):
+    """Decoupled pitch under velocity feedback: a motor lag multiplies the continuous L
+    by 1/(1 + s/w_m), a gyro lag by 1/(1 + s/w_g); sampled, the gyro's own filter and
+    delay multiply the sampled L by (1 - a)/(1 - a/z) z^-d. And the motor inside the
+    hold agrees with scipy's zero-order hold of the augmented plant."""
+    from scipy.signal import cont2discrete
+
+    from irst_ros.core.loops import LoopHardware
+    op = OperatingPoint(omega=0.0)
+    laws = case_laws(gimbal, 0.5)
+    omega = np.logspace(-1, 3, 60)
+    bare = broken_loop(gimbal, op, laws, 'pitch', coupled=False).siso_response(omega)
+    f_m, f_g = 40.0, 25.0
+    for hardware, lag in (
+            (LoopHardware(motor_bandwidth_hz=(0.0, f_m, 0.0)),
+             1 / (1 + 1j * omega / (2 * np.pi * f_m))),
+            (LoopHardware(gyro_bandwidth_hz=(0.0, f_g, 0.0)),
+             1 / (1 + 1j * omega / (2 * np.pi * f_g)))):
+        got = broken_loop(gimbal, op, laws, 'pitch', coupled=False,
+                          hardware=hardware).siso_response(omega)
+        np.testing.assert_allclose(got, bare * lag, rtol=1e-9)
+    d, a = 2, math.exp(-2 * math.pi * f_g * PERIOD)
+    z = np.exp(1j * omega * PERIOD)
+    bare_s = broken_loop(gimbal, op, laws, 'pitch', coupled=False,
+                         period=PERIOD).siso_response(omega)
+    got = broken_loop(gimbal, op, laws, 'pitch', coupled=False, period=PERIOD,
+                      hardware=LoopHardware(gyro_bandwidth_hz=(0.0, f_g, 0.0),
+                                            gyro_delay_periods=d)).siso_response(omega)
+    np.testing.assert_allclose(got, bare_s * (1 - a) / (1 - a / z) * z ** -d, rtol=1e-9)
+    # Motor inside the hold: pitch alone is I q'' + c q' + k q = tau, tau' = w (u - tau),
+    # and the law's torque k_v q' (eq 30), L = -G_wy; scipy's ZOH of that, at z.
+    inertia = gimbal.I2B + gimbal.I2C
+    w = 2 * np.pi * f_m
+    A = np.array([[0, 1, 0], [-gimbal.k2 / inertia, -gimbal.c2 / inertia, 1 / inertia],
+                  [0, 0, -w]])
+    B, C = np.array([[0.0], [0.0], [w]]), np.array([[0.0, laws[1].k_v, 0.0]])
+    Ad, Bd, Cd, _, _ = cont2discrete((A, B, C, np.zeros((1, 1))), PERIOD, method='zoh')
+    expected = np.array([(-Cd @ np.linalg.solve(zk * np.eye(3) - Ad, Bd))[0, 0] for zk in z])
+    got = broken_loop(gimbal, op, laws, 'pitch', coupled=False, period=PERIOD,
+                      hardware=LoopHardware(motor_bandwidth_hz=(0.0, f_m, 0.0))
+                      ).siso_response(omega)
+    np.testing.assert_allclose(got, expected, rtol=1e-8)
+    # On the scan's loops a gyro lag and delay cost phase at crossover: the margins see
+    # it. Less than w_gc (1/w_g + d T), which all of the loop lagged would cost: the
+    # PD laws' angle comes from the encoder, undelayed.
+    plain = axis_margins(gimbal, SCAN_OP, scan_laws(), period=PERIOD)
+    lagged = axis_margins(gimbal, SCAN_OP, scan_laws(), period=PERIOD,
+                          hardware=LoopHardware(gyro_bandwidth_hz=(f_g,) * 3,
+                                                gyro_delay_periods=d))
+    for axis in AXES:
+        before, after = plain.sampled[axis], lagged.sampled[axis]
+        loss = math.degrees(before.gain_crossover_rad_s * (1 / (2 * math.pi * f_g) + d * PERIOD))
+        assert 0.2 * loss < before.phase_margin_deg - after.phase_margin_deg < loss, axis

@@ -122,3 +122,25 @@ def test_a_bandwidth_above_the_control_rates_nyquist_is_refused():
     with pytest.raises(ParameterError, match='bandwidth_hz of pitch .600 Hz. is at or above '
                                              'the Nyquist frequency'):
         PlantConfig.from_values(values)
+
+
+def test_the_monitor_and_the_loop_analysis_take_the_gyros_lag_and_delay():
+    """The plan hands the plant's gyro bandwidth and delay (and motor bandwidth) to the
+    monitor, and the loop analysis of the scenario uses the same: one statement, the
+    plant's parameters."""
+    from irst_ros.analysis.loops import margins_of, setup_from_scenario
+    from irst_ros.core.loops import LoopHardware
+    from irst_ros.scenario import Scenario, plan
+    scenario = Scenario.load('sensors')
+    monitor = next(n for n in plan(scenario).nodes if n.label == 'stability_monitor')
+    assert monitor.overrides['hardware.gyro_bandwidth_hz'] == [100.0, 100.0, 100.0]
+    assert monitor.overrides['hardware.gyro_delay_periods'] == 1
+    setup = setup_from_scenario(scenario)
+    assert setup.hardware == LoopHardware(gyro_bandwidth_hz=(100.0,) * 3, gyro_delay_periods=1)
+    ideal = margins_of(setup_from_scenario(scenario, overrides={
+        'plant': {'sensors.enabled': False}}))
+    assert margins_of(setup).sampled['pitch'].phase_margin_deg < \
+        ideal.sampled['pitch'].phase_margin_deg
+    motor = next(n for n in plan(scenario, overrides={'plant': {
+        'motor.bandwidth_hz': [0.0, 300.0, 0.0]}}).nodes if n.label == 'stability_monitor')
+    assert motor.overrides['hardware.motor_bandwidth_hz'] == [0.0, 300.0, 0.0]

@@ -89,7 +89,8 @@ def predicted(setup: LoopSetup, axis: str, op: OperatingPoint, frequency_hz: np.
               *, coupled: bool = True) -> dict[str, np.ndarray]:
     """The sampled-data loop's L and PS = P / (1 + L) at ``frequency_hz``, at ``op``."""
     w = 2 * np.pi * np.asarray(frequency_hz)
-    plant = linear_plant(setup.gimbal, op, model=setup.model, coupled=coupled)
+    plant = linear_plant(setup.gimbal, op, model=setup.model, coupled=coupled,
+                         hardware=setup.hardware)
     kw = dict(model=setup.model, period=setup.period, delay_periods=setup.delay_periods,
               coupled=coupled, plant=plant)
     L = broken_loop(setup.gimbal, op, setup.laws, axis, **kw).siso_response(w)

@@ -21,7 +21,8 @@ import numpy as np
 from irst_ros.config import defaults_file, parameters_for
 from irst_ros.core.control import OPEN_LOOP, Gains
 from irst_ros.core.linearize import OperatingPoint
-from irst_ros.core.loops import broken_loop, frequency_grid, linear_plant, return_ratio
+from irst_ros.core.loops import (
+    LoopHardware, broken_loop, frequency_grid, linear_plant, loop_hardware, return_ratio)
 from irst_ros.core.margins import MARGIN_FIELDS, AxisMargins, Margins, axis_margins
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.plant_config import period_ns
@@ -40,6 +41,8 @@ class LoopSetup:
     period: float
     model: str
     delay_periods: int = 0
+    hardware: LoopHardware = LoopHardware()
+    """The plant's motor and gyro lags and gyro delay, from its parameters."""
 
 
 def setup_from_scenario(scenario: Any, *, overrides: dict[str, dict[str, Any]] | None = None,
@@ -71,10 +74,14 @@ def setup_from_scenario(scenario: Any, *, overrides: dict[str, dict[str, Any]] |
         omega = laws[0].rate_setpoint if laws[0].law == 'rate_pi' else float(qd0[0])
     if delay_periods < 0:
         raise ConfigError(f'--delay-periods must be >= 0, got {delay_periods}')
+    from irst_ros.core.motor import Motor
+    from irst_ros.core.sensors import Sensors
     return LoopSetup(name=scenario.name, gimbal=gimbal, laws=laws,  # type: ignore[arg-type]
                      op=OperatingPoint(theta=held(1), phi=held(2), omega=float(omega)),
                      period=period_ns(float(plant['rate_hz'])) * 1e-9,
-                     model=str(plant['model']), delay_periods=delay_periods)
+                     model=str(plant['model']), delay_periods=delay_periods,
+                     hardware=loop_hardware(Motor.from_values(plant),
+                                            Sensors.from_values(plant)))
 
 
 def recorded_gain_changes(bag: Path) -> dict[str, dict[str, Any]]:
@@ -117,7 +124,8 @@ def setup_from_bag(bag: Path, scenario: Any, *,
 def margins_of(setup: LoopSetup, *, coupled: bool = True) -> AxisMargins:
     """:func:`axis_margins` of the setup."""
     return axis_margins(setup.gimbal, setup.op, setup.laws, period=setup.period,
-                        model=setup.model, delay_periods=setup.delay_periods, coupled=coupled)
+                        model=setup.model, delay_periods=setup.delay_periods, coupled=coupled,
+                        hardware=setup.hardware)
 
 
 def python_control_margins(setup: LoopSetup) -> dict[str, tuple[float, float, float, float]]:
@@ -127,7 +135,8 @@ def python_control_margins(setup: LoopSetup) -> dict[str, tuple[float, float, fl
     out = {}
     omega = frequency_grid(period=None, points=4000)
     for axis in AXES:
-        loop = broken_loop(setup.gimbal, setup.op, setup.laws, axis, model=setup.model)
+        loop = broken_loop(setup.gimbal, setup.op, setup.laws, axis, model=setup.model,
+                           hardware=setup.hardware)
         sys = control.ss(loop.A, loop.B, loop.C, loop.D)
         with warnings.catch_warnings():
             warnings.simplefilter('ignore')
@@ -162,7 +171,8 @@ def _table(rows: Sequence[tuple[str, str, Margins]]) -> list[str]:
 
 def _responses(setup: LoopSetup, axis: str, omega: np.ndarray, **kw: Any) -> dict[str, np.ndarray]:
     p, op, laws = setup.gimbal, setup.op, setup.laws
-    plant = linear_plant(p, op, model=setup.model, coupled=kw.get('coupled', True))
+    plant = linear_plant(p, op, model=setup.model, coupled=kw.get('coupled', True),
+                         hardware=setup.hardware)
     L = broken_loop(p, op, laws, axis, model=setup.model, plant=plant, **kw).siso_response(omega)
     P = broken_loop(p, op, laws, axis, model=setup.model, plant=plant, measured=True,
                     **kw).siso_response(omega)
@@ -273,8 +283,8 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5), sharex=True)
         for op, style in ((setup.op, '-'), (OperatingPoint(theta=setup.op.theta,
                                                            phi=setup.op.phi), '--')):
-            G = return_ratio(setup.gimbal, op, setup.laws,
-                             model=setup.model).frequency_response(omega)
+            G = return_ratio(setup.gimbal, op, setup.laws, model=setup.model,
+                             hardware=setup.hardware).frequency_response(omega)
             sv_l = np.linalg.svd(G, compute_uv=False)
             sv_s = np.linalg.svd(np.linalg.inv(np.eye(3)[None] + G), compute_uv=False)
             tag = f'omega = {op.omega:.3g} rad/s'

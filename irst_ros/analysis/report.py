@@ -284,8 +284,9 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
              'The loops closed on `measured/joint_states` (gyro rates, encoder angles). '
              'Against the truth (`joint_states`), over the last three quarters; the gyro '
              'error includes its lag and delay. The line-of-sight error above is the true '
-             "angle's. The stability monitor leaves the gyro's lag, delay and noise and "
-             "the encoder's counts out.", '',
+             "angle's. The loops' margins (above, and the monitor's) include the gyro's "
+             "lag and delay; the monitor's eigenvalues and the gain gate's floors do not, "
+             "and noise, bias and the encoder's counts are left out.", '',
              f'![gyro error spectrum]({png.relative_to(base)})', '',
              '| axis | ' + ' | '.join(SENSOR_FIELDS) + ' |', '|---|' + '---|' * len(SENSOR_FIELDS)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in SENSOR_FIELDS) + ' |'
@@ -409,8 +410,9 @@ def motor_section(rec: dict[str, np.ndarray], currents: dict[str, np.ndarray],
     figures = motor_metrics(rec, currents, current_limit)
     names = ('current_rms_a', 'current_peak_a', 'at_current_limit_share')
     lines = ['### Motor', '', 'The motor currents (`motor/current`), over the last three '
-             'quarters. The stability monitor leaves the current limit and the current '
-             "loop's lag out.", '',
+             "quarters. The loops' margins (above, and the monitor's) include the current "
+             "loop's lag; the monitor's eigenvalues do not, and the current limit is left "
+             'out.', '',
              '| axis | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in names) + ' |'
               for a, v in figures.items()]

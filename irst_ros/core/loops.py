@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -117,20 +117,130 @@ def _sampled(A: Array, B: Array, period: float) -> tuple[Array, Array]:
     return e[:n, :n], e[:n, n:]
 
 
-class Plant:
-    """The plant linearized at one operating point, x' = A x + B u (continuous), with
-    its zero-order-hold forms cached per period. Shapes: A (6, 6), B (6, 3); read-only."""
+@dataclass(frozen=True)
+class LoopHardware:
+    """The linear parts of the servo hardware, as the loop analysis takes them.
 
-    def __init__(self, A: Array, B: Array) -> None:
+    ``motor_bandwidth_hz`` (3,): each axis' current loop, a first-order lag between the
+    law's torque and the motor's (0: none). ``gyro_bandwidth_hz`` (3,): each axis'
+    gyro lag (0: none); continuous, 1/(1 + s/(2 pi f)); sampled, the gyro's own discrete
+    filter y[k] = a y[k-1] + (1 - a) rate[k], a = exp(-2 pi f T)
+    (:mod:`irst_ros.core.sensors`). ``gyro_delay_periods``: whole periods between a rate
+    and its reading (sampled loops only). Friction, the current limit, noise and counts
+    are not linear, and not here.
+    """
+
+    motor_bandwidth_hz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_bandwidth_hz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gyro_delay_periods: int = 0
+
+    @property
+    def enabled(self) -> bool:
+        return bool(any(self.motor_bandwidth_hz) or any(self.gyro_bandwidth_hz)
+                    or self.gyro_delay_periods)
+
+
+def loop_hardware(motor: Any, sensors: Any) -> LoopHardware:
+    """The linear parts of a :class:`irst_ros.core.motor.Motor` and of
+    :class:`irst_ros.core.sensors.Sensors` (their gyros only when they are enabled)."""
+    on = bool(sensors.enabled)
+    return LoopHardware(motor_bandwidth_hz=tuple(motor.bandwidth_hz),
+                        gyro_bandwidth_hz=tuple(sensors.bandwidth_hz) if on else (0.0,) * 3,
+                        gyro_delay_periods=int(sensors.delay_periods) if on else 0)
+
+
+class Plant:
+    """The plant linearized at one operating point, with the servo hardware's linear
+    parts: x' = A x + B u (continuous), what the laws read y = C x, and the sampled
+    forms cached per period. Shapes: A (n, n), B (n, 3), C (6, n) with n = 6 for the
+    ideal plant (C = I); read-only."""
+
+    def __init__(self, A: Array, B: Array, hardware: LoopHardware = LoopHardware()) -> None:
         self.A, self.B = _frozen(A), _frozen(B)
-        self._held: dict[float, tuple[Array, Array]] = {}
+        self.hardware = hardware
+        self._held: dict[float, tuple[Array, Array, Array, tuple[str, ...]]] = {}
+        if not hardware.enabled:
+            self.Ac, self.Bc, self.Cc = self.A, self.B, _frozen(np.eye(N_STATE))
+            self.names: tuple[str, ...] = tuple(STATE_NAMES)
+            return
+        # Continuous: motor states tau_i' = w_m (u_i - tau_i); gyro states r_i' = w_g
+        # (q_i' - r_i), which the laws read for the rate of a lagged gyro.
+        motor = [i for i in range(N_AXES) if hardware.motor_bandwidth_hz[i] > 0.0]
+        gyro = [i for i in range(N_AXES) if hardware.gyro_bandwidth_hz[i] > 0.0]
+        n = N_STATE + len(motor) + len(gyro)
+        Ac, Bc, Cc = np.zeros((n, n)), np.zeros((n, N_AXES)), np.zeros((N_STATE, n))
+        Ac[:N_STATE, :N_STATE] = A
+        Cc[:, :N_STATE] = np.eye(N_STATE)
+        names = list(STATE_NAMES)
+        for i in range(N_AXES):
+            if i not in motor:
+                Bc[:N_STATE, i] = B[:, i]
+        for k, i in enumerate(motor):
+            row, w = N_STATE + k, 2.0 * np.pi * hardware.motor_bandwidth_hz[i]
+            Ac[:N_STATE, row] = B[:, i]
+            Ac[row, row], Bc[row, i] = -w, w
+            names.append(f'motor_{AXES[i]}')
+        for k, i in enumerate(gyro):
+            row, w = N_STATE + len(motor) + k, 2.0 * np.pi * hardware.gyro_bandwidth_hz[i]
+            Ac[row, 3 + i], Ac[row, row] = w, -w
+            Cc[3 + i, 3 + i], Cc[3 + i, row] = 0.0, 1.0
+            names.append(f'gyro_{AXES[i]}')
+        self.Ac, self.Bc, self.Cc = _frozen(Ac), _frozen(Bc), _frozen(Cc)
+        self.names = tuple(names)
+        self._motor, self._gyro = motor, gyro
 
     def sampled(self, period: float) -> tuple[Array, Array]:
-        """(Phi, Gamma) of the plant with its torque held for ``period`` s (read-only)."""
-        if period not in self._held:
+        """(Phi, Gamma) of the ideal plant with its torque held for ``period`` s."""
+        return self.held(period)[:2]
+
+    def held(self, period: float) -> tuple[Array, Array, Array, tuple[str, ...]]:
+        """(Phi, Gamma, C, state names) of the plant and its hardware sampled every
+        ``period`` s, torque held: the motors' lags inside the hold, the gyros' discrete
+        filters and delays after it; C (6, n) gives what the laws read at a sample."""
+        if period in self._held:
+            return self._held[period]
+        if not self.hardware.enabled:
             phi, gamma = _sampled(self.A, self.B, period)
-            self._held[period] = _frozen(phi), _frozen(gamma)
-        return self._held[period]
+            out = (_frozen(phi), _frozen(gamma), self.Cc, self.names)
+            self._held[period] = out
+            return out
+        hw = self.hardware
+        # The mechanical plant and the motors, continuous, held together.
+        n_m = N_STATE + len(self._motor)
+        phi_m, gamma_m = _sampled(self.Ac[:n_m, :n_m], self.Bc[:n_m], period)
+        # Then per lagged gyro a filter state g (its last output), and per delayed
+        # period a register of the three rates read.
+        gyro = [i for i in range(N_AXES) if hw.gyro_bandwidth_hz[i] > 0.0]
+        d = int(hw.gyro_delay_periods)
+        n = n_m + len(gyro) + N_AXES * d
+        phi, gamma, C = np.zeros((n, n)), np.zeros((n, N_AXES)), np.zeros((N_STATE, n))
+        phi[:n_m, :n_m], gamma[:n_m] = phi_m, gamma_m
+        names = list(self.names[:n_m])
+        # The rate a gyro reads at sample k, as a row over the states: (1 - a) q_i' + a g.
+        reading = np.zeros((N_AXES, n))
+        for i in range(N_AXES):
+            reading[i, 3 + i] = 1.0
+        for k, i in enumerate(gyro):
+            row = n_m + k
+            a = float(np.exp(-2.0 * np.pi * hw.gyro_bandwidth_hz[i] * period))
+            reading[i, 3 + i], reading[i, row] = 1.0 - a, a
+            phi[row] = reading[i]          # g[k+1] = y[k]
+            names.append(f'gyro_{AXES[i]}')
+        C[:N_AXES, :N_AXES] = np.eye(N_AXES)
+        if d == 0:
+            C[N_AXES:] = reading
+        else:
+            # r_1[k+1] = reading[k], r_j+1[k+1] = r_j[k]; the laws read r_d.
+            base = n_m + len(gyro)
+            phi[base:base + N_AXES] = reading
+            for j in range(1, d):
+                rows = base + N_AXES * j
+                phi[rows:rows + N_AXES, rows - N_AXES:rows] = np.eye(N_AXES)
+            C[N_AXES:, base + N_AXES * (d - 1):base + N_AXES * d] = np.eye(N_AXES)
+            names += [f'gyro_delay{j + 1}_{a}' for j in range(d) for a in AXES]
+        out = (_frozen(phi), _frozen(gamma), _frozen(C), tuple(names))
+        self._held[period] = out
+        return out
 
 
 def _frozen(a: Array) -> Array:
@@ -139,20 +249,22 @@ def _frozen(a: Array) -> Array:
 
 
 def linear_plant(p: GimbalParams, op: OperatingPoint, *, model: str = 'paper',
-                 coupled: bool = True) -> Plant:
-    """The plant linearized at ``op`` (``coupled=False``: cross-axis terms dropped).
+                 coupled: bool = True, hardware: LoopHardware = LoopHardware()) -> Plant:
+    """The plant linearized at ``op`` (``coupled=False``: cross-axis terms dropped), with
+    the linear parts of ``hardware``.
 
     Remembered for the last few (gimbal, operating point, model) asked for: a gain
     change alters the laws, not the plant, so the monitor's margins after one reuse
     the linearization and its zero-order holds.
     """
-    return _linear_plant(p, op, model, coupled)
+    return _linear_plant(p, op, model, coupled, hardware)
 
 
 @functools.lru_cache(maxsize=16)
-def _linear_plant(p: GimbalParams, op: OperatingPoint, model: str, coupled: bool) -> Plant:
+def _linear_plant(p: GimbalParams, op: OperatingPoint, model: str, coupled: bool,
+                  hardware: LoopHardware) -> Plant:
     A, B = plant_linearization(p, op, model)
-    return Plant(*((A, B) if coupled else _coupling_removed(A, B)))
+    return Plant(*((A, B) if coupled else _coupling_removed(A, B)), hardware)
 
 
 def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened: Sequence[int],
@@ -173,28 +285,30 @@ def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened:
     c = controller_matrices(laws)
     nz = len(c.integrating)
     d = int(delay_periods)
-    names = list(STATE_NAMES)
     if period is None:
-        PF, PG = plant.A, plant.B
+        PF, PG, reads, names = plant.Ac, plant.Bc, plant.Cc, list(plant.names)
     else:
         # x[k+1] = Phi x[k] + Gamma r_d[k]; r_1[k+1] = u[k], r_j+1[k+1] = r_j[k]: every
         # axis' torque takes effect d periods after the state it was computed from.
-        phi, gamma = plant.sampled(period)
-        n = N_STATE + N_AXES * d
+        phi, gamma, reads, held_names = plant.held(period)
+        n_p = phi.shape[0]
+        n = n_p + N_AXES * d
         PF, PG = np.zeros((n, n)), np.zeros((n, N_AXES))
-        PF[:N_STATE, :N_STATE] = phi
+        PF[:n_p, :n_p] = phi
         if d == 0:
-            PG[:N_STATE] = gamma
+            PG[:n_p] = gamma
         else:
-            PF[:N_STATE, n - N_AXES:] = gamma
-            PG[N_STATE:N_STATE + N_AXES] = np.eye(N_AXES)
+            PF[:n_p, n - N_AXES:] = gamma
+            PG[n_p:n_p + N_AXES] = np.eye(N_AXES)
             for j in range(1, d):
-                rows = N_STATE + N_AXES * j
+                rows = n_p + N_AXES * j
                 PF[rows:rows + N_AXES, rows - N_AXES:rows] = np.eye(N_AXES)
-        names += [f'delay{j + 1}_{a}' for j in range(d) for a in AXES]
+        reads = np.hstack([reads, np.zeros((N_STATE, n - n_p))])
+        names = list(held_names) + [f'delay{j + 1}_{a}' for j in range(d) for a in AXES]
     n = PF.shape[0]
-    Kx = np.hstack([c.Kx, np.zeros((N_AXES, n - N_STATE))])   # the laws read x only
-    Zx = np.hstack([c.Zx, np.zeros((nz, n - N_STATE))])
+    # The laws read y = C x: the state itself, or what lagged or delayed gyros give.
+    Kx = c.Kx @ reads
+    Zx = c.Zx @ reads
     closed = np.eye(N_AXES)
     for i in opened:
         closed[i, i] = 0.0
@@ -211,7 +325,7 @@ def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened:
     if measured:  # the quantity each opened axis' law regulates, instead of its torque
         H = np.zeros((len(opened), F.shape[0]))
         for row, i in enumerate(opened):
-            H[row, i if laws[i].law == 'position_pd' else 3 + i] = 1.0
+            H[row, :n] = reads[i if laws[i].law == 'position_pd' else 3 + i]
     D = np.zeros((len(opened), len(opened)))
     # q1 is cyclic: unless a law reads it, it is a pole at 0 (or 1) that no input
     # reaches the output through; drop it, as the closed-loop analysis does.
@@ -223,7 +337,8 @@ def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened:
 def broken_loop(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], axis: str, *,
                 model: str = 'paper', period: float | None = None, delay_periods: int = 0,
                 coupled: bool = True, plant: Plant | None = None,
-                measured: bool = False) -> StateSpace:
+                measured: bool = False, hardware: LoopHardware = LoopHardware()
+                ) -> StateSpace:
     """Return the return ratio L of ``axis``' loop, opened at its torque input.
 
     The other two axes stay closed through their laws; the plant is linearized at
@@ -250,6 +365,9 @@ def broken_loop(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], axis
         True gives instead the plant P seen by the law through the same opened loop:
         from the injected torque (N m) to what the law regulates, the angle (rad) for
         ``position_pd`` and the rate (rad/s) otherwise; then L = C P for the law C.
+    hardware : LoopHardware
+        The motors' and gyros' lags and the gyros' delay (the ideal plant by default;
+        ignored when ``plant`` is given, which carries its own).
 
     Returns
     -------
@@ -257,20 +375,23 @@ def broken_loop(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], axis
         One input (injected torque, N m), one output (law torque, N m, or the measured
         quantity).
     """
+    plant = plant or linear_plant(p, op, model=model, coupled=coupled, hardware=hardware)
     return _open_at(p, op, laws, [axis_index(axis)], model, period, delay_periods, coupled,
                     plant, measured)
 
 
 def return_ratio(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], *,
                  model: str = 'paper', period: float | None = None,
-                 delay_periods: int = 0) -> StateSpace:
+                 delay_periods: int = 0, hardware: LoopHardware = LoopHardware()
+                 ) -> StateSpace:
     """Return the 3 x 3 return ratio L with every torque input opened (MIMO view).
 
     Inputs and outputs in axis order (azimuth, pitch, roll), N m. Its singular values
     show how strongly the axes interact; ``L`` of :func:`broken_loop` is one loop of it
     closed around the other two.
     """
-    return _open_at(p, op, laws, list(range(N_AXES)), model, period, delay_periods, True)
+    return _open_at(p, op, laws, list(range(N_AXES)), model, period, delay_periods, True,
+                    linear_plant(p, op, model=model, hardware=hardware))
 
 
 def frequency_grid(*, period: float | None, low: float = 1e-2, high: float | None = None,
@@ -282,5 +403,5 @@ def frequency_grid(*, period: float | None, low: float = 1e-2, high: float | Non
     return np.logspace(np.log10(low), np.log10(high), points)
 
 
-__all__ = ['MODAL_CONDITION', 'Plant', 'StateSpace', 'broken_loop', 'frequency_grid',
-           'linear_plant', 'modal_residues', 'return_ratio']
+__all__ = ['MODAL_CONDITION', 'LoopHardware', 'Plant', 'StateSpace', 'broken_loop',
+           'frequency_grid', 'linear_plant', 'loop_hardware', 'modal_residues', 'return_ratio']

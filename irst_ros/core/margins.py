@@ -37,7 +37,8 @@ from numpy.typing import NDArray
 from irst_ros.core.control import Gains
 from irst_ros.core.linearize import OperatingPoint
 from irst_ros.core.loops import (
-    StateSpace, _open_at, broken_loop, frequency_grid, linear_plant, modal_residues)
+    LoopHardware, StateSpace, _open_at, broken_loop, frequency_grid, linear_plant,
+    modal_residues)
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.state import AXES
 
@@ -412,13 +413,15 @@ class AxisMargins:
 
 def axis_margins(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], *,
                  period: float, model: str = 'paper', delay_periods: int = 0,
-                 coupled: bool = True) -> AxisMargins:
+                 coupled: bool = True, hardware: LoopHardware = LoopHardware()
+                 ) -> AxisMargins:
     """Return every axis' margins at ``op``: the continuous loop, and the loop sampled
     every ``period`` s with ``delay_periods`` whole periods of computation delay.
 
-    ``coupled=False`` gives each axis as a SISO designer sees it (cross-axis terms dropped).
+    ``coupled=False`` gives each axis as a SISO designer sees it (cross-axis terms dropped);
+    ``hardware``: the motors' and gyros' lags and the gyros' delay in the loops.
     """
-    plant = linear_plant(p, op, model=model, coupled=coupled)  # shared by the six loops
+    plant = linear_plant(p, op, model=model, coupled=coupled, hardware=hardware)  # shared
     kinds = []
     for period_of, delay in ((None, 0), (period, delay_periods)):
         loops, stable = _input_sensitivity(_open_at(p, op, laws, range(3), model, period_of,
