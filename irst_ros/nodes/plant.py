@@ -28,8 +28,8 @@ from std_srvs.srv import SetBool, Trigger
 from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
-from irst_ros.core.servo import ServoPlant
 from irst_ros.core.sensors import MEASURED_TOPIC, SensorModel
+from irst_ros.core.servo import ServoPlant
 from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.core.inputs import (
     ALL_INPUTS, DISTURBANCE_INPUT, SYNC_TOPICS, TORQUE_INPUTS, LockstepGate, applied_torque,
@@ -250,8 +250,9 @@ class Plant(Node):
             return  # e.g. a new torque limit: the friction modes carry on
         self._integrator = integrator_for(cfg)
         if isinstance(self._integrator, ServoPlant):
-            self._integrator.reset(self._x if hasattr(self, '_x') else cfg.initial_state,
-                                   self._step * cfg.dt if hasattr(self, '_step') else 0.0)
+            # At start-up x0 at t = 0; on a live change, where the plant now is.
+            self._integrator.reset(getattr(self, '_x', cfg.initial_state),
+                                   getattr(self, '_step', 0) * cfg.dt)
         if cfg.motor.enabled and self._current_pub is None:
             self._current_pub = self.create_publisher(JointState, CURRENT_TOPIC, qos.COMMAND)
         if cfg.base.enabled:
