@@ -41,6 +41,10 @@
     min_gain_margin_db: 0.0     # gate floor, in magnitude (dB; 0 is off)
     operating_point:
       time_constant: 2.0    # s: lag of the operating point the monitor and gate use
+    hardware:               # the plant's linear hardware in the monitor's and gate's loops (the plan sets it)
+      motor_bandwidth_hz: [0.0, 0.0, 0.0]   # Hz
+      gyro_bandwidth_hz: [0.0, 0.0, 0.0]    # Hz
+      gyro_delay_periods: 0
 
 /**/plant:
   ros__parameters:
@@ -107,10 +111,6 @@
     margins:
       period: 0.1           # simulated s between margin updates while only the operating point moves
     controlled_axes: [azimuth, pitch, roll]   # the others are taken as open loop
-    hardware:               # the plant's linear hardware in the margins (the plan sets them)
-      motor_bandwidth_hz: [0.0, 0.0, 0.0]
-      gyro_bandwidth_hz: [0.0, 0.0, 0.0]
-      gyro_delay_periods: 0
     answer_every_state: false   # true when the plant waits for the monitor (lockstep)
 
 /**/recorder:

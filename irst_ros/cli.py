@@ -47,20 +47,34 @@ def _split_overrides(items: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _as_float(v: Any) -> Any:
+    """``v`` as a float if it is a number YAML did not read as one: an integer (``250``),
+    or a string such as ``1e-5`` (YAML 1.1 wants ``1.0e-5``); anything else as it is."""
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, int):
+        return float(v)
+    if isinstance(v, str):
+        try:
+            return float(v)
+        except ValueError:
+            return v
+    return v
+
+
 def _as_declared(value: Any, name: str, labels: Sequence[str]) -> Any:
     """``value`` as a float where the default of ``name`` is one: YAML reads ``250`` as an
-    integer, and ROS refuses an integer for a double parameter."""
+    integer and ``1e-5`` as a string, and ROS refuses either for a double parameter."""
     from irst_ros.config import defaults_file, parameters_for
-    if isinstance(value, bool) or not isinstance(value, (int, list)):
+    if isinstance(value, bool) or not isinstance(value, (int, str, list)):
         return value
     for label in labels:
         default = parameters_for([defaults_file()], f'/irst/{label}').get(name)
-        if isinstance(default, float) and isinstance(value, int):
-            return float(value)
+        if isinstance(default, float) and not isinstance(value, list):
+            return _as_float(value)
         if (isinstance(default, list) and default and isinstance(default[0], float)
                 and isinstance(value, list)):
-            return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
-                    for v in value]
+            return [_as_float(v) for v in value]
     return value
 
 

@@ -370,17 +370,19 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                    if DISTURBANCE_INPUT in wait_for else [])
                 + ([f'{FRICTION_TOPIC}=sensor_msgs/msg/JointState']
                    if _friction_on(plant_values) else [])
-                + ([f'{law_topic}=sensor_msgs/msg/JointState'] if law_topic else [])
-                + ([f'{BASE_TOPIC}=sensor_msgs/msg/JointState'] if moving else []))
+                + ([f'{MEASURED_TOPIC}=sensor_msgs/msg/JointState'] if sensors else [])
+                + ([f'{t}=sensor_msgs/msg/JointState' for t in (INERTIAL_TOPIC, BASE_TOPIC)]
+                   if moving else []))
         if label in controllers and law_topic:
             values['state_topic'] = law_topic
+        hardware = _hardware_of(plant_values)
+        if hardware is not None and (label == 'stability_monitor' or label in controllers):
+            # The loop the monitor and the gain gates analyse is the plant's, lags and all.
+            values.update({'hardware.motor_bandwidth_hz': list(hardware.motor_bandwidth_hz),
+                           'hardware.gyro_bandwidth_hz': list(hardware.gyro_bandwidth_hz),
+                           'hardware.gyro_delay_periods': hardware.gyro_delay_periods})
         if label == 'stability_monitor':
             values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
-            hardware = _hardware_of(plant_values)
-            if hardware is not None:
-                values.update({'hardware.motor_bandwidth_hz': list(hardware.motor_bandwidth_hz),
-                               'hardware.gyro_bandwidth_hz': list(hardware.gyro_bandwidth_hz),
-                               'hardware.gyro_delay_periods': hardware.gyro_delay_periods})
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'
         values.update(overrides.get(label, {}))
         if label == 'plant':

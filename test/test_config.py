@@ -93,3 +93,8 @@ def test_set_takes_a_whole_number_for_a_double_parameter():
     assert isinstance(got['plant']['substeps'], int)
     assert isinstance(got['pitch_controller']['k_v'], float)
     assert isinstance(got['disturbance']['pitch.noise.seed'], int)
+    # YAML 1.1 reads 1e-5 as a string; a double parameter takes it as the number it is.
+    got = _split_overrides(_parse_set(['plant.sensors.noise_density=[1e-5, 2e-5, 0]',
+                                       'pitch_controller.kp=1e3', 'plant.mode=lockstep']))
+    assert got['plant'] == {'sensors.noise_density': [1e-5, 2e-5, 0.0], 'mode': 'lockstep'}
+    assert got['pitch_controller']['kp'] == 1000.0

@@ -322,3 +322,20 @@ def test_the_hardware_lags_enter_the_loop_as_the_product_they_are(gimbal):
         before, after = plain.sampled[axis], lagged.sampled[axis]
         loss = math.degrees(before.gain_crossover_rad_s * (1 / (2 * math.pi * f_g) + d * PERIOD))
         assert 0.2 * loss < before.phase_margin_deg - after.phase_margin_deg < loss, axis
+
+
+def test_the_gain_gate_judges_the_loop_with_the_plants_hardware(gimbal):
+    """A phase-margin floor the ideal scan loops clear is refused once a gyro lag and
+    delay eat into roll's margin; and the plan hands the gates the plant's hardware."""
+    from irst_ros.core.loops import LoopHardware
+    from irst_ros.core.stability import gate
+    from irst_ros.scenario import Scenario, plan
+    floor = 62.0
+    assert gate(gimbal, SCAN_OP, scan_laws(), PERIOD, min_phase_margin_deg=floor) is None
+    lagged = LoopHardware(gyro_bandwidth_hz=(25.0,) * 3, gyro_delay_periods=2)
+    reason = gate(gimbal, SCAN_OP, scan_laws(), PERIOD, min_phase_margin_deg=floor,
+                  hardware=lagged)
+    assert reason is not None and 'the roll loop' in reason
+    nodes = {n.label: n.overrides for n in plan(Scenario.load('sensors')).nodes}
+    for label in ('pitch_controller', 'stability_monitor'):
+        assert nodes[label]['hardware.gyro_delay_periods'] == 1

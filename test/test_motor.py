@@ -122,3 +122,31 @@ def test_no_motor_is_no_model(gimbal):
         a = ideal.step(a, [0.3, -0.2, 0.1], DT, SUBSTEPS)
         b = plant.step(b, [0.3, -0.2, 0.1], DT, SUBSTEPS)
     assert a == b
+
+
+def test_the_monitors_eigenvalues_take_the_motor_and_gyro_lags(gimbal):
+    """At rest the axes are decoupled: under velocity feedback torque = k_v q' through a
+    current loop of bandwidth w, each axis' poles are the roots of
+    (I s^2 + c s + k)(1 + s/w) - k_v s; the analysis with the hardware has them, and
+    without it the report is the ideal one."""
+    from irst_ros.core.control import Gains
+    from irst_ros.core.linearize import OperatingPoint
+    from irst_ros.core.loops import LoopHardware
+    from irst_ros.core.stability import analyse
+    op = OperatingPoint(omega=0.0)
+    laws = [Gains.velocity_feedback(k_v=0.5 * c) for c in gimbal.damping]
+    ideal = analyse(gimbal, op, laws, DT)
+    assert analyse(gimbal, op, laws, DT, hardware=LoopHardware()).max_real == ideal.max_real
+    f_m = 20.0
+    w = 2 * math.pi * f_m
+    report = analyse(gimbal, op, laws, DT,
+                     hardware=LoopHardware(motor_bandwidth_hz=(0.0, f_m, f_m)))
+    for inertia, c, k, k_v in ((gimbal.I2B + gimbal.I2C, gimbal.c2, gimbal.k2, laws[1].k_v),
+                               (gimbal.I1C, gimbal.c3, gimbal.k3, laws[2].k_v)):
+        poles = np.roots(np.polysub(np.polymul([inertia, c, k], [1 / w, 1.0]), [k_v, 0.0]))
+        for pole in poles:
+            assert np.min(np.abs(report.eigenvalues - pole)) < 1e-9 * max(1.0, abs(pole))
+    assert len(report.eigenvalues) == len(ideal.eigenvalues) + 2
+    # The azimuth, whose motor has no lag, still sets the slowest decay.
+    assert report.max_real == pytest.approx(ideal.max_real, rel=1e-12)
+    assert report.verdict == 'asymptotically stable'

@@ -376,3 +376,26 @@ def test_the_motor_clips_in_current_and_the_plant_publishes_the_currents(harness
     harness.spin_until(lambda: states and states[-1].effort[0] > 3.0 - 1e-6, 30,
                        'the motor torque K_t i')
     assert states[-1].effort[0] <= 3.0
+
+
+def test_on_a_moving_base_the_sensors_read_the_line_of_sight(harness):
+    """Sensors on a moving base: the gyros read the line of sight's inertial rates and
+    the angles come from an attitude reference, in counts; with no noise, lag or
+    delay they are inertial/joint_states' own, counted."""
+    counts = 4096.0
+    harness.start('plant', {'mode': 'realtime', 'base.amplitude': [0.05, 0.02, 0.01],
+                            'sensors.enabled': True,
+                            'sensors.counts_per_rev': [counts, counts, counts]})
+    inertial: dict[int, JointState] = {}
+    measured: dict[int, JointState] = {}
+    for topic, store in (('inertial/joint_states', inertial), ('measured/joint_states', measured)):
+        harness.node.create_subscription(
+            JointState, topic, lambda m, store=store: store.__setitem__(
+                m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m), qos.ANSWER_RECORDING)
+    harness.spin_until(lambda: len(set(inertial) & set(measured)) > 200, 30,
+                       'inertial and measured states')
+    step = 2 * math.pi / counts
+    for stamp in sorted(set(inertial) & set(measured))[:200]:
+        truth, seen = inertial[stamp], measured[stamp]
+        assert list(seen.velocity) == list(truth.velocity)
+        assert list(seen.position) == [math.floor(q / step) * step for q in truth.position]

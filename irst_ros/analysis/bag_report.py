@@ -10,10 +10,11 @@ from typing import Any, Sequence
 import numpy as np
 
 from irst_ros.analysis.report import (
-    friction_section, metrics, motor_section, plot_eigenvalues, plot_los, plot_run,
-    sensor_section)
+    base_section, friction_section, metrics, motor_section, plot_eigenvalues, plot_los,
+    plot_run, sensor_section)
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import decode_joint_state, info, iter_raw
+from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
 from irst_ros.core.sensors import MEASURED_TOPIC
@@ -46,6 +47,8 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     friction: list[list[float]] = []     # the plant's friction torques, with friction on
     measured_t: list[float] = []
     current_t: list[float] = []
+    moving: dict[str, list[tuple[float, list[float]]]] = {   # on a moving base
+        f'{NS}/{INERTIAL_TOPIC}': [], f'{NS}/{BASE_TOPIC}': []}
     current: list[list[float]] = []      # the motor currents, with the motor model on
     measured: list[list[float]] = []     # what the sensors read, with the sensors on
     commands: dict[str, list[float]] = {}
@@ -60,6 +63,9 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
             t.append(stamp * 1e-9)
             x.append([*q[:3], *qd[:3]])
             effort.append(list(e[:3]))
+        elif topic in (f'{NS}/{INERTIAL_TOPIC}', f'{NS}/{BASE_TOPIC}'):
+            stamp, q, qd, _ = decode_joint_state(data)
+            moving[topic].append((stamp * 1e-9, [*q[:3], *qd[:3]]))
         elif topic == f'{NS}/{CURRENT_TOPIC}':
             stamp, _, _, e = decode_joint_state(data)
             current_t.append(stamp * 1e-9)
@@ -111,6 +117,10 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
            'friction_t': np.array(friction_t), 'friction_effort': np.array(friction),
            'measured_t': np.array(measured_t), 'measured_x': np.array(measured),
            'current_t': np.array(current_t), 'current': np.array(current)}
+    for key, topic in (('inertial', INERTIAL_TOPIC), ('base', BASE_TOPIC)):
+        samples = moving[f'{NS}/{topic}']
+        rec[f'{key}_t'] = np.array([t for t, _ in samples])
+        rec[f'{key}_x'] = np.array([v for _, v in samples])
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
         monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])
     for topic, values in commands.items():
@@ -183,9 +193,18 @@ def analyze(path: str | Path, output: str | Path | None = None,
             rec, {'t': rec['current_t'], 'effort': rec['current']}, limits)
         lines += motor_lines
         m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
+    inertial = ({'t': rec['inertial_t'], 'x': rec['inertial_x']} if rec['inertial_t'].size
+                else None)
+    if inertial is not None and rec['base_t'].size:
+        base_lines, figures = base_section(
+            rec, inertial, {'t': rec['base_t'], 'x': rec['base_x']}, None,
+            monitor.get('azimuth_rate_setpoint'), path.name, out, out)
+        lines += base_lines
+        m.update(figures)
     if rec['measured_t'].size:
         sensor_lines, figures = sensor_section(
-            rec, {'t': rec['measured_t'], 'x': rec['measured_x']}, path.name, out, out)
+            rec, {'t': rec['measured_t'], 'x': rec['measured_x']}, path.name, out, out,
+            inertial)
         lines += sensor_lines
         m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
     lines += ['| metric | value |', '|---|---|']

@@ -220,12 +220,15 @@ def _aligned(rec: dict[str, np.ndarray], other: dict[str, np.ndarray], key: str
     return got
 
 
-def sensor_metrics(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray]
-                   ) -> dict[str, dict[str, float]]:
+def sensor_metrics(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
+                   truth: dict[str, np.ndarray] | None = None) -> dict[str, dict[str, float]]:
     """Per axis, over the last three quarters: what the gyro and the encoder read against
     the truth, RMS and peak (rad/s, rad), and the gyro error's mean (its bias, rad/s).
-    ``measured``: the plant's ``measured/joint_states`` as read from the bag (t, x)."""
-    t, x = rec['t'], rec['x']
+    ``measured``: the plant's ``measured/joint_states`` as read from the bag (t, x);
+    ``truth``: what they measure, by default the states (on a moving base, the line of
+    sight in inertial space)."""
+    t = rec['t']
+    x = rec['x'] if truth is None else _aligned(rec, truth, 'x')
     late = t >= t[0] + 0.25 * (t[-1] - t[0])
     seen = _aligned(rec, measured, 'x')
     out: dict[str, dict[str, float]] = {}
@@ -248,7 +251,8 @@ SENSOR_FIELDS = ('gyro_error_rms', 'gyro_error_peak', 'gyro_error_mean', 'encode
 
 
 def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
-                   title: str, directory: Path, base: Path
+                   title: str, directory: Path, base: Path,
+                   truth: dict[str, np.ndarray] | None = None
                    ) -> tuple[list[str], dict[str, dict[str, float]]]:
     """The report's sensor lines: the table of :func:`sensor_metrics` and the gyro
     error's amplitude spectral density (``sensors.png`` in ``directory``)."""
@@ -256,8 +260,9 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     from scipy.signal import welch
-    figures = sensor_metrics(rec, measured)
-    t, x = rec['t'], rec['x']
+    figures = sensor_metrics(rec, measured, truth)
+    t = rec['t']
+    x = rec['x'] if truth is None else _aligned(rec, truth, 'x')
     late = t >= t[0] + 0.25 * (t[-1] - t[0])
     seen = _aligned(rec, measured, 'x')
     fs = 1.0 / float(np.median(np.diff(t)))
@@ -282,11 +287,12 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     plt.close(fig)
     lines = ['### Sensors', '',
              'The loops closed on `measured/joint_states` (gyro rates, encoder angles). '
-             'Against the truth (`joint_states`), over the last three quarters; the gyro '
+             'Against the truth (`joint_states`; on a moving base the line of sight in '
+             'inertial space, `inertial/joint_states`), over the last three quarters; the gyro '
              'error includes its lag and delay. The line-of-sight error above is the true '
-             "angle's. The loops' margins (above, and the monitor's) include the gyro's "
-             "lag and delay; the monitor's eigenvalues and the gain gate's floors do not, "
-             "and noise, bias and the encoder's counts are left out.", '',
+             "angle's. The loop analysis (the margins above, the monitor, the gain gates) "
+             "includes the gyro's lag and delay; noise, bias and the encoder's counts are "
+             'left out.', '',
              f'![gyro error spectrum]({png.relative_to(base)})', '',
              '| axis | ' + ' | '.join(SENSOR_FIELDS) + ' |', '|---|' + '---|' * len(SENSOR_FIELDS)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in SENSOR_FIELDS) + ' |'
@@ -410,9 +416,8 @@ def motor_section(rec: dict[str, np.ndarray], currents: dict[str, np.ndarray],
     figures = motor_metrics(rec, currents, current_limit)
     names = ('current_rms_a', 'current_peak_a', 'at_current_limit_share')
     lines = ['### Motor', '', 'The motor currents (`motor/current`), over the last three '
-             "quarters. The loops' margins (above, and the monitor's) include the current "
-             "loop's lag; the monitor's eigenvalues do not, and the current limit is left "
-             'out.', '',
+             'quarters. The loop analysis (the margins above, the monitor, the gain gates) '
+             "includes the current loop's lag; the current limit is left out.", '',
              '| axis | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in names) + ' |'
               for a, v in figures.items()]
@@ -601,9 +606,13 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                 (result.directory / 'motor.json').write_text(json.dumps(figures, indent=1))
         if measured_topic is not None:
             measured = _joint_states_of(result.bag, measured_topic)
+            # On a moving base the sensors measure the line of sight in inertial space.
+            truth = (_joint_states_of(result.bag, base_topics[0]) if base_topics is not None
+                     else None)
             if measured is not None:
                 sensor_lines, figures = sensor_section(
-                    rec, measured, f'{scenario.name} ({label})', result.directory, directory)
+                    rec, measured, f'{scenario.name} ({label})', result.directory, directory,
+                    truth)
                 lines += sensor_lines
                 (result.directory / 'sensors.json').write_text(json.dumps(figures, indent=1))
         if steps:

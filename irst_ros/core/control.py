@@ -186,6 +186,8 @@ class ControllerConfig:
     min_phase_margin_deg: float = 0.0
     min_gain_margin_db: float = 0.0
     state_topic: str = 'joint_states'
+    hardware: Any = None
+    """The plant's linear hardware (a LoopHardware) the gate analyses the loop with."""
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> ControllerConfig:
@@ -202,7 +204,10 @@ class ControllerConfig:
         if not (math.isfinite(limit) and limit > 0.0):
             raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
         from irst_ros.core.base import INERTIAL_TOPIC
+        from irst_ros.core.loops import LoopHardware
         from irst_ros.core.sensors import MEASURED_TOPIC
+        hardware = (LoopHardware.from_values(values) if 'hardware.gyro_delay_periods' in values
+                    else LoopHardware())
         state_topic = values.get('state_topic', 'joint_states')
         if state_topic not in ('joint_states', MEASURED_TOPIC, INERTIAL_TOPIC):
             raise ParameterError(
@@ -218,4 +223,4 @@ class ControllerConfig:
                    min_phase_margin_deg=real('min_phase_margin_deg',
                                              values['min_phase_margin_deg']),
                    min_gain_margin_db=real('min_gain_margin_db', values['min_gain_margin_db']),
-                   state_topic=state_topic)
+                   state_topic=state_topic, hardware=hardware)

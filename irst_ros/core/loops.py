@@ -139,6 +139,22 @@ class LoopHardware:
         return bool(any(self.motor_bandwidth_hz) or any(self.gyro_bandwidth_hz)
                     or self.gyro_delay_periods)
 
+    @classmethod
+    def from_values(cls, values: Any) -> LoopHardware:
+        """From a node's ``hardware.*`` parameters (the plan sets them from the plant's);
+        raise ParameterError."""
+        from irst_ros.core.params import ParameterError, axis_vector
+        motor = axis_vector('hardware.motor_bandwidth_hz', values['hardware.motor_bandwidth_hz'])
+        gyro = axis_vector('hardware.gyro_bandwidth_hz', values['hardware.gyro_bandwidth_hz'])
+        delay = values['hardware.gyro_delay_periods']
+        if any(v < 0.0 for v in (*motor, *gyro)):
+            raise ParameterError(f'hardware bandwidths must be >= 0 Hz, got {motor}, {gyro}')
+        if isinstance(delay, bool) or not float(delay).is_integer() or delay < 0:
+            raise ParameterError(f'hardware.gyro_delay_periods must be a whole number >= 0, '
+                                 f'got {delay!r}')
+        return cls(motor_bandwidth_hz=motor, gyro_bandwidth_hz=gyro,
+                   gyro_delay_periods=int(delay))
+
 
 def loop_hardware(motor: Any, sensors: Any) -> LoopHardware:
     """The linear parts of a :class:`irst_ros.core.motor.Motor` and of

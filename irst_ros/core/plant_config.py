@@ -136,10 +136,6 @@ class PlantConfig:
         base.check_rate(rate_hz)
         friction = Friction.from_values(values)
         motor = Motor.from_values(values)
-        if base.enabled and sensors.enabled:
-            raise ParameterError(
-                'a moving base (base.amplitude or base.sea_rms above 0) does not yet combine '
-                'with sensors.enabled (the gyros would read inertial rates): turn one off')
         return cls(
             gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
             rate_hz=rate_hz, period_ns=period, substeps=int(substeps),

@@ -21,6 +21,7 @@ from irst_ros.core.control import Gains
 from irst_ros.core.linearize import (
     ClosedLoop, OperatingPoint, closed_loop, decoupling_residual, paper_state_matrix,
     plant_linearization, sampled_closed_loop)
+from irst_ros.core.loops import LoopHardware
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.state import AXES
 
@@ -157,7 +158,7 @@ def eigen_modes(cl: ClosedLoop) -> tuple[NDArray[np.complex128], dict[str, float
 
 
 def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: float,
-            model: str = 'paper') -> StabilityReport:
+            model: str = 'paper', hardware: LoopHardware = LoopHardware()) -> StabilityReport:
     """Return the stability report of the closed loop at ``op`` with ``laws``.
 
     Parameters
@@ -168,10 +169,22 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
     period : float
         Controller period (s) for the sampled-data eigenvalues.
     model : {'paper', 'exact'}
+    hardware : LoopHardware
+        The motors' and gyros' lags and the gyros' delay. With any, the eigenvalues,
+        ``max_real``, the verdict, the Lyapunov test and the sampled-data figures are
+        those of the loop with them (more states: the lags'); the cases, the mode
+        rates and the paper's comparisons stay those of the ideal loop.
     """
     linearization = plant_linearization(p, op, model)  # shared by both loops
     cl = closed_loop(p, op, laws, model, linearization)
     lam, modes = eigen_modes(cl)
+    states, A_cl = cl.states, cl.A
+    if hardware.enabled:
+        from irst_ros.core.loops import _open_at, linear_plant
+        plant = linear_plant(p, op, model=model, hardware=hardware)
+        rr = _open_at(p, op, laws, range(3), model, None, 0, True, plant)
+        A_cl = rr.A - rr.B @ rr.C
+        lam, states = np.linalg.eigvals(A_cl), rr.states
     max_real = float(lam.real.max())
     scale = max(1.0, float(np.abs(lam).max()))
     if max_real > MARGINAL_TOLERANCE * scale:
@@ -180,15 +193,20 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
         stable, verdict = False, 'marginally stable'
     else:
         stable, verdict = True, 'asymptotically stable'
-    mu = np.linalg.eigvals(sampled_closed_loop(p, op, laws, period, model, linearization).A)
+    if hardware.enabled:
+        rr = _open_at(p, op, laws, range(3), model, period, 0, True, plant)
+        mu = np.linalg.eigvals(rr.A - rr.B @ rr.C)
+    else:
+        mu = np.linalg.eigvals(sampled_closed_loop(p, op, laws, period, model,
+                                                   linearization).A)
     max_mod = float(np.abs(mu).max())
     paper_lam, gap = None, float('nan')
     if all(g.law == 'velocity_feedback' for g in laws):
         paper_lam = np.linalg.eigvals(paper_state_matrix(p, [g.k_v for g in laws]))
         gap = float(max(np.abs(lam - pl).min() for pl in paper_lam))
     return StabilityReport(
-        op=op, states=cl.states, eigenvalues=lam, max_real=max_real, stable=stable,
-        verdict=verdict, lyapunov=lyapunov_test(cl.A, eigenvalues=lam),
+        op=op, states=states, eigenvalues=lam, max_real=max_real, stable=stable,
+        verdict=verdict, lyapunov=lyapunov_test(A_cl, eigenvalues=lam),
         cases=axis_cases(p, laws),
         sampled_max_modulus=max_mod, sampled_max_rate=float(np.log(max_mod) / period),
         paper_eigenvalues=paper_lam, paper_gap=gap,
@@ -198,7 +216,8 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
 
 def gate(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: float,
          model: str = 'paper', *, min_phase_margin_deg: float = 0.0,
-         min_gain_margin_db: float = 0.0) -> str | None:
+         min_gain_margin_db: float = 0.0,
+         hardware: LoopHardware = LoopHardware()) -> str | None:
     """Return why these gains are refused (predicted unstable, or too fragile), or None
     to accept them.
 
@@ -207,9 +226,10 @@ def gate(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: flo
     (``min_phase_margin_deg`` in deg, ``min_gain_margin_db`` in dB; 0 is off), every
     closed axis' sampled-data loop must also keep a phase margin and a gain margin
     (in magnitude: a loop whose gain may only shrink has a negative one) of at least
-    that much; the reason then names the axis and its margins.
+    that much; the reason then names the axis and its margins. ``hardware``: the
+    plant's lags and gyro delay, in both tests.
     """
-    report = analyse(p, op, laws, period, model)
+    report = analyse(p, op, laws, period, model, hardware)
     if report.verdict == 'unstable':
         return f'predicted closed loop is unstable: {report.summary()}; ' \
                f'set allow_unstable to true to accept it'
@@ -219,7 +239,8 @@ def gate(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: flo
                 f'{report.sampled_max_rate:.4g} 1/s); set allow_unstable to true to accept it')
     if min_phase_margin_deg > 0.0 or min_gain_margin_db > 0.0:
         from irst_ros.core.margins import axis_margins
-        margins = axis_margins(p, op, laws, period=period, model=model).sampled
+        margins = axis_margins(p, op, laws, period=period, model=model,
+                               hardware=hardware).sampled
         for axis, m in margins.items():
             if (abs(m.phase_margin_deg) < min_phase_margin_deg
                     or abs(m.gain_margin_db) < min_gain_margin_db):

@@ -25,12 +25,13 @@ from irst_ros.core.stability import gate
 from irst_ros.errors import ParameterError
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros import diagnostics, qos
-from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
+from irst_ros.ros.params import HARDWARE_SPECS, SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
 
 CONTROLLER_SPECS = [
     *SHARED_SPECS,
+    *HARDWARE_SPECS,
     ParamSpec('axis', 'axis this controller drives: azimuth, pitch or roll', read_only=True,
               kind='string'),
     ParamSpec('law', 'control law: velocity_feedback, rate_pi or position_pd', kind='string'),
@@ -106,7 +107,7 @@ class Controller(Node):
                           for a in ('azimuth', 'pitch', 'roll')])
             reason = gate(cfg.gimbal, self._op.point, laws, cfg.period, cfg.model,
                           min_phase_margin_deg=cfg.min_phase_margin_deg,
-                          min_gain_margin_db=cfg.min_gain_margin_db)
+                          min_gain_margin_db=cfg.min_gain_margin_db, hardware=cfg.hardware)
             if reason is not None:
                 raise ParameterError(f'{cfg.axis} {cfg.gains.law} gains refused: {reason}')
         return cfg

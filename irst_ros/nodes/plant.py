@@ -499,13 +499,17 @@ class Plant(Node):
         msg.velocity = self._x[3:6]
         msg.effort = self._effort
         self._js_pub.publish(msg)
+        cfg = self._cfg
         if self._sensors is not None:
             measured = self._measured_msg
             measured.header.stamp = now
-            measured.position, measured.velocity = self._sensors.read(self._x)
+            # On a moving base the gyros read the line of sight's inertial rates, and the
+            # angles are an attitude reference's; on a fixed base, the joints'.
+            seen = ([*self._integrator.los, *self._integrator.los_rate] if cfg.base.enabled
+                    else self._x)
+            measured.position, measured.velocity = self._sensors.read(seen)
             measured.effort = self._effort
             self._measured_pub.publish(measured)
-        cfg = self._cfg
         if cfg.base.enabled:
             inertial, base = self._inertial_msg, self._base_msg
             inertial.header.stamp = base.header.stamp = now

@@ -31,14 +31,15 @@ from irst_ros.core.linearize import OperatingPointFilter
 from irst_ros.core.loops import LoopHardware
 from irst_ros.core.margins import LOOP_KINDS, MARGIN_FIELDS, AxisMargins, axis_margins
 from irst_ros.core.metrics import envelope_rate
-from irst_ros.core.params import GimbalParams, axis_vector, check_model
+from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.core.plant_config import period_ns
 from irst_ros.core.stability import StabilityReport, analyse
 from irst_ros.core.state import AXES
 from irst_ros.errors import ParameterError
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.gains import GainTracker, controllers_for
-from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec, gimbal_from
+from irst_ros.ros.params import (
+    HARDWARE_SPECS, SHARED_SPECS, ParameterGuard, ParamSpec, gimbal_from)
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
 
@@ -55,13 +56,7 @@ MONITOR_SPECS = [
     ParamSpec('margins.period', 'simulated s between margin recomputations while only the '
               'operating point moves (a gain change recomputes them at once; 0: with every '
               'eigenvalue recomputation)', 0.0, 3600.0),
-    ParamSpec('hardware.motor_bandwidth_hz', 'current-loop bandwidth of each axis in the '
-              "margins (Hz; 0: none; the plan sets the plant's)", kind='double_array'),
-    ParamSpec('hardware.gyro_bandwidth_hz', 'gyro bandwidth of each axis in the margins '
-              "(Hz; 0: none; the plan sets the plant's when its sensors are on)",
-              kind='double_array'),
-    ParamSpec('hardware.gyro_delay_periods', 'gyro delay in the sampled margins (control '
-              'periods)', 0, 1000, kind='integer'),
+    *HARDWARE_SPECS,
     ParamSpec('answer_every_state', 'publish for every state (the plant waits for it in '
               'lockstep); otherwise only when the eigenvalues are recomputed', read_only=True,
               kind='bool'),
@@ -94,18 +89,7 @@ class MonitorConfig:
         self.every = int(values['recompute.every'])
         self.margins_period = float(values['margins.period'])
         self.answer_every_state = bool(values['answer_every_state'])
-        try:
-            self.hardware = LoopHardware(
-                motor_bandwidth_hz=axis_vector('hardware.motor_bandwidth_hz',
-                                               values['hardware.motor_bandwidth_hz']),
-                gyro_bandwidth_hz=axis_vector('hardware.gyro_bandwidth_hz',
-                                              values['hardware.gyro_bandwidth_hz']),
-                gyro_delay_periods=int(values['hardware.gyro_delay_periods']))
-        except (TypeError, ValueError) as exc:
-            raise ParameterError(str(exc)) from None
-        if any(v < 0.0 for v in (*self.hardware.motor_bandwidth_hz,
-                                 *self.hardware.gyro_bandwidth_hz)):
-            raise ParameterError(f'hardware bandwidths must be >= 0 Hz, got {self.hardware}')
+        self.hardware = LoopHardware.from_values(values)
         try:
             self.controllers = controllers_for(list(values['controlled_axes']))
         except ValueError as exc:
@@ -212,7 +196,7 @@ class StabilityMonitor(Node):
         laws = self._tracker.laws()
         assert laws is not None
         cfg = self._cfg
-        report = analyse(cfg.gimbal, op, laws, cfg.period, cfg.model)
+        report = analyse(cfg.gimbal, op, laws, cfg.period, cfg.model, cfg.hardware)
         # The margins cost about 2.4 eigenvalue analyses (BENCHMARKS.md): at once after a
         # gain change, else at most every margins.period while the scan spins up.
         if self._margins_due or t - self._margins_t >= cfg.margins_period or t < self._margins_t:

@@ -93,6 +93,17 @@ SHARED_SPECS = [
 ]
 """Parameters every node of the stack reads from the ``/**`` section of the defaults."""
 
+HARDWARE_SPECS = [
+    ParamSpec('hardware.motor_bandwidth_hz', "the plant's current-loop bandwidth of each "
+              'axis in the loop analysis (Hz; 0: none; the plan sets it)', kind='double_array'),
+    ParamSpec('hardware.gyro_bandwidth_hz', "the plant's gyro bandwidth of each axis in the "
+              'loop analysis (Hz; 0: none; the plan sets it with the sensors on)',
+              kind='double_array'),
+    ParamSpec('hardware.gyro_delay_periods', "the plant's gyro delay in the sampled loop "
+              'analysis (control periods)', 0, 1000, kind='integer'),
+]
+"""The plant's linear hardware, for the nodes that analyse the loop (monitor, gate)."""
+
 
 def gimbal_from(values: dict[str, Any]) -> GimbalParams:
     """Return the GimbalParams held in a node's ``{name: value}`` parameters."""
