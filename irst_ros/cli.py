@@ -183,10 +183,18 @@ def cmd_up(args: argparse.Namespace) -> int:
     motor_model = Motor.from_values(plant)
     motor = ((f'{NAMESPACE}/{CURRENT_TOPIC}', motor_model.current_limit)
              if motor_model.enabled else None)
+    jitter = None
+    if measured is not None:
+        from irst_ros.core.loops import noise_jitter
+        from irst_ros.core.sensors import Sensors
+        jitter = noise_jitter(setup.gimbal, setup.op, setup.laws, period=setup.period,
+                              noise_density=Sensors.from_values(plant).noise_density,
+                              model=setup.model, hardware=setup.hardware)
     report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
                           margins=margins_of(setup), setpoints=setpoints, step_targets=steps,
                           friction_topic=friction, friction_axes=friction_model.axes,
-                          measured_topic=measured, base_topics=base_topics, motor=motor)
+                          measured_topic=measured, base_topics=base_topics, motor=motor,
+                          noise_jitter=jitter)
     for r in results:
         m = r.monitor
         if m:
@@ -213,7 +221,12 @@ def cmd_up(args: argparse.Namespace) -> int:
         if measured is not None and (r.directory / 'sensors.json').is_file():
             figures = json.loads((r.directory / 'sensors.json').read_text())
             print('  sensors: gyro error RMS ' + ', '.join(
-                f'{a} {v["gyro_error_rms"]:.3g} rad/s' for a, v in figures.items()))
+                f'{a} {figures[a]["gyro_error_rms"]:.3g} rad/s' for a in AXES))
+            if 'noise_jitter' in figures:
+                share = figures['noise_jitter']
+                print(f'  gyro noise alone (linear loop): pitch '
+                      f'{share["pitch_rms_rad"] * 1e6:.4g} µrad RMS, roll '
+                      f'{share["roll_rms_rad"] * 1e6:.4g} µrad RMS')
     bags = [str(r.bag) for r in results if r.bag is not None]
     if bags:
         print(f'bag: {", ".join(bags)}')
@@ -332,7 +345,24 @@ def cmd_bag_export(args: argparse.Namespace) -> int:
 def cmd_analyze(args: argparse.Namespace) -> int:
     """Metrics and plots of a bag, beside the monitor's predictions recorded in it."""
     from irst_ros.analysis.bag_report import analyze
-    report = analyze(args.path, args.output, args.torque_limit)
+    jitter = None
+    if args.scenario:   # the gyro noise's share of the jitter needs the scenario's loops
+        from irst_ros.analysis.loops import setup_from_bag
+        from irst_ros.config import defaults_file, parameters_for
+        from irst_ros.core.loops import noise_jitter
+        from irst_ros.core.sensors import Sensors
+        from irst_ros.scenario import Scenario
+        scenario = Scenario.load(args.scenario)
+        overrides = _split_overrides(_parse_set(args.set))
+        plant = {**parameters_for([defaults_file(), scenario.path], '/irst/plant'),
+                 **overrides.get('*', {}), **overrides.get('plant', {})}
+        sensors = Sensors.from_values(plant)
+        if sensors.enabled:
+            setup = setup_from_bag(Path(args.path), scenario, overrides=overrides)
+            jitter = noise_jitter(setup.gimbal, setup.op, setup.laws, period=setup.period,
+                                  noise_density=sensors.noise_density, model=setup.model,
+                                  hardware=setup.hardware)
+    report = analyze(args.path, args.output, args.torque_limit, noise_jitter=jitter)
     if args.loops:
         from irst_ros.analysis.loops import setup_from_bag, write_loops_report
         from irst_ros.scenario import Scenario
@@ -420,8 +450,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help='margins, Bode, Nyquist and the MIMO view of the loops at the '
                          "bag's operating point, with the gain changes it recorded")
     an.add_argument('--scenario', default=None,
-                    help='--frf, --loops: the scenario that made the bag (default frf for '
-                         '--frf, scan for --loops)')
+                    help='the scenario that made the bag: for --frf and --loops (default frf '
+                         "for --frf, scan for --loops), and for the gyro noise's share of "
+                         'the jitter when its sensors are on')
     an.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
                     help='--frf, --loops: the overrides the run had (as irst up --set)')
     an.add_argument('--axis', choices=AXES, default=None,

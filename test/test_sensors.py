@@ -144,3 +144,40 @@ def test_the_monitor_and_the_loop_analysis_take_the_gyros_lag_and_delay():
     motor = next(n for n in plan(scenario, overrides={'plant': {
         'motor.bandwidth_hz': [0.0, 300.0, 0.0]}}).nodes if n.label == 'stability_monitor')
     assert motor.overrides['hardware.motor_bandwidth_hz'] == [0.0, 300.0, 0.0]
+
+
+def test_the_predicted_gyro_noise_jitter_is_what_the_loop_shows():
+    """The linear loop's prediction of the LOS jitter white gyro noise causes (discrete
+    Lyapunov) against the nonlinear core loop with that noise alone, 40 s at 1 kHz, on
+    the sensors scenario's loops, lag and delay."""
+    from irst_ros.analysis.loops import setup_from_scenario
+    from irst_ros.config import defaults_file, parameters_for
+    from irst_ros.core.control import LawState, control_step
+    from irst_ros.core.fast import FastPlant
+    from irst_ros.core.loops import noise_jitter
+    from irst_ros.core.plant_config import PlantConfig
+    from irst_ros.scenario import Scenario
+    scenario = Scenario.load('sensors')
+    setup = setup_from_scenario(scenario)
+    cfg = PlantConfig.from_values(parameters_for([defaults_file(), scenario.path],
+                                                 '/irst/plant'))
+    noise = (1.7e-4, 1.7e-4, 1.7e-4)
+    sensors = Sensors(enabled=True, noise_density=noise, bandwidth_hz=(100.0,) * 3,
+                      delay_periods=1, seed=3)
+    predicted = noise_jitter(setup.gimbal, setup.op, setup.laws, period=cfg.dt,
+                             noise_density=noise, hardware=setup.hardware)
+    plant, model = FastPlant(setup.gimbal), SensorModel(sensors, cfg.dt)
+    x, laws, angles = list(cfg.initial_state), [LawState() for _ in range(3)], []
+    for k in range(40_000):
+        q, rate = model.read(x)
+        u = []
+        for j in range(3):
+            torque, laws[j], _ = control_step(setup.laws[j], laws[j], q[j], rate[j], cfg.dt,
+                                              setup.gimbal.damping[j], cfg.torque_limit)
+            u.append(torque)
+        x = plant.step(x, u, cfg.dt, cfg.substeps)
+        if k >= 5000:
+            angles.append(x[1:3])
+    measured = np.sqrt(np.mean(np.array(angles) ** 2, axis=0))
+    np.testing.assert_allclose(measured, predicted, rtol=0.15)
+    assert predicted[0] > 1e-5

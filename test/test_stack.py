@@ -482,7 +482,14 @@ def test_the_loops_close_on_what_the_sensors_read(tmp_path):
     np.testing.assert_array_equal(measured['x'][:3000], np.array(seen))   # the last: after
     figures = json.loads((out / 'sensors.json').read_text())
     assert figures['pitch']['gyro_error_rms'] > 1e-3            # the noise is in the loop
-    assert '### Sensors' in (out / 'report.md').read_text()
+    report = (out / 'report.md').read_text()
+    assert '### Sensors' in report and 'The gyro noise alone, through the linear loop' in report
+    assert figures['noise_jitter']['pitch_rms_rad'] > 1e-5
+    # irst analyze of the bag, told the scenario, says the same.
+    analysis = irst('analyze', str(out / 'bag'), '--scenario', 'sensors',
+                    '--output', str(tmp_path / 'analysis'))
+    assert analysis.returncode == 0, analysis.stdout + analysis.stderr
+    assert 'The gyro noise alone' in (tmp_path / 'analysis' / 'report.md').read_text()
 
 
 def test_the_ship_holds_its_line_of_sight_as_the_core_loop_does(tmp_path):

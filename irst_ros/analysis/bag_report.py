@@ -150,11 +150,13 @@ def _margins_table(values: np.ndarray) -> list[str]:
 
 def analyze(path: str | Path, output: str | Path | None = None,
             torque_limit: float | None = None,
-            current_limit: Sequence[float] | None = None) -> Path:
+            current_limit: Sequence[float] | None = None,
+            noise_jitter: tuple[float, float] | None = None) -> Path:
     """Write ``report.md`` and PNGs for the bag at ``path``; return the report's path.
 
     ``torque_limit`` (N m) defaults to the one in ``config/gimbal.yaml``, and so do the
-    motor's ``current_limit`` (A, (3,)).
+    motor's ``current_limit`` (A, (3,)). ``noise_jitter``: the gyro noise's predicted
+    share of the pitch and roll jitter (rad RMS), for the sensor section.
     """
     if torque_limit is None:
         from irst_ros.config import defaults_file, parameters_for
@@ -204,7 +206,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
     if rec['measured_t'].size:
         sensor_lines, figures = sensor_section(
             rec, {'t': rec['measured_t'], 'x': rec['measured_x']}, path.name, out, out,
-            inertial)
+            inertial, noise_jitter)
         lines += sensor_lines
         m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
     lines += ['| metric | value |', '|---|---|']

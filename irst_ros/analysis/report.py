@@ -252,10 +252,13 @@ SENSOR_FIELDS = ('gyro_error_rms', 'gyro_error_peak', 'gyro_error_mean', 'encode
 
 def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
                    title: str, directory: Path, base: Path,
-                   truth: dict[str, np.ndarray] | None = None
+                   truth: dict[str, np.ndarray] | None = None,
+                   noise_jitter: tuple[float, float] | None = None
                    ) -> tuple[list[str], dict[str, dict[str, float]]]:
-    """The report's sensor lines: the table of :func:`sensor_metrics` and the gyro
-    error's amplitude spectral density (``sensors.png`` in ``directory``)."""
+    """The report's sensor lines: the table of :func:`sensor_metrics`, the gyro error's
+    amplitude spectral density (``sensors.png`` in ``directory``), and with
+    ``noise_jitter`` (pitch, roll RMS, rad, of :func:`irst_ros.core.loops.noise_jitter`)
+    the share of the line-of-sight error the gyro noise alone explains."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -297,6 +300,16 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
              '| axis | ' + ' | '.join(SENSOR_FIELDS) + ' |', '|---|' + '---|' * len(SENSOR_FIELDS)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v[k]) for k in SENSOR_FIELDS) + ' |'
               for a, v in figures.items()]
+    if noise_jitter is not None:
+        late = t >= t[0] + 0.25 * (t[-1] - t[0])
+        total = [rms(x[late, 1]), rms(x[late, 2])]
+        lines += ['', f'The gyro noise alone, through the linear loop (lags and delay '
+                  f'included), accounts for {noise_jitter[0] / URAD:.4g} µrad RMS of pitch '
+                  f'and {noise_jitter[1] / URAD:.4g} of roll; the line of sight moved '
+                  f'{total[0] / URAD:.4g} and {total[1] / URAD:.4g} µrad RMS. The rest is '
+                  f'the bias and its walk, the counts, and what else moves the loop.']
+        figures['noise_jitter'] = {'pitch_rms_rad': noise_jitter[0],
+                                   'roll_rms_rad': noise_jitter[1]}
     return lines + [''], figures
 
 
@@ -545,7 +558,8 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                  friction_topic: str | None = None,
                  friction_axes: Sequence[str] = (), measured_topic: str | None = None,
                  base_topics: tuple[str, str] | None = None,
-                 motor: tuple[str, Sequence[float]] | None = None) -> Path:
+                 motor: tuple[str, Sequence[float]] | None = None,
+                 noise_jitter: tuple[float, float] | None = None) -> Path:
     """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``;
     ``loops`` and ``margins``: the loop report of the same plan and its AxisMargins;
     ``setpoints``: pitch and roll angle setpoints (rad) the LOS error is measured from;
@@ -555,7 +569,9 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
     ``measured_topic``: with the sensors on, the plant's measured states, for a sensor
     section; ``base_topics``: on a moving base, the plant's inertial line of sight and
     base motion topics, for an isolation section; ``motor``: with the motor model on,
-    the plant's current topic and the current limits (A), for a motor section."""
+    the plant's current topic and the current limits (A), for a motor section;
+    ``noise_jitter``: the gyro noise's predicted share of the pitch and roll jitter (rad
+    RMS), for the sensor section."""
     lines = [f'# irst_ros run: {scenario.name}', '', scenario.description, '']
     if loops is not None and margins is not None:
         lines += _loops_section(loops, margins, directory)
@@ -612,7 +628,7 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
             if measured is not None:
                 sensor_lines, figures = sensor_section(
                     rec, measured, f'{scenario.name} ({label})', result.directory, directory,
-                    truth)
+                    truth, noise_jitter)
                 lines += sensor_lines
                 (result.directory / 'sensors.json').write_text(json.dumps(figures, indent=1))
         if steps:

@@ -149,7 +149,8 @@ class LoopHardware:
         delay = values['hardware.gyro_delay_periods']
         if any(v < 0.0 for v in (*motor, *gyro)):
             raise ParameterError(f'hardware bandwidths must be >= 0 Hz, got {motor}, {gyro}')
-        if isinstance(delay, bool) or not float(delay).is_integer() or delay < 0:
+        if (isinstance(delay, bool) or not isinstance(delay, (int, float))
+                or not float(delay).is_integer() or delay < 0):
             raise ParameterError(f'hardware.gyro_delay_periods must be a whole number >= 0, '
                                  f'got {delay!r}')
         return cls(motor_bandwidth_hz=motor, gyro_bandwidth_hz=gyro,
@@ -410,6 +411,45 @@ def return_ratio(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], *,
                     linear_plant(p, op, model=model, hardware=hardware))
 
 
+def noise_jitter(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], *,
+                 period: float, noise_density: Sequence[float], model: str = 'paper',
+                 hardware: LoopHardware = LoopHardware()) -> tuple[float, float]:
+    """The pitch and roll angles' RMS (rad) that white gyro noise alone causes in the
+    sampled loop, with the hardware's lags and the gyro's delay.
+
+    ``noise_density`` (3,) rad/s/sqrt(Hz), as :class:`irst_ros.core.sensors.Sensors`
+    takes it: each reading gets noise of variance density^2 / (2 period), and the laws
+    read it (after the delay line when the gyro is late). The variance is the discrete
+    Lyapunov equation's, P = F P F^T + G S G^T, of the closed loop (no computation
+    delay, the azimuth's cyclic angle left out).
+    """
+    from scipy.linalg import solve_discrete_lyapunov
+    plant = linear_plant(p, op, model=model, hardware=hardware)
+    phi, gamma, reads, names = plant.held(period)
+    c = controller_matrices(laws)
+    n, nz = phi.shape[0], len(c.integrating)
+    d = int(hardware.gyro_delay_periods)
+    # Where the noise enters: the laws' rate readings, or the first delay register.
+    noise_read = np.zeros((N_STATE, N_AXES))
+    noise_state = np.zeros((n, N_AXES))
+    if d == 0:
+        noise_read[N_AXES:] = np.eye(N_AXES)
+    else:
+        first = n - N_AXES * d
+        noise_state[first:first + N_AXES] = np.eye(N_AXES)
+    Kx, Zx = c.Kx @ reads, c.Zx @ reads
+    F = np.block([[phi + gamma @ Kx, gamma @ c.Kz], [period * Zx, np.eye(nz)]])
+    G = np.vstack([gamma @ c.Kx @ noise_read + noise_state, period * c.Zx @ noise_read])
+    keep = list(range(F.shape[0]))
+    if not np.any(F[1:, 0]):        # q1 is cyclic: no law reads it (a pole at 1)
+        keep = keep[1:]
+    F, G = F[np.ix_(keep, keep)], G[keep]
+    variance = np.diag([dens ** 2 / (2.0 * period) for dens in noise_density])
+    P = solve_discrete_lyapunov(F, G @ variance @ G.T)
+    pitch, roll = keep.index(1), keep.index(2)
+    return float(np.sqrt(P[pitch, pitch])), float(np.sqrt(P[roll, roll]))
+
+
 def frequency_grid(*, period: float | None, low: float = 1e-2, high: float | None = None,
                    points: int = 600) -> Array:
     """Log-spaced frequencies (rad/s), shape (points,): up to 1e4 rad/s, or just below the
@@ -420,4 +460,5 @@ def frequency_grid(*, period: float | None, low: float = 1e-2, high: float | Non
 
 
 __all__ = ['MODAL_CONDITION', 'LoopHardware', 'Plant', 'StateSpace', 'broken_loop',
-           'frequency_grid', 'linear_plant', 'loop_hardware', 'modal_residues', 'return_ratio']
+           'frequency_grid', 'linear_plant', 'loop_hardware', 'modal_residues', 'noise_jitter',
+           'return_ratio']
