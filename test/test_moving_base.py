@@ -16,21 +16,10 @@ from irst_ros.core import _base_terms
 from irst_ros.core.base import (
     BaseMotion, camera_rate, los_attitude, los_rates)
 from irst_ros.core.servo import ServoPlant
+from test_dynamics_symbolic import NAMES, _rot   # the same rotations, one place
 from irst_ros.core.dynamics import stiffness_terms, velocity_terms
 from irst_ros.core.fast import FastPlant
 from irst_ros.core.params import ParameterError
-
-NAMES = ['I3A', 'I1B', 'I2B', 'I3B', 'I1C', 'I2C', 'I3C', 'c1', 'c2', 'c3', 'k2', 'k3']
-
-
-def _rot(axis: int, angle) -> sp.Matrix:
-    c, s = sp.cos(angle), sp.sin(angle)
-    if axis == 0:
-        return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
-    if axis == 1:
-        return sp.Matrix([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-    return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
 
 @functools.lru_cache(maxsize=None)
 def derivation(model: str):

@@ -176,11 +176,7 @@ def plot_friction(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | 
     axes[-1, 0].set_xlabel('t (s)')
     for a in axes[:, 0]:
         a.grid(True, alpha=0.3)
-    fig.suptitle(f'{title}: friction', fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return _finish(fig, f'{title}: friction', path)
 
 
 def friction_section(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | None,
@@ -283,11 +279,8 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
-    fig.suptitle(f'{title}: what the gyros read, less the true rate', fontsize=10)
-    fig.tight_layout()
-    png = directory / 'sensors.png'
-    fig.savefig(png, dpi=80)
-    plt.close(fig)
+    png = _finish(fig, f'{title}: what the gyros read, less the true rate',
+                  directory / 'sensors.png')
     lines = ['### Sensors', '',
              'The loops closed on `measured/joint_states` (gyro rates, encoder angles). '
              'Against the truth (`joint_states`; on a moving base the line of sight in '
@@ -313,6 +306,33 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     return lines + [''], figures
 
 
+def _base_series(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
+                 base: dict[str, np.ndarray], setpoints: dict[str, float] | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, float]]:
+    """The states kept (last three quarters, both topics present), the line of sight
+    and the base motion at every state, the line of sight of pitch and roll locked to
+    the base at their setpoints at the kept states, and the setpoints (rad)."""
+    from irst_ros.core.base import los_attitudes
+    t, x = rec['t'], rec['x']
+    late = t >= t[0] + 0.25 * (t[-1] - t[0])
+    los, motion = _aligned(rec, inertial, 'x'), _aligned(rec, base, 'x')
+    keep = late & np.all(np.isfinite(los), axis=1) & np.all(np.isfinite(motion), axis=1)
+    sp = {'pitch': 0.0, 'roll': 0.0, **(setpoints or {})}
+    locked = np.column_stack([x[:, 0], np.full(t.size, sp['pitch']),
+                              np.full(t.size, sp['roll'])])
+    return keep, los, motion, los_attitudes(motion[keep, :3], locked[keep]), sp
+
+
+def _finish(fig: Any, title: str, path: Path) -> Path:
+    """Title, lay out, write and close a figure; return its path."""
+    import matplotlib.pyplot as plt
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
 def base_metrics(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
                  base: dict[str, np.ndarray], setpoints: dict[str, float] | None,
                  rate_setpoint: float | None) -> dict[str, float]:
@@ -322,14 +342,8 @@ def base_metrics(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
     setpoints ("free"); the isolation, 20 log10 of the two RMS (dB); the base's RMS
     angles (rad); and with a rate-held azimuth the heading rate's error (rad/s RMS).
     ``inertial``, ``base``: the plant's topics as read from the bag (t, x)."""
-    from irst_ros.core.base import BASE_AXES, los_attitudes
-    t, x = rec['t'], rec['x']
-    late = t >= t[0] + 0.25 * (t[-1] - t[0])
-    los, motion = _aligned(rec, inertial, 'x'), _aligned(rec, base, 'x')
-    keep = late & np.all(np.isfinite(los), axis=1) & np.all(np.isfinite(motion), axis=1)
-    sp = {'pitch': 0.0, 'roll': 0.0, **(setpoints or {})}
-    locked = np.column_stack([x[:, 0], np.full(t.size, sp['pitch']), np.full(t.size, sp['roll'])])
-    free = los_attitudes(motion[keep, :3], locked[keep])
+    from irst_ros.core.base import BASE_AXES
+    keep, los, motion, free, sp = _base_series(rec, inertial, base, setpoints)
     out: dict[str, float] = {}
     for name, col, key in (('elevation', 1, 'pitch'), ('roll', 2, 'roll')):
         error, free_error = los[keep, col] - sp[key], free[:, col] - sp[key]
@@ -356,15 +370,9 @@ def base_section(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
     import matplotlib.pyplot as plt
     from scipy.signal import welch
 
-    from irst_ros.core.base import los_attitudes
     figures = base_metrics(rec, inertial, base, setpoints, rate_setpoint)
-    t, x = rec['t'], rec['x']
-    late = t >= t[0] + 0.25 * (t[-1] - t[0])
-    los, motion = _aligned(rec, inertial, 'x'), _aligned(rec, base, 'x')
-    keep = late & np.all(np.isfinite(los), axis=1) & np.all(np.isfinite(motion), axis=1)
-    sp = {'pitch': 0.0, 'roll': 0.0, **(setpoints or {})}
-    locked = np.column_stack([x[:, 0], np.full(t.size, sp['pitch']), np.full(t.size, sp['roll'])])
-    free = los_attitudes(motion[keep, :3], locked[keep])
+    t = rec['t']
+    keep, los, _, free, sp = _base_series(rec, inertial, base, setpoints)
     fs = 1.0 / float(np.median(np.diff(t)))
     span = float(t[keep][-1] - t[keep][0])
     nper = max(64, min(int(fs * min(20.0, span / 2)), int(keep.sum())))
@@ -388,11 +396,8 @@ def base_section(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
     for a in (a_asd, a_iso):
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8)
-    fig.suptitle(f'{title}: line of sight in inertial space', fontsize=10)
-    fig.tight_layout()
-    png = directory / 'isolation.png'
-    fig.savefig(png, dpi=80)
-    plt.close(fig)
+    png = _finish(fig, f'{title}: line of sight in inertial space',
+                  directory / 'isolation.png')
     lines = ['### Moving base', '',
              'The line of sight in inertial space (`inertial/joint_states`: elevation and '
              'roll of the camera), over the last three quarters, beside a line of sight '

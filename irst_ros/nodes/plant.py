@@ -449,7 +449,7 @@ class Plant(Node):
         servo = self._integrator
         if isinstance(servo, ServoPlant):
             # The limited commands go through the motor; the disturbance acts directly.
-            limited = [a - d for a, d in zip(u, self._disturbance)]
+            limited, _ = applied_torque(cmd, (0.0, 0.0, 0.0), cfg.torque_limit)
             x = servo.step(self._x, limited, cfg.dt, cfg.substeps, t0=self._step * cfg.dt,
                            disturbance=self._disturbance)
             if cfg.motor.enabled:
