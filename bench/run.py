@@ -17,7 +17,7 @@ from pathlib import Path
 
 from common import ROOT, machine, table
 
-BENCHES = ('plant_core', 'monitor', 'bags', 'lockstep', 'realtime', 'atlas')
+BENCHES = ('plant_core', 'monitor', 'bags', 'lockstep', 'realtime', 'atlas', 'montecarlo')
 LONG = ('endurance',)  # run only when named
 
 

@@ -75,6 +75,12 @@
       delay_periods: 0                    # gyro delay in whole control periods
       counts_per_rev: [0.0, 0.0, 0.0]     # encoder counts per revolution (0: exact angle)
       seed: 0                             # noise seed (axis i uses seed + i)
+    faults:                 # scheduled faults, one entry per fault in each array ([''] : none)
+      kind: ['']                          # dropout | gyro_bias | torque_limit (irst_ros.core.faults)
+      axis: ['']                          # azimuth | pitch | roll
+      start: [0.0]                        # s (simulated)
+      end: [0.0]                          # s (.inf: to the end)
+      value: [0.0]                        # gyro_bias rad/s; torque_limit N*m; dropout unused
     motor:                  # amplifier and motor (current_limit and bandwidth_hz 0: the torque as commanded)
       torque_constant: [1.0, 1.0, 1.0]    # N*m/A (> 0)
       current_limit: [0.0, 0.0, 0.0]      # A (0: none)

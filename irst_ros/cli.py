@@ -145,6 +145,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         from irst_ros.scenario import sweep_overrides
         for label, values in sweep_overrides(scenario, args.sweep_axis).items():
             overrides.setdefault(label, {}).update(values)
+    sample = _sample_of(args, scenario, overrides) if args.sample else None
     if args.duration is not None:
         overrides.setdefault('plant', {})['stop_after'] = args.duration
     stamp = time.strftime('%Y%m%d-%H%M%S')
@@ -227,12 +228,61 @@ def cmd_up(args: argparse.Namespace) -> int:
                 print(f'  gyro noise alone (linear loop): pitch '
                       f'{share["pitch_rms_rad"] * 1e6:.4g} µrad RMS, roll '
                       f'{share["roll_rms_rad"] * 1e6:.4g} µrad RMS')
+    if sample is not None:
+        _compare_sample(sample, results[0], overrides)
     bags = [str(r.bag) for r in results if r.bag is not None]
     if bags:
         print(f'bag: {", ".join(bags)}')
     print(f'record: {", ".join(str(r.record) for r in results)}')
     print(f'report: {report}')
     return 0
+
+
+def _sample_of(args: argparse.Namespace, scenario: Any, overrides: dict[str, dict[str, Any]]
+               ) -> tuple[Any, int, dict[str, float]]:
+    """Put a campaign sample's parameters and faults under ``overrides`` (``--set`` wins)
+    and its duration on the plant; return the campaign, the index and its batch metrics."""
+    from irst_ros.analysis.campaign import base_of, load_sample
+    from irst_ros.scenario import Scenario
+    spec, index, values, metrics = load_sample(args.sample)
+    if Scenario.load(spec.scenario).path != scenario.path:
+        raise IrstError(f'sample {args.sample} is of a campaign on {spec.scenario}, not '
+                        f'{scenario.name}: run ./irst up {spec.scenario} --sample {args.sample}')
+    if args.duration is not None:
+        raise IrstError("--sample runs for its campaign's duration; leave out --duration")
+    if 'recorder' in args.leave_out:
+        raise IrstError('--sample compares the recorded run with the batch: keep the recorder')
+    for label, changes in values.items():
+        overrides[label] = {**changes, **overrides.get(label, {})}
+    base = base_of(spec)
+    overrides.setdefault('plant', {})['stop_after'] = base.steps * base.setup.period
+    print(f'  sample {index} of campaign {args.sample.rpartition(":")[0]}: ' + ', '.join(
+        f'{k} = {v:.6g}' for changes in values.values() for k, v in changes.items()
+        if not k.startswith('faults.')) + (f'; {len(spec.faults)} faults' if spec.faults else ''))
+    return spec, index, metrics
+
+
+def _compare_sample(sample: tuple[Any, int, dict[str, float]], result: Any,
+                    overrides: dict[str, dict[str, Any]]) -> None:
+    """Print and write (``sample.json``) the stack's metrics beside the batch's."""
+    from irst_ros.analysis.campaign import stack_metrics
+    from irst_ros.core.campaign import METRICS
+    spec, index, batch = sample
+    stack = stack_metrics(result.bag, spec, overrides)
+    rows, worst = [], 0.0
+    for name in METRICS:
+        b, m = batch[name], stack[name]
+        if not (np.isfinite(b) and np.isfinite(m)):
+            continue
+        diff = abs(m - b) / max(abs(b), 1e-12)
+        worst = max(worst, diff)
+        rows.append(f'    {name:24s} batch {b:.6g}  stack {m:.6g}  ({diff:.1e} relative)')
+    print(f'  sample {index}: the stack against the batch integrator, largest relative '
+          f'difference {worst:.2g}')
+    print('\n'.join(rows))
+    (result.directory / 'sample.json').write_text(json.dumps(
+        {'index': index, 'batch': batch, 'stack': stack, 'largest_relative_difference': worst},
+        indent=1, allow_nan=True))
 
 
 def cmd_atlas(args: argparse.Namespace) -> int:
@@ -255,9 +305,13 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     k_v = np.linspace(args.k_v[0], args.k_v[1], int(args.k_v[2]))
     omega = np.linspace(args.omega[0], args.omega[1], int(args.omega[2]))
     start = time.monotonic()
-    atlas = stability_atlas(p, k_v, omega, k_v_roll=args.k_v_roll,
-                            azimuth_kp=args.azimuth_kp, duration=args.duration,
-                            rate_hz=float(values['rate_hz']), model=str(values['model']))
+    from irst_ros.analysis.distribute import check_options, client_for
+    check_options(args.workers, args.scheduler)
+    with client_for(args.workers, args.scheduler) as client:
+        atlas = stability_atlas(p, k_v, omega, k_v_roll=args.k_v_roll,
+                                azimuth_kp=args.azimuth_kp, duration=args.duration,
+                                rate_hz=float(values['rate_hz']), model=str(values['model']),
+                                client=client)
     elapsed = time.monotonic() - start
     out = Path(args.output) if args.output else Path('runs') / \
         f'atlas-{time.strftime("%Y%m%d-%H%M%S")}.png'
@@ -271,6 +325,34 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     print(f'  unstable cells: predicted {int((atlas.predicted > 0).sum())}, simulated '
           f'{int((atlas.simulated > 0).sum())}')
     print(f'plot: {out}\ndata: {out.with_suffix(".npz")}')
+    return 0
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    """Run (or resume) a Monte Carlo campaign on the batch integrator; a report."""
+    from irst_ros.analysis.campaign import CampaignSpec, run_campaign
+    from irst_ros.analysis.distribute import check_options
+    check_options(args.workers, args.scheduler)
+    spec = CampaignSpec.load(args.spec)
+    out = Path(args.output) if args.output else Path('runs') / f'mc-{Path(args.spec).stem}'
+    where = (f'on the Dask cluster at {args.scheduler}' if args.scheduler else
+             f'on a local Dask cluster of {args.workers} workers' if args.workers else
+             'in this process')
+    print(f'irst montecarlo {args.spec}: {spec.samples} samples of {spec.scenario}, '
+          f'{len(spec.spreads)} parameters spread, {len(spec.faults)} faults, {where}; '
+          f'output {out}')
+    start = time.monotonic()
+    report = run_campaign(spec, out, workers=args.workers, scheduler=args.scheduler)
+    summary = json.loads((out / 'summary.json').read_text())
+    lo, hi = summary['p_unstable_95']
+    print(f'  {summary["ran"]} samples ran, {summary["invalid"]} impossible draws, in '
+          f'{time.monotonic() - start:.1f} s')
+    print(f'  P(unstable) = {summary["p_unstable"]:.4g} (95 % {lo:.4g} - {hi:.4g}); '
+          f'P(diverged) = {summary["p_diverged"]:.4g}')
+    for w in summary['worst'][:3]:
+        print(f'  worst: sample {w["index"]} ({w["status"]}): ./irst up {spec.scenario} '
+              f'--sample {out}:{w["index"]}')
+    print(f'results: {out / "samples.npz"}\nreport: {report}')
     return 0
 
 
@@ -413,6 +495,9 @@ def build_parser() -> argparse.ArgumentParser:
                          'recorder in another; default), separate (one each), single (one)')
     up.add_argument('--sweep-axis', choices=AXES, default=None,
                     help="inject the scenario's frequency sweep on this axis (frf)")
+    up.add_argument('--sample', default=None, metavar='CAMPAIGN_DIR:ID',
+                    help="run one sample of a Monte Carlo campaign (its parameters and "
+                         "faults) and compare the stack's metrics with the batch's")
     up.add_argument('--leave-out', action='append', default=[], metavar='NODE',
                     help='do not start this node (e.g. disturbance); repeatable')
     up.add_argument('--output', default=None,
@@ -471,7 +556,23 @@ def build_parser() -> argparse.ArgumentParser:
                     help='azimuth rate-loop gain holding the rate (N*m*s/rad)')
     at.add_argument('--duration', type=float, default=10.0, help='simulated s per cell')
     at.add_argument('--output', default=None, help='PNG path (default runs/atlas-<time>.png)')
+    at.add_argument('--workers', type=int, default=None,
+                    help='simulate the rows on a local Dask cluster of N worker processes')
+    at.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                    help='simulate the rows on an existing Dask cluster')
     at.set_defaults(func=cmd_atlas)
+    mc = sub.add_parser('montecarlo', help='a Monte Carlo campaign on the batch integrator '
+                                           '(in-process or on a Dask cluster)')
+    mc.add_argument('spec', help='campaign file (YAML; see irst_ros.analysis.campaign), or '
+                                 'the name of one in config/campaigns (tolerances)')
+    mc.add_argument('--output', default=None,
+                    help='campaign directory (default runs/mc-<spec name>); an unfinished '
+                         'campaign there resumes')
+    mc.add_argument('--workers', type=int, default=None,
+                    help='start a local Dask cluster of N worker processes')
+    mc.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                    help='send the chunks to an existing Dask cluster')
+    mc.set_defaults(func=cmd_montecarlo)
     lp = sub.add_parser('loops', help="margins, Bode, Nyquist and the MIMO view of a "
                                       "scenario's loops (no stack is started)")
     lp.add_argument('scenario', nargs='?', default='scan', help='scenario (default scan)')

@@ -17,11 +17,12 @@ from typing import Any, Sequence
 from irst_ros.config import (
     config_dir, defaults_file, parameters_for, read_parameter_file, write_overrides)
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
+from irst_ros.core.faults import FaultSchedule, faults_from_values
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.inputs import DISTURBANCE_INPUT, TORQUE_INPUTS
 from irst_ros.core.sensors import MEASURED_TOPIC
 from irst_ros.core.state import AXES
-from irst_ros.errors import ConfigError
+from irst_ros.errors import ConfigError, ParameterError
 
 MODES = ('lockstep', 'realtime')
 
@@ -334,7 +335,12 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     plant_values = {**parameters_for([defaults_file(), scenario.path], f'{namespace}/plant'),
                     **overrides.get('*', {}), **overrides.get('plant', {})}
     _check_motor(scenario, namespace, labels, overrides, plant_values)
-    sensors = plant_values.get('sensors.enabled') is True
+    try:
+        reads_faulted = FaultSchedule(faults_from_values(plant_values), 1.0).reads_rate()
+    except ParameterError as exc:
+        raise ConfigError(f'plant faults: {exc}') from None
+    # A gyro fault is on what the laws read: they read measured/joint_states then too.
+    sensors = plant_values.get('sensors.enabled') is True or reads_faulted
     moving = _base_moves(plant_values)
     controllers = [n for n in labels if n.endswith('_controller')]
     # With the sensors on the laws read what they measure, on a moving base the inertial

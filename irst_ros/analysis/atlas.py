@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -103,7 +104,7 @@ def simulated_rates(p: GimbalParams, k_v: Array, omega: Array, k_v_roll: float,
 def stability_atlas(p: GimbalParams, k_v: Array, omega: Array, *, k_v_roll: float = 0.0,
                     azimuth_kp: float = 10.0, duration: float = 10.0,
                     rate_hz: float = 1000.0, substeps: int = 1,
-                    model: str = 'paper') -> Atlas:
+                    model: str = 'paper', client: Any = None) -> Atlas:
     """Predicted and simulated growth over the (k_v pitch, Omega) grid.
 
     Parameters
@@ -111,12 +112,30 @@ def stability_atlas(p: GimbalParams, k_v: Array, omega: Array, *, k_v_roll: floa
     k_v : pitch gains (N m s/rad), shape (nx,); omega : azimuth rates (rad/s), (ny,).
     k_v_roll : roll gain (N m s/rad). azimuth_kp : azimuth rate-loop gain (N m s/rad).
     duration : simulated seconds per cell; rate_hz : control rate (Hz).
+    client : a Dask client (:func:`irst_ros.analysis.distribute.client_for`): the rows of
+        the grid are simulated on its cluster, a task per row, and agree with the
+        in-process atlas to rounding; None: all cells at once, here.
     """
+    from irst_ros.analysis.distribute import run_tasks
     k_v, omega = np.asarray(k_v, dtype=float), np.asarray(omega, dtype=float)
+    rows = [omega] if client is None else [omega[i:i + 1] for i in range(omega.size)]
+    simulated = np.empty((omega.size, k_v.size))
+
+    def keep(i: int, rates: Array) -> None:
+        at = 0 if client is None else i
+        simulated[at:at + rates.shape[0]] = rates
+    run_tasks(_simulated_rows, [(p, k_v, row, k_v_roll, azimuth_kp, duration, rate_hz,
+                                 substeps, model) for row in rows],
+              client=client, on_result=keep, name='irst-atlas-row')
     return Atlas(k_v, omega, predicted_rates(p, k_v, omega, k_v_roll, azimuth_kp, model),
-                 simulated_rates(p, k_v, omega, k_v_roll, azimuth_kp, duration=duration,
-                                 rate_hz=rate_hz, substeps=substeps, model=model),
-                 k_v_roll, azimuth_kp, p)
+                 simulated, k_v_roll, azimuth_kp, p)
+
+
+def _simulated_rows(p: GimbalParams, k_v: Array, omega: Array, k_v_roll: float,
+                    azimuth_kp: float, duration: float, rate_hz: float, substeps: int,
+                    model: str) -> Array:
+    return simulated_rates(p, k_v, omega, k_v_roll, azimuth_kp, duration=duration,
+                           rate_hz=rate_hz, substeps=substeps, model=model)
 
 
 def plot_atlas(atlas: Atlas, path: Path) -> Path:

@@ -10,12 +10,13 @@ stay in cache, and in place where numpy allows.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from irst_ros.core.params import GimbalParams, check_model
+from irst_ros.errors import ParameterError
 
 Array = NDArray[np.float64]
 
@@ -83,9 +84,15 @@ class GimbalBatch:
 class BatchPlant:
     """RK4 of eq 13 for a batch of gimbals (paper or exact model)."""
 
-    def __init__(self, gimbals: GimbalBatch, model: str = 'paper') -> None:
+    def __init__(self, gimbals: GimbalBatch, model: str = 'paper', *,
+                 elementwise: bool = False) -> None:
+        """``elementwise``: every gimbal's result independent of the others in its
+        block (the paper kernel's small-angle series then picks its length per gimbal,
+        not per block; a little slower), so that a gimbal's trajectory does not depend on
+        which batch it runs in, to the bit."""
         self.gimbals = gimbals
         self.model = check_model(model)
+        self._small = _sincos_small_each if elementwise else _sincos_small
         g = gimbals
         # Configuration-independent combinations, per gimbal.
         self._exact = model == 'exact' and bool(np.any(g.I2C != g.I3C))
@@ -216,7 +223,7 @@ class BatchPlant:
             for a in (0.5 * h, 0.5 * h, h):
                 a1, a2, a3 = stages[-1]
                 d = a * v2
-                sd, cd = _sincos_small(d)
+                sd, cd = self._small(d)
                 s = c0 * sd
                 np.multiply(s0, cd, out=t)
                 s += t
@@ -340,6 +347,20 @@ def _sincos_small(d: Array) -> tuple[Array, Array]:
     return sin, cos
 
 
+def _sincos_small_each(d: Array) -> tuple[Array, Array]:
+    """:func:`_sincos_small` decided per element: the longest series wherever |d| <= 0.25,
+    numpy's functions elsewhere."""
+    d2 = d * d
+    cos = 1.0 - d2 * (0.5 - d2 * (1 / 24 - d2 * (1 / 720 - d2 * (1 / 40320 - d2 * (
+        1 / 3628800 - d2 / 479001600)))))
+    sin = d * (1.0 - d2 * (1 / 6 - d2 * (1 / 120 - d2 * (1 / 5040 - d2 * (
+        1 / 362880 - d2 / 39916800)))))
+    large = np.abs(d) > 0.25
+    if large.any():
+        sin[large], cos[large] = np.sin(d[large]), np.cos(d[large])
+    return sin, cos
+
+
 def velocity_feedback_run(gimbals: GimbalBatch, k_v: Array, x0: Array, *, rate_hz: float,
                           duration: float, substeps: int, model: str = 'paper',
                           torque_limit: float = np.inf, record_every: int = 1
@@ -372,6 +393,122 @@ def velocity_feedback_run(gimbals: GimbalBatch, k_v: Array, x0: Array, *, rate_h
             kept_t.append(k * dt)
             kept_x.append(x.copy())
     return np.array(kept_t), np.stack(kept_x)
+
+
+@dataclass(frozen=True)
+class LawBatch:
+    """One axis' law across a batch: the law is shared, every gain an array of shape
+    (n,) in the units of :class:`irst_ros.core.control.Gains`."""
+
+    law: str
+    k_v: Array
+    kp: Array
+    ki: Array
+    kd: Array
+    setpoint: Array
+    rate_setpoint: Array
+    feedforward: Array
+
+    @classmethod
+    def of(cls, gains: Sequence[Any]) -> LawBatch:
+        """The batch of ``gains`` (a sequence of Gains, one per gimbal, one law)."""
+        laws = {g.law for g in gains}
+        if len(laws) != 1:
+            raise ParameterError(f'one law per axis across a batch, got {", ".join(sorted(laws))}')
+        return cls(law=laws.pop(), **{name: np.array([getattr(g, name) for g in gains])
+                                      for name in _GAIN_FIELDS})
+
+
+_GAIN_FIELDS = ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward')
+
+
+def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *,
+                    dt: float, steps: int, substeps: int, model: str = 'paper',
+                    torque_limit: Array, disturbance: Array | None = None,
+                    faults: Any = None, max_rate: float = 0.0, observer: Any = None
+                    ) -> tuple[Array, Array]:
+    """Run every gimbal's closed loop as the lockstep stack runs it.
+
+    In each period k the laws read state k (with a fault's gyro bias), integrate and
+    saturate at their limit exactly as :func:`irst_ros.core.control.control_step`; the
+    plant zeroes a dropped command, clips to its limit (a fault's reduced one), adds the
+    disturbance and holds the sum over the period.
+
+    Parameters
+    ----------
+    laws : azimuth, pitch, roll, each a :class:`LawBatch` over the n gimbals
+    x0 : ndarray, shape (6, n) or (6,)
+    dt : control period (s); steps : periods to run; substeps : RK4 steps per period
+    torque_limit : ndarray, shape (n,)
+        The motors' limit (N m), the laws' and the plant's.
+    disturbance : ndarray, shape (steps, 3), or None
+        External torque (N m) of each period, the same for every gimbal.
+    faults : a :class:`irst_ros.core.faults.FaultSchedule`, or None
+    max_rate : float
+        The plant's ``safety.max_rate`` (rad/s; 0: none). A gimbal whose state stops being
+        finite or whose rate passes it has diverged: the stack would stop it. Its state
+        is frozen from then on.
+    observer : object with ``add_state(k, x)`` and ``add_torque(motor, limits)``, or None
+        Sees every state (6, n), k = 0 .. steps, and each period's motor torques (3, n).
+
+    Each gimbal's run is independent of the others in the batch, to the bit
+    (``BatchPlant(elementwise=True)``): a campaign's sample does not depend on its chunk.
+
+    Returns
+    -------
+    x : ndarray, shape (6, n), the last state
+    diverged_at : ndarray, shape (n,), the time (s) a gimbal diverged; NaN if it did not
+    """
+    n = gimbals.n
+    if len(laws) != 3 or any(law.k_v.shape != (n,) for law in laws):
+        raise ParameterError(f'closed_loop_run needs 3 laws of shape ({n},), one per axis')
+    limit = np.broadcast_to(np.asarray(torque_limit, dtype=float), (n,))
+    plant = BatchPlant(gimbals, model, elementwise=True)
+    x = np.array(np.broadcast_to(np.asarray(x0, dtype=float).reshape(6, -1), (6, n)))
+    integral = np.zeros((3, n))
+    cmd = np.empty((3, n))
+    damping = (gimbals.c1, gimbals.c2, gimbals.c3)
+    diverged_at = np.full(n, np.nan)
+    if observer is not None:
+        observer.add_state(0, x)
+    with np.errstate(invalid='ignore', over='ignore'):
+        for k in range(steps):
+            gain, fault_limit, bias = faults.at(k) if faults else ((1.0,) * 3, (np.inf,) * 3,
+                                                                  (0.0,) * 3)
+            for j, law in enumerate(laws):
+                q, qd = x[j], x[3 + j] + bias[j] if bias[j] else x[3 + j]
+                if law.law == 'velocity_feedback':
+                    raw, error, ki = law.k_v * qd, None, None
+                elif law.law == 'rate_pi':
+                    error, ki = law.rate_setpoint - qd, law.ki
+                    raw = damping[j] * law.rate_setpoint + law.kp * error + ki * integral[j]
+                else:
+                    error, ki = law.setpoint - q, law.ki
+                    raw = law.kp * error - law.kd * qd + ki * integral[j]
+                raw = raw + law.feedforward
+                torque = np.minimum(np.maximum(raw, -limit), limit)
+                if error is not None:
+                    # Conditional integration, as control_step: not into the limit.
+                    held = (torque != raw) & (error * raw > 0.0)
+                    integral[j] = np.where((ki > 0.0) & ~held, integral[j] + error * dt,
+                                           integral[j])
+                cmd[j] = torque * gain[j]
+            limits = np.stack([np.minimum(limit, fault_limit[j]) for j in range(3)])
+            motor = np.minimum(np.maximum(cmd, -limits), limits)
+            u = motor + disturbance[k][:, None] if disturbance is not None else motor
+            new = plant.integrate_period(x, u, dt, substeps)
+            tripped = ~np.all(np.isfinite(new), axis=0)
+            if max_rate > 0.0:
+                tripped |= np.any(np.abs(new[3:6]) > max_rate, axis=0)
+            fresh = tripped & np.isnan(diverged_at)
+            diverged_at[fresh] = (k + 1) * dt
+            gone = ~np.isnan(diverged_at)
+            new[:, gone] = x[:, gone]
+            x = new
+            if observer is not None:
+                observer.add_torque(motor, limits)
+                observer.add_state(k + 1, x)
+    return x, diverged_at
 
 
 def growth_rate(t: Array, amplitude: Array) -> Array:

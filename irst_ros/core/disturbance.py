@@ -34,6 +34,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from irst_ros.core.state import AXES
 from irst_ros.errors import ParameterError
 
 NOISE_TONES = 64
@@ -274,3 +275,16 @@ def component_names() -> list[str]:
     return names
 
 
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """All three axes' signals and the master switch."""
+
+    enabled: bool
+    axes: tuple[AxisDisturbance, AxisDisturbance, AxisDisturbance]
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> DisturbanceConfig:
+        axes = tuple(AxisDisturbance.from_mapping(values, a) for a in AXES)
+        for axis, signal in zip(AXES, axes):
+            signal.check_rate(float(values['rate_hz']), axis)
+        return cls(bool(values['enabled']), axes)  # type: ignore[arg-type]

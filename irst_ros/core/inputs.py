@@ -76,7 +76,7 @@ def disturbance_torques(names: Sequence[str], efforts: Sequence[float],
 
 
 def applied_torque(torque_cmd: Sequence[float], disturbance: Sequence[float],
-                   torque_limit: float) -> tuple[list[float], list[bool]]:
+                   torque_limit: float | Sequence[float]) -> tuple[list[float], list[bool]]:
     """Return the torque the gimbal feels and which motors saturated.
 
     Plain floats: the plant calls this every step, and numpy's per-call overhead on
@@ -88,8 +88,8 @@ def applied_torque(torque_cmd: Sequence[float], disturbance: Sequence[float],
         Motor torque commands (N m).
     disturbance : sequence of float, shape (3,)
         External torques (N m); not limited by the motors.
-    torque_limit : float
-        Motor limit of each axis (N m).
+    torque_limit : float, or sequence of float, shape (3,)
+        Motor limit (N m), of all axes or of each.
 
     Returns
     -------
@@ -97,9 +97,11 @@ def applied_torque(torque_cmd: Sequence[float], disturbance: Sequence[float],
         clip(torque_cmd, -limit, limit) + disturbance (N m).
     saturated : list of bool, shape (3,)
     """
-    applied = [min(max(float(c), -torque_limit), torque_limit) + float(d)
-               for c, d in zip(torque_cmd, disturbance)]
-    return applied, [abs(c) > torque_limit for c in torque_cmd]
+    limits = ((torque_limit,) * 3 if isinstance(torque_limit, (int, float))
+              else torque_limit)
+    applied = [min(max(float(c), -lim), lim) + float(d)
+               for c, d, lim in zip(torque_cmd, disturbance, limits)]
+    return applied, [abs(c) > lim for c, lim in zip(torque_cmd, limits)]
 
 
 def check_wait_for(topics: Iterable[str]) -> tuple[str, ...]:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from irst_ros.core.base import BaseMotion
+from irst_ros.core.faults import Fault, faults_from_values
 from irst_ros.core.fast import FastPlant
 from irst_ros.core.friction import Friction
 from irst_ros.core.motor import Motor
@@ -79,6 +80,7 @@ class PlantConfig:
     min_law_subscribers: int = 0
     base: BaseMotion = BaseMotion()
     motor: Motor = Motor()
+    faults: tuple[Fault, ...] = ()
 
     @property
     def dt(self) -> float:
@@ -147,7 +149,8 @@ class PlantConfig:
             start_delay=_non_negative('lockstep.start_delay', values['lockstep.start_delay']),
             safety=SafetyConfig.from_values(values),
             friction=friction,
-            sensors=sensors, min_law_subscribers=int(min_law), base=base, motor=motor)
+            sensors=sensors, min_law_subscribers=int(min_law), base=base, motor=motor,
+            faults=faults_from_values(values))
 
 
 def integrator_for(cfg: PlantConfig) -> FastPlant | ServoPlant:

@@ -10,15 +10,14 @@ are parameters ``<axis>.<component>.<field>``, switchable (``.enabled``) and sca
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from irst_ros.core.disturbance import (
-    COMPONENT_FIELDS, INTEGER_FIELDS, AxisDisturbance, Lookahead)
+    COMPONENT_FIELDS, INTEGER_FIELDS, DisturbanceConfig, Lookahead)
 from irst_ros.core.inputs import DISTURBANCE_INPUT, StampFilter
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
@@ -46,21 +45,6 @@ def disturbance_specs() -> list[ParamSpec]:
                                                                         else ''),
                     lo, hi, kind='integer' if integer else 'double'))
     return specs
-
-
-@dataclass(frozen=True)
-class DisturbanceConfig:
-    """All three axes' signals and the master switch."""
-
-    enabled: bool
-    axes: tuple[AxisDisturbance, AxisDisturbance, AxisDisturbance]
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> DisturbanceConfig:
-        axes = tuple(AxisDisturbance.from_mapping(values, a) for a in AXES)
-        for axis, signal in zip(AXES, axes):
-            signal.check_rate(float(values['rate_hz']), axis)
-        return cls(bool(values['enabled']), axes)  # type: ignore[arg-type]
 
 
 class Disturbance(Node):

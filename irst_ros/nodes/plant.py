@@ -28,6 +28,7 @@ from std_srvs.srv import SetBool, Trigger
 from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
+from irst_ros.core.faults import FaultSchedule
 from irst_ros.core.sensors import MEASURED_TOPIC, SensorModel
 from irst_ros.core.servo import ServoPlant
 from irst_ros.core.metrics import LatencyHistogram
@@ -111,6 +112,15 @@ PLANT_SPECS = [
               kind='double_array'),
     ParamSpec('sensors.seed', 'gyro noise seed (axis i draws from seed + i)', 0, 2**31 - 1,
               kind='integer'),
+    ParamSpec('faults.kind', 'scheduled faults: dropout, gyro_bias or torque_limit per entry '
+              "(['']: none)", read_only=True, kind='string_array'),
+    ParamSpec('faults.axis', "each fault's axis", read_only=True, kind='string_array'),
+    ParamSpec('faults.start', "each fault's start (s, simulated)", read_only=True,
+              kind='double_array'),
+    ParamSpec('faults.end', "each fault's end (s; .inf: to the end)", read_only=True,
+              kind='double_array'),
+    ParamSpec('faults.value', "each fault's value: gyro_bias rad/s, torque_limit N*m",
+              read_only=True, kind='double_array'),
     ParamSpec('safety.command_timeout', 'realtime: an axis whose newest torque_cmd is older '
               'than this (s) gets the safe torque; 0 disables', 0.0, 1.0e6),
     ParamSpec('safety.torque', 'safe torque: zero (motors off) or brake (-brake_gain * rate)',
@@ -239,9 +249,11 @@ class Plant(Node):
         physics = (cfg.gimbal, cfg.model, cfg.friction, cfg.base, cfg.motor)
         old = getattr(self, '_cfg', None)
         self._cfg = cfg
+        self._faults = FaultSchedule(cfg.faults, cfg.dt)
         if old is None or (old.sensors, old.period_ns) != (cfg.sensors, cfg.period_ns):
             self._sensors = SensorModel(cfg.sensors, cfg.dt) if cfg.sensors.enabled else None
-            if self._sensors is not None and self._measured_pub is None:
+            if ((self._sensors is not None or self._faults.reads_rate())
+                    and self._measured_pub is None):
                 # Read as joint_states is, and one sample per state, as the answers are.
                 self._measured_pub = self.create_publisher(JointState, MEASURED_TOPIC,
                                                            qos.COMMAND)
@@ -444,12 +456,17 @@ class Plant(Node):
     def _advance(self) -> None:
         cfg = self._cfg
         cmd = self._motor_commands()
-        u, saturated = applied_torque(cmd, self._disturbance, cfg.torque_limit)
+        limit: float | list[float] = cfg.torque_limit
+        if self._faults:
+            gain, fault_limit, _ = self._faults.at(self._step)
+            cmd = [c * g for c, g in zip(cmd, gain)]
+            limit = [min(cfg.torque_limit, f) for f in fault_limit]
+        u, saturated = applied_torque(cmd, self._disturbance, limit)
         start = time.perf_counter()  # compute-time statistic only, not node time
         servo = self._integrator
         if isinstance(servo, ServoPlant):
             # The limited commands go through the motor; the disturbance acts directly.
-            limited, _ = applied_torque(cmd, (0.0, 0.0, 0.0), cfg.torque_limit)
+            limited, _ = applied_torque(cmd, (0.0, 0.0, 0.0), limit)
             x = servo.step(self._x, limited, cfg.dt, cfg.substeps, t0=self._step * cfg.dt,
                            disturbance=self._disturbance)
             if cfg.motor.enabled:
@@ -500,14 +517,20 @@ class Plant(Node):
         msg.effort = self._effort
         self._js_pub.publish(msg)
         cfg = self._cfg
-        if self._sensors is not None:
+        if self._measured_pub is not None:
             measured = self._measured_msg
             measured.header.stamp = now
             # On a moving base the gyros read the line of sight's inertial rates, and the
             # angles are an attitude reference's; on a fixed base, the joints'.
             seen = ([*self._integrator.los, *self._integrator.los_rate] if cfg.base.enabled
                     else self._x)
-            measured.position, measured.velocity = self._sensors.read(seen)
+            if self._sensors is not None:
+                measured.position, measured.velocity = self._sensors.read(seen)
+            else:   # ideal sensors, read for a gyro fault
+                measured.position, measured.velocity = list(seen[0:3]), list(seen[3:6])
+            if self._faults.reads_rate():
+                bias = self._faults.at(self._step)[2]
+                measured.velocity = [v + b if b else v for v, b in zip(measured.velocity, bias)]
             measured.effort = self._effort
             self._measured_pub.publish(measured)
         if cfg.base.enabled:
@@ -548,7 +571,7 @@ class Plant(Node):
         now = self._steady.now()
         if (now - self._sent_at).nanoseconds * 1e-9 >= overdue:
             self._js_pub.publish(self._msg)
-            if self._sensors is not None:
+            if self._measured_pub is not None:
                 self._measured_pub.publish(self._measured_msg)   # the same reading again
             if self._cfg.base.enabled:
                 self._inertial_pub.publish(self._inertial_msg)

@@ -1,0 +1,726 @@
+"""Monte Carlo campaigns on the batch integrator, in-process or on a Dask cluster.
+
+A campaign file (YAML)::
+
+    campaign:
+      scenario: scan          # the base: its gimbal, laws, disturbances, duration
+      samples: 10000
+      seed: 1
+      duration: 10.0          # simulated s (default: the scenario's)
+      chunk: 500              # samples per task
+      worst: {metric: los_rms_pitch, count: 5}
+    parameters:               # as irst up --set names them
+      gimbal.I2B: {distribution: normal, mean: 1.0, std: 0.1, relative: true}
+      gimbal.c2:  {distribution: uniform, low: 0.7, high: 1.3, relative: true}
+      pitch_controller.kd: {distribution: loguniform, low: 3.0, high: 12.0}
+    faults:                   # optional, as a stack scenario's plant takes them
+      - {kind: dropout, axis: pitch, start: 5.0, end: 5.2}
+
+Chunks of samples run as independent tasks (:func:`run_chunk`) and are written, each
+as it finishes, to ``chunks/``; a killed campaign resumes from the chunks on disk. The
+merged results (``samples.npz``, documented in :func:`merge`), ``summary.json``, the
+plots and ``report.md`` follow.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence, TextIO
+
+import numpy as np
+
+from irst_ros.core.campaign import METRICS, LoopMetrics, Spread, sample_values, wilson_interval
+from irst_ros.core.faults import Fault, FaultSchedule, faults_as_values
+from irst_ros.core.state import AXES
+from irst_ros.errors import ConfigError, ParameterError
+
+SPEC_FILE = 'campaign.json'
+"""The campaign as it ran, in its output directory: what resume and ``--sample`` read."""
+
+STATUS = ('ok', 'invalid', 'diverged')
+"""``samples.npz`` ``status`` codes: 0 ran, 1 an impossible draw (not run; see
+``reasons``), 2 ran and diverged (the plant's safety stop would have tripped)."""
+
+OK, INVALID, DIVERGED = range(3)
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A validated campaign (see the module docstring for the file)."""
+
+    scenario: str
+    samples: int
+    seed: int
+    duration: float | None
+    chunk: int
+    spreads: tuple[Spread, ...]
+    faults: tuple[Fault, ...] = ()
+    worst_metric: str = 'los_rms_pitch'
+    worst_count: int = 5
+
+    @classmethod
+    def load(cls, path: str | Path) -> CampaignSpec:
+        """Read a campaign file, or one of the package's by name (``tolerances``: see
+        :func:`available`); raise ConfigError naming what is wrong."""
+        import yaml
+        path = Path(path)
+        if path.suffix not in ('.yaml', '.yml') and not path.is_file():
+            named = campaigns_dir() / f'{path}.yaml'
+            if not named.is_file():
+                raise ConfigError(f'no campaign file {str(path)!r}; give a path, or one of '
+                                  f'{", ".join(available())}')
+            path = named
+        if not path.is_file():
+            raise ConfigError(f'campaign file {path} does not exist')
+        try:
+            values = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as exc:
+            raise ConfigError(f'{path}: not YAML ({exc})') from None
+        try:
+            return cls.from_mapping(values)
+        except (ParameterError, ConfigError) as exc:
+            raise ConfigError(f'{path}: {exc}') from None
+
+    @classmethod
+    def from_mapping(cls, values: Any) -> CampaignSpec:
+        if not isinstance(values, Mapping) or not isinstance(values.get('campaign'), Mapping):
+            raise ConfigError('a campaign file needs a campaign: section (scenario, samples, '
+                              'seed, ...)')
+        unknown = sorted(set(values) - {'campaign', 'parameters', 'faults'})
+        if unknown:
+            raise ConfigError(f'unknown section(s) {", ".join(unknown)}; known: campaign, '
+                              f'parameters, faults')
+        head = dict(values['campaign'])
+        known = {'scenario', 'samples', 'seed', 'duration', 'chunk', 'worst'}
+        extra = sorted(set(head) - known)
+        if extra:
+            raise ConfigError(f'campaign: unknown key(s) {", ".join(extra)}; known: '
+                              f'{", ".join(sorted(known))}')
+        scenario = head.get('scenario', 'scan')
+        samples = _integer(head.get('samples'), 'campaign.samples', 1)
+        seed = _integer(head.get('seed', 0), 'campaign.seed', 0)
+        chunk = _integer(head.get('chunk', 500), 'campaign.chunk', 1)
+        duration = head.get('duration')
+        if duration is not None and (isinstance(duration, bool) or not isinstance(
+                duration, (int, float)) or not duration > 0):
+            raise ConfigError(f'campaign.duration must be a positive number of simulated '
+                              f'seconds, got {duration!r}')
+        worst = head.get('worst', {}) or {}
+        metric = worst.get('metric', 'los_rms_pitch')
+        if metric not in METRICS:
+            raise ConfigError(f'campaign.worst.metric must be one of {", ".join(METRICS)}, '
+                              f'got {metric!r}')
+        parameters = values.get('parameters') or {}
+        if not isinstance(parameters, Mapping):
+            raise ConfigError('parameters: must map parameter names to spreads')
+        spreads = tuple(Spread.from_mapping(str(k), v) for k, v in parameters.items())
+        faults = values.get('faults') or []
+        if not isinstance(faults, list):
+            raise ConfigError('faults: must be a list of {kind, axis, start, end, value}')
+        return cls(scenario=str(scenario), samples=samples, seed=seed,
+                   duration=None if duration is None else float(duration), chunk=chunk,
+                   spreads=spreads, faults=tuple(Fault.from_mapping(f) for f in faults),
+                   worst_metric=metric,
+                   worst_count=_integer(worst.get('count', 5), 'campaign.worst.count', 0))
+
+    def as_mapping(self) -> dict[str, Any]:
+        """The campaign file's content (what :meth:`from_mapping` reads back)."""
+        spreads = {}
+        for s in self.spreads:
+            entry: dict[str, Any] = {'distribution': s.distribution, 'relative': s.relative,
+                                     'bounds': list(s.bounds)}
+            entry.update({'mean': s.mean, 'std': s.std} if s.distribution == 'normal'
+                         else {'low': s.low, 'high': s.high})
+            spreads[s.name] = entry
+        return {'campaign': {'scenario': self.scenario, 'samples': self.samples,
+                             'seed': self.seed, 'duration': self.duration,
+                             'chunk': self.chunk,
+                             'worst': {'metric': self.worst_metric, 'count': self.worst_count}},
+                'parameters': spreads,
+                'faults': [{'kind': f.kind, 'axis': f.axis, 'start': f.start,
+                            'end': f.end, 'value': f.value} for f in self.faults]}
+
+    def chunks(self) -> list[tuple[int, int]]:
+        """The samples of each task, as [lo, hi) index ranges."""
+        return [(lo, min(lo + self.chunk, self.samples))
+                for lo in range(0, self.samples, self.chunk)]
+
+
+def campaigns_dir() -> Path:
+    """The package's campaign files (``config/campaigns``)."""
+    from irst_ros.config import config_dir
+    return config_dir() / 'campaigns'
+
+
+def available() -> list[str]:
+    """The names of the package's campaign files."""
+    return sorted(p.stem for p in campaigns_dir().glob('*.yaml'))
+
+
+def _integer(value: Any, name: str, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ConfigError(f'{name} must be an integer >= {low}, got {value!r}')
+    return int(value)
+
+
+# --- the base scenario, as the batch integrator runs it ---------------------------------
+
+@dataclass(frozen=True)
+class Base:
+    """What every sample of a campaign shares: the scenario's stack, reduced to the
+    batch integrator's terms (SI)."""
+
+    setup: Any                 # analysis.loops.LoopSetup: gimbal, laws, period, model
+    x0: tuple[float, ...]
+    substeps: int
+    torque_limit: float
+    max_rate: float
+    steps: int
+    disturbance: np.ndarray | None   # (steps, 3) N m
+    nominal: dict[str, float]
+
+
+def base_of(spec: CampaignSpec) -> Base:
+    """The campaign's base scenario; raise ConfigError for one the batch integrator does
+    not model (friction, the sensors, a moving base, the motor)."""
+    from irst_ros.analysis.loops import setup_from_scenario
+    from irst_ros.config import defaults_file, parameters_for
+    from irst_ros.core.plant_config import period_ns
+    from irst_ros.scenario import Scenario
+    scenario = Scenario.load(spec.scenario)
+    files = [defaults_file(), scenario.path]
+    plant = parameters_for(files, '/irst/plant')
+    from irst_ros.core.base import BaseMotion
+    from irst_ros.core.friction import Friction
+    from irst_ros.core.motor import Motor
+    from irst_ros.core.sensors import Sensors
+    left = [what for what, model in (
+        ('friction', Friction), ('the sensors', Sensors), ('a moving base', BaseMotion),
+        ('the motor model', Motor)) if model.from_values(plant).enabled]
+    if left:
+        raise ConfigError(
+            f'scenario {scenario.name} has {" and ".join(left)}, which the batch integrator '
+            f'does not model; base the campaign on a scenario without (scan, step, case1, ...)')
+    setup = setup_from_scenario(scenario)
+    period = period_ns(float(plant['rate_hz'])) * 1e-9
+    duration = spec.duration if spec.duration is not None else scenario.duration
+    steps = int(round(duration / period))
+    disturbance = None
+    if 'disturbance' in scenario.nodes:
+        from irst_ros.core.disturbance import DisturbanceConfig
+        values = parameters_for(files, '/irst/disturbance')
+        cfg = DisturbanceConfig.from_values(values)
+        if cfg.enabled:
+            # State k's stamp is k periods (ns), evaluated as the node evaluates it.
+            t = (np.arange(steps, dtype=np.int64) * period_ns(float(plant['rate_hz']))
+                 ).astype(float) * 1e-9
+            disturbance = np.ascontiguousarray(np.stack([a(t) for a in cfg.axes], axis=1))
+    nominal: dict[str, float] = {f'gimbal.{k}': v for k, v in setup.gimbal.as_dict().items()}
+    nominal['torque_limit'] = float(plant['torque_limit'])
+    for axis, law in zip(AXES, setup.laws):
+        for name in ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward'):
+            nominal[f'{axis}_controller.{name}'] = getattr(law, name)
+    for s in spec.spreads:
+        label = s.name.split('.')[0]
+        if label.endswith('_controller') and label not in scenario.nodes:
+            raise ConfigError(f'{s.name}: scenario {scenario.name} runs no {label}')
+    return Base(setup=setup, x0=tuple(plant['initial_position']) + tuple(
+                    plant['initial_velocity']),
+                substeps=int(plant['substeps']), torque_limit=nominal['torque_limit'],
+                max_rate=float(plant['safety.max_rate']), steps=steps,
+                disturbance=disturbance, nominal=nominal)
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_base(spec_json: str) -> tuple[CampaignSpec, Base]:
+    spec = CampaignSpec.from_mapping(json.loads(spec_json))
+    return spec, base_of(spec)
+
+
+def sample_overrides(spec: CampaignSpec, values: Sequence[float]) -> dict[str, dict[str, Any]]:
+    """One sample's parameters as ``irst up --set`` overrides (``'*'``: every node)."""
+    out: dict[str, dict[str, Any]] = {}
+    for s, v in zip(spec.spreads, values):
+        label, _, name = s.name.partition('.')
+        if label.endswith('_controller'):
+            out.setdefault(label, {})[name] = float(v)
+        else:
+            out.setdefault('*', {})[s.name] = float(v)
+    if spec.faults:
+        out.setdefault('plant', {}).update(faults_as_values(spec.faults))
+    return out
+
+
+def _one_sample(spec: CampaignSpec, base: Base, values: Sequence[float]
+                ) -> tuple[Any, tuple[Any, ...], float, Any]:
+    """Sample's gimbal, laws, torque limit and operating point; ParameterError if the
+    draw is impossible."""
+    from irst_ros.core.linearize import OperatingPoint
+    gimbal_changes, law_changes, limit = {}, {a: {} for a in AXES}, base.torque_limit
+    for s, v in zip(spec.spreads, values):
+        label, _, name = s.name.partition('.')
+        if label == 'gimbal':
+            gimbal_changes[name] = float(v)
+        elif label == 'torque_limit':
+            limit = float(v)
+        else:
+            law_changes[label.removesuffix('_controller')][name] = float(v)
+    if not (math.isfinite(limit) and limit > 0.0):
+        raise ParameterError(f'torque_limit must be > 0 N*m, drew {limit:.6g}')
+    gimbal = base.setup.gimbal.with_values(**gimbal_changes)
+    laws = tuple(law.with_values(**law_changes[a]) if law_changes[a] else law
+                 for a, law in zip(AXES, base.setup.laws))
+    q0, qd0 = base.x0[:3], base.x0[3:]
+    held = [law.setpoint if law.law == 'position_pd' else q0[i] for i, law in enumerate(laws)]
+    omega = laws[0].rate_setpoint if laws[0].law == 'rate_pi' else qd0[0]
+    return gimbal, laws, limit, OperatingPoint(theta=held[1], phi=held[2], omega=omega)
+
+
+def _targets(laws: Sequence[Any], x0: Sequence[float]) -> tuple[dict[str, tuple[int, float]],
+                                                                   tuple[float, float]]:
+    from irst_ros.analysis.report import targets_of
+    setpoints, steps = targets_of(laws, x0[:3], x0[3:])
+    return steps, (setpoints.get('pitch', 0.0), setpoints.get('roll', 0.0))
+
+
+def run_chunk(spec_json: str, lo: int, hi: int,
+              progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+    """Run samples ``lo .. hi-1`` of a campaign; every array has shape (hi - lo,).
+
+    A pure function of its arguments (each sample seeded by the campaign seed and its
+    index), so any worker may run any chunk. ``progress(k)`` is called every 1000 steps.
+    """
+    from irst_ros.core.batch import GimbalBatch, LawBatch, batch_from, closed_loop_run
+    from irst_ros.core.stability import analyse
+    spec, base = _cached_base(spec_json)
+    index = np.arange(lo, hi)
+    values = sample_values(spec.spreads, base.nominal, spec.seed, index)
+    n = hi - lo
+    status = np.zeros(n, dtype=np.int8)
+    reasons: dict[str, str] = {}
+    out: dict[str, np.ndarray] = {'index': index, 'values': values}
+    metrics = {name: np.full(n, np.nan) for name in METRICS}
+    max_real, sampled_rate = np.full(n, np.nan), np.full(n, np.nan)
+    unstable = np.zeros(n, dtype=bool)
+    diverged_at = np.full(n, np.nan)
+    good, gimbals, laws, limits = [], [], [], []
+    for row in range(n):
+        try:
+            gimbal, sample_laws, limit, op = _one_sample(spec, base, values[row])
+            report = analyse(gimbal, op, sample_laws, base.setup.period, base.setup.model)
+        except (ParameterError, np.linalg.LinAlgError) as exc:
+            status[row] = INVALID
+            reasons[str(lo + row)] = str(exc)
+            continue
+        max_real[row], sampled_rate[row] = report.max_real, report.sampled_max_rate
+        unstable[row] = not report.stable or report.sampled_max_modulus >= 1.0
+        good.append(row)
+        gimbals.append(gimbal)
+        laws.append(sample_laws)
+        limits.append(limit)
+    if good:
+        rows = np.array(good)
+        x0 = np.array(base.x0)
+        law_batches = [LawBatch.of([ls[j] for ls in laws]) for j in range(3)]
+        observer = _Observer(_batch_metrics(base, law_batches), progress)
+        _, gone = closed_loop_run(
+            batch_from(gimbals) if gimbals else GimbalBatch.broadcast(base.setup.gimbal, 0),
+            law_batches, x0, dt=base.setup.period, steps=base.steps, substeps=base.substeps,
+            model=base.setup.model, torque_limit=np.array(limits),
+            disturbance=base.disturbance,
+            faults=FaultSchedule(spec.faults, base.setup.period) if spec.faults else None,
+            max_rate=base.max_rate, observer=observer)
+        for name, figure in observer.metrics.result().items():
+            metrics[name][rows] = figure
+        diverged_at[rows] = gone
+        status[rows[~np.isnan(gone)]] = DIVERGED
+    out.update({'status': status, 'max_real': max_real, 'sampled_max_rate': sampled_rate,
+                'unstable': unstable, 'diverged_at': diverged_at,
+                'reasons': np.array(json.dumps(reasons))})
+    out.update({f'metric.{k}': v for k, v in metrics.items()})
+    return out
+
+
+def _batch_metrics(base: Base, laws: Sequence[Any]) -> LoopMetrics:
+    """The metrics accumulator of a batch whose per-axis laws are ``laws`` (LawBatch):
+    the LOS measured from each sample's pitch and roll setpoints, the steps the base
+    scenario takes with each sample's targets."""
+    steps_to, _ = _targets(base.setup.laws, base.x0)
+    n = laws[0].k_v.size
+    setpoints = tuple(laws[j].setpoint if laws[j].law == 'position_pd' else np.zeros(n)
+                      for j in (1, 2))
+    targets = {axis: (col, laws[col % 3].setpoint if col < 3 else laws[col % 3].rate_setpoint)
+               for axis, (col, _) in steps_to.items()}
+    return LoopMetrics(steps=base.steps, dt=base.setup.period, setpoints=setpoints,
+                       rate_setpoint=laws[0].rate_setpoint if laws[0].law == 'rate_pi' else None,
+                       steps_to=targets, n=n)
+
+
+class _Observer:
+    def __init__(self, metrics: LoopMetrics, progress: Callable[[int], None] | None) -> None:
+        self.metrics, self.progress = metrics, progress
+        self.add_torque = metrics.add_torque
+
+    def add_state(self, k: int, x: np.ndarray) -> None:
+        self.metrics.add_state(k, x)
+        if self.progress is not None and k % 1000 == 0 and k:
+            self.progress(k)
+
+
+# --- running a campaign -------------------------------------------------------------------
+
+class Progress:
+    """A progress line with rate and ETA, on ``stream`` (redrawn in place on a terminal,
+    a line every few seconds elsewhere)."""
+
+    def __init__(self, total: int, stream: TextIO | None = None, unit: str = 'samples') -> None:
+        self.total, self.unit, self.done = total, unit, 0.0
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = self.stream.isatty()
+        self.start = time.monotonic()
+        self._last = -math.inf
+
+    def update(self, done: float) -> None:
+        self.done = done
+        now = time.monotonic()
+        if done < self.total and now - self._last < (0.2 if self.tty else 5.0):
+            return
+        self._last = now
+        rate = done / max(now - self.start, 1e-9)
+        eta = (self.total - done) / rate if rate > 0 else math.inf
+        width = 30
+        filled = int(width * done / self.total) if self.total else width
+        line = (f'[{"#" * filled}{"." * (width - filled)}] {done:.0f}/{self.total} '
+                f'{self.unit}  {rate:.4g} {self.unit}/s  ETA {_duration(eta)}')
+        self.stream.write(('\r' + line) if self.tty else line + '\n')
+        if self.tty and done >= self.total:
+            self.stream.write('\n')
+        self.stream.flush()
+
+
+def _duration(s: float) -> str:
+    if not math.isfinite(s):
+        return '?'
+    return f'{s:.0f} s' if s < 120 else f'{s / 60:.1f} min'
+
+
+def chunk_path(out: Path, lo: int, hi: int) -> Path:
+    return out / 'chunks' / f'{lo:08d}-{hi:08d}.npz'
+
+
+def _write_chunk(out: Path, lo: int, hi: int, result: Mapping[str, np.ndarray]) -> None:
+    path = chunk_path(out, lo, hi)
+    tmp = path.with_name(path.name + '.part')
+    with open(tmp, 'wb') as f:
+        np.savez(f, **result)
+    os.replace(tmp, path)   # a chunk on disk is always whole
+
+
+def prepare(spec: CampaignSpec, out: Path) -> list[tuple[int, int]]:
+    """Make ``out`` the campaign's directory and return the chunks still to run: all of
+    them for a new one, those not on disk when resuming the same campaign; raise
+    ConfigError for a directory that holds another campaign."""
+    base_of(spec)   # refuse an unusable scenario before any work
+    text = json.dumps(spec.as_mapping(), indent=1, sort_keys=True)
+    spec_file = out / SPEC_FILE
+    if spec_file.exists():
+        if spec_file.read_text() != text:
+            raise ConfigError(f'{out} holds another campaign ({spec_file} differs); choose '
+                              f'another --output, or delete it to start again')
+    elif out.exists() and any(out.iterdir()):
+        raise ConfigError(f'output directory {out} is not empty and holds no campaign; '
+                          f'choose another with --output')
+    (out / 'chunks').mkdir(parents=True, exist_ok=True)
+    spec_file.write_text(text)
+    return [c for c in spec.chunks() if not chunk_path(out, *c).exists()]
+
+
+def run_campaign(spec: CampaignSpec, out: Path, *, workers: int | None = None,
+                 scheduler: str | None = None, stream: TextIO | None = None) -> Path:
+    """Run (or resume) a campaign into ``out`` and write its results and report.
+
+    ``workers`` starts a local Dask cluster of that many single-threaded worker
+    processes; ``scheduler`` (``tcp://host:port``) uses an existing cluster, whose
+    workers must have irst_ros installed; with neither, chunks run in this process.
+    Returns the report's path.
+    """
+    from irst_ros.analysis.distribute import check_options, client_for, run_tasks
+    check_options(workers, scheduler)
+    todo = prepare(spec, out)
+    spec_json = (out / SPEC_FILE).read_text()
+    done_before = spec.samples - sum(hi - lo for lo, hi in todo)
+    progress = Progress(spec.samples, stream)
+    if done_before:
+        (stream or sys.stderr).write(f'resuming: {done_before} samples on disk, '
+                                     f'{spec.samples - done_before} to run\n')
+    progress.update(done_before)
+    with client_for(workers, scheduler) as client:
+        finished = done_before
+        if client is None:
+            steps = _cached_base(spec_json)[1].steps
+            for lo, hi in todo:
+                def partial(k: int, lo: int = lo, hi: int = hi) -> None:
+                    progress.update(finished + (hi - lo) * k / (steps + 1))
+                _write_chunk(out, lo, hi, run_chunk(spec_json, lo, hi, partial))
+                finished += hi - lo
+                progress.update(finished)
+        else:
+            def written(i: int, result: dict[str, np.ndarray]) -> None:
+                nonlocal finished
+                lo, hi = todo[i]
+                _write_chunk(out, lo, hi, result)
+                finished += hi - lo
+                progress.update(finished)
+            run_tasks(run_chunk, [(spec_json, lo, hi) for lo, hi in todo], client=client,
+                      on_result=written, name='irst-chunk')
+    return finish(out)
+
+
+def merge(out: Path) -> dict[str, np.ndarray]:
+    """Every chunk of a campaign directory, in sample order, written to ``samples.npz``:
+
+    ``index`` (n,); ``values`` (n, p) the parameters in the order of ``names`` (p,);
+    ``status`` (n,) codes of :data:`STATUS`; ``max_real`` (1/s, the continuous loop's
+    largest eigenvalue real part) and ``sampled_max_rate`` (1/s, ln|mu|/T of the sampled
+    loop) at the sample's operating point; ``unstable`` (n,) bool, either loop not
+    asymptotically stable; ``diverged_at`` (n,) s, NaN if not; ``metric.<name>`` (n,) for
+    each of :data:`irst_ros.core.campaign.METRICS`; ``reasons`` a JSON object
+    {index: why the draw is impossible}.
+    """
+    spec = CampaignSpec.from_mapping(json.loads((out / SPEC_FILE).read_text()))
+    parts = []
+    for lo, hi in spec.chunks():
+        path = chunk_path(out, lo, hi)
+        if not path.exists():
+            raise ConfigError(f'{path} is missing: run the campaign again to finish it')
+        with np.load(path) as z:
+            parts.append({k: z[k] for k in z.files})
+    merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != 'reasons'}
+    reasons: dict[str, str] = {}
+    for p in parts:
+        reasons.update(json.loads(str(p['reasons'])))
+    merged['reasons'] = np.array(json.dumps(reasons))
+    merged['names'] = np.array([s.name for s in spec.spreads], dtype=str)
+    np.savez(out / 'samples.npz', **merged)
+    return merged
+
+
+def summarise(spec: CampaignSpec, results: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """The campaign's figures: counts, the probability of instability (linear verdict)
+    and of divergence with 95 % Wilson intervals, quantiles of each metric, the worst."""
+    status = results['status']
+    ran = status != INVALID
+    n_ran = int(ran.sum())
+    k_unstable = int(results['unstable'][ran].sum())
+    k_diverged = int((status == DIVERGED).sum())
+    ok = status == OK
+    quantiles = {}
+    for name in METRICS:
+        v = results[f'metric.{name}'][ok]
+        v = v[np.isfinite(v)]
+        if v.size:
+            quantiles[name] = {q: float(np.quantile(v, p)) for q, p in (
+                ('min', 0.0), ('p05', 0.05), ('p50', 0.5), ('p95', 0.95), ('p99', 0.99),
+                ('max', 1.0))} | {'mean': float(v.mean())}
+    metric = results[f'metric.{spec.worst_metric}']
+    # Worst first: diverged, then unstable, then by the metric.
+    key = np.where(status == DIVERGED, np.inf, np.where(np.isfinite(metric), metric, -np.inf))
+    order = np.lexsort((-key, ~(results['unstable'] & ran)))
+    order = [int(i) for i in order if status[i] != INVALID][:spec.worst_count]
+    worst = [{'index': int(results['index'][i]), 'status': STATUS[int(status[i])],
+              'unstable': bool(results['unstable'][i]),
+              spec.worst_metric: float(metric[i]),
+              'parameters': {s.name: float(results['values'][i, j])
+                             for j, s in enumerate(spec.spreads)}} for i in order]
+    return {'samples': int(status.size), 'ran': n_ran, 'invalid': int((~ran).sum()),
+            'unstable': k_unstable, 'p_unstable': k_unstable / n_ran if n_ran else math.nan,
+            'p_unstable_95': list(wilson_interval(k_unstable, n_ran)),
+            'diverged': k_diverged, 'p_diverged': k_diverged / n_ran if n_ran else math.nan,
+            'p_diverged_95': list(wilson_interval(k_diverged, n_ran)),
+            'metrics': quantiles, 'worst_metric': spec.worst_metric, 'worst': worst,
+            'invalid_reasons': _reason_counts(json.loads(str(results['reasons'])))}
+
+
+def _reason_counts(reasons: Mapping[str, str]) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for why in reasons.values():
+        counts[why.split(',')[0][:120]] = counts.get(why.split(',')[0][:120], 0) + 1
+    return counts
+
+
+def finish(out: Path) -> Path:
+    """Merge the chunks and write ``summary.json``, the plots and ``report.md``."""
+    spec = CampaignSpec.from_mapping(json.loads((out / SPEC_FILE).read_text()))
+    results = merge(out)
+    summary = summarise(spec, results)
+    (out / 'summary.json').write_text(json.dumps(summary, indent=1, allow_nan=True))
+    figures = _plots(spec, results, out)
+    return _report(spec, summary, figures, out)
+
+
+_SCALE = {'los_rms_pitch': (1e6, 'µrad'), 'los_rms_roll': (1e6, 'µrad'),
+          'los_peak_pitch': (1e6, 'µrad'), 'los_peak_roll': (1e6, 'µrad'),
+          'rate_error_rms_azimuth': (1e3, 'mrad/s'), 'saturation_share': (100.0, '%')}
+
+
+def _scale(name: str) -> tuple[float, str]:
+    if name in _SCALE:
+        return _SCALE[name]
+    return (1.0, 's') if name.startswith('settling') else (1.0, 'N m')
+
+
+def _plots(spec: CampaignSpec, results: Mapping[str, np.ndarray], out: Path) -> list[str]:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    ok = results['status'] == OK
+    shown = [m for m in METRICS if np.isfinite(results[f'metric.{m}'][ok]).any()]
+    written = []
+    for kind in ('histograms', 'cdf'):
+        cols = 3
+        rows = max(1, math.ceil(len(shown) / cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows), squeeze=False)
+        for ax, name in zip(axes.flat, shown):
+            scale, unit = _scale(name)
+            v = results[f'metric.{name}'][ok]
+            v = np.sort(v[np.isfinite(v)]) * scale
+            if kind == 'histograms':
+                ax.hist(v, bins=min(50, max(5, v.size // 20)), color='tab:blue')
+                ax.set_ylabel('samples')
+            else:
+                ax.step(v, np.arange(1, v.size + 1) / v.size, where='post')
+                ax.set_ylabel('P(≤ x)')
+                ax.grid(True, alpha=0.3)
+            ax.set_xlabel(f'{name} ({unit})', fontsize=8)
+        for ax in list(axes.flat)[len(shown):]:
+            ax.set_visible(False)
+        fig.suptitle(f'{spec.scenario}: {int(ok.sum())} samples')
+        fig.tight_layout()
+        fig.savefig(out / f'{kind}.png', dpi=90)
+        plt.close(fig)
+        written.append(f'{kind}.png')
+    return written
+
+
+def _report(spec: CampaignSpec, summary: Mapping[str, Any], figures: Sequence[str],
+            out: Path) -> Path:
+    lo, hi = summary['p_unstable_95']
+    dlo, dhi = summary['p_diverged_95']
+    lines = [f'# Monte Carlo campaign on {spec.scenario}', '',
+             f'{summary["samples"]} samples (seed {spec.seed}), {summary["ran"]} run, '
+             f'{summary["invalid"]} impossible draws not run.', '',
+             f'- P(unstable) = {summary["p_unstable"]:.4g} (95 % Wilson interval '
+             f'{lo:.4g} – {hi:.4g}): {summary["unstable"]} samples whose linearized loop '
+             f'(continuous or sampled at the control period) is not asymptotically stable '
+             f'at their operating point.',
+             f'- P(diverged) = {summary["p_diverged"]:.4g} ({dlo:.4g} – {dhi:.4g}): '
+             f'{summary["diverged"]} nonlinear runs whose rate passed the plant\'s '
+             f'safety.max_rate.', '']
+    if spec.faults:
+        lines += ['Faults in every sample:', '']
+        lines += [f'- {f.kind} on {f.axis}, {f.start:g} s to {f.end:g} s'
+                  + (f', value {f.value:g}' if f.kind != 'dropout' else '') for f in spec.faults]
+        lines.append('')
+    lines += ['## Spread', '', '| parameter | distribution | relative | bounds |',
+              '|---|---|---|---|']
+    for s in spec.spreads:
+        what = (f'normal({s.mean:g}, {s.std:g})' if s.distribution == 'normal'
+                else f'{s.distribution}({s.low:g}, {s.high:g})')
+        lines.append(f'| {s.name} | {what} | {"yes" if s.relative else "no"} | '
+                     f'{s.bounds[0]:g} – {s.bounds[1]:g} |')
+    lines += ['', '## Metrics (samples that ran to the end)', '',
+              '| metric | unit | p05 | median | p95 | p99 | max |',
+              '|---|---|---|---|---|---|---|']
+    for name, q in summary['metrics'].items():
+        scale, unit = _scale(name)
+        lines.append(f'| {name} | {unit} | ' + ' | '.join(
+            f'{q[k] * scale:.4g}' for k in ('p05', 'p50', 'p95', 'p99', 'max')) + ' |')
+    lines += ['', 'Definitions: ' + '; '.join(f'`{k}`: {v}' for k, v in METRICS.items()), '']
+    lines += [f'## The {spec.worst_count} worst (by {spec.worst_metric}; diverged and '
+              f'unstable first)', '']
+    for w in summary['worst']:
+        scale, unit = _scale(spec.worst_metric)
+        params = ', '.join(f'{k} = {v:.5g}' for k, v in w['parameters'].items())
+        lines.append(f'- sample {w["index"]}: {w["status"]}'
+                     f'{", unstable" if w["unstable"] else ""}, {spec.worst_metric} '
+                     f'{w[spec.worst_metric] * scale:.4g} {unit}; {params}. Re-run in the '
+                     f'stack: `./irst up {spec.scenario} --sample {out}:{w["index"]}`')
+    if summary['invalid_reasons']:
+        lines += ['', '## Impossible draws', '']
+        lines += [f'- {n}: {why}' for why, n in summary['invalid_reasons'].items()]
+    lines += ['', *[f'![{f}]({f})' for f in figures], '']
+    path = out / 'report.md'
+    path.write_text('\n'.join(lines))
+    return path
+
+
+# --- one sample in the stack ----------------------------------------------------------------
+
+def load_sample(reference: str) -> tuple[CampaignSpec, int, dict[str, dict[str, Any]],
+                                         dict[str, float]]:
+    """``DIR:ID`` -> the campaign, the sample's index, its ``--set`` overrides (faults
+    included) and its batch metrics; raise ConfigError naming what is wrong."""
+    directory, sep, ident = reference.rpartition(':')
+    if not sep or not ident.isdigit():
+        raise ConfigError(f'--sample expects CAMPAIGN_DIR:ID (e.g. runs/mc:17), got '
+                          f'{reference!r}')
+    out, index = Path(directory), int(ident)
+    if not (out / SPEC_FILE).is_file() or not (out / 'samples.npz').is_file():
+        raise ConfigError(f'{out} is not a finished campaign (no {SPEC_FILE} and samples.npz)')
+    spec = CampaignSpec.from_mapping(json.loads((out / SPEC_FILE).read_text()))
+    with np.load(out / 'samples.npz') as z:
+        if not 0 <= index < z['index'].size:
+            raise ConfigError(f'sample {index} is not in {out} (0 .. {z["index"].size - 1})')
+        if int(z['status'][index]) == INVALID:
+            why = json.loads(str(z['reasons'])).get(str(index), '')
+            raise ConfigError(f'sample {index} of {out} is an impossible draw ({why})')
+        values = z['values'][index]
+        metrics = {name: float(z[f'metric.{name}'][index]) for name in METRICS}
+    return spec, index, sample_overrides(spec, values), metrics
+
+
+def stack_metrics(bag: Path, spec: CampaignSpec, overrides: Mapping[str, Mapping[str, Any]]
+                  ) -> dict[str, float]:
+    """The figures of :data:`METRICS` from a stack run's bag, as the batch computes them:
+    states from ``joint_states``, motor torques as its effort less the disturbance."""
+    from irst_ros.bag.reader import read_joint_states
+    from irst_ros.scenario import NAMESPACE
+    base = base_of(spec)
+    states = read_joint_states(bag)
+    t, x, effort = states['t'], states['x'], states['effort']
+    if base.disturbance is not None:
+        d = read_joint_states(bag, f'{NAMESPACE}/disturbance')
+        by_stamp = dict(zip(np.round(d['t'] * 1e9).astype(np.int64).tolist(), d['effort']))
+        dist = np.array([by_stamp.get(int(round(s * 1e9)), np.zeros(3)) for s in t[:-1]])
+    else:
+        dist = np.zeros((t.size - 1, 3))
+    from dataclasses import replace
+
+    from irst_ros.core.batch import LawBatch
+    _, laws, limit, _ = _sample_from_overrides(spec, base, overrides)
+    metrics = _batch_metrics(replace(base, steps=t.size - 1), [LawBatch.of([law]) for law in laws])
+    schedule = FaultSchedule(spec.faults, base.setup.period)
+    for k in range(t.size):
+        metrics.add_state(k, x[k][:, None])
+        if k + 1 < t.size:
+            fault_limit = schedule.at(k)[1]
+            limits = np.array([[min(limit, fault_limit[j])] for j in range(3)])
+            metrics.add_torque((effort[k + 1] - dist[k])[:, None], limits)
+    return {k: float(v[0]) for k, v in metrics.result().items()}
+
+
+def _sample_from_overrides(spec: CampaignSpec, base: Base,
+                           overrides: Mapping[str, Mapping[str, Any]]) -> tuple[Any, ...]:
+    values = []
+    for s in spec.spreads:
+        label, _, name = s.name.partition('.')
+        values.append(overrides[label][name] if label.endswith('_controller')
+                      else overrides['*'][s.name])
+    return _one_sample(spec, base, values)
