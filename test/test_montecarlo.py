@@ -25,7 +25,7 @@ from irst_ros.core.control import Gains, LawState, control_step
 from irst_ros.core.fast import FastPlant
 from irst_ros.core.faults import Fault, FaultSchedule, faults_as_values, faults_from_values
 from irst_ros.core.inputs import applied_torque
-from irst_ros.errors import ConfigError, ParameterError
+from irst_ros.errors import ParameterError
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -324,6 +324,50 @@ def test_a_campaign_reports_counts_impossible_draws_and_gives_identical_results_
         if key != 'reasons':
             np.testing.assert_array_equal(here[key], there[key], err_msg=key)
     assert json.loads(str(there['reasons'])) == reasons
+
+
+@pytest.fixture(scope='module')
+def dask_cluster():
+    from distributed import LocalCluster
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           dashboard_address=None)
+    try:
+        yield cluster
+    finally:
+        cluster.close()
+
+
+def test_a_campaign_sent_to_a_running_cluster_gives_the_same_results(tmp_path, dask_cluster):
+    """irst montecarlo --scheduler tcp://...: the chunks run on an existing cluster's
+    workers, and every per-sample result equals the in-process run's."""
+    path = _spec(tmp_path, CAMPAIGN.replace('samples: 48', 'samples: 20'))
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'montecarlo', str(path),
+                           '--output', str(tmp_path / 'remote'), '--scheduler',
+                           dask_cluster.scheduler_address], cwd=REPO, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f'on the Dask cluster at {dask_cluster.scheduler_address}' in done.stdout
+    run_campaign(CampaignSpec.load(path), tmp_path / 'here')
+    a, b = _results(tmp_path / 'remote'), _results(tmp_path / 'here')
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    refused = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'montecarlo', str(path),
+                              '--output', str(tmp_path / 'nowhere'), '--scheduler',
+                              'tcp://127.0.0.1:9'], cwd=REPO, capture_output=True, text=True,
+                             timeout=120)
+    assert refused.returncode == 2 and 'cannot reach the Dask scheduler' in refused.stderr
+
+
+def test_the_atlas_on_a_cluster_agrees_with_the_atlas_here(dask_cluster, gimbal):
+    from distributed import Client
+
+    from irst_ros.analysis.atlas import stability_atlas
+    k_v, omega = np.linspace(-0.5, 1.0, 5), np.linspace(0.0, 8.0, 4)
+    here = stability_atlas(gimbal, k_v, omega, duration=2.0)
+    with Client(dask_cluster) as client:
+        there = stability_atlas(gimbal, k_v, omega, duration=2.0, client=client)
+    np.testing.assert_array_equal(there.predicted, here.predicted)
+    np.testing.assert_allclose(there.simulated, here.simulated, rtol=1e-9, atol=1e-12)
 
 
 def test_a_killed_campaign_resumes_without_recomputing_finished_chunks(tmp_path):
