@@ -61,23 +61,31 @@ def run(quick: bool = False) -> list[Row]:
     result = run_chunk(spec_json, 0, chunk)
     chunk_s = time.perf_counter() - start
     back = len(pickle.dumps(result))
-    chunks = -(-samples // chunk)
-    estimate = {n: up + -(-chunks // n) * chunk_s + chunks * per_task for n in (2, 8, 32)}
-    same = all(json.loads((work / d / 'summary.json').read_text())['metrics'] ==
-               json.loads((work / 'in-process' / 'summary.json').read_text())['metrics']
-               for d in ('dask',))
+    # Scaling to N workers, at the issue's scale: 10^6 samples x 10 s in chunks of 1000,
+    # from the measured chunk cost (scaled by duration), scheduler cost per task and
+    # result size (moved at an assumed 1 Gbit/s to the client, which writes them).
+    big_chunks, big_chunk_s = 1000, chunk_s * (10.0 / duration) * (1000 / chunk)
+    transfer = big_chunks * back * (1000 / chunk) * 8 / 1e9
+    estimate = {n: up + -(-big_chunks // n) * big_chunk_s + big_chunks * per_task + transfer
+                for n in (2, 8, 32, 128)}
+    same = (json.loads((work / 'dask' / 'summary.json').read_text())['metrics'] ==
+            json.loads((work / 'in-process' / 'summary.json').read_text())['metrics'])
+    speedup = local / on_dask
     return [
         Row(NAME, f'{samples} samples x {duration:g} s of scan at 1 kHz, in-process',
-            samples / local, 'samples/s', note=f'{steps / local / 1e6:.2f} M gimbal-steps/s '
-                                               f'with laws, metrics and the linear verdict'),
+            samples / local, 'samples/s', note=f'{steps / local / 1e6:.2f} M gimbal-periods/s '
+                                               f'(4 RK4 substeps) with laws, metrics and the '
+                                               f'linear verdict'),
         Row(NAME, 'the same on a 2-worker LocalCluster (start-up included)',
             samples / on_dask, 'samples/s', reference='in-process, same run',
             reference_value=samples / local,
-            note=f'cluster start-up {up:.1f} s; identical summary: {same}'),
+            note=f'efficiency {speedup / 2:.2f} of 2 workers on 2 cores; cluster start-up '
+                 f'{up:.1f} s; identical summary: {same}'),
         Row(NAME, f'one chunk of {chunk} samples', chunk_s, 's',
             note=f'{len(spec_json)} B out, {back / 1e3:.0f} kB back; scheduler '
                  f'{per_task * 1e3:.2f} ms per task'),
-        Row(NAME, 'estimated campaign time on N workers (start-up + chunks + scheduling)',
-            estimate[8], 's', note=', '.join(f'{n} workers {v:.1f} s'
-                                             for n, v in estimate.items())),
+        Row(NAME, 'estimated 10^6 samples x 10 s (1000 chunks of 1000) on 32 workers',
+            estimate[32] / 60, 'min', note=', '.join(f'{n} workers {v / 60:.1f} min'
+                                                   for n, v in estimate.items())
+            + f'; transfer {transfer:.1f} s, scheduling {big_chunks * per_task:.1f} s'),
     ]

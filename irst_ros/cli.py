@@ -257,7 +257,8 @@ def _sample_of(args: argparse.Namespace, scenario: Any, overrides: dict[str, dic
     base = base_of(spec)
     overrides.setdefault('plant', {})['stop_after'] = base.steps * base.setup.period
     print(f'  sample {index} of campaign {args.sample.rpartition(":")[0]}: ' + ', '.join(
-        f'{k} = {v:.6g}' for changes in values.values() for k, v in changes.items()
+        f'{k} = {v:.6g}' if isinstance(v, float) else f'{k} = {v}'
+        for changes in values.values() for k, v in changes.items()
         if not k.startswith('faults.')) + (f'; {len(spec.faults)} faults' if spec.faults else ''))
     return spec, index, metrics
 

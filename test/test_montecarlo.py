@@ -107,7 +107,10 @@ def test_a_bad_spread_is_refused_with_its_reason(name, entry, match):
     ('campaign: {samples: 4}\nsettings: {}\n', 'unknown section'),
     ('samples: 4\n', 'campaign: section'),
     ('campaign: {scenario: nosuch, samples: 4}\n', 'unknown scenario'),
-    ('campaign: {scenario: friction, samples: 4}\n', 'does not model'),
+    ('campaign: {scenario: scan, samples: 4}\nparameters: {sensors.bias.roll: '
+     '{distribution: uniform, low: 0, high: 1}}\n', 'has no sensor model'),
+    ('campaign: {scenario: scan, samples: 4}\nfaults: [{kind: friction_increase, axis: '
+     'pitch, start: 1, value: 2}]\n', 'which has no friction'),
     ('campaign: {scenario: SCENARIO, samples: 4}\nparameters: {roll_controller.kp: '
      '{distribution: uniform, low: 0, high: 1}}\n', 'runs no roll_controller'),
     ('campaign: {scenario: scan, samples: 4}\n--workers 0', '--workers must be >= 1'),
@@ -132,14 +135,16 @@ def test_a_bad_campaign_file_gets_one_line_naming_the_problem(tmp_path, text, ma
 
 def test_faults_round_trip_through_the_plants_parameters():
     faults = (Fault('dropout', 'pitch', 1.0, 1.5), Fault('gyro_bias', 'roll', 2.0, value=1e-3),
-              Fault('torque_limit', 'azimuth', 0.5, 3.0, 2.0))
+              Fault('torque_limit', 'azimuth', 0.5, 3.0, 2.0),
+              Fault('friction_increase', 'pitch', 2.2, 2.6, 3.0))
     assert faults_from_values(faults_as_values(faults)) == faults
     assert faults_from_values(faults_as_values(())) == ()
     schedule = FaultSchedule(faults, 1e-3)
-    assert schedule.at(999) == ([1.0, 1.0, 1.0], [2.0, math.inf, math.inf], [0.0, 0.0, 0.0])
-    assert schedule.at(1000) == ([1.0, 0.0, 1.0], [2.0, math.inf, math.inf], [0.0, 0.0, 0.0])
-    assert schedule.at(2500) == ([1.0, 1.0, 1.0], [2.0, math.inf, math.inf], [0.0, 0.0, 1e-3])
-    assert schedule.at(3000)[1] == [math.inf] * 3
+    one, none, inf = [1.0, 1.0, 1.0], [0.0, 0.0, 0.0], math.inf
+    assert schedule.at(999) == (one, [2.0, inf, inf], none, one)
+    assert schedule.at(1000) == ([1.0, 0.0, 1.0], [2.0, inf, inf], none, one)
+    assert schedule.at(2500) == (one, [2.0, inf, inf], [0.0, 0.0, 1e-3], [1.0, 3.0, 1.0])
+    assert schedule.at(3000).limit == [inf] * 3 and schedule.at(3000).friction == one
 
 
 @pytest.mark.parametrize('values, match', [
@@ -167,7 +172,7 @@ def _core_loop(p, laws, x0, *, dt, steps, substeps, limit, disturbance, faults):
     schedule = FaultSchedule(faults, dt)
     xs, motors = [x], []
     for k in range(steps):
-        gain, fault_limit, bias = schedule.at(k)
+        gain, fault_limit, bias, _ = schedule.at(k)
         cmd = []
         for j in range(3):
             torque, state[j], _ = control_step(laws[j], state[j], x[j], x[3 + j] + bias[j]
@@ -483,3 +488,105 @@ faults:
         bad = subprocess.run([sys.executable, '-m', 'irst_ros.cli', *args], cwd=REPO,
                              capture_output=True, text=True, timeout=60)
         assert bad.returncode == 2 and match in bad.stderr, bad.stderr
+
+
+# --- the stack engine: friction, sensors, a moving base --------------------------------------
+
+def test_the_two_engines_agree_on_ideal_hardware(tmp_path):
+    """The per-sample stack loop (plain floats, the plant's own integrator) and the
+    vectorized batch loop are independent codings of one loop: on the scan with its
+    disturbances and a dropout they give the same metrics to rounding."""
+    from dataclasses import replace
+
+    from irst_ros.analysis.campaign import _batch_metrics, sample_of, sample_overrides
+    from irst_ros.core.stack_loop import run_stack_loop
+    spec = CampaignSpec.load(_spec(tmp_path, CAMPAIGN.replace('gimbal.I1C: {distribution: '
+                                                              'uniform, low: -0.05, high: 0.6}',
+                                                              '')))
+    text = json.dumps(spec.as_mapping(), indent=1, sort_keys=True)
+    batch = run_chunk(text, 0, 4)
+    base = base_of(spec)
+    assert base.engine == 'batch'
+    values = sample_values(spec.spreads, base.nominal, spec.seed, range(4))
+    for i in range(4):
+        sample = sample_of(base, sample_overrides(spec, base, values[i], i))
+        metrics = _batch_metrics(replace(base), [LawBatch.of([law]) for law in sample.laws])
+        gone = run_stack_loop(sample.plant, sample.laws, steps=base.steps,
+                              law_limit=sample.law_limit, damping=sample.plant.gimbal.damping,
+                              disturbance=base.disturbance, observer=metrics)
+        assert math.isnan(gone)
+        for name, value in metrics.result().items():
+            np.testing.assert_allclose(value[0], batch[f'metric.{name}'][i], rtol=1e-9,
+                                       atol=1e-15, err_msg=name)
+
+
+def test_a_friction_increase_holds_what_the_old_friction_let_slip(gimbal):
+    from irst_ros.core.friction import Friction
+    from irst_ros.core.servo import ServoPlant
+    friction = Friction(coulomb=(0.2, 0.2, 0.2), static=(0.3, 0.3, 0.3))
+    torque = [0.0, 0.4, 0.0]              # beyond pitch's breakaway, within twice it
+    plant = ServoPlant(gimbal, friction=friction)
+    x = [0.0] * 6
+    plant.reset(x)
+    assert plant.step(x, torque, 1e-3, 4)[4] != 0.0
+    plant = ServoPlant(gimbal, friction=friction)
+    plant.reset(x)
+    plant.set_friction(friction.scaled([1.0, 2.0, 1.0]))
+    assert plant.step(x, torque, 1e-3, 4)[4] == 0.0 and plant.stuck[1]
+    with pytest.raises(ValueError, match='not add or remove'):
+        plant.set_friction(friction.scaled([0.0, 1.0, 1.0]))
+
+
+def test_a_sensor_campaign_draws_each_sample_its_own_noise(tmp_path):
+    """On the sensors scenario (the stack engine): every sample gets its own gyro noise
+    seed, so with nothing else spread the samples still differ; the noise density
+    spread on pitch moves the pitch jitter with it."""
+    path = _spec(tmp_path, """\
+campaign: {scenario: sensors, samples: 6, seed: 2, duration: 0.6, chunk: 3}
+parameters:
+  sensors.noise_density.pitch: {distribution: loguniform, low: 1.0e-5, high: 1.0e-3}
+""")
+    spec = CampaignSpec.load(path)
+    assert base_of(spec).engine == 'stack'
+    run_campaign(spec, tmp_path / 'mc')
+    got = _results(tmp_path / 'mc')
+    assert np.all(got['status'] == 0)
+    density, jitter = got['values'][:, 0], got['metric.los_rms_pitch']
+    assert len(set(got['metric.los_rms_roll'].tolist())) == 6    # own noise each
+    # Ten times the noise density lifts the jitter well above the floor the encoder
+    # and the gyro bias leave.
+    high, low = density > 3e-4, density < 1e-4
+    assert high.any() and low.any() and jitter[high].min() > 2 * jitter[low].max()
+    _, _, overrides, _ = load_sample(f'{tmp_path / "mc"}:4')
+    seeds = {load_sample(f'{tmp_path / "mc"}:{i}')[2]['plant']['sensors.seed']
+             for i in range(6)}
+    assert len(seeds) == 6 and overrides['plant']['sensors.noise_density'][1] == density[4]
+
+
+def test_a_friction_sample_reruns_in_the_stack_to_the_bit(tmp_path):
+    """A campaign on the friction scenario (the stack engine) with the azimuth's friction
+    spread and a friction_increase fault; its worst sample across real processes gives
+    exactly the campaign's metrics: the plant node and the campaign run one loop."""
+    from rosutil import fresh_domain_id, ros_env
+    text = """\
+campaign: {scenario: friction, samples: 4, seed: 9, duration: 3.0, chunk: 2,
+           worst: {metric: rate_error_rms_azimuth, count: 1}}
+parameters:
+  friction.coulomb.azimuth: {distribution: uniform, low: 0.10, high: 0.18}
+  friction.static.azimuth: {distribution: uniform, low: 0.20, high: 0.30}
+faults:
+  - {kind: friction_increase, axis: azimuth, start: 2.0, value: 1.5}
+"""
+    campaign = tmp_path / 'mc'
+    run_campaign(CampaignSpec.load(_spec(tmp_path, text)), campaign)
+    summary = json.loads((campaign / 'summary.json').read_text())
+    worst = summary['worst'][0]['index']
+    out = tmp_path / 'up'
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'friction', '--sample',
+                           f'{campaign}:{worst}', '--output', str(out)], cwd=REPO,
+                          env=ros_env(fresh_domain_id()), capture_output=True, text=True,
+                          timeout=300, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stdout + done.stderr
+    compared = json.loads((out / 'sample.json').read_text())
+    assert compared['largest_relative_difference'] < 1e-12, done.stdout
+    assert compared['stack']['rate_error_rms_azimuth'] > 1e-3     # stick-slip, not tracking

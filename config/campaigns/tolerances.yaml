@@ -6,7 +6,7 @@ campaign:
   samples: 10000
   seed: 1
   duration: 10.0            # simulated s of each sample (the scan's 20 s: 2x the time)
-  chunk: 1000               # samples per task (in-process or on a Dask worker)
+  chunk: 2500               # samples per task: larger runs faster (numpy per call), smaller resumes finer
   worst: {metric: los_rms_pitch, count: 10}
 parameters:
   # Inertias: 5 % standard deviation, truncated at +-15 % (a factor on the design value).

@@ -7,7 +7,7 @@ A campaign file (YAML)::
       samples: 10000
       seed: 1
       duration: 10.0          # simulated s (default: the scenario's)
-      chunk: 500              # samples per task
+      chunk: 2000             # samples per task (default)
       worst: {metric: los_rms_pitch, count: 5}
     parameters:               # as irst up --set names them
       gimbal.I2B: {distribution: normal, mean: 1.0, std: 0.1, relative: true}
@@ -36,7 +36,8 @@ from typing import Any, Callable, Mapping, Sequence, TextIO
 
 import numpy as np
 
-from irst_ros.core.campaign import METRICS, LoopMetrics, Spread, sample_values, wilson_interval
+from irst_ros.core.campaign import (
+    METRICS, VECTOR_SPREADS, LoopMetrics, Spread, sample_values, wilson_interval)
 from irst_ros.core.faults import Fault, FaultSchedule, faults_as_values
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError, ParameterError
@@ -106,7 +107,7 @@ class CampaignSpec:
         scenario = head.get('scenario', 'scan')
         samples = _integer(head.get('samples'), 'campaign.samples', 1)
         seed = _integer(head.get('seed', 0), 'campaign.seed', 0)
-        chunk = _integer(head.get('chunk', 500), 'campaign.chunk', 1)
+        chunk = _integer(head.get('chunk', 2000), 'campaign.chunk', 1)
         duration = head.get('duration')
         if duration is not None and (isinstance(duration, bool) or not isinstance(
                 duration, (int, float)) or not duration > 0):
@@ -170,72 +171,84 @@ def _integer(value: Any, name: str, low: int) -> int:
     return int(value)
 
 
-# --- the base scenario, as the batch integrator runs it ---------------------------------
+# --- the base scenario, and each sample of it ---------------------------------------------
+
+ENGINES = ('batch', 'stack')
+"""How a campaign's samples run: ``batch``, many at once on the vectorized integrator
+(:func:`irst_ros.core.batch.closed_loop_run`; ideal hardware); ``stack``, one at a time
+on the plant's own integrator with friction, motor, sensors or a moving base
+(:func:`irst_ros.core.stack_loop.run_stack_loop`), for a scenario that has any of them."""
+
+ENGINE_WORDS = {'batch': 'many samples at once on the vectorized ideal plant',
+                'stack': "one sample at a time on the plant's own integrator"}
+
 
 @dataclass(frozen=True)
 class Base:
-    """What every sample of a campaign shares: the scenario's stack, reduced to the
-    batch integrator's terms (SI)."""
+    """What every sample of a campaign shares: the scenario's stack (SI)."""
 
     setup: Any                 # analysis.loops.LoopSetup: gimbal, laws, period, model
-    x0: tuple[float, ...]
-    substeps: int
-    torque_limit: float
-    max_rate: float
+    plant_values: dict[str, Any]
+    law_limit: float           # the controllers' torque limit (N m)
     steps: int
     disturbance: np.ndarray | None   # (steps, 3) N m
     nominal: dict[str, float]
+    engine: str
+    moving: bool               # a moving base: the LOS metrics are in inertial space
+
+    @property
+    def x0(self) -> tuple[float, ...]:
+        return (*self.plant_values['initial_position'], *self.plant_values['initial_velocity'])
 
 
 def base_of(spec: CampaignSpec) -> Base:
-    """The campaign's base scenario; raise ConfigError for one the batch integrator does
-    not model (friction, the sensors, a moving base, the motor)."""
+    """The campaign's base scenario and the engine its samples run on; raise
+    ConfigError for a spread or a fault the scenario cannot take."""
     from irst_ros.analysis.loops import setup_from_scenario
     from irst_ros.config import defaults_file, parameters_for
-    from irst_ros.core.plant_config import period_ns
+    from irst_ros.core.plant_config import PlantConfig, period_ns
     from irst_ros.scenario import Scenario
     scenario = Scenario.load(spec.scenario)
     files = [defaults_file(), scenario.path]
     plant = parameters_for(files, '/irst/plant')
-    from irst_ros.core.base import BaseMotion
-    from irst_ros.core.friction import Friction
-    from irst_ros.core.motor import Motor
-    from irst_ros.core.sensors import Sensors
-    left = [what for what, model in (
-        ('friction', Friction), ('the sensors', Sensors), ('a moving base', BaseMotion),
-        ('the motor model', Motor)) if model.from_values(plant).enabled]
-    if left:
-        raise ConfigError(
-            f'scenario {scenario.name} has {" and ".join(left)}, which the batch integrator '
-            f'does not model; base the campaign on a scenario without (scan, step, case1, ...)')
+    plant.update(faults_as_values(spec.faults))
+    try:
+        cfg = PlantConfig.from_values(plant)
+    except ParameterError as exc:
+        raise ConfigError(f"scenario {scenario.name} with the campaign's faults: {exc}") from None
     setup = setup_from_scenario(scenario)
-    period = period_ns(float(plant['rate_hz'])) * 1e-9
+    law_limit = float(parameters_for(files, '/irst/pitch_controller')['torque_limit'])
     duration = spec.duration if spec.duration is not None else scenario.duration
-    steps = int(round(duration / period))
+    steps = int(round(duration / cfg.dt))
     disturbance = None
     if 'disturbance' in scenario.nodes:
         from irst_ros.core.disturbance import DisturbanceConfig
-        values = parameters_for(files, '/irst/disturbance')
-        cfg = DisturbanceConfig.from_values(values)
-        if cfg.enabled:
+        dist = DisturbanceConfig.from_values(parameters_for(files, '/irst/disturbance'))
+        if dist.enabled:
             # State k's stamp is k periods (ns), evaluated as the node evaluates it.
-            t = (np.arange(steps, dtype=np.int64) * period_ns(float(plant['rate_hz']))
-                 ).astype(float) * 1e-9
-            disturbance = np.ascontiguousarray(np.stack([a(t) for a in cfg.axes], axis=1))
+            t = (np.arange(steps, dtype=np.int64) * period_ns(cfg.rate_hz)).astype(float) * 1e-9
+            disturbance = np.ascontiguousarray(np.stack([a(t) for a in dist.axes], axis=1))
     nominal: dict[str, float] = {f'gimbal.{k}': v for k, v in setup.gimbal.as_dict().items()}
-    nominal['torque_limit'] = float(plant['torque_limit'])
+    nominal['torque_limit'] = cfg.torque_limit
     for axis, law in zip(AXES, setup.laws):
         for name in ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward'):
             nominal[f'{axis}_controller.{name}'] = getattr(law, name)
+    for name in VECTOR_SPREADS:
+        for j, axis in enumerate(AXES):
+            nominal[f'{name}.{axis}'] = float(plant[name][j])
     for s in spec.spreads:
         label = s.name.split('.')[0]
         if label.endswith('_controller') and label not in scenario.nodes:
             raise ConfigError(f'{s.name}: scenario {scenario.name} runs no {label}')
-    return Base(setup=setup, x0=tuple(plant['initial_position']) + tuple(
-                    plant['initial_velocity']),
-                substeps=int(plant['substeps']), torque_limit=nominal['torque_limit'],
-                max_rate=float(plant['safety.max_rate']), steps=steps,
-                disturbance=disturbance, nominal=nominal)
+        if s.name.startswith('sensors.') and not cfg.sensors.enabled:
+            raise ConfigError(f'{s.name}: scenario {scenario.name} has no sensor model; base '
+                              f'the campaign on one with sensors.enabled (sensors)')
+    hardware = (cfg.friction.enabled or cfg.sensors.enabled or cfg.base.enabled or
+                cfg.motor.enabled or law_limit != cfg.torque_limit or
+                any(s.name.startswith('friction.') for s in spec.spreads))
+    return Base(setup=setup, plant_values=plant, law_limit=law_limit, steps=steps,
+                disturbance=disturbance, nominal=nominal,
+                engine='stack' if hardware else 'batch', moving=cfg.base.enabled)
 
 
 @functools.lru_cache(maxsize=4)
@@ -244,43 +257,64 @@ def _cached_base(spec_json: str) -> tuple[CampaignSpec, Base]:
     return spec, base_of(spec)
 
 
-def sample_overrides(spec: CampaignSpec, values: Sequence[float]) -> dict[str, dict[str, Any]]:
-    """One sample's parameters as ``irst up --set`` overrides (``'*'``: every node)."""
+def sensor_seed(seed: int, index: int) -> int:
+    """Sample ``index``'s gyro noise seed (axis i draws from it + i)."""
+    state = np.random.SeedSequence(int(seed), spawn_key=(int(index), 1)).generate_state(1)
+    return int(state[0] % (2 ** 31 - 4))
+
+
+def sample_overrides(spec: CampaignSpec, base: Base, values: Sequence[float],
+                     index: int) -> dict[str, dict[str, Any]]:
+    """Sample ``index``'s parameters (``values``, in the order of the spreads), its faults
+    and, with the sensors on, its own noise seed, as ``irst up --set`` overrides
+    (``'*'``: every node)."""
     out: dict[str, dict[str, Any]] = {}
     for s, v in zip(spec.spreads, values):
         label, _, name = s.name.partition('.')
         if label.endswith('_controller'):
             out.setdefault(label, {})[name] = float(v)
+        elif s.name.rpartition('.')[0] in VECTOR_SPREADS:
+            vector, _, axis = s.name.rpartition('.')
+            plant = out.setdefault('plant', {})
+            plant.setdefault(vector, [float(x) for x in base.plant_values[vector]])
+            plant[vector][AXES.index(axis)] = float(v)
         else:
             out.setdefault('*', {})[s.name] = float(v)
     if spec.faults:
         out.setdefault('plant', {}).update(faults_as_values(spec.faults))
+    if base.plant_values.get('sensors.enabled') is True:
+        out.setdefault('plant', {})['sensors.seed'] = sensor_seed(spec.seed, index)
     return out
 
 
-def _one_sample(spec: CampaignSpec, base: Base, values: Sequence[float]
-                ) -> tuple[Any, tuple[Any, ...], float, Any]:
-    """Sample's gimbal, laws, torque limit and operating point; ParameterError if the
-    draw is impossible."""
+@dataclass(frozen=True)
+class Sample:
+    """One sample as the stack would run it (SI)."""
+
+    plant: Any                 # core.plant_config.PlantConfig
+    laws: tuple[Any, Any, Any]
+    law_limit: float
+    op: Any                    # core.linearize.OperatingPoint of the linear verdict
+
+
+def sample_of(base: Base, overrides: Mapping[str, Mapping[str, Any]]) -> Sample:
+    """The sample ``overrides`` make of the base; ParameterError for an impossible one."""
     from irst_ros.core.linearize import OperatingPoint
-    gimbal_changes, law_changes, limit = {}, {a: {} for a in AXES}, base.torque_limit
-    for s, v in zip(spec.spreads, values):
-        label, _, name = s.name.partition('.')
-        if label == 'gimbal':
-            gimbal_changes[name] = float(v)
-        elif label == 'torque_limit':
-            limit = float(v)
-        else:
-            law_changes[label.removesuffix('_controller')][name] = float(v)
-    if not (math.isfinite(limit) and limit > 0.0):
-        raise ParameterError(f'torque_limit must be > 0 N*m, drew {limit:.6g}')
-    gimbal = base.setup.gimbal.with_values(**gimbal_changes)
-    laws = tuple(law.with_values(**law_changes[a]) if law_changes[a] else law
+    from irst_ros.core.plant_config import PlantConfig
+    shared = dict(overrides.get('*', {}))
+    plant = PlantConfig.from_values({**base.plant_values, **shared,
+                                     **overrides.get('plant', {})})
+    law_limit = float(shared.get('torque_limit', base.law_limit))
+    if not (math.isfinite(law_limit) and law_limit > 0.0):
+        raise ParameterError(f'torque_limit must be > 0 N*m, drew {law_limit:.6g}')
+    laws = tuple(law.with_values(**overrides[f'{a}_controller'])
+                 if f'{a}_controller' in overrides else law
                  for a, law in zip(AXES, base.setup.laws))
     q0, qd0 = base.x0[:3], base.x0[3:]
     held = [law.setpoint if law.law == 'position_pd' else q0[i] for i, law in enumerate(laws)]
     omega = laws[0].rate_setpoint if laws[0].law == 'rate_pi' else qd0[0]
-    return gimbal, laws, limit, OperatingPoint(theta=held[1], phi=held[2], omega=omega)
+    return Sample(plant=plant, laws=laws, law_limit=law_limit,  # type: ignore[arg-type]
+                  op=OperatingPoint(theta=held[1], phi=held[2], omega=omega))
 
 
 def _targets(laws: Sequence[Any], x0: Sequence[float]) -> tuple[dict[str, tuple[int, float]],
@@ -291,14 +325,17 @@ def _targets(laws: Sequence[Any], x0: Sequence[float]) -> tuple[dict[str, tuple[
 
 
 def run_chunk(spec_json: str, lo: int, hi: int,
-              progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+              progress: Callable[[float], None] | None = None) -> dict[str, np.ndarray]:
     """Run samples ``lo .. hi-1`` of a campaign; every array has shape (hi - lo,).
 
     A pure function of its arguments (each sample seeded by the campaign seed and its
-    index), so any worker may run any chunk. ``progress(k)`` is called every 1000 steps.
+    index), so any worker may run any chunk. ``progress(f)`` is told the fraction of the
+    chunk done, now and then.
     """
-    from irst_ros.core.batch import GimbalBatch, LawBatch, batch_from, closed_loop_run
+    from irst_ros.core.batch import LawBatch, batch_from, closed_loop_run
+    from irst_ros.core.loops import loop_hardware
     from irst_ros.core.stability import analyse
+    from irst_ros.core.stack_loop import run_stack_loop
     spec, base = _cached_base(spec_json)
     index = np.arange(lo, hi)
     values = sample_values(spec.spreads, base.nominal, spec.seed, index)
@@ -310,11 +347,14 @@ def run_chunk(spec_json: str, lo: int, hi: int,
     max_real, sampled_rate = np.full(n, np.nan), np.full(n, np.nan)
     unstable = np.zeros(n, dtype=bool)
     diverged_at = np.full(n, np.nan)
-    good, gimbals, laws, limits = [], [], [], []
+    good: list[int] = []
+    samples: list[Sample] = []
     for row in range(n):
         try:
-            gimbal, sample_laws, limit, op = _one_sample(spec, base, values[row])
-            report = analyse(gimbal, op, sample_laws, base.setup.period, base.setup.model)
+            sample = sample_of(base, sample_overrides(spec, base, values[row], lo + row))
+            cfg = sample.plant
+            report = analyse(cfg.gimbal, sample.op, sample.laws, cfg.dt, cfg.model,
+                             hardware=loop_hardware(cfg.motor, cfg.sensors))
         except (ParameterError, np.linalg.LinAlgError) as exc:
             status[row] = INVALID
             reasons[str(lo + row)] = str(exc)
@@ -322,25 +362,35 @@ def run_chunk(spec_json: str, lo: int, hi: int,
         max_real[row], sampled_rate[row] = report.max_real, report.sampled_max_rate
         unstable[row] = not report.stable or report.sampled_max_modulus >= 1.0
         good.append(row)
-        gimbals.append(gimbal)
-        laws.append(sample_laws)
-        limits.append(limit)
-    if good:
-        rows = np.array(good)
-        x0 = np.array(base.x0)
-        law_batches = [LawBatch.of([ls[j] for ls in laws]) for j in range(3)]
-        observer = _Observer(_batch_metrics(base, law_batches), progress)
+        samples.append(sample)
+    rows = np.array(good, dtype=int)
+    if base.engine == 'batch' and good:
+        law_batches = [LawBatch.of([s.laws[j] for s in samples]) for j in range(3)]
+        observer = _Observer(_batch_metrics(base, law_batches), progress, base.steps)
+        cfg = samples[0].plant
         _, gone = closed_loop_run(
-            batch_from(gimbals) if gimbals else GimbalBatch.broadcast(base.setup.gimbal, 0),
-            law_batches, x0, dt=base.setup.period, steps=base.steps, substeps=base.substeps,
-            model=base.setup.model, torque_limit=np.array(limits),
+            batch_from([s.plant.gimbal for s in samples]), law_batches, np.array(base.x0),
+            dt=cfg.dt, steps=base.steps, substeps=cfg.substeps, model=cfg.model,
+            torque_limit=np.array([s.plant.torque_limit for s in samples]),
             disturbance=base.disturbance,
-            faults=FaultSchedule(spec.faults, base.setup.period) if spec.faults else None,
-            max_rate=base.max_rate, observer=observer)
+            faults=FaultSchedule(spec.faults, cfg.dt) if spec.faults else None,
+            max_rate=cfg.safety.max_rate, observer=observer)
         for name, figure in observer.metrics.result().items():
             metrics[name][rows] = figure
         diverged_at[rows] = gone
-        status[rows[~np.isnan(gone)]] = DIVERGED
+    for done, (row, sample) in enumerate(zip(rows, samples) if base.engine == 'stack' else ()):
+        metric = _batch_metrics(base, [LawBatch.of([law]) for law in sample.laws])
+        diverged_at[row] = run_stack_loop(
+            sample.plant, sample.laws, steps=base.steps, law_limit=sample.law_limit,
+            damping=sample.plant.gimbal.damping, disturbance=base.disturbance,
+            observer=metric, line_of_sight=base.moving)
+        for name, figure in metric.result().items():
+            metrics[name][row] = figure[0]
+        if progress is not None:
+            progress((done + 1) / len(samples))
+    for name in METRICS:
+        metrics[name][~np.isnan(diverged_at)] = np.nan   # the stack would have stopped it
+    status[~np.isnan(diverged_at)] = DIVERGED
     out.update({'status': status, 'max_real': max_real, 'sampled_max_rate': sampled_rate,
                 'unstable': unstable, 'diverged_at': diverged_at,
                 'reasons': np.array(json.dumps(reasons))})
@@ -364,14 +414,15 @@ def _batch_metrics(base: Base, laws: Sequence[Any]) -> LoopMetrics:
 
 
 class _Observer:
-    def __init__(self, metrics: LoopMetrics, progress: Callable[[int], None] | None) -> None:
-        self.metrics, self.progress = metrics, progress
+    def __init__(self, metrics: LoopMetrics, progress: Callable[[float], None] | None,
+                 steps: int) -> None:
+        self.metrics, self.progress, self.steps = metrics, progress, steps
         self.add_torque = metrics.add_torque
 
     def add_state(self, k: int, x: np.ndarray) -> None:
         self.metrics.add_state(k, x)
         if self.progress is not None and k % 1000 == 0 and k:
-            self.progress(k)
+            self.progress(k / (self.steps + 1))
 
 
 # --- running a campaign -------------------------------------------------------------------
@@ -464,10 +515,9 @@ def run_campaign(spec: CampaignSpec, out: Path, *, workers: int | None = None,
     with client_for(workers, scheduler) as client:
         finished = done_before
         if client is None:
-            steps = _cached_base(spec_json)[1].steps
             for lo, hi in todo:
-                def partial(k: int, lo: int = lo, hi: int = hi) -> None:
-                    progress.update(finished + (hi - lo) * k / (steps + 1))
+                def partial(f: float, lo: int = lo, hi: int = hi) -> None:
+                    progress.update(finished + (hi - lo) * f)
                 _write_chunk(out, lo, hi, run_chunk(spec_json, lo, hi, partial))
                 finished += hi - lo
                 progress.update(finished)
@@ -560,6 +610,7 @@ def finish(out: Path) -> Path:
     spec = CampaignSpec.from_mapping(json.loads((out / SPEC_FILE).read_text()))
     results = merge(out)
     summary = summarise(spec, results)
+    summary['engine'] = base_of(spec).engine
     (out / 'summary.json').write_text(json.dumps(summary, indent=1, allow_nan=True))
     figures = _plots(spec, results, out)
     return _report(spec, summary, figures, out)
@@ -615,7 +666,8 @@ def _report(spec: CampaignSpec, summary: Mapping[str, Any], figures: Sequence[st
     dlo, dhi = summary['p_diverged_95']
     lines = [f'# Monte Carlo campaign on {spec.scenario}', '',
              f'{summary["samples"]} samples (seed {spec.seed}), {summary["ran"]} run, '
-             f'{summary["invalid"]} impossible draws not run.', '',
+             f'{summary["invalid"]} impossible draws not run; the {summary["engine"]} '
+             f'engine ({ENGINE_WORDS[summary["engine"]]}).', '',
              f'- P(unstable) = {summary["p_unstable"]:.4g} (95 % Wilson interval '
              f'{lo:.4g} – {hi:.4g}): {summary["unstable"]} samples whose linearized loop '
              f'(continuous or sampled at the control period) is not asymptotically stable '
@@ -666,7 +718,8 @@ def _report(spec: CampaignSpec, summary: Mapping[str, Any], figures: Sequence[st
 def load_sample(reference: str) -> tuple[CampaignSpec, int, dict[str, dict[str, Any]],
                                          dict[str, float]]:
     """``DIR:ID`` -> the campaign, the sample's index, its ``--set`` overrides (faults
-    included) and its batch metrics; raise ConfigError naming what is wrong."""
+    and noise seed included) and its campaign metrics; raise ConfigError naming what is
+    wrong."""
     directory, sep, ident = reference.rpartition(':')
     if not sep or not ident.isdigit():
         raise ConfigError(f'--sample expects CAMPAIGN_DIR:ID (e.g. runs/mc:17), got '
@@ -683,44 +736,40 @@ def load_sample(reference: str) -> tuple[CampaignSpec, int, dict[str, dict[str, 
             raise ConfigError(f'sample {index} of {out} is an impossible draw ({why})')
         values = z['values'][index]
         metrics = {name: float(z[f'metric.{name}'][index]) for name in METRICS}
-    return spec, index, sample_overrides(spec, values), metrics
+    return spec, index, sample_overrides(spec, base_of(spec), values, index), metrics
 
 
 def stack_metrics(bag: Path, spec: CampaignSpec, overrides: Mapping[str, Mapping[str, Any]]
                   ) -> dict[str, float]:
-    """The figures of :data:`METRICS` from a stack run's bag, as the batch computes them:
-    states from ``joint_states``, motor torques as its effort less the disturbance."""
+    """The figures of :data:`METRICS` from a stack run's bag, as the campaign computes
+    them: states from ``joint_states`` (``inertial/joint_states`` on a moving base), motor
+    torques as the effort less the disturbance."""
+    from dataclasses import replace
+
     from irst_ros.bag.reader import read_joint_states
+    from irst_ros.core.base import INERTIAL_TOPIC
+    from irst_ros.core.batch import LawBatch
     from irst_ros.scenario import NAMESPACE
     base = base_of(spec)
+    sample = sample_of(base, overrides)
     states = read_joint_states(bag)
-    t, x, effort = states['t'], states['x'], states['effort']
+    t, effort = states['t'], states['effort']
+    x = read_joint_states(bag, f'{NAMESPACE}/{INERTIAL_TOPIC}')['x'] if base.moving \
+        else states['x']
     if base.disturbance is not None:
         d = read_joint_states(bag, f'{NAMESPACE}/disturbance')
         by_stamp = dict(zip(np.round(d['t'] * 1e9).astype(np.int64).tolist(), d['effort']))
         dist = np.array([by_stamp.get(int(round(s * 1e9)), np.zeros(3)) for s in t[:-1]])
     else:
         dist = np.zeros((t.size - 1, 3))
-    from dataclasses import replace
-
-    from irst_ros.core.batch import LawBatch
-    _, laws, limit, _ = _sample_from_overrides(spec, base, overrides)
-    metrics = _batch_metrics(replace(base, steps=t.size - 1), [LawBatch.of([law]) for law in laws])
-    schedule = FaultSchedule(spec.faults, base.setup.period)
+    metrics = _batch_metrics(replace(base, steps=t.size - 1),
+                             [LawBatch.of([law]) for law in sample.laws])
+    schedule = FaultSchedule(sample.plant.faults, sample.plant.dt)
+    limit = sample.plant.torque_limit
     for k in range(t.size):
         metrics.add_state(k, x[k][:, None])
         if k + 1 < t.size:
-            fault_limit = schedule.at(k)[1]
+            fault_limit = schedule.at(k).limit
             limits = np.array([[min(limit, fault_limit[j])] for j in range(3)])
             metrics.add_torque((effort[k + 1] - dist[k])[:, None], limits)
     return {k: float(v[0]) for k, v in metrics.result().items()}
-
-
-def _sample_from_overrides(spec: CampaignSpec, base: Base,
-                           overrides: Mapping[str, Mapping[str, Any]]) -> tuple[Any, ...]:
-    values = []
-    for s in spec.spreads:
-        label, _, name = s.name.partition('.')
-        values.append(overrides[label][name] if label.endswith('_controller')
-                      else overrides['*'][s.name])
-    return _one_sample(spec, base, values)

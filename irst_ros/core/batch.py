@@ -473,8 +473,8 @@ def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *
         observer.add_state(0, x)
     with np.errstate(invalid='ignore', over='ignore'):
         for k in range(steps):
-            gain, fault_limit, bias = faults.at(k) if faults else ((1.0,) * 3, (np.inf,) * 3,
-                                                                  (0.0,) * 3)
+            gain, fault_limit, bias, _ = faults.at(k) if faults else (
+                (1.0,) * 3, (np.inf,) * 3, (0.0,) * 3, None)
             for j, law in enumerate(laws):
                 q, qd = x[j], x[3 + j] + bias[j] if bias[j] else x[3 + j]
                 if law.law == 'velocity_feedback':

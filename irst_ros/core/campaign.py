@@ -35,10 +35,18 @@ GIMBAL_NAMES = ('I3A', 'I1B', 'I2B', 'I3B', 'I1C', 'I2C', 'I3C', 'c1', 'c2', 'c3
 """The gimbal's parameters a campaign may spread, as ``gimbal.<name>``."""
 
 
+VECTOR_SPREADS = ('friction.coulomb', 'friction.static', 'friction.stribeck_velocity',
+                  'sensors.noise_density', 'sensors.bias', 'sensors.bias_walk')
+"""Per-axis plant parameters a campaign may spread, as ``<name>.<axis>``
+(``friction.coulomb.pitch``)."""
+
+
 def spreadable() -> tuple[str, ...]:
-    """Every parameter name a campaign may spread, as ``irst up --set`` spells it."""
+    """Every parameter name a campaign may spread: as ``irst up --set`` spells it, and
+    the per-axis entries of :data:`VECTOR_SPREADS`."""
     return (*(f'gimbal.{n}' for n in GIMBAL_NAMES), 'torque_limit',
-            *(f'{a}_controller.{g}' for a in AXES for g in GAIN_NAMES))
+            *(f'{a}_controller.{g}' for a in AXES for g in GAIN_NAMES),
+            *(f'{v}.{a}' for v in VECTOR_SPREADS for a in AXES))
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,9 @@ control period, what the faults do:
 ``torque_limit``
     The axis' motor delivers at most ``value`` N m for ``start <= t < end`` (an
     amplifier fold-back); the law does not know and runs on.
+``friction_increase``
+    The axis' Coulomb and static friction are ``value`` times the configured ones for
+    ``start <= t < end`` (a dry bearing, ice); the axis must have friction.
 
 Times are simulated seconds; a period ``k`` (state k's time ``k * dt``) is faulted when
 its start time is inside the window.
@@ -21,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +34,7 @@ from irst_ros.errors import ParameterError
 
 Array = NDArray[np.float64]
 
-FAULT_KINDS = ('dropout', 'gyro_bias', 'torque_limit')
+FAULT_KINDS = ('dropout', 'gyro_bias', 'torque_limit', 'friction_increase')
 
 FAULT_FIELDS = ('kind', 'axis', 'start', 'end', 'value')
 """The plant's parameters ``faults.<field>``: one array each, one entry per fault."""
@@ -69,6 +72,10 @@ class Fault:
                                                 self.value >= 0.0):
             raise ParameterError(f'fault torque_limit on {self.axis}: value is the reduced '
                                  f'limit in N m, >= 0, got {self.value}')
+        if self.kind == 'friction_increase' and not (math.isfinite(self.value) and
+                                                     self.value > 0.0):
+            raise ParameterError(f'fault friction_increase on {self.axis}: value is the '
+                                 f'factor on its friction, > 0, got {self.value}')
         if self.kind == 'gyro_bias' and not math.isfinite(self.value):
             raise ParameterError(f'fault gyro_bias on {self.axis}: value must be finite')
 
@@ -132,6 +139,19 @@ def faults_as_values(faults: Sequence[Fault]) -> dict[str, list[Any]]:
     return {f'faults.{name}': [getattr(f, name) for f in faults] for name in FAULT_FIELDS}
 
 
+class FaultEffect(NamedTuple):
+    """What the faults do in one control period, each a list of 3 in axis order."""
+
+    gain: list[float]
+    """On the motor command: 1, or 0 in a dropout."""
+    limit: list[float]
+    """The motor's reduced limit (N m), inf for none."""
+    bias: list[float]
+    """Added to the rate the law reads (rad/s)."""
+    friction: list[float]
+    """Factor on the axis' Coulomb and static friction."""
+
+
 class FaultSchedule:
     """What a set of faults does in each control period of length ``dt`` (s).
 
@@ -148,22 +168,28 @@ class FaultSchedule:
     def __bool__(self) -> bool:
         return bool(self.faults)
 
-    def at(self, k: int) -> tuple[list[float], list[float], list[float]]:
-        """Period ``k``'s command gains (1 or 0), limits (N m, inf for none) and rate
-        biases (rad/s), each a list of 3 in axis order."""
+    def at(self, k: int) -> FaultEffect:
+        """What the faults do in period ``k``."""
         t = k * self.dt
-        gain, limit, bias = [1.0, 1.0, 1.0], [math.inf] * 3, [0.0, 0.0, 0.0]
+        effect = FaultEffect([1.0, 1.0, 1.0], [math.inf] * 3, [0.0, 0.0, 0.0],
+                             [1.0, 1.0, 1.0])
         for f in self.faults:
             if f.start <= t < f.end:
                 j = axis_index(f.axis)
                 if f.kind == 'dropout':
-                    gain[j] = 0.0
+                    effect.gain[j] = 0.0
                 elif f.kind == 'torque_limit':
-                    limit[j] = min(limit[j], f.value)
+                    effect.limit[j] = min(effect.limit[j], f.value)
+                elif f.kind == 'friction_increase':
+                    effect.friction[j] *= f.value
                 else:
-                    bias[j] += f.value
-        return gain, limit, bias
+                    effect.bias[j] += f.value
+        return effect
 
     def reads_rate(self) -> bool:
         """Whether a fault changes what the laws read (a gyro bias)."""
         return any(f.kind == 'gyro_bias' for f in self.faults)
+
+    def changes_friction(self) -> bool:
+        """Whether a fault changes the friction."""
+        return any(f.kind == 'friction_increase' for f in self.faults)

@@ -78,6 +78,13 @@ class Friction:
                 raise ParameterError(f'friction.stribeck_velocity of {axis} must be > 0 '
                                      f'rad/s, got {v_s}')
 
+    def scaled(self, factor: Sequence[float]) -> Friction:
+        """This friction with each axis' Coulomb and static torques times ``factor``
+        (3,), a fault's increase; the Stribeck velocities stay."""
+        return Friction(coulomb=tuple(c * f for c, f in zip(self.coulomb, factor)),
+                        static=tuple(t * f for t, f in zip(self.static, factor)),
+                        stribeck_velocity=self.stribeck_velocity)
+
     @property
     def enabled(self) -> bool:
         """Whether any axis has friction."""

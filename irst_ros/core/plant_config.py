@@ -16,6 +16,7 @@ from irst_ros.core.params import GimbalParams, axis_vector, check_model, real
 from irst_ros.core.safety import SafetyConfig
 from irst_ros.core.sensors import Sensors
 from irst_ros.core.servo import ServoPlant
+from irst_ros.core.state import axis_index
 from irst_ros.errors import ParameterError
 
 MODES = ('lockstep', 'realtime')
@@ -138,6 +139,12 @@ class PlantConfig:
         base.check_rate(rate_hz)
         friction = Friction.from_values(values)
         motor = Motor.from_values(values)
+        faults = faults_from_values(values)
+        for f in faults:
+            if f.kind == 'friction_increase' and not friction.static[axis_index(f.axis)] > 0.0:
+                raise ParameterError(f'faults: friction_increase on {f.axis}, which has no '
+                                     f'friction; set friction.static and friction.coulomb '
+                                     f'of that axis')
         return cls(
             gimbal=gimbal, model=check_model(values['model']), mode=check_mode(values['mode']),
             rate_hz=rate_hz, period_ns=period, substeps=int(substeps),
@@ -150,7 +157,7 @@ class PlantConfig:
             safety=SafetyConfig.from_values(values),
             friction=friction,
             sensors=sensors, min_law_subscribers=int(min_law), base=base, motor=motor,
-            faults=faults_from_values(values))
+            faults=faults)
 
 
 def integrator_for(cfg: PlantConfig) -> FastPlant | ServoPlant:

@@ -74,6 +74,16 @@ class ServoPlant:
         self.los, self.los_rate = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
         self.reset()
 
+    def set_friction(self, friction: Friction) -> None:
+        """Change the friction from the next step on, keeping the modes (a fault's
+        increase: a stuck axis stays stuck; :meth:`reset` is not called). An axis must
+        keep having friction or not having it."""
+        if [t > 0.0 for t in friction.static] != self._on:
+            raise ValueError('set_friction may scale the friction, not add or remove it '
+                             'on an axis')
+        self.friction = friction
+        self._last_key = ()
+
     def reset(self, x: Sequence[float] | None = None, t: float = 0.0) -> None:
         """Forget the friction modes and work, the motor currents, and (with ``x``, the
         state at time ``t``) observe the line of sight afresh."""

@@ -458,9 +458,13 @@ class Plant(Node):
         cmd = self._motor_commands()
         limit: float | list[float] = cfg.torque_limit
         if self._faults:
-            gain, fault_limit, _ = self._faults.at(self._step)
-            cmd = [c * g for c, g in zip(cmd, gain)]
-            limit = [min(cfg.torque_limit, f) for f in fault_limit]
+            effect = self._faults.at(self._step)
+            cmd = [c * g for c, g in zip(cmd, effect.gain)]
+            limit = [min(cfg.torque_limit, f) for f in effect.limit]
+            if self._faults.changes_friction():
+                friction = cfg.friction.scaled(effect.friction)
+                if friction != self._integrator.friction:
+                    self._integrator.set_friction(friction)
         u, saturated = applied_torque(cmd, self._disturbance, limit)
         start = time.perf_counter()  # compute-time statistic only, not node time
         servo = self._integrator
@@ -529,7 +533,7 @@ class Plant(Node):
             else:   # ideal sensors, read for a gyro fault
                 measured.position, measured.velocity = list(seen[0:3]), list(seen[3:6])
             if self._faults.reads_rate():
-                bias = self._faults.at(self._step)[2]
+                bias = self._faults.at(self._step).bias
                 measured.velocity = [v + b if b else v for v, b in zip(measured.velocity, bias)]
             measured.effort = self._effort
             self._measured_pub.publish(measured)
