@@ -100,6 +100,7 @@ def test_a_bad_spread_is_refused_with_its_reason(name, entry, match):
     ('campaign: {scenario: scan}\n', 'campaign.samples must be'),
     ('campaign: {scenario: scan, samples: 4, chunks: 2}\n', 'unknown key'),
     ('campaign: {scenario: scan, samples: 4, worst: {metric: bogus}}\n', 'worst.metric'),
+    ('campaign: {scenario: scan, samples: 4, metrics: [los_rms_yaw]}\n', 'campaign.metrics'),
     ('campaign: {samples: 4}\nparameters: {gimbal.I9: {distribution: uniform, low: 0, '
      'high: 1}}\n', 'cannot be spread'),
     ('campaign: {samples: 4}\nfaults: [{kind: meltdown, axis: pitch, start: 1}]\n',
@@ -282,7 +283,8 @@ def test_the_metrics_are_what_their_definitions_say():
 
 CAMPAIGN = """\
 campaign: {scenario: scan, samples: 48, seed: 11, duration: 1.5, chunk: 16,
-           worst: {metric: los_rms_roll, count: 3}}
+           worst: {metric: los_rms_roll, count: 3},
+           metrics: [los_rms_pitch, los_rms_roll, peak_torque_roll]}
 parameters:
   gimbal.I2B: {distribution: normal, mean: 1.0, std: 0.1, relative: true}
   gimbal.I1C: {distribution: uniform, low: -0.05, high: 0.6}
@@ -316,6 +318,9 @@ def test_a_campaign_reports_counts_impossible_draws_and_gives_identical_results_
     text = report.read_text()
     assert 'P(unstable)' in text and 'impossible draws' in text.lower()
     assert '--sample' in text and (tmp_path / 'here' / 'cdf.png').stat().st_size > 1000
+    # The report shows the metrics the campaign names; samples.npz holds them all.
+    assert '| peak_torque_roll |' in text and '| peak_torque_pitch |' not in text
+    assert np.isfinite(here['metric.peak_torque_pitch'][~invalid]).all()
     assert len(summary['worst']) == 3
     rolls = [w['los_rms_roll'] for w in summary['worst']]
     assert rolls == sorted(rolls, reverse=True)
@@ -469,7 +474,7 @@ faults:
     compared = json.loads((out / 'sample.json').read_text())
     assert compared['index'] == worst and compared['batch'] == pytest.approx(batch, nan_ok=True)
     assert compared['largest_relative_difference'] < 1e-9, done.stdout
-    assert 'the stack against the batch integrator' in done.stdout
+    assert 'the stack against the campaign' in done.stdout
     states = read_joint_states(out / 'bag')
     dist = read_joint_states(out / 'bag', '/irst/disturbance')
     measured = read_joint_states(out / 'bag', '/irst/measured/joint_states')

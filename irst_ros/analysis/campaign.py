@@ -8,6 +8,7 @@ A campaign file (YAML)::
       seed: 1
       duration: 10.0          # simulated s (default: the scenario's)
       chunk: 2000             # samples per task (default)
+      metrics: [los_rms_pitch, los_rms_roll, peak_torque_pitch]   # to report (default all)
       worst: {metric: los_rms_pitch, count: 5}
     parameters:               # as irst up --set names them
       gimbal.I2B: {distribution: normal, mean: 1.0, std: 0.1, relative: true}
@@ -65,6 +66,8 @@ class CampaignSpec:
     faults: tuple[Fault, ...] = ()
     worst_metric: str = 'los_rms_pitch'
     worst_count: int = 5
+    metrics: tuple[str, ...] = tuple(METRICS)
+    """The metrics the report tables and plots (samples.npz holds every one)."""
 
     @classmethod
     def load(cls, path: str | Path) -> CampaignSpec:
@@ -99,7 +102,7 @@ class CampaignSpec:
             raise ConfigError(f'unknown section(s) {", ".join(unknown)}; known: campaign, '
                               f'parameters, faults')
         head = dict(values['campaign'])
-        known = {'scenario', 'samples', 'seed', 'duration', 'chunk', 'worst'}
+        known = {'scenario', 'samples', 'seed', 'duration', 'chunk', 'worst', 'metrics'}
         extra = sorted(set(head) - known)
         if extra:
             raise ConfigError(f'campaign: unknown key(s) {", ".join(extra)}; known: '
@@ -118,6 +121,10 @@ class CampaignSpec:
         if metric not in METRICS:
             raise ConfigError(f'campaign.worst.metric must be one of {", ".join(METRICS)}, '
                               f'got {metric!r}')
+        shown = head.get('metrics', list(METRICS))
+        if not isinstance(shown, list) or not shown or any(m not in METRICS for m in shown):
+            raise ConfigError(f'campaign.metrics must list some of {", ".join(METRICS)}, '
+                              f'got {shown!r}')
         parameters = values.get('parameters') or {}
         if not isinstance(parameters, Mapping):
             raise ConfigError('parameters: must map parameter names to spreads')
@@ -129,7 +136,8 @@ class CampaignSpec:
                    duration=None if duration is None else float(duration), chunk=chunk,
                    spreads=spreads, faults=tuple(Fault.from_mapping(f) for f in faults),
                    worst_metric=metric,
-                   worst_count=_integer(worst.get('count', 5), 'campaign.worst.count', 0))
+                   worst_count=_integer(worst.get('count', 5), 'campaign.worst.count', 0),
+                   metrics=tuple(shown))
 
     def as_mapping(self) -> dict[str, Any]:
         """The campaign file's content (what :meth:`from_mapping` reads back)."""
@@ -142,7 +150,7 @@ class CampaignSpec:
             spreads[s.name] = entry
         return {'campaign': {'scenario': self.scenario, 'samples': self.samples,
                              'seed': self.seed, 'duration': self.duration,
-                             'chunk': self.chunk,
+                             'chunk': self.chunk, 'metrics': list(self.metrics),
                              'worst': {'metric': self.worst_metric, 'count': self.worst_count}},
                 'parameters': spreads,
                 'faults': [{'kind': f.kind, 'axis': f.axis, 'start': f.start,
@@ -632,7 +640,7 @@ def _plots(spec: CampaignSpec, results: Mapping[str, np.ndarray], out: Path) -> 
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     ok = results['status'] == OK
-    shown = [m for m in METRICS if np.isfinite(results[f'metric.{m}'][ok]).any()]
+    shown = [m for m in spec.metrics if np.isfinite(results[f'metric.{m}'][ok]).any()]
     written = []
     for kind in ('histograms', 'cdf'):
         cols = 3
@@ -691,10 +699,13 @@ def _report(spec: CampaignSpec, summary: Mapping[str, Any], figures: Sequence[st
               '| metric | unit | p05 | median | p95 | p99 | max |',
               '|---|---|---|---|---|---|---|']
     for name, q in summary['metrics'].items():
+        if name not in spec.metrics:
+            continue
         scale, unit = _scale(name)
         lines.append(f'| {name} | {unit} | ' + ' | '.join(
             f'{q[k] * scale:.4g}' for k in ('p05', 'p50', 'p95', 'p99', 'max')) + ' |')
-    lines += ['', 'Definitions: ' + '; '.join(f'`{k}`: {v}' for k, v in METRICS.items()), '']
+    lines += ['', 'Definitions: ' + '; '.join(f'`{k}`: {METRICS[k]}' for k in spec.metrics),
+              '']
     lines += [f'## The {spec.worst_count} worst (by {spec.worst_metric}; diverged and '
               f'unstable first)', '']
     for w in summary['worst']:
