@@ -238,3 +238,36 @@ def test_composed_a_controller_killed_with_its_process_stops_a_lockstep_loop_cle
     harness.spin_for(1.0)
     assert len(states) == stopped
     assert procs['stability_monitor'].poll() is None, 'the monitor died with the loop'
+
+
+def test_a_signal_inside_rclpy_take_ends_the_executor_not_in_a_traceback():
+    """pybind11 reports a KeyboardInterrupt raised inside take's argument conversion as
+    RuntimeError('Unable to convert call argument ...'), possibly before the context is
+    shut down (seen under ros2 launch): the executor ends cleanly on it, and any other
+    RuntimeError still propagates."""
+    from types import SimpleNamespace
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.subscription import Subscription
+
+    from irst_ros.ros.executor import LoopExecutor
+
+    def sub_raising(message):
+        def take(msg_type, raw):
+            raise RuntimeError(message)
+        return SimpleNamespace(handle=SimpleNamespace(take_message=take), msg_type=object,
+                               raw=False, callback=lambda msg: None,
+                               _callback_type=Subscription.CallbackType.MessageOnly)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        executor = LoopExecutor(context=context)
+        with pytest.raises(ExternalShutdownException):
+            executor._drain(sub_raising("Unable to convert call argument '0' to Python "
+                                        "object (#define PYBIND11_DETAILED_ERROR_MESSAGES)"))
+        with pytest.raises(RuntimeError, match='something else'):
+            executor._drain(sub_raising('something else'))
+        executor.shutdown()
+    finally:
+        rclpy.shutdown(context=context)

@@ -126,7 +126,7 @@ def stability_atlas(p: GimbalParams, k_v: Array, omega: Array, *, k_v_roll: floa
         simulated[at:at + rates.shape[0]] = rates
     run_tasks(_simulated_rows, [(p, k_v, row, k_v_roll, azimuth_kp, duration, rate_hz,
                                  substeps, model) for row in rows],
-              client=client, on_result=keep, name='irst-atlas-row')
+              client=client, on_result=keep)
     return Atlas(k_v, omega, predicted_rates(p, k_v, omega, k_v_roll, azimuth_kp, model),
                  simulated, k_v_roll, azimuth_kp, p)
 

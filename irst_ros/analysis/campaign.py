@@ -39,6 +39,7 @@ import numpy as np
 
 from irst_ros.core.campaign import (
     METRICS, VECTOR_SPREADS, LoopMetrics, Spread, sample_values, wilson_interval)
+from irst_ros.core.control import TUNABLE
 from irst_ros.core.faults import Fault, FaultSchedule, faults_as_values
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError, ParameterError
@@ -219,7 +220,8 @@ def base_of(spec: CampaignSpec) -> Base:
     scenario = Scenario.load(spec.scenario)
     files = [defaults_file(), scenario.path]
     plant = parameters_for(files, '/irst/plant')
-    plant.update(faults_as_values(spec.faults))
+    if spec.faults:   # the campaign's faults replace the scenario's own
+        plant.update(faults_as_values(spec.faults))
     try:
         cfg = PlantConfig.from_values(plant)
     except ParameterError as exc:
@@ -239,7 +241,7 @@ def base_of(spec: CampaignSpec) -> Base:
     nominal: dict[str, float] = {f'gimbal.{k}': v for k, v in setup.gimbal.as_dict().items()}
     nominal['torque_limit'] = cfg.torque_limit
     for axis, law in zip(AXES, setup.laws):
-        for name in ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward'):
+        for name in TUNABLE:
             nominal[f'{axis}_controller.{name}'] = getattr(law, name)
     for name in VECTOR_SPREADS:
         for j, axis in enumerate(AXES):
@@ -381,7 +383,7 @@ def run_chunk(spec_json: str, lo: int, hi: int,
             dt=cfg.dt, steps=base.steps, substeps=cfg.substeps, model=cfg.model,
             torque_limit=np.array([s.plant.torque_limit for s in samples]),
             disturbance=base.disturbance,
-            faults=FaultSchedule(spec.faults, cfg.dt) if spec.faults else None,
+            faults=FaultSchedule(cfg.faults, cfg.dt) if cfg.faults else None,
             max_rate=cfg.safety.max_rate, observer=observer)
         for name, figure in observer.metrics.result().items():
             metrics[name][rows] = figure
@@ -537,7 +539,7 @@ def run_campaign(spec: CampaignSpec, out: Path, *, workers: int | None = None,
                 finished += hi - lo
                 progress.update(finished)
             run_tasks(run_chunk, [(spec_json, lo, hi) for lo, hi in todo], client=client,
-                      on_result=written, name='irst-chunk')
+                      on_result=written)
     return finish(out)
 
 
@@ -607,9 +609,11 @@ def summarise(spec: CampaignSpec, results: Mapping[str, np.ndarray]) -> dict[str
 
 
 def _reason_counts(reasons: Mapping[str, str]) -> dict[str, int]:
+    """How many draws each reason refused, the reasons cut before their values."""
     counts: dict[str, int] = {}
     for why in reasons.values():
-        counts[why.split(',')[0][:120]] = counts.get(why.split(',')[0][:120], 0) + 1
+        key = why.split(', got')[0].split(',')[0][:120]
+        counts[key] = counts.get(key, 0) + 1
     return counts
 
 

@@ -55,16 +55,17 @@ def client_for(workers: int | None, scheduler: str | None) -> Iterator[Any]:
 
 
 def run_tasks(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], *, client: Any,
-              on_result: Callable[[int, Any], None], name: str = 'irst') -> None:
+              on_result: Callable[[int, Any], None]) -> None:
     """Call ``fn(*tasks[i])`` for every i, here or on ``client``'s cluster, and
     ``on_result(i, result)`` in this process as each finishes (in any order on a
-    cluster)."""
+    cluster). Each task gets a key of its own (``pure=False``), so two campaigns on one
+    cluster never share results."""
     if client is None:
         for i, task in enumerate(tasks):
             on_result(i, fn(*task))
         return
     from distributed import as_completed
-    futures = {client.submit(fn, *task, key=f'{name}-{i}', pure=False): i
+    futures = {client.submit(fn, *task, pure=False): i
                for i, task in enumerate(tasks)}
     for future in as_completed(futures):
         on_result(futures[future], future.result())

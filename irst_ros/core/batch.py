@@ -15,6 +15,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from irst_ros.core.control import TUNABLE
 from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.errors import ParameterError
 
@@ -416,10 +417,7 @@ class LawBatch:
         if len(laws) != 1:
             raise ParameterError(f'one law per axis across a batch, got {", ".join(sorted(laws))}')
         return cls(law=laws.pop(), **{name: np.array([getattr(g, name) for g in gains])
-                                      for name in _GAIN_FIELDS})
-
-
-_GAIN_FIELDS = ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward')
+                                      for name in TUNABLE})
 
 
 def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *,
@@ -432,7 +430,9 @@ def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *
     In each period k the laws read state k (with a fault's gyro bias), integrate and
     saturate at their limit exactly as :func:`irst_ros.core.control.control_step`; the
     plant zeroes a dropped command, clips to its limit (a fault's reduced one), adds the
-    disturbance and holds the sum over the period.
+    disturbance and holds the sum over the period. Each gimbal's run is independent of
+    the others in the batch, to the bit (``BatchPlant(elementwise=True)``), so a
+    campaign's sample does not depend on its chunk.
 
     Parameters
     ----------
@@ -450,9 +450,6 @@ def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *
         is frozen from then on.
     observer : object with ``add_state(k, x)`` and ``add_torque(motor, limits)``, or None
         Sees every state (6, n), k = 0 .. steps, and each period's motor torques (3, n).
-
-    Each gimbal's run is independent of the others in the batch, to the bit
-    (``BatchPlant(elementwise=True)``): a campaign's sample does not depend on its chunk.
 
     Returns
     -------

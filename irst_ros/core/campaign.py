@@ -14,13 +14,15 @@ depend on how the samples are chunked or which worker draws them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import ndtr, ndtri
 
+from irst_ros.core.control import TUNABLE
+from irst_ros.core.params import GimbalParams
 from irst_ros.core.state import AXES
 from irst_ros.errors import ParameterError
 
@@ -28,11 +30,6 @@ Array = NDArray[np.float64]
 
 DISTRIBUTIONS = ('normal', 'uniform', 'loguniform')
 
-GAIN_NAMES = ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward')
-"""A controller's parameters a campaign may spread, as ``<axis>_controller.<name>``."""
-
-GIMBAL_NAMES = ('I3A', 'I1B', 'I2B', 'I3B', 'I1C', 'I2C', 'I3C', 'c1', 'c2', 'c3', 'k2', 'k3')
-"""The gimbal's parameters a campaign may spread, as ``gimbal.<name>``."""
 
 
 VECTOR_SPREADS = ('friction.coulomb', 'friction.static', 'friction.stribeck_velocity',
@@ -44,8 +41,8 @@ VECTOR_SPREADS = ('friction.coulomb', 'friction.static', 'friction.stribeck_velo
 def spreadable() -> tuple[str, ...]:
     """Every parameter name a campaign may spread: as ``irst up --set`` spells it, and
     the per-axis entries of :data:`VECTOR_SPREADS`."""
-    return (*(f'gimbal.{n}' for n in GIMBAL_NAMES), 'torque_limit',
-            *(f'{a}_controller.{g}' for a in AXES for g in GAIN_NAMES),
+    return (*(f'gimbal.{f.name}' for f in fields(GimbalParams)), 'torque_limit',
+            *(f'{a}_controller.{g}' for a in AXES for g in TUNABLE),
             *(f'{v}.{a}' for v in VECTOR_SPREADS for a in AXES))
 
 

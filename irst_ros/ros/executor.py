@@ -150,10 +150,14 @@ class LoopExecutor(SingleThreadedExecutor):
         while True:
             try:
                 taken = take(msg_type, raw)
-            except RuntimeError:
-                # A signal that arrives inside rclpy's take (the context shutting down
-                # under it) surfaces as "Unable to convert call argument": shutdown.
-                if not self._context.ok() or self._is_shutdown:
+            except RuntimeError as exc:
+                # A signal that arrives inside rclpy's take surfaces as pybind11's
+                # "Unable to convert call argument": the KeyboardInterrupt raised by the
+                # signal handler in the middle of the argument's conversion. It can come
+                # before the context knows it is shutting down (seen under ros2 launch's
+                # SIGINT): either way it is the end, not an error.
+                if (not self._context.ok() or self._is_shutdown
+                        or 'Unable to convert call argument' in str(exc)):
                     raise ExternalShutdownException() from None
                 raise
             if taken is None:
