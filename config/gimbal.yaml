@@ -62,6 +62,7 @@
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
       min_law_subscribers: 0  # and this many readers of what the laws read (sensors or a moving base)
       start_delay: 0.5      # wall s after they match, so each reader has matched back too
+      wait_ready: ['']      # topics that must say ready before state 0 (the plan: recorder/ready)
     friction:               # bearing and seal friction beyond the viscous c (all 0: none)
       coulomb: [0.0, 0.0, 0.0]            # sliding friction per axis (N*m, >= 0)
       static: [0.0, 0.0, 0.0]             # breakaway torque (N*m, >= coulomb)

@@ -144,13 +144,14 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
                          f'{sim / (now - start):5.2f}   {verdict}')
             if now - start > timeout_s:
                 raise IrstError(f'run did not finish within {timeout_s:g} s of wall time')
-        # The monitor may still be reading the last states (it follows asynchronously).
-        settle = time.monotonic() + 5.0
-        while time.monotonic() < settle and monitor.get('answered') != str(len(states)):
-            executor.spin_for(0.05)
-        settle = time.monotonic() + 1.2
-        while time.monotonic() < settle:
-            executor.spin_for(0.05)
+        # The monitor may still be reading the last states (it follows asynchronously):
+        # its diagnostics (once a second) say when it has answered the last one, and what
+        # it published before them (the eigenvalues) is here a moment later.
+        if any('stability_monitor' in holds[p.label] for p in procs):
+            settle = time.monotonic() + 5.0
+            while time.monotonic() < settle and monitor.get('answered') != str(len(states)):
+                executor.spin_for(0.05)
+            executor.spin_for(0.25)
         # The recorder too may be behind; its metadata (rewritten at every flush, once a
         # second) says how many states it has written.
         if any('recorder' in holds[p.label] for p in procs):

@@ -19,7 +19,7 @@ from irst_ros.config import (
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.faults import FaultSchedule, faults_from_values
 from irst_ros.core.friction import FRICTION_TOPIC
-from irst_ros.core.inputs import DISTURBANCE_INPUT, TORQUE_INPUTS
+from irst_ros.core.inputs import DISTURBANCE_INPUT, RECORDER_READY, TORQUE_INPUTS
 from irst_ros.core.sensors import MEASURED_TOPIC
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError, ParameterError
@@ -112,12 +112,6 @@ class NodeLaunch:
 
 NAMESPACE = '/irst'
 """The stack's default namespace; every node uses relative names within it."""
-
-RECORDER_START_DELAY_S = 2.0
-"""Wall time between every reader matching the states and state 0 in a recorded run:
-discovery is per pair of endpoints, so the recorder's command readers match the
-controllers' writers on their own time, after the states' match."""
-
 
 @dataclass(frozen=True)
 class StackPlan:
@@ -289,10 +283,10 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     The plant gets ``stop_after`` = the duration and, in lockstep, ``lockstep.wait_for``
     = the inputs of the nodes that actually run, so leaving a node out never
     deadlocks the loop. In both modes state 0 waits until every reader of the states is
-    connected (``lockstep.min_subscribers``), and, with a recorder, a further
-    :data:`RECORDER_START_DELAY_S`. In lockstep every node takes simulated time from the
-    states it answers or records (the recorder's ``log_time: state``), so none reads
-    ``/clock``.
+    connected (``lockstep.min_subscribers``), and, with a recorder, until it says that
+    every topic it expects has matched a publisher (``lockstep.wait_ready``). In
+    lockstep every node takes simulated time from the states it answers or records (the
+    recorder's ``log_time: state``), so none reads ``/clock``.
 
     Parameters
     ----------
@@ -357,7 +351,9 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                            'lockstep.min_subscribers': state_readers,
                            'lockstep.min_law_subscribers': law_readers})
             if 'recorder' in labels:
-                values['lockstep.start_delay'] = RECORDER_START_DELAY_S
+                # Discovery is per pair of endpoints: the recorder's command readers match
+                # the controllers' writers on their own time; it says when they have.
+                values['lockstep.wait_ready'] = [RECORDER_READY]
             if run and 'q2_deg' in run:
                 position = list(plant_values['initial_position'])
                 position[1] = math.radians(run['q2_deg'])

@@ -64,7 +64,8 @@ def check_recorded_run(out: Path, done: subprocess.CompletedProcess, name: str,
 
 
 RUN_ELSEWHERE = ('fig2', 'friction', 'sensors', 'ship')
-"""Scenarios whose own end-to-end tests below run them and check_recorded_run too."""
+"""Scenarios whose own end-to-end tests below run them and check what they leave (fig2:
+the paper reproduction's runs)."""
 
 
 @pytest.mark.parametrize('name', [n for n in available() if n not in RUN_ELSEWHERE])
@@ -76,18 +77,6 @@ def test_every_scenario_runs_headless_to_completion(tmp_path, name):
 
 def test_every_scenario_has_an_end_to_end_test():
     assert set(RUN_ELSEWHERE) <= set(available())
-
-
-def test_fig2_pitch_stays_at_zero_from_zero_and_swings_more_from_30_degrees(tmp_path):
-    done = irst('up', 'fig2', '--duration', '2.0', '--output', str(tmp_path / 'f'))
-    check_recorded_run(tmp_path / 'f', done, 'fig2', 2001)
-    swing = []
-    for i in (1, 2, 3):
-        with np.load(tmp_path / 'f' / f'run{i}' / 'run.npz') as rec:
-            q2 = rec['x'][:, 1]
-            swing.append(float(np.ptp(q2)))
-            assert rec['x'][-1, 3] > 5.0   # M_A = 10 N m spins the turret up
-    assert swing[0] < 1e-12 < swing[1] < swing[2]
 
 
 def test_a_lockstep_run_repeats_message_for_message(tmp_path):
@@ -254,9 +243,21 @@ def test_launch_arguments_plan_what_irst_up_plans_and_refuse_mistakes(tmp_path):
 
 
 def test_paper_reproduction_writes_figures_and_eigenvalue_tables(tmp_path):
+    """irst paper end to end; fig 2's three runs (irst up fig2 run by run) are read
+    back too: from q2(0) = 0 pitch never moves, from 10 and 30 degrees it swings, more
+    from 30."""
     out = tmp_path / 'paper'
     done = irst('paper', '--duration', '1.0', '--output', str(out), timeout=600)
     assert done.returncode == 0, done.stderr
+    swing = []
+    for i in (1, 2, 3):
+        with np.load(out / 'runs' / 'fig2' / f'run{i}' / 'run.npz') as rec:
+            assert rec['t'].size == 1001 and np.all(np.diff(rec['t']) > 0)
+            swing.append(float(np.ptp(rec['x'][:, 1])))
+            assert rec['x'][-1, 3] > 2.5   # M_A = 10 N m spins the turret up
+        counts = {n: c for n, _, c in info(out / 'runs' / 'fig2' / f'run{i}' / 'bag').topics}
+        assert counts['/irst/joint_states'] == 1001
+    assert swing[0] < 1e-12 < swing[1] < swing[2]
     text = (out / 'paper.md').read_text()
     for png in ('fig2_3.png', 'case1.png', 'case2.png', 'case3.png'):
         assert (out / png).stat().st_size > 1000 and f'({png})' in text

@@ -18,6 +18,11 @@ for all three axes, where three Float64 topics would cost three deliveries)."""
 ALL_INPUTS: tuple[str, ...] = TORQUE_INPUTS + (DISTURBANCE_INPUT,)
 """The plant's four input topics, relative to the stack namespace."""
 
+RECORDER_READY = 'recorder/ready'
+"""std_msgs/Empty, transient-local: the recorder says once that each topic it expects
+has matched a publisher, so that a plant told to (``lockstep.wait_ready``) starts at
+once, not after a fixed delay."""
+
 SYNC_TOPICS: tuple[str, ...] = ('stability/max_real',)
 """Answers the plant may wait for in lockstep without applying them: with the monitor
 in the loop, its eigenvalues for a state arrive before the next state is made."""

@@ -82,6 +82,7 @@ class PlantConfig:
     base: BaseMotion = BaseMotion()
     motor: Motor = Motor()
     faults: tuple[Fault, ...] = ()
+    wait_ready: tuple[str, ...] = ()
 
     @property
     def dt(self) -> float:
@@ -139,6 +140,11 @@ class PlantConfig:
         base.check_rate(rate_hz)
         friction = Friction.from_values(values)
         motor = Motor.from_values(values)
+        wait_ready = values.get('lockstep.wait_ready', [''])
+        if not (isinstance(wait_ready, (list, tuple)) and
+                all(isinstance(t, str) for t in wait_ready)):
+            raise ParameterError(f'lockstep.wait_ready must be a list of topic names, got '
+                                 f'{wait_ready!r}')
         faults = faults_from_values(values)
         for f in faults:
             if f.kind == 'friction_increase' and not friction.static[axis_index(f.axis)] > 0.0:
@@ -157,7 +163,7 @@ class PlantConfig:
             safety=SafetyConfig.from_values(values),
             friction=friction,
             sensors=sensors, min_law_subscribers=int(min_law), base=base, motor=motor,
-            faults=faults)
+            faults=faults, wait_ready=tuple(t for t in wait_ready if t))
 
 
 def integrator_for(cfg: PlantConfig) -> FastPlant | ServoPlant:

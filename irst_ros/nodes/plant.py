@@ -22,7 +22,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
+from std_msgs.msg import Empty, Float64
 from std_srvs.srv import SetBool, Trigger
 
 from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
@@ -83,6 +83,9 @@ PLANT_SPECS = [
               kind='double_array'),
     ParamSpec('base.sea_seed', "seed of the sea motion's phases", 0, 2**31 - 1,
               kind='integer'),
+    ParamSpec('lockstep.wait_ready', "topics that must each deliver a message before "
+              "state 0 (std_msgs/Empty, transient-local; [''] none): the recorder's "
+              'recorder/ready', read_only=True, kind='string_array'),
     ParamSpec('lockstep.start_delay', 'wall time (s) between the readers matching and state 0 '
               '(discovery is asymmetric: each reader must match the plant back)', 0.0, 60.0,
               read_only=True),
@@ -211,6 +214,10 @@ class Plant(Node):
         retransmit = float(self.get_parameter('lockstep.retransmit_after').value)
         self.create_timer(min(retransmit, 0.05), self._retransmit_overdue, clock=self._steady)
         self._waiting_since = self._steady.now()
+        self._ready: set[str] = set()
+        for topic in cfg.wait_ready:
+            self.create_subscription(Empty, topic, lambda _msg, t=topic: self._ready.add(t),
+                                     qos.READY)
         self._started = False
         self._matched_at = None
         if cfg.mode == 'realtime' and cfg.min_subscribers == 0:
@@ -226,7 +233,8 @@ class Plant(Node):
         law_pub = self._measured_pub or self._inertial_pub   # what the laws read, if not this
         law_readers = law_pub.get_subscription_count() if law_pub is not None else 0
         if (self._js_pub.get_subscription_count() < self._cfg.min_subscribers
-                or law_readers < self._cfg.min_law_subscribers):
+                or law_readers < self._cfg.min_law_subscribers
+                or len(self._ready) < len(self._cfg.wait_ready)):
             self._matched_at = None
             return
         now = self._steady.now()

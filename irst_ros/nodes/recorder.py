@@ -16,11 +16,13 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Empty
 
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.qos import duration
 from irst_ros.bag.reader import cdr_stamp_ns
 from irst_ros.bag.writer import BagWriter
+from irst_ros.core.inputs import RECORDER_READY
 from irst_ros.errors import ParameterError
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
@@ -123,6 +125,11 @@ BATCH_PERIOD_S = 0.005
 """Wall time the recorder lets messages gather between takes: nothing waits on it."""
 
 
+READY_TIMEOUT_S = 10.0
+"""Longest the recorder waits for a publisher of every expected topic before it says
+``recorder/ready`` anyway (naming those it did not see)."""
+
+
 class Recorder(Node):
     """Subscribes raw and writes; the bag format lives in :mod:`irst_ros.bag`."""
 
@@ -157,14 +164,20 @@ class Recorder(Node):
         # The stack's own state and answers: their publishers' QoS is known (qos.STATE,
         # qos.COMMAND), so the channel and metadata.yaml can say it before any publisher
         # exists.
+        self._expected = set()
         for name, msgtype in cfg.expected:
             topic = name if name.startswith('/') else f'{ns}/{name}'
+            self._expected.add(topic)
             if topic == self._state_topic:
                 self._subscribe(topic, msgtype, qos.STATE_RECORDING,
                                 offered_profiles([qos.STATE]))
             else:
                 self._subscribe(topic, msgtype, qos.ANSWER_RECORDING,
                                 offered_profiles([qos.COMMAND]))
+        # Ready once every expected topic has a publisher matched (see _say_ready).
+        self._ready_pub = self.create_publisher(Empty, RECORDER_READY, qos.READY)
+        self._ready_since = self._steady.now()
+        self._ready_timer = self.create_timer(0.02, self._say_ready, clock=self._steady)
         # Wall time: discovery and flushing must go on while simulated time stands.
         self.create_timer(0.2, self._discover, clock=self._steady)
         self.create_timer(1.0, self._heartbeat, clock=self._steady)
@@ -174,9 +187,26 @@ class Recorder(Node):
     def _configure(self, cfg: RecorderConfig) -> None:
         self._cfg = cfg
 
+    def _say_ready(self) -> None:
+        """Publish ``recorder/ready`` once every expected topic's reader has matched a
+        publisher (its own discovery, which the plant cannot see), or after
+        READY_TIMEOUT_S with a warning naming those that have not."""
+        waiting = [topic for topic, sub in self._subs.items()
+                   if topic in self._expected and sub is not None
+                   and sub.get_publisher_count() == 0]
+        late = (self._steady.now() - self._ready_since).nanoseconds * 1e-9 > READY_TIMEOUT_S
+        if waiting and not late:
+            return
+        if waiting:
+            self.get_logger().warning(f'ready without a publisher of {", ".join(waiting)} '
+                                      f'after {READY_TIMEOUT_S:g} s')
+        self._ready_timer.cancel()
+        self._ready_pub.publish(Empty())
+
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
-            if not types or not self._cfg.wants(topic, self._wanted):
+            if (not types or not self._cfg.wants(topic, self._wanted)
+                    or topic == self._ready_pub.topic_name):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:

@@ -76,3 +76,8 @@ ANSWER_RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """Readers that must see every answer (recorder, runner, tests): as STATE_RECORDING, and
 sent what a writer they matched late still holds."""
+
+READY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                   reliability=ReliabilityPolicy.RELIABLE,
+                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""``recorder/ready``: said once, heard by a reader that comes later too."""
