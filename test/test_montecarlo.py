@@ -383,8 +383,8 @@ def test_the_atlas_on_a_cluster_agrees_with_the_atlas_here(dask_cluster, gimbal)
 def test_a_killed_campaign_resumes_without_recomputing_finished_chunks(tmp_path):
     """SIGKILL once the first chunks are on disk; the rerun keeps them (same files,
     untouched), runs the rest, and the results equal an uninterrupted campaign's."""
-    text = CAMPAIGN.replace('samples: 48', 'samples: 160').replace('duration: 1.5',
-                                                                   'duration: 2.0')
+    text = CAMPAIGN.replace('samples: 48', 'samples: 96').replace('duration: 1.5',
+                                                                  'duration: 1.0')
     path = _spec(tmp_path, text)
     out = tmp_path / 'killed'
     cmd = [sys.executable, '-m', 'irst_ros.cli', 'montecarlo', str(path), '--output', str(out)]

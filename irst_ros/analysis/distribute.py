@@ -13,6 +13,9 @@ from typing import Any, Callable, Iterator, Sequence
 
 from irst_ros.errors import ConfigError, IrstError
 
+CONNECT_TIMEOUT = '5s'
+"""How long ``--scheduler`` tries to reach the scheduler before it gives up."""
+
 
 def check_options(workers: int | None, scheduler: str | None) -> None:
     """Refuse ``--workers`` with ``--scheduler``, or fewer than one worker."""
@@ -39,7 +42,7 @@ def client_for(workers: int | None, scheduler: str | None) -> Iterator[Any]:
     cluster = None
     try:
         if scheduler is not None:
-            client = Client(scheduler, timeout='10s')
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         else:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None)
