@@ -277,7 +277,7 @@ def _compare_sample(sample: tuple[Any, int, dict[str, float]], result: Any,
             continue
         diff = abs(m - b) / max(abs(b), 1e-12)
         worst = max(worst, diff)
-        rows.append(f'    {name:24s} batch {b:.6g}  stack {m:.6g}  ({diff:.1e} relative)')
+        rows.append(f'    {name:24s} campaign {b:.6g}  stack {m:.6g}  ({diff:.1e} relative)')
     print(f'  sample {index}: the stack against the campaign, largest relative '
           f'difference {worst:.2g}')
     print('\n'.join(rows))
