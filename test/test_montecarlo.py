@@ -173,6 +173,7 @@ def _core_loop(p, laws, x0, *, dt, steps, substeps, limit, disturbance, faults):
     schedule = FaultSchedule(faults, dt)
     xs, motors = [x], []
     for k in range(steps):
+        # Written out here, independently of FaultEffect's helpers.
         gain, fault_limit, bias, _ = schedule.at(k)
         cmd = []
         for j in range(3):

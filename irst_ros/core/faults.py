@@ -151,6 +151,17 @@ class FaultEffect(NamedTuple):
     friction: list[float]
     """Factor on the axis' Coulomb and static friction."""
 
+    def motor(self, command: Sequence[float], torque_limit: float
+              ) -> tuple[list[float], list[float]]:
+        """The motor commands (N m) after the dropouts, and each motor's limit (N m)
+        after the fold-backs, for ``command`` (3,) and the plant's ``torque_limit``."""
+        return ([c * g for c, g in zip(command, self.gain)],
+                [min(torque_limit, f) for f in self.limit])
+
+    def read(self, rates: Sequence[float]) -> list[float]:
+        """The rates (rad/s) the laws read, with the gyro biases."""
+        return [v + b if b else v for v, b in zip(rates, self.bias)]
+
 
 class FaultSchedule:
     """What a set of faults does in each control period of length ``dt`` (s).

@@ -72,8 +72,7 @@ def run_stack_loop(cfg: PlantConfig, laws: Sequence[Gains], *, steps: int, law_l
         if measured:
             angles, rates = sensors.read(seen) if sensors is not None else (seen[:3], seen[3:])
             if schedule.reads_rate():
-                bias = schedule.at(k).bias
-                rates = [v + b if b else v for v, b in zip(rates, bias)]
+                rates = schedule.at(k).read(rates)
         else:
             angles, rates = seen[:3], seen[3:]
         cmd = []
@@ -84,8 +83,7 @@ def run_stack_loop(cfg: PlantConfig, laws: Sequence[Gains], *, steps: int, law_l
         limit: float | list[float] = cfg.torque_limit
         if schedule:
             effect = schedule.at(k)
-            cmd = [c * g for c, g in zip(cmd, effect.gain)]
-            limit = [min(cfg.torque_limit, f) for f in effect.limit]
+            cmd, limit = effect.motor(cmd, cfg.torque_limit)
             if servo is not None and schedule.changes_friction():
                 friction = cfg.friction.scaled(effect.friction)
                 if friction != servo.friction:

@@ -28,7 +28,7 @@ from std_srvs.srv import SetBool, Trigger
 from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
-from irst_ros.core.faults import FaultSchedule
+from irst_ros.core.faults import FAULT_KINDS, FaultSchedule
 from irst_ros.core.sensors import MEASURED_TOPIC, SensorModel
 from irst_ros.core.servo import ServoPlant
 from irst_ros.core.metrics import LatencyHistogram
@@ -115,15 +115,15 @@ PLANT_SPECS = [
               kind='double_array'),
     ParamSpec('sensors.seed', 'gyro noise seed (axis i draws from seed + i)', 0, 2**31 - 1,
               kind='integer'),
-    ParamSpec('faults.kind', 'scheduled faults: dropout, gyro_bias or torque_limit per entry '
+    ParamSpec('faults.kind', f'scheduled faults, one of {", ".join(FAULT_KINDS)} per entry '
               "(['']: none)", read_only=True, kind='string_array'),
     ParamSpec('faults.axis', "each fault's axis", read_only=True, kind='string_array'),
     ParamSpec('faults.start', "each fault's start (s, simulated)", read_only=True,
               kind='double_array'),
     ParamSpec('faults.end', "each fault's end (s; .inf: to the end)", read_only=True,
               kind='double_array'),
-    ParamSpec('faults.value', "each fault's value: gyro_bias rad/s, torque_limit N*m",
-              read_only=True, kind='double_array'),
+    ParamSpec('faults.value', "each fault's value: gyro_bias rad/s, torque_limit N*m, "
+              'friction_increase a factor', read_only=True, kind='double_array'),
     ParamSpec('safety.command_timeout', 'realtime: an axis whose newest torque_cmd is older '
               'than this (s) gets the safe torque; 0 disables', 0.0, 1.0e6),
     ParamSpec('safety.torque', 'safe torque: zero (motors off) or brake (-brake_gain * rate)',
@@ -467,8 +467,7 @@ class Plant(Node):
         limit: float | list[float] = cfg.torque_limit
         if self._faults:
             effect = self._faults.at(self._step)
-            cmd = [c * g for c, g in zip(cmd, effect.gain)]
-            limit = [min(cfg.torque_limit, f) for f in effect.limit]
+            cmd, limit = effect.motor(cmd, cfg.torque_limit)
             if self._faults.changes_friction():
                 friction = cfg.friction.scaled(effect.friction)
                 if friction != self._integrator.friction:
@@ -541,8 +540,7 @@ class Plant(Node):
             else:   # ideal sensors, read for a gyro fault
                 measured.position, measured.velocity = list(seen[0:3]), list(seen[3:6])
             if self._faults.reads_rate():
-                bias = self._faults.at(self._step).bias
-                measured.velocity = [v + b if b else v for v, b in zip(measured.velocity, bias)]
+                measured.velocity = self._faults.at(self._step).read(measured.velocity)
             measured.effort = self._effort
             self._measured_pub.publish(measured)
         if cfg.base.enabled:
