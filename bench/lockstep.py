@@ -39,6 +39,7 @@ def run(quick: bool = False) -> list[Row]:
     bare_default = _bare('default', steps)
     bare_loop = _bare('loop', steps)
     topology = _bare('loop', steps, 'stack')
+    composed_floor = _bare('loop', steps, 'composed')
     duration = 3.0 if quick else 10.0
     separate = stack('scan', duration, layout='separate').loop
     loop = stack('scan', duration).loop
@@ -52,6 +53,13 @@ def run(quick: bool = False) -> list[Row]:
             separate['steps_per_s'], '>= 2x separate and >= 1500 steps/s',
             loop['steps_per_s'] >= max(2.0 * separate['steps_per_s'], 1500.0),
             note=f'CPU share of one core: {cpu(loop)}'),
+        Row(NAME, "the composed layout's no-logic floor (the stack's messages in its three "
+            'processes, no physics, no logic)', composed_floor, 'steps/s',
+            note='driver + 4 echoes in one process, recorder and monitor followers in '
+                 'another, the runner in a third'),
+        Row(NAME, 'full stack, composed, against its no-logic floor', loop['steps_per_s'],
+            'steps/s', 'the composed floor, same run', composed_floor, '>= 0.8 of the floor',
+            loop['steps_per_s'] >= 0.8 * composed_floor),
         Row(NAME, 'full stack, single layout (one process)', single['steps_per_s'], 'steps/s',
             'separate layout, same run', separate['steps_per_s'],
             note=f'CPU: {cpu(single)}'),

@@ -10,7 +10,11 @@ controllers and the disturbance node) that answer with a Float64 each, and to th
 followers that take every state in batches (the monitor and the runner) and, for
 one of them, every answer too (the recorder). Eight processes, like the stack.
 
-Both are floors that the full stack's lockstep rate is compared with
+``--topology composed``: the same messages in the composed layout's processes: the
+driver and the four echoes in one process (one executor), the recorder and monitor
+followers in another, the runner's in a third.
+
+All are floors that the full stack's lockstep rate is compared with
 (``bench/lockstep.py``).
 
     python bench/lockstep_bare.py --steps 3000 [--executor default|loop] [--topology stack]
@@ -24,8 +28,12 @@ import subprocess
 import sys
 import time
 
-TOPOLOGIES = {'bare': (3, ()), 'stack': (4, ('recorder', 'monitor', 'runner'))}
-"""Echo processes and followers of each topology."""
+TOPOLOGIES = {'bare': (3, ()), 'stack': (4, ('recorder', 'monitor', 'runner')),
+              'composed': (4, ('recorder', 'monitor', 'runner'))}
+"""Echoes and followers of each topology."""
+
+FOLLOWER_PROCESSES = {'composed': (('recorder', 'monitor'), ('runner',))}
+"""Followers that share a process; elsewhere each follower is a process of its own."""
 
 FOLLOWER_BATCH_S = 0.005
 
@@ -43,10 +51,11 @@ def _executor(kind: str, context):  # type: ignore[no-untyped-def]
         SingleThreadedExecutor(context=context)
 
 
-def _spin_until_stopped(node, kind: str) -> None:  # type: ignore[no-untyped-def]
-    """Spin a helper process's node until the driver terminates it."""
-    executor = _executor(kind, node.context)
-    executor.add_node(node)
+def _spin_until_stopped(nodes, kind: str) -> None:  # type: ignore[no-untyped-def]
+    """Spin a helper process's nodes until the driver terminates it."""
+    executor = _executor(kind, nodes[0].context)
+    for node in nodes:
+        executor.add_node(node)
     try:
         executor.spin()
     except (KeyboardInterrupt, Exception):  # noqa: BLE001 - ends with the driver
@@ -56,7 +65,7 @@ def _spin_until_stopped(node, kind: str) -> None:  # type: ignore[no-untyped-def
 def _state_type(topology: str):  # type: ignore[no-untyped-def]
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
-    return JointState if topology == 'stack' else Float64
+    return Float64 if topology == 'bare' else JointState
 
 
 def _step_of(msg) -> int:  # type: ignore[no-untyped-def]
@@ -65,11 +74,16 @@ def _step_of(msg) -> int:  # type: ignore[no-untyped-def]
 
 def echo(index: int, kind: str, topology: str) -> None:
     import rclpy
+    rclpy.init()
+    _spin_until_stopped([echo_node(index, topology)], kind)
+
+
+def echo_node(index: int, topology: str, context=None):  # type: ignore[no-untyped-def]
+    """A node that answers each state with a Float64 of its step."""
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
-    rclpy.init()
-    node = Node(f'echo{index}')
+    node = Node(f'echo{index}', context=context)
     pub = node.create_publisher(Float64, f'pong{index}', _qos().COMMAND)
     out = Float64()
 
@@ -78,15 +92,20 @@ def echo(index: int, kind: str, topology: str) -> None:
         pub.publish(out)
     node.hot_entities = [node.create_subscription(_state_type(topology), 'ping', answer,
                                                   _qos().STATE_SUBSCRIPTION)]
-    _spin_until_stopped(node, kind)
+    return node
 
 
-def follow(role: str, kind: str, topology: str) -> None:
+def follow(roles: str, kind: str, topology: str) -> None:
+    """Followers (``recorder,monitor``: several in this process) until terminated."""
     import rclpy
+    rclpy.init()
+    _spin_until_stopped([follower_node(role, topology) for role in roles.split(',')], kind)
+
+
+def follower_node(role: str, topology: str):  # type: ignore[no-untyped-def]
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
-    rclpy.init()
     node = Node(f'follower_{role}')
     echoes = TOPOLOGIES[topology][0]
     subs = [node.create_subscription(_state_type(topology), 'ping', lambda data: None,
@@ -97,7 +116,7 @@ def follow(role: str, kind: str, topology: str) -> None:
                  for i in range(echoes)]
     node.hot_entities = subs
     node.batch_period = FOLLOWER_BATCH_S
-    _spin_until_stopped(node, kind)
+    return node
 
 
 def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> float:
@@ -110,22 +129,26 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> floa
     echoes, followers = TOPOLOGIES[topology]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
     common = ['--executor', kind, '--topology', topology]
-    procs = [subprocess.Popen([sys.executable, __file__, '--echo', str(i), *common], env=env)
-             for i in range(echoes)]
-    procs += [subprocess.Popen([sys.executable, __file__, '--follow', role, *common], env=env)
-              for role in followers]
+    in_process = topology == 'composed'   # the echoes share the driver's process
+    procs = [] if in_process else [
+        subprocess.Popen([sys.executable, __file__, '--echo', str(i), *common], env=env)
+        for i in range(echoes)]
+    groups = FOLLOWER_PROCESSES.get(topology, tuple((role,) for role in followers))
+    procs += [subprocess.Popen([sys.executable, __file__, '--follow', ','.join(group),
+                                *common], env=env) for group in groups]
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     node = Node('driver', context=context)
+    helpers = [echo_node(i, topology, context) for i in range(echoes)] if in_process else []
     state_type = _state_type(topology)
     pub = node.create_publisher(state_type, 'ping', _qos().STATE)
     state = {'k': 0, 'got': set(), 't0': 0.0, 't1': 0.0}
     msg = state_type()
-    if topology == 'stack':
+    if topology != 'bare':
         msg.name = ['azimuth', 'pitch', 'roll']
 
     def send() -> None:
-        if topology == 'stack':
+        if topology != 'bare':
             msg.header.stamp.nanosec = state['k']
             msg.position = msg.velocity = msg.effort = [0.1, 0.2, 0.3]
         else:
@@ -161,7 +184,8 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> floa
         send()
     timer = node.create_timer(0.05, start)
     executor = _executor(kind, context)
-    executor.add_node(node)
+    for each in (node, *helpers):
+        executor.add_node(each)
     try:
         executor.spin()
     except Done:
@@ -172,7 +196,8 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> floa
         for p in procs:
             p.wait(timeout=10)
         executor.shutdown()
-        node.destroy_node()
+        for each in (node, *helpers):
+            each.destroy_node()
         rclpy.try_shutdown(context=context)
     return steps / (state['t1'] - state['t0'])
 
@@ -183,7 +208,7 @@ def main() -> None:
     parser.add_argument('--executor', choices=('default', 'loop'), default='default')
     parser.add_argument('--topology', choices=sorted(TOPOLOGIES), default='bare')
     parser.add_argument('--echo', type=int, default=None, help=argparse.SUPPRESS)
-    parser.add_argument('--follow', default=None, help=argparse.SUPPRESS)
+    parser.add_argument('--follow', default=None, help=argparse.SUPPRESS)  # roles, a,b
     parser.add_argument('--domain-id', type=int, default=None)
     args = parser.parse_args()
     if args.echo is not None:
