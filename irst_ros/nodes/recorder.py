@@ -176,6 +176,7 @@ class Recorder(Node):
                                 offered_profiles([qos.COMMAND]))
         # Ready once every expected topic has a publisher matched (see _say_ready).
         self._ready_pub = self.create_publisher(Empty, RECORDER_READY, qos.READY)
+        self._ready_topic = self._ready_pub.topic_name   # not recorded (see _discover)
         self._ready_since = self._steady.now()
         self._ready_timer = self.create_timer(0.02, self._say_ready, clock=self._steady)
         # Wall time: discovery and flushing must go on while simulated time stands.
@@ -206,7 +207,7 @@ class Recorder(Node):
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             if (not types or not self._cfg.wants(topic, self._wanted)
-                    or topic == self._ready_pub.topic_name):
+                    or topic == self._ready_topic):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
