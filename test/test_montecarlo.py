@@ -442,6 +442,24 @@ def test_the_campaigns_disturbance_is_the_disturbance_nodes(tmp_path):
     np.testing.assert_array_equal(base.disturbance, want)
 
 
+def _rerun_worst(tmp_path: Path, scenario: str, text: str
+                 ) -> tuple[Path, int, Path, subprocess.CompletedProcess]:
+    """Run the campaign ``text`` here, then its worst sample with ``irst up SCENARIO
+    --sample`` across real processes; return the campaign, that sample's index, the
+    run's directory and the finished run (exit 0 checked)."""
+    from rosutil import fresh_domain_id, ros_env
+    campaign = tmp_path / 'mc'
+    run_campaign(CampaignSpec.load(_spec(tmp_path, text)), campaign)
+    worst = json.loads((campaign / 'summary.json').read_text())['worst'][0]['index']
+    out = tmp_path / 'up'
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', scenario, '--sample',
+                           f'{campaign}:{worst}', '--output', str(out)], cwd=REPO,
+                          env=ros_env(fresh_domain_id()), capture_output=True, text=True,
+                          timeout=300, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return campaign, worst, out, done
+
+
 # --- a sample in the ROS stack -----------------------------------------------------------------
 
 def test_a_worst_sample_reruns_in_the_stack_with_the_batch_metrics(tmp_path):
@@ -450,7 +468,6 @@ def test_a_worst_sample_reruns_in_the_stack_with_the_batch_metrics(tmp_path):
     shows each fault (no pitch torque in the dropout, the roll gyro offset, the azimuth
     torque folded back)."""
     from irst_ros.bag.reader import read_joint_states
-    from rosutil import fresh_domain_id, ros_env
     text = """\
 campaign: {scenario: scan, samples: 12, seed: 5, duration: 1.5, chunk: 6,
            worst: {metric: los_rms_pitch, count: 2}}
@@ -462,16 +479,8 @@ faults:
   - {kind: torque_limit, axis: azimuth, start: 0.8, value: 4.0}
   - {kind: gyro_bias, axis: roll, start: 1.0, end: 1.3, value: 0.02}
 """
-    campaign = tmp_path / 'mc'
-    run_campaign(CampaignSpec.load(_spec(tmp_path, text)), campaign)
-    worst = json.loads((campaign / 'summary.json').read_text())['worst'][0]['index']
+    campaign, worst, out, done = _rerun_worst(tmp_path, 'scan', text)
     spec, index, overrides, batch = load_sample(f'{campaign}:{worst}')
-    out = tmp_path / 'up'
-    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'scan', '--sample',
-                           f'{campaign}:{worst}', '--output', str(out)], cwd=REPO,
-                          env=ros_env(fresh_domain_id()), capture_output=True, text=True,
-                          timeout=300, stdin=subprocess.DEVNULL)
-    assert done.returncode == 0, done.stdout + done.stderr
     compared = json.loads((out / 'sample.json').read_text())
     assert compared['index'] == worst and compared['batch'] == pytest.approx(batch, nan_ok=True)
     assert compared['largest_relative_difference'] < 1e-9, done.stdout
@@ -573,7 +582,6 @@ def test_a_friction_sample_reruns_in_the_stack_to_the_bit(tmp_path):
     """A campaign on the friction scenario (the stack engine) with the azimuth's friction
     spread and a friction_increase fault; its worst sample across real processes gives
     exactly the campaign's metrics: the plant node and the campaign run one loop."""
-    from rosutil import fresh_domain_id, ros_env
     text = """\
 campaign: {scenario: friction, samples: 4, seed: 9, duration: 3.0, chunk: 2,
            worst: {metric: rate_error_rms_azimuth, count: 1}}
@@ -583,16 +591,7 @@ parameters:
 faults:
   - {kind: friction_increase, axis: azimuth, start: 2.0, value: 1.5}
 """
-    campaign = tmp_path / 'mc'
-    run_campaign(CampaignSpec.load(_spec(tmp_path, text)), campaign)
-    summary = json.loads((campaign / 'summary.json').read_text())
-    worst = summary['worst'][0]['index']
-    out = tmp_path / 'up'
-    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'friction', '--sample',
-                           f'{campaign}:{worst}', '--output', str(out)], cwd=REPO,
-                          env=ros_env(fresh_domain_id()), capture_output=True, text=True,
-                          timeout=300, stdin=subprocess.DEVNULL)
-    assert done.returncode == 0, done.stdout + done.stderr
+    _, _, out, done = _rerun_worst(tmp_path, 'friction', text)
     compared = json.loads((out / 'sample.json').read_text())
     assert compared['largest_relative_difference'] < 1e-12, done.stdout
     assert compared['stack']['rate_error_rms_azimuth'] > 1e-3     # stick-slip, not tracking

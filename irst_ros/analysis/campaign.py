@@ -182,14 +182,12 @@ def _integer(value: Any, name: str, low: int) -> int:
 
 # --- the base scenario, and each sample of it ---------------------------------------------
 
-ENGINES = ('batch', 'stack')
+ENGINE_WORDS = {'batch': 'many samples at once on the vectorized ideal plant',
+                'stack': "one sample at a time on the plant's own integrator"}
 """How a campaign's samples run: ``batch``, many at once on the vectorized integrator
 (:func:`irst_ros.core.batch.closed_loop_run`; ideal hardware); ``stack``, one at a time
 on the plant's own integrator with friction, motor, sensors or a moving base
 (:func:`irst_ros.core.stack_loop.run_stack_loop`), for a scenario that has any of them."""
-
-ENGINE_WORDS = {'batch': 'many samples at once on the vectorized ideal plant',
-                'stack': "one sample at a time on the plant's own integrator"}
 
 
 @dataclass(frozen=True)
