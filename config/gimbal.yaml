@@ -131,6 +131,7 @@
     max_bag_size: 0         # bytes; 0 never splits
     max_bag_duration: 0.0   # s; 0 never splits
     log_time: clock         # clock (node clock; /clock under use_sim_time) | state (newest joint_states stamp)
+    frames_hz: 50.0         # simulated Hz of the /tf frames written from the states (0: none)
 
 /**/replay:
   ros__parameters:
@@ -178,3 +179,10 @@
       stepped: {enabled: false, amplitude: 0.0, frequency_hz: 0.1, frequency_end_hz: 50.0, points: 20, dwell: 2.0, start: 0.0}
       noise: {enabled: false, std: 0.0, bandwidth_hz: 20.0, seed: 1}
       pulse: {enabled: false, amplitude: 0.0, period: 1.0, width: 0.01, start: 0.0}
+
+/**/viewer:
+  ros__parameters:
+    port: 8765              # Foxglove WebSocket port (0: any free port)
+    host: 127.0.0.1         # listen address (0.0.0.0: every interface)
+    exclude: ^/clock$       # topics not to bridge (regex); time goes by Foxglove's Time capability
+    frames_hz: 50.0         # simulated Hz of the /tf frames made from the states (0: none)

@@ -22,10 +22,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Empty, Float64
+from std_msgs.msg import Empty, Float64, String
 from std_srvs.srv import SetBool, Trigger
 
 from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
+from irst_ros.core.frames import ROBOT_DESCRIPTION_TOPIC, urdf
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
 from irst_ros.core.faults import FAULT_KINDS, FaultSchedule
@@ -149,6 +150,8 @@ class Plant(Node):
         self._inertial_pub: Any = None   # created with a moving base, and
         self._base_pub: Any = None
         self._current_pub: Any = None    # created with the motor model on
+        self._description_pub: Any = None
+        self._description = ''
         self._current_msg = JointState(name=list(AXES))
         self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
                                      self._configure)
@@ -257,6 +260,7 @@ class Plant(Node):
         physics = (cfg.gimbal, cfg.model, cfg.friction, cfg.base, cfg.motor)
         old = getattr(self, '_cfg', None)
         self._cfg = cfg
+        self._publish_description(cfg)
         self._faults = FaultSchedule(cfg.faults, cfg.dt)
         if old is None or (old.sensors, old.period_ns) != (cfg.sensors, cfg.period_ns):
             self._sensors = SensorModel(cfg.sensors, cfg.dt) if cfg.sensors.enabled else None
@@ -284,6 +288,19 @@ class Plant(Node):
         if cfg.friction.enabled and self._friction_pub is None:
             # One sample per state, as the answers are: the recorder takes it as one.
             self._friction_pub = self.create_publisher(JointState, FRICTION_TOPIC, qos.COMMAND)
+
+    def _publish_description(self, cfg: PlantConfig) -> None:
+        """Publish the URDF (irst_ros.core.frames) when it changes: inertias from the
+        gimbal, each joint's effort limit the torque its motor can apply."""
+        limits = [min(cfg.torque_limit, m) for m in cfg.motor.torque_limits]
+        text = urdf(cfg.gimbal, torque_limits=limits, max_rate=cfg.safety.max_rate)
+        if text == self._description:
+            return
+        if self._description_pub is None:
+            self._description_pub = self.create_publisher(
+                String, ROBOT_DESCRIPTION_TOPIC, qos.DESCRIPTION)
+        self._description = text
+        self._description_pub.publish(String(data=text))
 
     def _stats_reset(self) -> None:
         self._window_steps = 0

@@ -5,6 +5,11 @@ or all; minus ``exclude``), with QoS matched to what their publishers offer (KEE
 so nothing is overwritten while Python catches up), and writes the CDR bytes as they
 come. The bag is flushed at least every second; after ``kill -9``, ``irst bag recover``
 rebuilds it up to the last flush.
+
+With ``frames_hz`` > 0 it also writes ``/tf`` (tf2_msgs/TFMessage, the gimbal's frames
+of :mod:`irst_ros.core.frames`) from the states, at that simulated rate: tf2_msgs has
+no wheel on PyPI, so no node of the stack can publish it, and a bag opened in Foxglove
+or replayed then shows the gimbal turn.
 """
 
 from __future__ import annotations
@@ -18,10 +23,13 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Empty
 
+from irst_ros.bag.cdr import TF_TYPE, FrameSampler
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.qos import duration
 from irst_ros.bag.reader import cdr_stamp_ns
 from irst_ros.bag.writer import BagWriter
+from irst_ros.core.base import BASE_TOPIC
+from irst_ros.core.frames import TF_TOPIC
 from irst_ros.core.inputs import RECORDER_READY
 from irst_ros.errors import ParameterError
 from irst_ros.ros import diagnostics, qos
@@ -47,6 +55,8 @@ RECORDER_SPECS = [
               read_only=True, kind='integer'),
     ParamSpec('max_bag_duration', 'split the bag past this many seconds (0: never)', 0.0, 1e9,
               read_only=True),
+    ParamSpec('frames_hz', 'simulated rate (Hz) of the /tf frames written from the states '
+              '(0: none)', 0.0, 1e4, read_only=True),
     ParamSpec('log_time', "messages' log time: 'clock' (the node clock; under use_sim_time "
               "the newest /clock) or 'state' (the stamp of the newest joint_states, which "
               "needs no /clock reader)", read_only=True, kind='string'),
@@ -85,6 +95,7 @@ class RecorderConfig:
         self.compression = str(values['compression'])
         self.max_bag_size = int(values['max_bag_size'])
         self.max_bag_duration = float(values['max_bag_duration'])
+        self.frames_hz = float(values['frames_hz'])
 
     def wants(self, topic: str, fqn_topics: set[str]) -> bool:
         if self.exclude is not None and self.exclude.search(topic):
@@ -161,6 +172,7 @@ class Recorder(Node):
         self._errors = 0
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self._base_topic = f'{ns}/{BASE_TOPIC}'
         # The stack's own state and answers: their publishers' QoS is known (qos.STATE,
         # qos.COMMAND), so the channel and metadata.yaml can say it before any publisher
         # exists.
@@ -174,6 +186,12 @@ class Recorder(Node):
             else:
                 self._subscribe(topic, msgtype, qos.ANSWER_RECORDING,
                                 offered_profiles([qos.COMMAND]))
+        # The gimbal's frames, from the states (and the base motion, on a moving base).
+        self._frames = (FrameSampler(round(1e9 / cfg.frames_hz),
+                                     moving_base=self._base_topic in self._expected)
+                        if cfg.frames_hz > 0 else None)
+        if self._frames is not None:
+            self._bag.add_topic(TF_TOPIC, TF_TYPE, offered_profiles([qos.FRAMES]))
         # Ready once every expected topic has a publisher matched (see _say_ready).
         self._ready_pub = self.create_publisher(Empty, RECORDER_READY, qos.READY)
         self._ready_topic = self._ready_pub.topic_name   # not recorded (see _discover)
@@ -238,6 +256,7 @@ class Recorder(Node):
         follows_clock = topic == '/clock'
         by_state = self._cfg.log_time == 'state'
         is_state = topic == self._state_topic
+        is_base = topic == self._base_topic
 
         def callback(data: bytes, info: dict[str, Any]) -> None:
             if follows_clock:
@@ -268,6 +287,10 @@ class Recorder(Node):
             try:
                 # rosbag2's send_timestamp: when the publisher sent it (its source time).
                 self._bag.write(topic, data, now, info['source_timestamp'])
+                if self._frames is not None and (is_state or is_base):
+                    frame = self._frames.base(data) if is_base else self._frames.state(data)
+                    if frame is not None:
+                        self._bag.write(TF_TOPIC, frame[1], now)
             except (BagError, OSError) as exc:
                 self._errors += 1
                 self.get_logger().error(f'writing {topic} failed: {exc}',

@@ -104,8 +104,15 @@ class Replay(Node):
                 continue
             if name == '/clock' and cfg.publish_clock:
                 continue
+            try:
+                msg_class = message_class(msgtype)
+            except (ImportError, AttributeError, ValueError):
+                # e.g. /tf: tf2_msgs has no wheel on PyPI (irst view --bag shows it)
+                self.get_logger().warning(f'not replaying {name}: its type {msgtype} is not '
+                                          f'installed here')
+                continue
             self._pubs[name] = self.create_publisher(
-                message_class(msgtype), cfg.remap.get(name, name),
+                msg_class, cfg.remap.get(name, name),
                 recorded_qos(cfg.info.offered_qos.get(name, [])))
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.publish_clock else None)

@@ -81,3 +81,22 @@ READY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                    reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """``recorder/ready``: said once, heard by a reader that comes later too."""
+
+DESCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""``robot_description``: the newest, to every reader that ever joins (as
+robot_state_publisher offers it)."""
+
+VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                  reliability=ReliabilityPolicy.RELIABLE,
+                  durability=DurabilityPolicy.VOLATILE)
+"""The Foxglove bridge's readers of streams: reliable, so a short stall loses nothing
+(a best-effort reader lost 46 % of a lockstep run's messages on two loaded cores), but
+KEEP_LAST and volatile: the writers' KEEP_LAST histories never wait for it, so a slow or
+stalled viewer cannot hold the loop back; past their history it misses messages."""
+
+FRAMES = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
+"""``/tf`` as tf2's broadcaster offers it (what the recorder says of the frames it writes)."""
