@@ -79,7 +79,8 @@ def _as_declared(value: Any, name: str, labels: Sequence[str]) -> Any:
 
 
 def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[str, ...],
-             overrides: dict[str, dict[str, Any]], layout: str = 'composed') -> list[Any]:
+             overrides: dict[str, dict[str, Any]], layout: str = 'composed',
+             view_port: int | None = None) -> list[Any]:
     """Run every run of ``scenario`` into ``out`` (``run<i>/`` when it has several)."""
     from irst_ros.ros.security import check_security_request
     from irst_ros.runner import run_scenario
@@ -95,7 +96,7 @@ def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[
         run_domain = 1 + (domain - 1 + i) % 100
         results.append(run_scenario(scenario, directory, domain_id=run_domain, mode=mode,
                                     leave_out=leave_out, overrides=overrides, run=run,
-                                    layout=layout))
+                                    layout=layout, view_port=view_port))
         r = results[-1]
         print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
               f'(real-time factor {r.real_time_factor:.2f} with start-up and shut-down)')
@@ -153,11 +154,16 @@ def cmd_up(args: argparse.Namespace) -> int:
     if out.exists() and any(out.iterdir()):
         raise IrstError(f'output directory {out} is not empty; choose another with --output')
     domain = args.domain_id if args.domain_id is not None else pick_domain_id()
+    # Watching in Foxglove is at the pace of a person: realtime, unless asked otherwise.
+    mode = args.mode or ('realtime' if args.view is not None else 'lockstep')
     print(f'irst up {scenario.name}: {scenario.description}')
-    print(f'  {args.mode}, ROS_DOMAIN_ID={domain} (localhost only), nodes: '
+    print(f'  {mode}, ROS_DOMAIN_ID={domain} (localhost only), nodes: '
           f'{", ".join(n for n in scenario.nodes if n not in args.leave_out)}; output {out}')
-    results = _run_all(scenario, out, domain, args.mode, tuple(args.leave_out), overrides,
-                       args.layout)
+    if args.view is not None:
+        print(f'  Foxglove: ws://127.0.0.1:{args.view} (open a Foxglove WebSocket connection; '
+              f'layout docs/foxglove/irst.json)')
+    results = _run_all(scenario, out, domain, mode, tuple(args.leave_out), overrides,
+                       args.layout, view_port=args.view)
     values = {**parameters_for([scenario.path], '/irst/azimuth_controller'),
               **overrides.get('*', {}), **overrides.get('azimuth_controller', {})}
     setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
@@ -284,6 +290,44 @@ def _compare_sample(sample: tuple[Any, int, dict[str, float]], result: Any,
     (result.directory / 'sample.json').write_text(json.dumps(
         {'index': index, 'batch': batch, 'stack': stack, 'largest_relative_difference': worst},
         indent=1, allow_nan=True))
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Serve a running stack live, or a bag, to Foxglove until Ctrl-C."""
+    if args.bag:
+        from irst_ros.bag.errors import BagError
+        from irst_ros.view.playback import BagServer
+        try:
+            server = BagServer(args.bag, host=args.host, port=args.port,
+                               namespace=args.namespace)
+        except BagError as exc:
+            raise IrstError(str(exc)) from None
+        p = server.player
+        print(f'irst view: {args.bag}, {(p.end_ns - p.start_ns) * 1e-9:.3f} s of '
+              f'{len(p.times)} messages on {len(p.table.channels)} topics; Foxglove: '
+              f'ws://{args.host}:{server.port} (Ctrl-C to stop)', flush=True)
+        try:
+            server.run()
+        except KeyboardInterrupt:
+            pass   # Ctrl-C is how a playback ends
+        finally:
+            server.stop()
+        return 0
+    import os
+    from irst_ros.procs import ros_env
+    if args.domain_id is not None:
+        os.environ.update(ros_env(args.domain_id))
+    else:
+        os.environ.update({k: v for k, v in ros_env(int(os.environ.get('ROS_DOMAIN_ID', 0))
+                                                    ).items() if k not in os.environ})
+    from irst_ros.ros.runtime import run
+    from irst_ros.nodes.viewer import Viewer
+    ros_args = ['--ros-args', '-r', f'__ns:={args.namespace}', '-p', f'port:={args.port}',
+                '-p', f'host:={args.host}']
+    print(f'irst view: ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, namespace '
+          f'{args.namespace}; Foxglove: ws://{args.host}:{args.port} (Ctrl-C to stop)',
+          flush=True)
+    return run(Viewer, 'viewer', ros_args)
 
 
 def cmd_atlas(args: argparse.Namespace) -> int:
@@ -480,6 +524,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from irst_ros.view import default_port
+    DEFAULT_PORT = default_port()
     parser = argparse.ArgumentParser(prog='irst', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True)
     up = sub.add_parser('up', help='run a scenario end to end (default: scan)')
@@ -487,7 +533,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help='scenario name (config/scenarios) or parameter file; default scan')
     up.add_argument('--duration', type=float, default=None,
                     help="simulated seconds (default: the scenario's)")
-    up.add_argument('--mode', choices=['lockstep', 'realtime'], default='lockstep')
+    up.add_argument('--mode', choices=['lockstep', 'realtime'], default=None,
+                    help='time mode (default lockstep; realtime with --view)')
+    up.add_argument('--view', nargs='?', type=int, const=DEFAULT_PORT, default=None,
+                    metavar='PORT', help='serve the stack live to Foxglove on this port '
+                    f'(default {DEFAULT_PORT}); the run is then realtime unless --mode says')
     up.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
                     help='override a parameter of one node (pitch_controller.k_v=0.3) or of '
                          'all (gimbal.k2=6.0); repeatable')
@@ -505,6 +555,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help='run directory (default runs/<scenario>-<time>)')
     up.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID (default: random)')
     up.set_defaults(func=cmd_up)
+    vw = sub.add_parser('view', help='serve a running stack (or a bag, --bag) to Foxglove')
+    vw.add_argument('--bag', default=None, metavar='DIR',
+                    help='play this bag instead, with play/pause/seek/rate from Foxglove')
+    vw.add_argument('--port', type=int, default=DEFAULT_PORT,
+                    help=f'WebSocket port (default {DEFAULT_PORT}; 0: any free port)')
+    vw.add_argument('--host', default='127.0.0.1', help='listen address (default 127.0.0.1)')
+    vw.add_argument('--namespace', default='/irst', help="the stack's namespace (default /irst)")
+    vw.add_argument('--domain-id', type=int, default=None,
+                    help='ROS_DOMAIN_ID of the running stack (irst up prints it)')
+    vw.set_defaults(func=cmd_view)
     bag = sub.add_parser('bag', help='bag tools: info, recover, export')
     bag_sub = bag.add_subparsers(dest='bag_command', required=True)
     b_info = bag_sub.add_parser('info', help='summary of a bag')

@@ -24,6 +24,7 @@ MODULES = {
     'stability_monitor': 'irst_ros.nodes.stability_monitor',
     'recorder': 'irst_ros.nodes.recorder',
     'replay': 'irst_ros.nodes.replay',
+    'viewer': 'irst_ros.nodes.viewer',
     'container': 'irst_ros.container',
 }
 """Executable name -> the module whose ``main`` it runs (the one list; setup.py's console

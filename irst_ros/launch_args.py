@@ -29,6 +29,8 @@ ARGUMENTS = (
                    '(default runs/<scenario>-<time>)'),
     ('sync_monitor', 'false', 'lockstep: the plant waits for the monitor at every step'),
     ('layout', 'composed', f'nodes to processes: {" | ".join(LAYOUTS)}'),
+    ('view', 'false', 'serve the stack to Foxglove (true | false)'),
+    ('view_port', '8765', 'the Foxglove WebSocket port with view:=true (0: any free port)'),
     ('sweep_axis', '', "axis to inject the scenario's frequency sweep on (frf; default: "
                        "the scenario's)"),
 )
@@ -81,9 +83,16 @@ def stack_from_arguments(args: dict[str, str]) -> tuple[StackPlan, Path]:
     bag = directory / 'bag' if record else None
     if bag is not None and bag.exists():
         raise ConfigError(f'{bag} exists; a bag is never overwritten: choose another output:=')
+    view_port = None
+    if _flag(args['view'], 'view'):
+        try:
+            view_port = int(args['view_port'])
+        except ValueError:
+            raise ConfigError(f'view_port:={args["view_port"]!r} is not a port number') from None
     stack = plan(scenario, mode=args['mode'], leave_out=leave_out, overrides=overrides,
                  run=run, sync_monitor=_flag(args['sync_monitor'], 'sync_monitor'),
-                 namespace=args['namespace'], bag=bag, layout=args['layout'])
+                 namespace=args['namespace'], bag=bag, layout=args['layout'],
+                 view_port=view_port)
     return stack, directory
 
 

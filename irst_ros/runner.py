@@ -56,7 +56,8 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
                  mode: str = 'lockstep', leave_out: tuple[str, ...] = (),
                  overrides: dict[str, dict[str, Any]] | None = None,
                  run: dict[str, Any] | None = None, progress: Callable[[str], None] = print,
-                 timeout_s: float = 3600.0, layout: str = 'composed') -> RunResult:
+                 timeout_s: float = 3600.0, layout: str = 'composed',
+                 view_port: int | None = None) -> RunResult:
     """Run one scenario run to completion; return what it left.
 
     Raises
@@ -77,7 +78,7 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     directory.mkdir(parents=True, exist_ok=True)
     # This runner reads the states too: state 0 waits for it as for the stack's readers.
     stack = plan(scenario, mode=mode, leave_out=leave_out, overrides=overrides, run=run,
-                 bag=directory / 'bag', observers=1, layout=layout)
+                 bag=directory / 'bag', observers=1, layout=layout, view_port=view_port)
     holds = {label: [n.label for n in nodes] for label, nodes in stack.processes()}
     duration = stack.duration
     env = ros_env(domain_id)

@@ -40,8 +40,11 @@ NODE_LABELS = ('plant', 'azimuth_controller', 'pitch_controller', 'roll_controll
                'disturbance', 'stability_monitor', 'recorder')
 """Node labels a scenario may list; a label is also the node's name."""
 
+VIEWER = 'viewer'
+"""The Foxglove bridge's label, which a plan adds on request (``irst up --view``)."""
+
 EXE = {'plant': 'plant', 'disturbance': 'disturbance', 'stability_monitor': 'stability_monitor',
-       'recorder': 'recorder',
+       'recorder': 'recorder', VIEWER: 'viewer',
        **{f'{a}_controller': 'controller' for a in AXES}}
 
 
@@ -277,7 +280,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
          overrides: dict[str, dict[str, Any]] | None = None,
          run: dict[str, Any] | None = None, sync_monitor: bool = False,
          namespace: str = NAMESPACE, bag: str | Path | None = None,
-         observers: int = 0, layout: str = 'composed') -> StackPlan:
+         observers: int = 0, layout: str = 'composed',
+         view_port: int | None = None) -> StackPlan:
     """Return the plan that runs ``scenario``.
 
     The plant gets ``stop_after`` = the duration and, in lockstep, ``lockstep.wait_for``
@@ -300,6 +304,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     observers : readers of the states outside the stack that state 0 waits for (the
         ``irst up`` runner is one).
     layout : one of :data:`LAYOUTS`.
+    view_port : start the Foxglove bridge (:mod:`irst_ros.nodes.viewer`) on this port
+        (0: any free one) among the followers; None: no bridge.
     """
     unknown = [n for n in leave_out if n not in scenario.nodes]
     if unknown:
@@ -315,6 +321,10 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
         raise ConfigError(f'namespace must be absolute (start with /), got {namespace!r}')
     labels = [n for n in scenario.nodes if n not in leave_out
               and (n != 'recorder' or bag is not None)]
+    if view_port is not None:
+        if not 0 <= view_port <= 65535:
+            raise ConfigError(f'the viewer port must be in 0..65535, got {view_port}')
+        labels.append(VIEWER)
     overrides = overrides or {}
     common = {'mode': mode, **overrides.get('*', {})}
     wait_for = [f'{a}/torque_cmd' for a in AXES if f'{a}_controller' in labels]
@@ -375,6 +385,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                 + ([f'{MEASURED_TOPIC}=sensor_msgs/msg/JointState'] if sensors else [])
                 + ([f'{t}=sensor_msgs/msg/JointState' for t in (INERTIAL_TOPIC, BASE_TOPIC)]
                    if moving else []))
+        if label == VIEWER:
+            values['port'] = view_port
         if label in controllers and law_topic:
             values['state_topic'] = law_topic
         hardware = _hardware_of(plant_values)
