@@ -272,6 +272,38 @@ def test_launch_of_every_scenario_equals_irst_up_and_ends_by_itself(ros2, tmp_pa
     assert len(read_joint_states(out / 'bag')['t']) == 301
 
 
+def test_launch_with_view_serves_the_stack_to_foxglove(ros2, tmp_path):
+    """view:=true adds the viewer the plan adds for irst up --view, among the followers,
+    and a Foxglove client sees the launched stack's states."""
+    import socket
+    from foxglove_client import FoxgloveClient
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    out = tmp_path / 'run'
+    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:=scan duration:=4 '
+                      f'view:=true view_port:={port} output:={out}', tmp_path / 'launch.log')
+    try:
+        client = FoxgloveClient(f'ws://127.0.0.1:{port}', timeout=60)
+        launched = _launched(proc.pid)
+        client.until(lambda r: any(c['topic'] == '/irst/joint_states'
+                                   for c in r.channels.values()), 30, 'the states advertised')
+        client.subscribe('/irst/joint_states')
+        client.until(lambda r: len(client.messages('/irst/joint_states')) > 100, 30,
+                     'states through Foxglove')
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            interrupt(proc)
+    log = (tmp_path / 'launch.log').read_text()
+    assert rc == 0, log[-4000:]
+    no_traceback(log)
+    planned = _planned('scan', tmp_path, out / 'bag', overrides={'plant': {'stop_after': 4.0}},
+                       view_port=port)
+    assert sorted(launched) == sorted(planned) and '/irst/viewer' in launched
+    assert launched['/irst/viewer'][1]['port'] == port
+
+
 def test_launch_refuses_an_unknown_scenario_with_the_list(ros2, tmp_path):
     done = ros2.run('ros2 launch irst_ros irst.launch.py scenario:=nosuch', timeout=60)
     assert done.returncode != 0

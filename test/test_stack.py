@@ -233,7 +233,17 @@ def test_launch_arguments_plan_what_irst_up_plans_and_refuse_mistakes(tmp_path):
     assert directory == tmp_path / 'run' and {n.exe for n in stack.nodes} <= declared
     assert stack == plan(Scenario.load('scan'), leave_out=['disturbance'],
                          overrides={'plant': {'stop_after': 1.5}}, bag=directory / 'bag')
+    viewed, _ = stack_from_arguments({**args, 'view': 'true', 'view_port': '9001',
+                                      'output': str(tmp_path / 'viewed')})
+    assert viewed == plan(Scenario.load('scan'), leave_out=['disturbance'],
+                          overrides={'plant': {'stop_after': 1.5}},
+                          bag=tmp_path / 'viewed' / 'bag', view_port=9001)
+    assert [n.overrides['port'] for n in viewed.nodes if n.label == 'viewer'] == [9001]
+    followers = dict(viewed.processes())['followers']
+    assert 'viewer' in [n.label for n in followers]    # never in the loop's process
     for bad, message in [({'scenario': 'nosuch'}, "unknown scenario 'nosuch'"),
+                         ({'view': 'yes please'}, 'must be true or false'),
+                         ({'view': 'true', 'view_port': 'http'}, 'not a port number'),
                          ({'duration': 'soon'}, 'is not a number'),
                          ({'record': 'maybe'}, 'must be true or false'),
                          ({'run': '7'}, 'has runs 0 to 0'),

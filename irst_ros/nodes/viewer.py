@@ -15,8 +15,11 @@ work on them. Also serves:
   change made elsewhere (``ros2 param set``, a tune topic) shows from
   ``/parameter_events``.
 
-Readers are best effort: a slow or stalled viewer never holds a writer of the loop
-back. Whatever a client sends, however it leaves, the node logs it, counts it and goes on.
+A topic is read from DDS only while a Foxglove client subscribes to it (the states, the
+base motion and the description always), with reliable, volatile KEEP_LAST readers: the
+stack's KEEP_LAST writers never wait for them, so a slow or stalled viewer cannot hold
+the loop back. Whatever a client sends, however it leaves, the node logs it, counts it
+and goes on.
 """
 
 from __future__ import annotations
@@ -140,6 +143,7 @@ class ParameterMirror:
         self.on_change: Any = None   # called with the changed names
         self.accepted = 0
         self.refused = 0
+        self.errors = 0
         self._node.create_subscription(ParameterEvent, '/parameter_events', self._on_event, 100)
         self._thread = threading.Thread(target=self._spin, name=name, daemon=True)
         self._thread.start()
@@ -172,27 +176,27 @@ class ParameterMirror:
             lambda f: self._on_values(fqn, names, f))
 
     def _on_values(self, fqn: str, names: list[str], future: Any) -> None:
-        if future.result() is None:
-            return
-        changed = []
-        with self._lock:
-            for name, value in zip(names, future.result().values):
-                self._values[f'{fqn}.{name}'] = (value.type, parameter_value_to_python(value))
-                changed.append(f'{fqn}.{name}')
-        if self.on_change is not None:
-            self.on_change(changed)
+        if future.result() is not None:
+            self._learn([(f'{fqn}.{n}', v) for n, v in zip(names, future.result().values)])
 
     def _on_event(self, event: ParameterEvent) -> None:
-        if event.node not in self._nodes:
-            return
-        changed = []
-        with self._lock:
-            for p in (*event.new_parameters, *event.changed_parameters):
-                name = f'{event.node}.{p.name}'
-                self._values[name] = (p.value.type, parameter_value_to_python(p.value))
-                changed.append(name)
-        if changed and self.on_change is not None:
-            self.on_change(changed)
+        if event.node in self._nodes:
+            self._learn([(f'{event.node}.{p.name}', p.value)
+                         for p in (*event.new_parameters, *event.changed_parameters)])
+
+    def _learn(self, values: list[tuple[str, Any]]) -> None:
+        """Keep the values (rcl_interfaces ParameterValue) and tell ``on_change``; on this
+        mirror's thread, which nothing may end (a failure is counted and logged)."""
+        try:
+            with self._lock:
+                for name, value in values:
+                    self._values[name] = (value.type, parameter_value_to_python(value))
+            if values and self.on_change is not None:
+                self.on_change([name for name, _ in values])
+        except Exception as exc:  # noqa: BLE001 - the mirror thread must live on
+            self.errors += 1
+            self._node.get_logger().error(f'mirroring parameters failed: {exc!r}',
+                                          throttle_duration_sec=5.0)
 
     def get(self, names: list[str]) -> list[foxglove.Parameter]:
         """The named parameters (all of them for none), those the mirror knows."""
@@ -249,13 +253,13 @@ class _Listener(ServerListener):
 
     def on_get_parameters(self, client: Any, param_names: list[str],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
-        return self._viewer.guarded('get parameters', self._viewer.params.get,
-                                    list(param_names)) or []
+        return self._viewer.guarded('get parameters', lambda: self._viewer.params.get(
+            list(param_names))) or []
 
     def on_set_parameters(self, client: Any, parameters: list[foxglove.Parameter],
                           request_id: str | None = None) -> list[foxglove.Parameter]:
-        return self._viewer.guarded('set parameters', self._viewer.set_parameters,
-                                    list(parameters)) or []
+        return self._viewer.guarded('set parameters', lambda: self._viewer.set_parameters(
+            list(parameters))) or []
 
 
 class Viewer(Node):
@@ -276,8 +280,10 @@ class Viewer(Node):
         self._sent_stamp = -1
         self._description: bytes | None = None
         self._resend_description = False
-        self._subscribers: dict[str, int] = {}
-        self._subs: dict[str, Any] = {}
+        self._subscribers: dict[str, int] = {}   # Foxglove subscriptions per topic
+        self._types: dict[str, str] = {}         # the topics advertised, and their types
+        self._subs: dict[str, Any] = {}          # the DDS readers now open
+        self._always = {self._state_topic, self._base_topic, self._description_topic}
         self._frames: FrameSampler | None = None
         self.forwarded = 0
         self.errors = 0
@@ -302,6 +308,7 @@ class Viewer(Node):
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.create_timer(0.25, self._discover, clock=self._steady)
+        self.create_timer(0.05, self._follow_clients, clock=self._steady)
         self.hot_entities.append(self.create_timer(TIME_PERIOD_S, self._tick,
                                                    clock=self._steady))
         self.create_timer(1.0, self._heartbeat, clock=self._steady)
@@ -313,31 +320,48 @@ class Viewer(Node):
 
     # -- the graph ------------------------------------------------------------------------
     def _discover(self) -> None:
+        """Advertise every topic with a publisher (its channel), and learn the controllers."""
         present = {f'{ns.rstrip("/")}/{name}' for name, ns in
                    self.get_node_names_and_namespaces()}
         self.params.discover(present)
-        for topic, types in self.get_topic_names_and_types():
-            if (topic in self._subs or not types or not self.count_publishers(topic)
+        graph = self.get_topic_names_and_types()
+        for topic, types in graph:
+            if (topic in self._types or not types or not self.count_publishers(topic)
                     or (self._cfg.exclude is not None and self._cfg.exclude.search(topic))):
                 continue
-            self._subscribe(topic, types[0], {t for t, _ in self.get_topic_names_and_types()})
+            try:
+                message_class(types[0])
+                self._table.add(topic, types[0])
+            except (BagError, ImportError, AttributeError, ValueError) as exc:
+                self.errors += 1
+                self.get_logger().warning(f'cannot bridge {topic} ({types[0]}): {exc}')
+                continue
+            self._types[topic] = types[0]
+            if topic == self._state_topic and self._tf is not None:
+                self._frames = FrameSampler(round(1e9 / self._cfg.frames_hz),
+                                            moving_base=self._base_topic in dict(graph))
+        self._follow_clients()
 
-    def _subscribe(self, topic: str, type_name: str, topics: set[str]) -> None:
-        try:
-            msg_class = message_class(type_name)
-            channel = self._table.add(topic, type_name)
-        except (BagError, ImportError, AttributeError, ValueError) as exc:
-            self.errors += 1
-            self.get_logger().warning(f'cannot bridge {topic} ({type_name}): {exc}')
-            self._subs[topic] = None
-            return
-        if topic == self._state_topic and self._tf is not None:
-            self._frames = FrameSampler(round(1e9 / self._cfg.frames_hz),
-                                        moving_base=self._base_topic in topics)
-        profile = qos.DESCRIPTION if topic == self._description_topic else qos.VIEW
-        self._subs[topic] = self.create_subscription(
-            msg_class, topic, self._forward(topic, channel), profile, raw=True)
-        self.hot_entities.append(self._subs[topic])
+    def _follow_clients(self) -> None:
+        """Read a topic from DDS only while a client subscribes to it, as foxglove_bridge
+        does (a viewer nobody watches costs the loop nothing), except the states, the base
+        motion and the description, which time, the frames and new clients need.
+        On the node's thread, in the executor's slow path: it takes up the new list of
+        hot entities before it waits again."""
+        for topic, type_name in self._types.items():
+            wanted = topic in self._always or self._subscribers.get(topic, 0) > 0
+            sub = self._subs.get(topic)
+            if wanted and sub is None:
+                profile = qos.DESCRIPTION if topic == self._description_topic else qos.VIEW
+                sub = self.create_subscription(
+                    message_class(type_name), topic,
+                    self._forward(topic, self._table.channels[topic]), profile, raw=True)
+                self._subs[topic] = sub
+                self.hot_entities.append(sub)
+            elif not wanted and sub is not None:
+                self.hot_entities.remove(sub)
+                self.destroy_subscription(sub)
+                del self._subs[topic]
 
     def _forward(self, topic: str, channel: Any):  # type: ignore[no-untyped-def]
         is_state = topic == self._state_topic
@@ -369,10 +393,10 @@ class Viewer(Node):
         if topic == self._description_topic and change > 0:
             self._resend_description = True
 
-    def guarded(self, what: str, call: Any, *args: Any) -> Any:
+    def guarded(self, what: str, call: Any) -> Any:
         """Run a client's request; log and count whatever goes wrong (None then)."""
         try:
-            return call(*args)
+            return call()
         except Exception as exc:  # noqa: BLE001 - a client's request must never end us
             self.errors += 1
             self.get_logger().error(f'{what} from a Foxglove client failed: {exc!r}',
@@ -388,7 +412,9 @@ class Viewer(Node):
         return self.params.get(names)
 
     def _publish_parameters(self, names: list[str]) -> None:
-        self.server.publish_parameter_values(self.params.get(names))
+        server = getattr(self, 'server', None)   # values may come before it started
+        if server is not None:
+            server.publish_parameter_values(self.params.get(names))
 
     def _tick(self) -> None:
         if self._stamp_ns != self._sent_stamp:
@@ -400,18 +426,19 @@ class Viewer(Node):
                                                               log_time=self._stamp_ns)
 
     def _heartbeat(self) -> None:
-        bridged = sorted(t for t, s in self._subs.items() if s is not None)
+        bridged = sorted(self._types)
         self._diag_pub.publish(diagnostics.array(
             self.get_clock().now().to_msg(),
             diagnostics.status(
                 self.get_fully_qualified_name(),
-                diagnostics.WARN if self.errors else diagnostics.OK,
-                f'{self.errors} errors' if self.errors else f'serving ws://{self._cfg.host}:'
-                                                             f'{self.port}',
-                {'port': self.port, 'topics': len(bridged),
+                diagnostics.WARN if self.errors + self.params.errors else diagnostics.OK,
+                f'{self.errors + self.params.errors} errors' if self.errors + self.params.errors
+                else f'serving ws://{self._cfg.host}:{self.port}',
+                {'port': self.port, 'topics': len(bridged), 'dds_readers': len(self._subs),
                  'subscriptions': sum(self._subscribers.values()),
                  'forwarded': self.forwarded, 'parameters_set': self.params.accepted,
-                 'parameters_refused': self.params.refused, 'errors': self.errors})))
+                 'parameters_refused': self.params.refused,
+                 'errors': self.errors + self.params.errors})))
 
     def destroy_node(self) -> None:
         """Stop the server (clients see it close), then the node."""
