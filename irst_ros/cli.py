@@ -164,6 +164,13 @@ def cmd_up(args: argparse.Namespace) -> int:
               f'layout docs/foxglove/irst.json)')
     results = _run_all(scenario, out, domain, mode, tuple(args.leave_out), overrides,
                        args.layout, view_port=args.view)
+    if args.no_report:
+        if sample is not None:
+            _compare_sample(sample, results[0], overrides)
+        print(f'bag: {", ".join(str(r.bag) for r in results if r.bag is not None)}')
+        print(f'record: {", ".join(str(r.record) for r in results)}')
+        print(f'no report (--no-report): irst analyze {results[0].bag} writes one from the bag')
+        return 0
     values = {**parameters_for([scenario.path], '/irst/azimuth_controller'),
               **overrides.get('*', {}), **overrides.get('azimuth_controller', {})}
     setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
@@ -549,6 +556,10 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument('--sample', default=None, metavar='CAMPAIGN_DIR:ID',
                     help="run one sample of a Monte Carlo campaign (its parameters and "
                          "faults) and compare the stack's metrics with the batch's")
+    up.add_argument('--no-report', action='store_true',
+                    help='record only (bag, run.npz, loop.json, diagnostics.json): no plots '
+                         'or report.md, which take a few seconds; irst analyze writes one '
+                         'later from the bag')
     up.add_argument('--leave-out', action='append', default=[], metavar='NODE',
                     help='do not start this node (e.g. disturbance); repeatable')
     up.add_argument('--output', default=None,

@@ -156,8 +156,9 @@ def test_a_lockstep_run_records_every_state_once(tmp_path):
     from rosbags.typesys import Stores, get_typestore
     out = tmp_path / 'run'
     done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
-                           '2.0', '--output', str(out)], cwd=REPO, capture_output=True,
-                          text=True, timeout=300, env=ros_env(fresh_domain_id()))
+                           '2.0', '--no-report', '--output', str(out)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300,
+                          env=ros_env(fresh_domain_id()))
     assert done.returncode == 0, done.stderr
     bag = read_joint_states(out / 'bag')
     assert len(bag['t']) == 2001
@@ -235,8 +236,8 @@ def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path):
     out = tmp_path / 'run'
     env = ros_env(fresh_domain_id())
     done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
-                           '10.0', '--output', str(out)], cwd=REPO, capture_output=True,
-                          text=True, timeout=400, env=env)
+                           '10.0', '--no-report', '--output', str(out)], cwd=REPO,
+                          capture_output=True, text=True, timeout=400, env=env)
     assert done.returncode == 0, done.stderr
     done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(out / 'bag'),
                            '--output', str(tmp_path / 'analysis')], cwd=REPO,

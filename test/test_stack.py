@@ -79,34 +79,6 @@ def test_every_scenario_has_an_end_to_end_test():
     assert set(RUN_ELSEWHERE) <= set(available())
 
 
-def test_a_lockstep_run_repeats_message_for_message(tmp_path):
-    arrays = []
-    for i in range(2):
-        # The second run shares the machine with a process that burns a core.
-        hog = subprocess.Popen([sys.executable, '-c', 'while True: pass']) if i else None
-        try:
-            done = irst('up', 'scan', '--duration', '1.0', '--output', str(tmp_path / str(i)))
-        finally:
-            if hog is not None:
-                hog.kill()
-                hog.wait()
-        assert done.returncode == 0, done.stderr
-        bag = read_joint_states(tmp_path / str(i) / 'bag')
-        torques = [data for topic, _, data, _ in iter_raw(tmp_path / str(i) / 'bag')
-                   if topic == '/irst/roll/torque_cmd']
-        arrays.append((bag['t'], bag['x'], bag['effort'], torques))
-    for a, b in zip(*arrays):
-        if isinstance(a, list):
-            # The serialized bytes, message for message. Every state is guaranteed in a
-            # bag; a command topic may lose its first answers if the recorder's reader
-            # matches that controller late (it then gets the writer's last 400 samples
-            # and everything after), so compare the common tail.
-            n = min(len(a), len(b))
-            assert n >= 100 and a[-n:] == b[-n:]
-        else:
-            np.testing.assert_array_equal(a, b)
-
-
 def _wait_for_processes(out: Path, proc: subprocess.Popen, timeout: float = 60.0) -> dict:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -187,16 +159,17 @@ def test_ctrl_c_or_sigterm_stops_every_node_and_leaves_a_readable_record(tmp_pat
 def test_a_realtime_plant_runs_alone(tmp_path):
     # Nothing answers it: its wait list is empty, which a parameter file cannot type.
     alone = [n for n in Scenario.load('scan').nodes if n != 'plant']
-    done = irst('up', 'scan', '--mode', 'realtime', '--duration', '1.0', '--output',
-                str(tmp_path / 'alone'), *[a for n in alone for a in ('--leave-out', n)])
+    done = irst('up', 'scan', '--mode', 'realtime', '--duration', '1.0', '--no-report',
+                '--output', str(tmp_path / 'alone'),
+                *[a for n in alone for a in ('--leave-out', n)])
     assert done.returncode == 0, done.stderr
     with np.load(tmp_path / 'alone' / 'run.npz') as rec:
         assert rec['t'].size > 500 and np.all(np.isfinite(rec['x']))
 
 
 def test_a_realtime_run(tmp_path):
-    done = irst('up', 'scan', '--mode', 'realtime', '--duration', '2.0', '--output',
-                str(tmp_path / 'rt'))
+    done = irst('up', 'scan', '--mode', 'realtime', '--duration', '2.0', '--no-report',
+                '--output', str(tmp_path / 'rt'))
     assert done.returncode == 0, done.stderr
     # Realtime does not wait for readers: one that joins late misses the start.
     with np.load(tmp_path / 'rt' / 'run.npz') as rec:
@@ -308,24 +281,47 @@ def test_container_arguments_are_checked():
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_every_layout_gives_the_same_run_bit_for_bit(tmp_path):
+def test_a_lockstep_run_is_the_same_bit_for_bit_in_every_layout_and_under_load(tmp_path):
+    """The same states, torques and serialized commands, message for message, in the
+    three layouts, and in the default one again beside a process that burns a core."""
     runs = {}
-    for layout in ('separate', 'composed', 'single'):
+    for layout in ('separate', 'composed', 'single', 'loaded'):
         out = tmp_path / layout
-        done = irst('up', 'scan', '--duration', '1.0', '--layout', layout, '--output',
-                    str(out), timeout=300)
+        # The last run shares the machine with a process that burns a core.
+        hog = (subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+               if layout == 'loaded' else None)
+        try:
+            done = irst('up', 'scan', '--duration', '1.0', '--no-report', '--output', str(out),
+                        '--layout', 'composed' if layout == 'loaded' else layout, timeout=300)
+        finally:
+            if hog is not None:
+                hog.kill()
+                hog.wait()
         assert done.returncode == 0, done.stderr
+        assert not (out / 'report.md').exists() and 'irst analyze' in done.stdout
+        bag = read_joint_states(out / 'bag')
+        torques = [data for topic, _, data, _ in iter_raw(out / 'bag')
+                   if topic == '/irst/roll/torque_cmd']
         with np.load(out / 'run.npz') as run:
-            runs[layout] = (run['x'].copy(), run['effort'].copy())
+            np.testing.assert_array_equal(run['x'], bag['x'])
+            runs[layout] = (bag['t'], bag['x'], bag['effort'], torques)
         loop = json.loads((out / 'loop.json').read_text())
-        assert loop['layout'] == layout
+        assert loop['layout'] == ('composed' if layout == 'loaded' else layout)
         # CPU per process, where the run was long enough for a measuring window
         assert set(loop.get('cpu', loop['processes'])) == set(loop['processes'])
         counts = {name: n for name, _, n in info(out / 'bag').topics}
         assert counts['/irst/joint_states'] == 1001 and counts['/irst/disturbance'] == 1001
-    for layout in ('composed', 'single'):
-        np.testing.assert_array_equal(runs[layout][0], runs['separate'][0])
-        np.testing.assert_array_equal(runs[layout][1], runs['separate'][1])
+    for layout in ('composed', 'single', 'loaded'):
+        for a, b in zip(runs[layout], runs['separate']):
+            if isinstance(a, list):
+                # The serialized bytes, message for message. Every state is guaranteed in
+                # a bag; a command topic may lose its first answers if the recorder's
+                # reader matches that controller late (it then gets the writer's history
+                # and everything after), so compare the common tail.
+                n = min(len(a), len(b))
+                assert n >= 100 and a[-n:] == b[-n:], layout
+            else:
+                np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.ros

@@ -161,7 +161,7 @@ def viewed(tmp_path_factory):
     everything and drops its connection without a close."""
     out = tmp_path_factory.mktemp('viewed') / 'run'
     port = free_port()
-    proc = start_irst('up', 'scan', '--mode', 'lockstep', '--view', str(port),
+    proc = start_irst('up', 'scan', '--mode', 'lockstep', '--view', str(port), '--no-report',
                       '--duration', '3.0', '--output', str(out))
     url = f'ws://127.0.0.1:{port}'
     reader = FoxgloveClient(url, timeout=60)
@@ -277,7 +277,7 @@ def test_garbage_and_a_dropped_client_are_answered_and_the_stack_runs_on(viewed)
 
 def test_the_run_with_a_viewer_attached_is_the_run_without_bit_for_bit(viewed, tmp_path):
     out = tmp_path / 'plain'
-    finish(start_irst('up', 'scan', '--mode', 'lockstep', '--duration', '3.0',
+    finish(start_irst('up', 'scan', '--mode', 'lockstep', '--duration', '3.0', '--no-report',
                       '--output', str(out)))
     with np.load(out / 'run.npz') as plain, np.load(viewed['out'] / 'run.npz') as seen:
         np.testing.assert_array_equal(plain['x'], seen['x'])
@@ -290,17 +290,19 @@ def test_the_run_with_a_viewer_attached_is_the_run_without_bit_for_bit(viewed, t
 
 # -- tuning from Foxglove ---------------------------------------------------------------
 def test_tuning_from_foxglove_goes_through_the_gate_and_follows_changes_elsewhere(tmp_path):
-    """Realtime (as --view runs by default): a gain set in Foxglove is the controller's ROS
-    parameter, an unstable one is refused with the gate's reason, a change made by ROS
-    shows in Foxglove, and the monitor's eigenvalues follow the gain."""
+    """``irst view`` beside a realtime ``irst up``: a gain set in Foxglove is the
+    controller's ROS parameter, an unstable one is refused with the gate's reason, a
+    change made by ROS shows in Foxglove, and the monitor's eigenvalues follow the gain.
+    A second viewer on the same port is refused with a line saying what to do."""
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import GetParameters, SetParameters
     from rosutil import Harness
     domain = fresh_domain_id()
     port = free_port()
-    proc = start_irst('up', 'scan', '--view', str(port), '--duration', '30',
-                      '--output', str(tmp_path / 'run'), '--domain-id', str(domain),
-                      domain_id=domain)
+    proc = start_irst('up', 'scan', '--mode', 'realtime', '--duration', '30', '--no-report',
+                      '--output',
+                      str(tmp_path / 'run'), '--domain-id', str(domain), domain_id=domain)
+    view = start_irst('view', '--domain-id', str(domain), '--port', str(port))
     h = Harness(tmp_path, domain_id=domain)
     try:
         kd = '/irst/pitch_controller.kd'
@@ -343,13 +345,22 @@ def test_tuning_from_foxglove_goes_through_the_gate_and_follows_changes_elsewher
         c.until(lambda r: any(a.get('id') is None and a['parameters'] == [
             {'name': kd, 'type': 'float64', 'value': 4.5}] for a in r.parameters), 10,
             'the update of a change made by ROS')
+        second = start_irst('view', '--domain-id', str(domain), '--port', str(port))
+        said = second.communicate(timeout=60)[0]
+        assert second.returncode == 2, said
+        assert f'cannot serve Foxglove on 127.0.0.1:{port}' in said and '--port' in said, said
+        assert 'Traceback' not in said
     finally:
         h.close()
-        proc.send_signal(2)
-        try:
-            proc.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        said = {}
+        for p in (view, proc):
+            p.send_signal(2)
+            try:
+                said[p] = p.communicate(timeout=60)[0]
+            except subprocess.TimeoutExpired:
+                p.kill()
+                said[p] = p.communicate()[0]
+    assert view.returncode == 0 and 'Traceback' not in said[view], said[view]
 
 
 # -- bag playback -------------------------------------------------------------------------

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import re
 import threading
+import time
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -66,6 +67,9 @@ VIEWER_SPECS = [
 
 SET_TIMEOUT_S = 3.0
 """Longest a parameter set from Foxglove waits for the controller's answer."""
+
+ASK_AGAIN_S = 2.0
+"""Wall seconds after which a controller that has not told its parameters is asked again."""
 
 TIME_PERIOD_S = 1.0 / 30.0
 """Wall seconds between the time messages (and the robot description re-sends)."""
@@ -140,6 +144,8 @@ class ParameterMirror:
         self._values: dict[str, tuple[int, Any]] = {}
         self._lock = threading.Lock()
         self._clients: dict[str, tuple[Any, Any, Any]] = {}
+        self._asked: dict[str, float] = {}   # when each controller was last asked (monotonic s)
+        self._known: set[str] = set()        # the controllers whose parameters came
         self.on_change: Any = None   # called with the changed names
         self.accepted = 0
         self.refused = 0
@@ -160,14 +166,24 @@ class ParameterMirror:
         self._node.destroy_node()
 
     def discover(self, present: set[str]) -> None:
-        """Start mirroring the controllers in ``present`` (fully qualified names)."""
-        for fqn in sorted((self._nodes & present) - set(self._clients)):
-            clients = (self._node.create_client(ListParameters, f'{fqn}/list_parameters'),
-                       self._node.create_client(GetParameters, f'{fqn}/get_parameters'),
-                       self._node.create_client(SetParameters, f'{fqn}/set_parameters'))
-            self._clients[fqn] = clients
-            future = clients[0].call_async(ListParameters.Request())
-            future.add_done_callback(lambda f, fqn=fqn: self._on_list(fqn, f))
+        """Mirror the controllers in ``present`` (fully qualified names): ask each for its
+        parameters once its services are matched, and again every ASK_AGAIN_S until it
+        answers (a service may drop a reply to a client whose reader it has not matched
+        yet: DDS discovery is per pair of endpoints)."""
+        now = time.monotonic()
+        for fqn in sorted(self._nodes & present):
+            if fqn not in self._clients:
+                self._clients[fqn] = (
+                    self._node.create_client(ListParameters, f'{fqn}/list_parameters'),
+                    self._node.create_client(GetParameters, f'{fqn}/get_parameters'),
+                    self._node.create_client(SetParameters, f'{fqn}/set_parameters'))
+            lister = self._clients[fqn][0]
+            if (fqn in self._known or now - self._asked.get(fqn, -ASK_AGAIN_S) < ASK_AGAIN_S
+                    or not lister.service_is_ready()):
+                continue
+            self._asked[fqn] = now
+            lister.call_async(ListParameters.Request()).add_done_callback(
+                lambda f, fqn=fqn: self._on_list(fqn, f))
 
     def _on_list(self, fqn: str, future: Any) -> None:
         names = list(future.result().result.names) if future.result() else []
@@ -178,6 +194,7 @@ class ParameterMirror:
     def _on_values(self, fqn: str, names: list[str], future: Any) -> None:
         if future.result() is not None:
             self._learn([(f'{fqn}.{n}', v) for n, v in zip(names, future.result().values)])
+            self._known.add(fqn)
 
     def _on_event(self, event: ParameterEvent) -> None:
         if event.node in self._nodes:
@@ -290,8 +307,6 @@ class Viewer(Node):
         self._fox_context = foxglove.Context()
         self._table = ChannelTable(self._fox_context)
         self._tf = self._table.add(TF_TOPIC, TF_TYPE) if cfg.frames_hz > 0 else None
-        self.params = ParameterMirror(self.context, ns, f'{self.get_name()}_tuning')
-        self.params.on_change = self._publish_parameters
         self.hot_entities: list[Any] = []   # every stream and the time tick: see
         self.batch_period = BATCH_PERIOD_S  # irst_ros.ros.executor
         try:
@@ -303,8 +318,12 @@ class Viewer(Node):
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
             raise ConfigError(f'cannot serve Foxglove on {cfg.host}:{cfg.port} ({exc}); is '
                               f'another viewer or foxglove_bridge on that port? Choose '
-                              f'another with -p port:=N (0: any free port)') from None
+                              f'another: irst view --port N, irst up --view N or '
+                              f'-p port:=N (0: any free port)') from None
         self.port = self.server.port
+        # After the server: a server that cannot start leaves no thread behind.
+        self.params = ParameterMirror(self.context, ns, f'{self.get_name()}_tuning')
+        self.params.on_change = self._publish_parameters
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.create_timer(0.25, self._discover, clock=self._steady)
@@ -412,9 +431,7 @@ class Viewer(Node):
         return self.params.get(names)
 
     def _publish_parameters(self, names: list[str]) -> None:
-        server = getattr(self, 'server', None)   # values may come before it started
-        if server is not None:
-            server.publish_parameter_values(self.params.get(names))
+        self.server.publish_parameter_values(self.params.get(names))
 
     def _tick(self) -> None:
         if self._stamp_ns != self._sent_stamp:
