@@ -1,6 +1,11 @@
-"""Shared fixtures: the default gimbal from config/gimbal.yaml (the one source of truth)."""
+"""Shared fixtures: the default gimbal from config/gimbal.yaml (the one source of truth),
+and recorded runs of ``irst up`` that several tests read."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -30,3 +35,27 @@ def harness(tmp_path):
         yield h
     finally:
         h.close()
+
+
+@pytest.fixture(scope='session')
+def recorded_run(tmp_path_factory):
+    """``recorded_run(scenario, duration)``: the directory of ``irst up SCENARIO
+    --duration S --no-report`` (bag, run.npz, diagnostics.json), run once per session
+    for every test that reads the same run."""
+    from irst_ros.procs import ros_env
+    from rosutil import fresh_domain_id
+    runs: dict[tuple[str, float], Path] = {}
+
+    def get(scenario: str, duration: float) -> Path:
+        key = (scenario, float(duration))
+        if key not in runs:
+            out = tmp_path_factory.mktemp(f'{scenario}-{duration:g}s') / 'run'
+            done = subprocess.run(
+                [sys.executable, '-m', 'irst_ros.cli', 'up', scenario, '--duration',
+                 str(duration), '--no-report', '--output', str(out)],
+                cwd=Path(__file__).resolve().parent.parent, capture_output=True, text=True,
+                timeout=600, env=ros_env(fresh_domain_id()), stdin=subprocess.DEVNULL)
+            assert done.returncode == 0, done.stdout + done.stderr
+            runs[key] = out
+        return runs[key]
+    return get

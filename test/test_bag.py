@@ -231,14 +231,10 @@ def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path):
+def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path, recorded_run):
     from conftest import default_gimbal
-    out = tmp_path / 'run'
+    out = recorded_run('case2', 12.0)   # shared with test_closed_loop's case II rates
     env = ros_env(fresh_domain_id())
-    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
-                           '10.0', '--no-report', '--output', str(out)], cwd=REPO,
-                          capture_output=True, text=True, timeout=400, env=env)
-    assert done.returncode == 0, done.stderr
     done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(out / 'bag'),
                            '--output', str(tmp_path / 'analysis')], cwd=REPO,
                           capture_output=True, text=True, timeout=120, env=env)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -19,7 +20,7 @@ from irst_ros.ros import qos
 from irst_ros.scenario import Scenario
 
 from conftest import default_gimbal
-from rosutil import record_states, run_stack, start_stack
+from rosutil import as_arrays, record_states, run_stack, start_stack
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -42,24 +43,22 @@ def monitor_values(diags: list) -> dict[str, str]:
 
 
 @pytest.mark.parametrize('name', ['case2', 'case3'])
-def test_case_envelope_rates_match_the_prediction(harness, name):
-    diags: list = []
-    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
-                                     lambda m: diags.extend(m.status), 50)
+def test_case_envelope_rates_match_the_prediction(recorded_run, name):
+    """irst up of the case (the case II run is shared with test_bag's analysis of its
+    bag): pitch and roll decay or grow at the predicted rates, and the monitor saw the
+    same in its last word."""
     # 12 s of case II hold ~10 peaks per axis: plenty for a 5 % rate, and CI time counts.
     duration = {'case2': 12.0, 'case3': Scenario.load('case3').duration}[name]
-    t, x, _ = run_stack(harness, name, overrides={'plant': {'stop_after': duration}},
-                        leave_out=('recorder',))
+    out = recorded_run(name, duration)
+    with np.load(out / 'run.npz') as rec:
+        t, x = rec['t'], rec['x']
     assert len(t) == round(duration * 1000) + 1  # every step seen
     pitch, roll = predicted_rates(name)
     assert envelope_rate(t, x[:, 1]) == pytest.approx(pitch, rel=0.05)
     assert envelope_rate(t, x[:, 2]) == pytest.approx(roll, rel=0.05)
     assert np.sign(pitch) == (1 if name == 'case3' else -1)
     # The monitor saw the same: its observed rates agree with its predictions.
-    harness.spin_until(lambda: monitor_values(diags).get('answered') == str(len(t)), 30,
-                       'the monitor to catch up with the last state')
-    harness.spin_for(1.2)
-    v = monitor_values(diags)
+    v = json.loads((out / 'diagnostics.json').read_text())['/irst/stability_monitor']
     assert v['case.pitch'] == v['case.roll'] == {'case2': 'II', 'case3': 'III'}[name]
     for axis, rate in (('pitch', pitch), ('roll', roll)):
         assert float(v[f'predicted_rate.{axis}']) == pytest.approx(rate, rel=1e-3)
@@ -79,17 +78,25 @@ def test_case1_keeps_its_amplitude(harness):
 
 
 def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
+    from std_srvs.srv import SetBool
     answers = []   # (stamp s, [azimuth, pitch, roll] N*m) of each disturbance message
-    harness.node.create_subscription(
+    sub = harness.node.create_subscription(
         JointState, 'disturbance',
         lambda m: answers.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                                   dict(zip(m.name, m.effort)))),
         qos.ANSWER_RECORDING)
-    # start_delay: this harness's disturbance reader must match the disturbance node's
-    # writer too, not only the plant's (DDS discovery is per pair of endpoints).
-    t, x, effort = run_stack(harness, 'scan', overrides={'plant': {
-        'stop_after': 14.0, 'lockstep.start_delay': 3.0}},
-                             leave_out=LIGHT)
+    # Paused at state 0 until this harness's disturbance reader has matched the
+    # disturbance node's writer too, not only the plant's (DDS discovery is per pair of
+    # endpoints): then it sees every answer.
+    states = record_states(harness)
+    _, plant = start_stack(harness, 'scan', overrides={'plant': {
+        'stop_after': 11.0, 'start_paused': True}}, leave_out=LIGHT)
+    harness.spin_until(lambda: sub.get_publisher_count() > 0, 60, 'the disturbance writer')
+    resume = harness.node.create_client(SetBool, '/irst/plant/set_paused')
+    assert harness.call(resume, SetBool.Request(data=False)).success
+    harness.spin_until(lambda: plant.poll() == 0, 240, 'the scan to finish')
+    harness.spin_for(0.3)
+    t, x, effort = as_arrays(states)
     omega = 2 * math.pi
     settled = t > 8.0
     assert np.abs(x[settled, 3] - omega).max() < 0.01 * omega   # within 1 % of 1 Hz

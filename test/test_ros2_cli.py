@@ -59,6 +59,24 @@ class Ros2:
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 start_new_session=True)
 
+    def run_together(self, commands: list[str], timeout: float = 90
+                     ) -> list[subprocess.CompletedProcess]:
+        """Run ``commands`` at the same time (each CLI start-up is a second or two of
+        Python imports); return each one's result, in order."""
+        procs = [subprocess.Popen(self.argv(c), env=self.env, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+                 for c in commands]
+        out = []
+        for command, proc in zip(commands, procs):
+            try:
+                stdout, stderr = proc.communicate(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                for p in procs:
+                    p.kill()
+                raise
+            out.append(subprocess.CompletedProcess(command, proc.returncode, stdout, stderr))
+        return out
+
     def until(self, command: str, ok, timeout: float = 30.0) -> subprocess.CompletedProcess:
         """Run ``command`` until ``ok(result)``: discovery takes its own time."""
         deadline = time.monotonic() + timeout
@@ -361,14 +379,15 @@ def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
             '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
             '/clock': 'rosgraph_msgs/msg/Clock',
         }
-        for topic, msgtype in topics.items():
-            echo = ros2.run(f'ros2 topic echo --once {topic} {msgtype}', timeout=60)
+        # All at once, as several terminals would. No loss is asserted here: this
+        # lockstep loop runs at 1–1.5 kHz on both cores, and an echo starting up beside it
+        # can fall more than the writers' 2000 samples behind (see the README). The
+        # realtime test above asserts none lost at 1 kHz on an idle stack.
+        *echoes, hz = ros2.run_together(
+            [f'ros2 topic echo --once {topic} {msgtype}' for topic, msgtype in topics.items()]
+            + ['timeout -s INT 8 ros2 topic hz /irst/pitch/torque_cmd'])
+        for topic, echo in zip(topics, echoes):
             assert echo.returncode == 0 and echo.stdout.strip(), (topic, echo.stderr)
-            # No loss is asserted here: this lockstep loop runs at 1–1.5 kHz on both cores,
-            # and an echo starting up beside it can fall more than the writers' 2000
-            # samples behind (see the README). The realtime test above asserts none lost
-            # at 1 kHz on an idle stack.
-        hz = ros2.run('timeout -s INT 6 ros2 topic hz /irst/pitch/torque_cmd', timeout=30)
         assert 'average rate' in hz.stdout, hz.stdout + hz.stderr
         tune_by_topic(ros2, 'roll', 0.04)
     finally:
