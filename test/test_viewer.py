@@ -326,11 +326,11 @@ def test_tuning_from_foxglove_goes_through_the_gate_and_follows_changes_elsewher
                                                      'value': 2.0}]
         get = h.node.create_client(GetParameters, '/irst/pitch_controller/get_parameters')
         assert h.call(get, GetParameters.Request(names=['kd'])).values[0].double_value == 2.0
-        n = len(c.messages('/irst/stability/max_real'))
-        c.until(lambda r: len(c.messages('/irst/stability/max_real')) > n + 3, 10)
-        after = TYPES.deserialize_cdr(c.messages('/irst/stability/max_real')[-1][1],
-                                      'std_msgs/msg/Float64').data
-        assert after > before + 0.01, (before, after)   # less damping: a slower decay
+        def max_real() -> float:
+            return TYPES.deserialize_cdr(c.messages('/irst/stability/max_real')[-1][1],
+                                         'std_msgs/msg/Float64').data
+        # less damping: a slower decay, in the eigenvalues Foxglove shows
+        c.until(lambda r: max_real() > before + 0.01, 20, 'the eigenvalues to follow')
         c.set_parameters({kd: 5000.0}, 'unstable')
         c.until(lambda r: c.answer('unstable') is not None, 10, 'the answer to an unstable set')
         assert c.answer('unstable')['parameters'][0]['value'] == 2.0

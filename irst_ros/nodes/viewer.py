@@ -74,6 +74,10 @@ ASK_AGAIN_S = 2.0
 TIME_PERIOD_S = 1.0 / 30.0
 """Wall seconds between the time messages (and the robot description re-sends)."""
 
+BACKLOG = 8192
+"""Messages the server queues per client before it drops the oldest: 5 s of the layout's
+topics in lockstep (the SDK's default, 1024, is under a second)."""
+
 BATCH_PERIOD_S = 0.01
 """Wall time the viewer lets messages gather between takes (see irst_ros.ros.executor)."""
 
@@ -314,7 +318,7 @@ class Viewer(Node):
                 name=f'irst_ros {ns}', host=cfg.host, port=cfg.port,
                 capabilities=[Capability.Parameters, Capability.Time],
                 server_listener=_Listener(self), supported_encodings=['cdr'],
-                context=self._fox_context)
+                context=self._fox_context, message_backlog_size=BACKLOG)
         except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types
             raise ConfigError(f'cannot serve Foxglove on {cfg.host}:{cfg.port} ({exc}); is '
                               f'another viewer or foxglove_bridge on that port? Choose '

@@ -88,13 +88,14 @@ DESCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 """``robot_description``: the newest, to every reader that ever joins (as
 robot_state_publisher offers it)."""
 
-VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
                   reliability=ReliabilityPolicy.RELIABLE,
                   durability=DurabilityPolicy.VOLATILE)
 """The Foxglove bridge's readers of streams: reliable, so a short stall loses nothing
-(a best-effort reader lost 46 % of a lockstep run's messages on two loaded cores), but
-KEEP_LAST and volatile: the writers' KEEP_LAST histories never wait for it, so a slow or
-stalled viewer cannot hold the loop back; past their history it misses messages."""
+(a best-effort reader lost 46 % of a lockstep run's messages on two loaded cores; a
+100-deep one 32 % in a full suite run), but KEEP_LAST and volatile: the writers'
+KEEP_LAST histories never wait for it, so a slow or stalled viewer cannot hold the
+loop back; past their history it misses messages."""
 
 FRAMES = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     reliability=ReliabilityPolicy.RELIABLE,
