@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
+from irst_ros import names
 from irst_ros.errors import IrstError
 import numpy as np
 
@@ -69,7 +70,7 @@ def _as_declared(value: Any, name: str, labels: Sequence[str]) -> Any:
     if isinstance(value, bool) or not isinstance(value, (int, str, list)):
         return value
     for label in labels:
-        default = parameters_for([defaults_file()], f'/irst/{label}').get(name)
+        default = parameters_for([defaults_file()], names.fqn(label)).get(name)
         if isinstance(default, float) and not isinstance(value, list):
             return _as_float(value)
         if (isinstance(default, list) and default and isinstance(default[0], float)
@@ -126,7 +127,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         # Domains of their own (see _run_all): each scenario a block of ten.
         results[name] = _run_all(scenario, out / 'runs' / name, 1 + (domain - 1 + 10 * j) % 100,
                                  'lockstep', (), overrides)
-    values = parameters_for([defaults_file()], '/irst/plant')
+    values = parameters_for([defaults_file()], names.fqn('plant'))
     gimbal = GimbalParams.from_mapping({k: v for k, v in values.items()
                                         if k.startswith('gimbal.')})
     report = write_paper_report(out, results, gimbal, period_ns(values['rate_hz']) * 1e-9)
@@ -171,13 +172,13 @@ def cmd_up(args: argparse.Namespace) -> int:
         print(f'record: {", ".join(str(r.record) for r in results)}')
         print(f'no report (--no-report): irst analyze {results[0].bag} writes one from the bag')
         return 0
-    values = {**parameters_for([scenario.path], '/irst/azimuth_controller'),
-              **overrides.get('*', {}), **overrides.get('azimuth_controller', {})}
+    values = {**parameters_for([scenario.path], names.fqn(names.controller_name('azimuth'))),
+              **overrides.get('*', {}), **overrides.get(names.controller_name('azimuth'), {})}
     setpoint = values.get('rate_setpoint') if values.get('law') == 'rate_pi' else None
     from irst_ros.analysis.loops import margins_of, setup_from_scenario, write_loops_report
     from irst_ros.analysis.report import targets_of
     from irst_ros.config import defaults_file
-    plant = {**parameters_for([defaults_file(), scenario.path], '/irst/plant'),
+    plant = {**parameters_for([defaults_file(), scenario.path], names.fqn('plant')),
              **overrides.get('*', {}), **overrides.get('plant', {})}
     setup = setup_from_scenario(scenario, overrides=overrides)
     setpoints, steps = targets_of(setup.laws, plant['initial_position'],
@@ -185,17 +186,17 @@ def cmd_up(args: argparse.Namespace) -> int:
     # The plan's loops: margins, Bode and Nyquist (irst loops draws the rest).
     write_loops_report(setup, out / 'loops', cross_check=False, figures=('bode', 'nyquist'))
     from irst_ros.core.friction import FRICTION_TOPIC, Friction
-    from irst_ros.scenario import NAMESPACE
+    from irst_ros.names import fqn
     from irst_ros.core.sensors import MEASURED_TOPIC
     friction_model = Friction.from_values(plant)
-    friction = f'{NAMESPACE}/{FRICTION_TOPIC}' if friction_model.enabled else None
-    measured = f'{NAMESPACE}/{MEASURED_TOPIC}' if plant.get('sensors.enabled') is True else None
+    friction = fqn(FRICTION_TOPIC) if friction_model.enabled else None
+    measured = fqn(MEASURED_TOPIC) if plant.get('sensors.enabled') is True else None
     from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC, BaseMotion
-    base_topics = ((f'{NAMESPACE}/{INERTIAL_TOPIC}', f'{NAMESPACE}/{BASE_TOPIC}')
+    base_topics = ((fqn(INERTIAL_TOPIC), fqn(BASE_TOPIC))
                    if BaseMotion.from_values(plant).enabled else None)
     from irst_ros.core.motor import CURRENT_TOPIC, Motor
     motor_model = Motor.from_values(plant)
-    motor = ((f'{NAMESPACE}/{CURRENT_TOPIC}', motor_model.current_limit)
+    motor = ((fqn(CURRENT_TOPIC), motor_model.current_limit)
              if motor_model.enabled else None)
     jitter = None
     if measured is not None:
@@ -352,7 +353,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     if not args.duration > 0:
         raise IrstError(f'--duration must be positive, got {args.duration:g}')
     scenario = Scenario.load(args.scenario)
-    values = parameters_for([defaults_file(), scenario.path], '/irst/plant')
+    values = parameters_for([defaults_file(), scenario.path], names.fqn('plant'))
     p = GimbalParams.from_mapping({k: v for k, v in values.items() if k.startswith('gimbal.')})
     k_v = np.linspace(args.k_v[0], args.k_v[1], int(args.k_v[2]))
     omega = np.linspace(args.omega[0], args.omega[1], int(args.omega[2]))
@@ -488,7 +489,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         from irst_ros.scenario import Scenario
         scenario = Scenario.load(args.scenario)
         overrides = _split_overrides(_parse_set(args.set))
-        plant = {**parameters_for([defaults_file(), scenario.path], '/irst/plant'),
+        plant = {**parameters_for([defaults_file(), scenario.path], names.fqn('plant')),
                  **overrides.get('*', {}), **overrides.get('plant', {})}
         sensors = Sensors.from_values(plant)
         if sensors.enabled:
@@ -516,7 +517,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         setup = setup_from_scenario(scenario, overrides=overrides)
         sweep = sweep_of(scenario, overrides)
         limit = args.torque_limit if args.torque_limit is not None else float(
-            parameters_for([defaults_file(), scenario.path], '/irst/plant')['torque_limit'])
+            parameters_for([defaults_file(), scenario.path], names.fqn('plant'))['torque_limit'])
         band = tuple(args.band) if args.band else (sweep.band_hz if sweep else None)
         figures = write_frf_report(
             Path(args.path), report.parent, setup, limit, axis=args.axis, band_hz=band,
@@ -572,7 +573,8 @@ def build_parser() -> argparse.ArgumentParser:
     vw.add_argument('--port', type=int, default=DEFAULT_PORT,
                     help=f'WebSocket port (default {DEFAULT_PORT}; 0: any free port)')
     vw.add_argument('--host', default='127.0.0.1', help='listen address (default 127.0.0.1)')
-    vw.add_argument('--namespace', default='/irst', help="the stack's namespace (default /irst)")
+    vw.add_argument('--namespace', default=names.NAMESPACE,
+                    help=f"the stack's namespace (default {names.NAMESPACE})")
     vw.add_argument('--domain-id', type=int, default=None,
                     help='ROS_DOMAIN_ID of the running stack (irst up prints it)')
     vw.set_defaults(func=cmd_view)
@@ -587,7 +589,7 @@ def build_parser() -> argparse.ArgumentParser:
     b_exp = bag_sub.add_parser('export', help='joint_states to .npz or .csv')
     b_exp.add_argument('path')
     b_exp.add_argument('output', help='a .npz or .csv file')
-    b_exp.add_argument('--topic', default='/irst/joint_states')
+    b_exp.add_argument('--topic', default=names.fqn(names.STATE_TOPIC))
     b_exp.set_defaults(func=cmd_bag_export)
     pp = sub.add_parser('paper', help="reproduce the paper's figures 2-7 and eigenvalues")
     pp.add_argument('--output', default='runs/paper', help='report directory (default runs/paper)')

@@ -12,8 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from irst_ros.errors import ConfigError
+from irst_ros.names import NAMESPACE
 from irst_ros.scenario import (
-    LAYOUTS, MODES, NAMESPACE, NODE_LABELS, Scenario, StackPlan, available, plan,
+    LAYOUTS, MODES, NODE_LABELS, Scenario, StackPlan, available, plan,
     sweep_overrides)
 
 ARGUMENTS = (

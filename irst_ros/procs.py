@@ -19,6 +19,7 @@ from typing import Any, Sequence
 
 from irst_ros.config import defaults_file, write_overrides
 from irst_ros.entry import MODULES as _MODULES
+from irst_ros.names import NAMESPACE
 
 NODE_MODULES = {exe: m for exe, m in _MODULES.items() if exe != 'container'}
 """Executable name -> node module, for the executables that are one node."""
@@ -76,7 +77,7 @@ def process_argv(nodes: Sequence[tuple[str, Sequence[str]]]) -> list[str]:
 
 
 def node_command(exe: str, *, work_dir: Path, params_files: Sequence[str | Path] = (),
-                 overrides: dict[str, Any] | None = None, namespace: str = '/irst',
+                 overrides: dict[str, Any] | None = None, namespace: str = NAMESPACE,
                  name: str | None = None, remaps: Sequence[str] = ()) -> list[str]:
     """Return the argv that runs node ``exe`` with parameter files and overrides.
 

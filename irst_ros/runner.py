@@ -21,6 +21,8 @@ import numpy as np
 
 from irst_ros.bag.reader import cdr_stamp_ns, decode_joint_state
 from irst_ros.errors import IrstError
+from irst_ros.core.inputs import EIGENVALUES_TOPIC
+from irst_ros.names import STATE_TOPIC, fqn
 from irst_ros.procs import NodeProcess, process_argv, ros_args, ros_env, start_node
 from irst_ros.scenario import Scenario, StackPlan, plan
 
@@ -102,9 +104,9 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         if not states or cdr_stamp_ns(cdr) != cdr_stamp_ns(states[-1]):
             states.append(cdr)  # a state the plant sent again is kept once
     node.hot_entities = [
-        node.create_subscription(JointState, 'joint_states', on_state,
+        node.create_subscription(JointState, STATE_TOPIC, on_state,
                                  qos.STATE_RECORDING, raw=True),
-        node.create_subscription(Float64MultiArray, 'stability/eigenvalues',
+        node.create_subscription(Float64MultiArray, EIGENVALUES_TOPIC,
                                  lambda m: eigen.append((len(states), list(m.data))),
                                  qos.ANSWER_RECORDING)]
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
@@ -240,7 +242,7 @@ def commands(stack: StackPlan, work_dir: Path) -> list[tuple[str, list[str]]]:
 def _recorded(bag: Path, stack: StackPlan) -> int:
     from irst_ros.bag.errors import BagError
     from irst_ros.bag.reader import info
-    topic = f'{stack.namespace.rstrip("/")}/joint_states'
+    topic = fqn(STATE_TOPIC, stack.namespace)
     try:
         return {name: n for name, _, n in info(bag).topics}.get(topic, 0)
     except BagError:

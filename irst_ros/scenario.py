@@ -19,10 +19,13 @@ from irst_ros.config import (
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.faults import FaultSchedule, faults_from_values
 from irst_ros.core.friction import FRICTION_TOPIC
-from irst_ros.core.inputs import DISTURBANCE_INPUT, RECORDER_READY, TORQUE_INPUTS
+from irst_ros.core.inputs import (
+    DISTURBANCE_INPUT, MAX_REAL_TOPIC, RECORDER_READY, TORQUE_INPUTS)
 from irst_ros.core.sensors import MEASURED_TOPIC
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError, ParameterError
+from irst_ros import names
+from irst_ros.names import CONTROLLER_NAMES, NAMESPACE, controller_name
 
 MODES = ('lockstep', 'realtime')
 
@@ -32,12 +35,10 @@ controllers, disturbance) in one process and the followers (monitor, recorder) i
 another; ``separate`` runs every node in its own; ``single`` runs them all in one. The
 nodes, names, parameters and topics are the same in every layout (ROS 2 composition)."""
 
-LOOP_NODES = ('plant', 'azimuth_controller', 'pitch_controller', 'roll_controller',
-              'disturbance')
+LOOP_NODES = ('plant', *CONTROLLER_NAMES, 'disturbance')
 """The nodes on the lockstep loop's critical path; the others follow it."""
 
-NODE_LABELS = ('plant', 'azimuth_controller', 'pitch_controller', 'roll_controller',
-               'disturbance', 'stability_monitor', 'recorder')
+NODE_LABELS = ('plant', *CONTROLLER_NAMES, 'disturbance', 'stability_monitor', 'recorder')
 """Node labels a scenario may list; a label is also the node's name."""
 
 VIEWER = 'viewer'
@@ -45,7 +46,7 @@ VIEWER = 'viewer'
 
 EXE = {'plant': 'plant', 'disturbance': 'disturbance', 'stability_monitor': 'stability_monitor',
        'recorder': 'recorder', VIEWER: 'viewer',
-       **{f'{a}_controller': 'controller' for a in AXES}}
+       **{name: 'controller' for name in CONTROLLER_NAMES}}
 
 
 def scenarios_dir() -> Path:
@@ -113,8 +114,6 @@ class NodeLaunch:
     overrides: dict[str, Any]
 
 
-NAMESPACE = '/irst'
-"""The stack's default namespace; every node uses relative names within it."""
 
 @dataclass(frozen=True)
 class StackPlan:
@@ -146,7 +145,7 @@ class StackPlan:
         """Return the node's parameter files in rcl's order: the defaults, the scenario,
         then its overrides written to ``work_dir`` as a section for exactly this node, so
         they win over every file (a ``-p`` would lose to a node-specific file section)."""
-        fqn = f'{self.namespace.rstrip("/")}/{node.label}'
+        fqn = names.fqn(node.label, self.namespace)
         files = [defaults_file(), self.scenario.path]
         if node.overrides:
             path = Path(work_dir) / f'{fqn.strip("/").replace("/", ".")}.overrides.yaml'
@@ -179,7 +178,7 @@ def sweep_of(scenario: Scenario, overrides: dict[str, dict[str, Any]] | None = N
         If it enables more than one sweep: a frequency response needs one input.
     """
     from irst_ros.core.disturbance import COMPONENT_FIELDS, SWEEPS
-    values = {**parameters_for([defaults_file(), scenario.path], f'{NAMESPACE}/disturbance'),
+    values = {**parameters_for([defaults_file(), scenario.path], names.fqn(DISTURBANCE_INPUT)),
               **(overrides or {}).get('disturbance', {})}
     found = [(a, k) for a in AXES for k in SWEEPS if values.get(f'{a}.{k}.enabled')]
     if len(found) > 1:
@@ -234,10 +233,10 @@ def _check_motor(scenario: Scenario, namespace: str, labels: Sequence[str],
         return
     stiffness = {'azimuth': 0.0, 'pitch': 'gimbal.k2', 'roll': 'gimbal.k3'}
     for i, axis in enumerate(AXES):
-        label = f'{axis}_controller'
+        label = controller_name(axis)
         if label not in labels or not math.isfinite(limits[i]):
             continue
-        v = {**parameters_for([defaults_file(), scenario.path], f'{namespace}/{label}'),
+        v = {**parameters_for([defaults_file(), scenario.path], names.fqn(label, namespace)),
              **overrides.get('*', {}), **overrides.get(label, {})}
         need = abs(float(v.get('feedforward', 0.0)))
         if v.get('law') == 'rate_pi':
@@ -327,16 +326,17 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
         labels.append(VIEWER)
     overrides = overrides or {}
     common = {'mode': mode, **overrides.get('*', {})}
-    wait_for = [f'{a}/torque_cmd' for a in AXES if f'{a}_controller' in labels]
+    wait_for = [t for a, t in zip(AXES, TORQUE_INPUTS) if controller_name(a) in labels]
     if 'disturbance' in labels:
         wait_for.append(DISTURBANCE_INPUT)
     if 'stability_monitor' in labels and mode == 'lockstep' and sync_monitor:
-        wait_for.append('stability/max_real')
+        wait_for.append(MAX_REAL_TOPIC)
     if mode == 'lockstep' and not wait_for:
         raise ConfigError('nothing would answer the plant: in lockstep at least one controller '
                           'or the disturbance node must run')
     duration = float(overrides.get('plant', {}).get('stop_after', scenario.duration))
-    plant_values = {**parameters_for([defaults_file(), scenario.path], f'{namespace}/plant'),
+    plant_values = {**parameters_for([defaults_file(), scenario.path],
+                                     names.fqn('plant', namespace)),
                     **overrides.get('*', {}), **overrides.get('plant', {})}
     _check_motor(scenario, namespace, labels, overrides, plant_values)
     try:
@@ -346,7 +346,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     # A gyro fault is on what the laws read: they read measured/joint_states then too.
     sensors = plant_values.get('sensors.enabled') is True or reads_faulted
     moving = _base_moves(plant_values)
-    controllers = [n for n in labels if n.endswith('_controller')]
+    controllers = [n for n in labels if n in CONTROLLER_NAMES]
     # With the sensors on the laws read what they measure, on a moving base the inertial
     # axis angles and rates; every other reader, the truth.
     law_topic = MEASURED_TOPIC if sensors else INERTIAL_TOPIC if moving else None
@@ -396,7 +396,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                            'hardware.gyro_bandwidth_hz': list(hardware.gyro_bandwidth_hz),
                            'hardware.gyro_delay_periods': hardware.gyro_delay_periods})
         if label == 'stability_monitor':
-            values['controlled_axes'] = [a for a in AXES if f'{a}_controller' in labels] or ['']
+            values['controlled_axes'] = [a for a in AXES if controller_name(a) in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'
         values.update(overrides.get(label, {}))
         if label == 'plant':

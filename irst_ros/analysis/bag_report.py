@@ -18,8 +18,9 @@ from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
 from irst_ros.core.sensors import MEASURED_TOPIC
+from irst_ros.core.inputs import EIGENVALUES_TOPIC, MARGINS_TOPIC
+from irst_ros.names import STATE_TOPIC, controller_name, fqn
 
-NS = '/irst'
 
 
 def _progress(done: int, total: int, state: dict[str, int]) -> None:
@@ -48,7 +49,7 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     measured_t: list[float] = []
     current_t: list[float] = []
     moving: dict[str, list[tuple[float, list[float]]]] = {   # on a moving base
-        f'{NS}/{INERTIAL_TOPIC}': [], f'{NS}/{BASE_TOPIC}': []}
+        fqn(INERTIAL_TOPIC): [], fqn(BASE_TOPIC): []}
     current: list[list[float]] = []      # the motor currents, with the motor model on
     measured: list[list[float]] = []     # what the sensors read, with the sensors on
     commands: dict[str, list[float]] = {}
@@ -58,42 +59,42 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     for i, (topic, _type, data, _) in enumerate(iter_raw(path)):
         if show and i % 5000 == 0:
             _progress(i, total, tick)
-        if topic == f'{NS}/joint_states':
+        if topic == fqn(STATE_TOPIC):
             stamp, q, qd, e = decode_joint_state(data)
             t.append(stamp * 1e-9)
             x.append([*q[:3], *qd[:3]])
             effort.append(list(e[:3]))
-        elif topic in (f'{NS}/{INERTIAL_TOPIC}', f'{NS}/{BASE_TOPIC}'):
+        elif topic in (fqn(INERTIAL_TOPIC), fqn(BASE_TOPIC)):
             stamp, q, qd, _ = decode_joint_state(data)
             moving[topic].append((stamp * 1e-9, [*q[:3], *qd[:3]]))
-        elif topic == f'{NS}/{CURRENT_TOPIC}':
+        elif topic == fqn(CURRENT_TOPIC):
             stamp, _, _, e = decode_joint_state(data)
             current_t.append(stamp * 1e-9)
             current.append(list(e[:3]))
-        elif topic == f'{NS}/{MEASURED_TOPIC}':
+        elif topic == fqn(MEASURED_TOPIC):
             stamp, q, qd, _ = decode_joint_state(data)
             measured_t.append(stamp * 1e-9)
             measured.append([*q[:3], *qd[:3]])
-        elif topic == f'{NS}/{FRICTION_TOPIC}':
+        elif topic == fqn(FRICTION_TOPIC):
             stamp, _, _, e = decode_joint_state(data)
             friction_t.append(stamp * 1e-9)
             friction.append(list(e[:3]))
-        elif topic == f'{NS}/stability/eigenvalues':
+        elif topic == fqn(EIGENVALUES_TOPIC):
             eig.append(list(deserialize_message(data, Float64MultiArray).data))
             eig_index.append(len(t))
-        elif topic == f'{NS}/stability/margins':
+        elif topic == fqn(MARGINS_TOPIC):
             margins.append(list(deserialize_message(data, Float64MultiArray).data))
         elif topic.endswith('/torque_cmd'):
             commands.setdefault(topic, []).append(deserialize_message(data, Float64).data)
         elif topic == '/parameter_events':
             event = deserialize_message(data, ParameterEvent)
-            if event.node.endswith('/azimuth_controller'):
+            if event.node == fqn(controller_name('azimuth')):
                 for p in [*event.new_parameters, *event.changed_parameters]:
                     if p.name in ('law', 'rate_setpoint'):
                         azimuth[p.name] = parameter_value_to_python(p.value)
         elif topic == '/diagnostics':
             for s in deserialize_message(data, DiagnosticArray).status:
-                if s.name.endswith('/azimuth_controller') and s.values:
+                if s.name == fqn(controller_name('azimuth')) and s.values:
                     # Periodic, so present even when the start-up parameter events are not.
                     kv = {k.key: k.value for k in s.values}
                     azimuth.setdefault('law', kv.get('law'))
@@ -105,7 +106,7 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     if show:
         _progress(total, total, tick)
     if not t:
-        raise BagError(f'{path} holds no {NS}/joint_states: nothing to analyse')
+        raise BagError(f'{path} holds no {fqn(STATE_TOPIC)}: nothing to analyse')
     n = max((len(e) for e in eig), default=0)
     eigenvalues = np.full((len(eig), n), np.nan)  # a bag without the monitor: (0, 0)
     for row, e in zip(eigenvalues, eig):
@@ -118,7 +119,7 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
            'measured_t': np.array(measured_t), 'measured_x': np.array(measured),
            'current_t': np.array(current_t), 'current': np.array(current)}
     for key, topic in (('inertial', INERTIAL_TOPIC), ('base', BASE_TOPIC)):
-        samples = moving[f'{NS}/{topic}']
+        samples = moving[fqn(topic)]
         rec[f'{key}_t'] = np.array([t for t, _ in samples])
         rec[f'{key}_x'] = np.array([v for _, v in samples])
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
@@ -160,7 +161,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
     """
     if torque_limit is None:
         from irst_ros.config import defaults_file, parameters_for
-        torque_limit = float(parameters_for([defaults_file()], '/irst/plant')['torque_limit'])
+        torque_limit = float(parameters_for([defaults_file()], fqn('plant'))['torque_limit'])
     path = Path(path)
     out = Path(output) if output else path.parent / f'{path.name}_analysis'
     out.mkdir(parents=True, exist_ok=True)
@@ -190,7 +191,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
         from irst_ros.core.motor import Motor
         # The limits a bag does not record: the defaults', unless given.
         limits = current_limit if current_limit is not None else Motor.from_values(
-            parameters_for([defaults_file()], '/irst/plant')).current_limit
+            parameters_for([defaults_file()], fqn('plant'))).current_limit
         motor_lines, figures = motor_section(
             rec, {'t': rec['current_t'], 'effort': rec['current']}, limits)
         lines += motor_lines

@@ -43,6 +43,7 @@ from irst_ros.core.control import TUNABLE
 from irst_ros.core.faults import Fault, FaultSchedule, faults_as_values
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError, ParameterError
+from irst_ros.names import CONTROLLER_NAMES, controller_name, fqn
 
 SPEC_FILE = 'campaign.json'
 """The campaign as it ran, in its output directory: what resume and ``--sample`` read."""
@@ -217,7 +218,7 @@ def base_of(spec: CampaignSpec) -> Base:
     from irst_ros.scenario import Scenario
     scenario = Scenario.load(spec.scenario)
     files = [defaults_file(), scenario.path]
-    plant = parameters_for(files, '/irst/plant')
+    plant = parameters_for(files, fqn('plant'))
     if spec.faults:   # the campaign's faults replace the scenario's own
         plant.update(faults_as_values(spec.faults))
     try:
@@ -225,13 +226,13 @@ def base_of(spec: CampaignSpec) -> Base:
     except ParameterError as exc:
         raise ConfigError(f"scenario {scenario.name} with the campaign's faults: {exc}") from None
     setup = setup_from_scenario(scenario)
-    law_limit = float(parameters_for(files, '/irst/pitch_controller')['torque_limit'])
+    law_limit = float(parameters_for(files, fqn(controller_name('pitch')))['torque_limit'])
     duration = spec.duration if spec.duration is not None else scenario.duration
     steps = int(round(duration / cfg.dt))
     disturbance = None
     if 'disturbance' in scenario.nodes:
         from irst_ros.core.disturbance import DisturbanceConfig
-        dist = DisturbanceConfig.from_values(parameters_for(files, '/irst/disturbance'))
+        dist = DisturbanceConfig.from_values(parameters_for(files, fqn('disturbance')))
         if dist.enabled:
             # State k's stamp is k periods (ns), evaluated as the node evaluates it.
             t = (np.arange(steps, dtype=np.int64) * period_ns(cfg.rate_hz)).astype(float) * 1e-9
@@ -240,13 +241,13 @@ def base_of(spec: CampaignSpec) -> Base:
     nominal['torque_limit'] = cfg.torque_limit
     for axis, law in zip(AXES, setup.laws):
         for name in TUNABLE:
-            nominal[f'{axis}_controller.{name}'] = getattr(law, name)
+            nominal[f'{controller_name(axis)}.{name}'] = getattr(law, name)
     for name in VECTOR_SPREADS:
         for j, axis in enumerate(AXES):
             nominal[f'{name}.{axis}'] = float(plant[name][j])
     for s in spec.spreads:
         label = s.name.split('.')[0]
-        if label.endswith('_controller') and label not in scenario.nodes:
+        if label in CONTROLLER_NAMES and label not in scenario.nodes:
             raise ConfigError(f'{s.name}: scenario {scenario.name} runs no {label}')
         if s.name.startswith('sensors.') and not cfg.sensors.enabled:
             raise ConfigError(f'{s.name}: scenario {scenario.name} has no sensor model; base '
@@ -279,7 +280,7 @@ def sample_overrides(spec: CampaignSpec, base: Base, values: Sequence[float],
     out: dict[str, dict[str, Any]] = {}
     for s, v in zip(spec.spreads, values):
         label, _, name = s.name.partition('.')
-        if label.endswith('_controller'):
+        if label in CONTROLLER_NAMES:
             out.setdefault(label, {})[name] = float(v)
         elif s.name.rpartition('.')[0] in VECTOR_SPREADS:
             vector, _, axis = s.name.rpartition('.')
@@ -315,8 +316,8 @@ def sample_of(base: Base, overrides: Mapping[str, Mapping[str, Any]]) -> Sample:
     law_limit = float(shared.get('torque_limit', base.law_limit))
     if not (math.isfinite(law_limit) and law_limit > 0.0):
         raise ParameterError(f'torque_limit must be > 0 N*m, drew {law_limit:.6g}')
-    laws = tuple(law.with_values(**overrides[f'{a}_controller'])
-                 if f'{a}_controller' in overrides else law
+    laws = tuple(law.with_values(**overrides[controller_name(a)])
+                 if controller_name(a) in overrides else law
                  for a, law in zip(AXES, base.setup.laws))
     q0, qd0 = base.x0[:3], base.x0[3:]
     held = [law.setpoint if law.law == 'position_pd' else q0[i] for i, law in enumerate(laws)]
@@ -762,15 +763,14 @@ def stack_metrics(bag: Path, spec: CampaignSpec, overrides: Mapping[str, Mapping
     from irst_ros.bag.reader import read_joint_states
     from irst_ros.core.base import INERTIAL_TOPIC
     from irst_ros.core.batch import LawBatch
-    from irst_ros.scenario import NAMESPACE
     base = base_of(spec)
     sample = sample_of(base, overrides)
     states = read_joint_states(bag)
     t, effort = states['t'], states['effort']
-    x = read_joint_states(bag, f'{NAMESPACE}/{INERTIAL_TOPIC}')['x'] if base.moving \
+    x = read_joint_states(bag, fqn(INERTIAL_TOPIC))['x'] if base.moving \
         else states['x']
     if base.disturbance is not None:
-        d = read_joint_states(bag, f'{NAMESPACE}/disturbance')
+        d = read_joint_states(bag, fqn('disturbance'))
         by_stamp = dict(zip(np.round(d['t'] * 1e9).astype(np.int64).tolist(), d['effort']))
         dist = np.array([by_stamp.get(int(round(s * 1e9)), np.zeros(3)) for s in t[:-1]])
     else:

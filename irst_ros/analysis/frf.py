@@ -26,6 +26,8 @@ from irst_ros.core.frf import (
 from irst_ros.core.linearize import OperatingPoint
 from irst_ros.core.loops import broken_loop, linear_plant
 from irst_ros.core.state import AXES
+from irst_ros.core.inputs import DISTURBANCE_INPUT
+from irst_ros.names import STATE_TOPIC, fqn
 
 MARGIN_S = 3.0
 """Seconds of the record kept before and after the sweep: Welch's Hann windows taper the
@@ -120,12 +122,12 @@ def write_frf_report(bag: Path, out: Path, setup: LoopSetup, torque_limit: float
     import matplotlib.pyplot as plt
 
     names = {name for name, _, _ in info(bag).topics}
-    for topic in ('/irst/joint_states', '/irst/disturbance'):
+    for topic in (fqn(STATE_TOPIC), fqn(DISTURBANCE_INPUT)):
         if topic not in names:
             raise BagError(f'{bag} has no {topic}: a frequency response needs the states and '
                            f'the injected torque; record a run of scenario frf')
     states = read_joint_states(bag)
-    dist = read_joint_states(bag, '/irst/disturbance')
+    dist = read_joint_states(bag, fqn(DISTURBANCE_INPUT))
     rec = sweep_record(states, dist['t'], dist['effort'], setup, axis)
     m = measure(rec, setup, torque_limit, band_hz=band_hz, stepped=stepped)
     pred = predicted(setup, rec.axis, rec.op, m.frequency_hz)

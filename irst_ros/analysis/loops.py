@@ -28,6 +28,7 @@ from irst_ros.core.params import GimbalParams
 from irst_ros.core.plant_config import period_ns
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError
+from irst_ros.names import CONTROLLER_NAMES, controller_name, fqn
 
 
 @dataclass(frozen=True)
@@ -58,14 +59,14 @@ def setup_from_scenario(scenario: Any, *, overrides: dict[str, dict[str, Any]] |
     files = [defaults_file(), scenario.path]
 
     def values(label: str) -> dict[str, Any]:
-        return {**parameters_for(files, f'/irst/{label}'), **overrides.get('*', {}),
+        return {**parameters_for(files, fqn(label)), **overrides.get('*', {}),
                 **overrides.get(label, {})}
 
     plant = values('plant')
     gimbal = GimbalParams.from_mapping({k: v for k, v in plant.items()
                                         if k.startswith('gimbal.')})
-    laws = tuple(Gains.from_mapping(values(f'{a}_controller'))
-                 if f'{a}_controller' in scenario.nodes else OPEN_LOOP for a in AXES)
+    laws = tuple(Gains.from_mapping(values(controller_name(a)))
+                 if controller_name(a) in scenario.nodes else OPEN_LOOP for a in AXES)
     q0, qd0 = list(plant['initial_position']), list(plant['initial_velocity'])
 
     def held(i: int) -> float:
@@ -96,7 +97,7 @@ def recorded_gain_changes(bag: Path) -> dict[str, dict[str, Any]]:
     for _, _, data, _ in iter_raw(bag, {'/parameter_events'}):
         event = deserialize_message(data, ParameterEvent)
         label = event.node.rsplit('/', 1)[-1]
-        if label.endswith('_controller'):
+        if label in CONTROLLER_NAMES:
             for p in [*event.new_parameters, *event.changed_parameters]:
                 out.setdefault(label, {})[p.name] = parameter_value_to_python(p.value)
     return out

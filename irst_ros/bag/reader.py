@@ -12,6 +12,7 @@ import yaml
 
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.qos import parse_profiles
+from irst_ros.names import STATE_TOPIC, fqn
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,7 @@ def decode_joint_state(buf: bytes) -> tuple[int, list[float], list[float], list[
     return stamp, arrays[0], arrays[1], arrays[2]
 
 
-def read_joint_states(path: str | Path, topic: str = '/irst/joint_states'
+def read_joint_states(path: str | Path, topic: str = fqn(STATE_TOPIC)
                       ) -> dict[str, np.ndarray]:
     """Return a bag's joint_states as arrays: t (n,) s, x (n, 6), effort (n, 3), log_time.
 

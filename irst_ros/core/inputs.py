@@ -23,7 +23,16 @@ RECORDER_READY = 'recorder/ready'
 has matched a publisher, so that a plant told to (``lockstep.wait_ready``) starts at
 once, not after a fixed delay."""
 
-SYNC_TOPICS: tuple[str, ...] = ('stability/max_real',)
+MAX_REAL_TOPIC = 'stability/max_real'
+"""The monitor's std_msgs/Float64: the largest real part of the closed-loop eigenvalues."""
+
+EIGENVALUES_TOPIC = 'stability/eigenvalues'
+"""The monitor's std_msgs/Float64MultiArray: real parts, then imaginary parts."""
+
+MARGINS_TOPIC = 'stability/margins'
+"""The monitor's std_msgs/Float64MultiArray of every axis' margins."""
+
+SYNC_TOPICS: tuple[str, ...] = (MAX_REAL_TOPIC,)
 """Answers the plant may wait for in lockstep without applying them: with the monitor
 in the loop, its eigenvalues for a state arrive before the next state is made."""
 

@@ -28,6 +28,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import HARDWARE_SPECS, SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
+from irst_ros.names import NAMESPACE, controller_name, fqn
 
 CONTROLLER_SPECS = [
     *SHARED_SPECS,
@@ -65,7 +66,7 @@ class Controller(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'controller'), namespace='/irst', **options)
+        super().__init__(options.pop('name', 'controller'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._tracker: GainTracker | None = None
         self._op = OperatingPointFilter(1.0)  # replaced by the parameter's lag below
@@ -198,14 +199,14 @@ def named_by_axis(**options: Any) -> Controller:
         return node
     axis = node._cfg.axis
     node.destroy_node()
-    return Controller(name=f'{axis}_controller', **options)
+    return Controller(name=controller_name(axis), **options)
 
 
 node_factory = named_by_axis
 """Makes this executable's node from rclpy node options (see irst_ros.container)."""
 
 main = main_for(node_factory, 'controller', specs=CONTROLLER_SPECS,
-                summary=__doc__.split(chr(10))[0], fqn='/irst/pitch_controller')
+                summary=__doc__.split(chr(10))[0], fqn=fqn(controller_name('pitch')))
 
 if __name__ == '__main__':
     main()

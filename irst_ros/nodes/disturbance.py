@@ -24,6 +24,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
+from irst_ros.names import NAMESPACE, STATE_TOPIC
 
 
 def disturbance_specs() -> list[ParamSpec]:
@@ -52,7 +53,7 @@ class Disturbance(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'disturbance'), namespace='/irst', **options)
+        super().__init__(options.pop('name', 'disturbance'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, disturbance_specs(), DisturbanceConfig.from_values,
                                      self._configure)
@@ -64,7 +65,7 @@ class Disturbance(Node):
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.hot_entities = [self.create_subscription(
-            JointState, 'joint_states', self._on_state, qos.STATE_SUBSCRIPTION)]
+            JointState, STATE_TOPIC, self._on_state, qos.STATE_SUBSCRIPTION)]
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._last = [0.0, 0.0, 0.0]
 

@@ -44,6 +44,7 @@ from irst_ros.ros.any_durability import subscribe_any_durability
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import stamp, stamp_ns
+from irst_ros.names import NAMESPACE, STATE_TOPIC
 
 PLANT_SPECS = [
     *SHARED_SPECS,
@@ -143,7 +144,7 @@ class Plant(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'plant'), namespace='/irst', **options)
+        super().__init__(options.pop('name', 'plant'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._friction_pub: Any = None   # created with friction on
         self._measured_pub: Any = None   # created with the sensors on
@@ -186,7 +187,7 @@ class Plant(Node):
         self._inertial_msg = JointState(name=list(AXES))
         self._base_msg = JointState(name=list(BASE_AXES))
 
-        self._js_pub = self.create_publisher(JointState, 'joint_states', qos.STATE)
+        self._js_pub = self.create_publisher(JointState, STATE_TOPIC, qos.STATE)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)

@@ -36,6 +36,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import message_class
+from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn
 
 RECORDER_SPECS = [
     ParamSpec('output', 'bag directory to create (it must not exist)', read_only=True,
@@ -146,7 +147,7 @@ class Recorder(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'recorder'), namespace='/irst', **options)
+        super().__init__(options.pop('name', 'recorder'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig, self._configure)
         cfg = self._cfg
@@ -158,11 +159,11 @@ class Recorder(Node):
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._clock_ns: int | None = None
         ns = self.get_namespace().rstrip('/')
-        self._state_topic = f'{ns}/joint_states'
+        self._state_topic = fqn(STATE_TOPIC, ns)
         self._state_ns = 0  # log_time 'state': before the first state, simulated time 0
         self._last_state_stamp: int | None = None
         self._repeated = 0  # states the plant sent again, recorded once
-        self._wanted = {t if t.startswith('/') else f'{ns}/{t}' for t in cfg.topics}
+        self._wanted = {fqn(t, ns) for t in cfg.topics}
         try:
             self._bag = BagWriter(cfg.output, compression=cfg.compression,
                                   max_size=cfg.max_bag_size,
@@ -172,13 +173,13 @@ class Recorder(Node):
         self._errors = 0
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self._base_topic = f'{ns}/{BASE_TOPIC}'
+        self._base_topic = fqn(BASE_TOPIC, ns)
         # The stack's own state and answers: their publishers' QoS is known (qos.STATE,
         # qos.COMMAND), so the channel and metadata.yaml can say it before any publisher
         # exists.
         self._expected = set()
         for name, msgtype in cfg.expected:
-            topic = name if name.startswith('/') else f'{ns}/{name}'
+            topic = fqn(name, ns)
             self._expected.add(topic)
             if topic == self._state_topic:
                 self._subscribe(topic, msgtype, qos.STATE_RECORDING,

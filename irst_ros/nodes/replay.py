@@ -23,6 +23,7 @@ from irst_ros.ros import qos
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import message_class, stamp
+from irst_ros.names import NAMESPACE
 
 REPLAY_SPECS = [
     ParamSpec('bag', 'bag directory to replay', read_only=True, kind='string'),
@@ -94,7 +95,7 @@ class Replay(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'replay'), namespace='/irst', **options)
+        super().__init__(options.pop('name', 'replay'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, REPLAY_SPECS, ReplayConfig, self._configure)
         cfg = self._cfg

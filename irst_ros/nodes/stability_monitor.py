@@ -42,6 +42,8 @@ from irst_ros.ros.params import (
     HARDWARE_SPECS, SHARED_SPECS, ParameterGuard, ParamSpec, gimbal_from)
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
+from irst_ros.core.inputs import EIGENVALUES_TOPIC, MARGINS_TOPIC, MAX_REAL_TOPIC
+from irst_ros.names import NAMESPACE, STATE_TOPIC
 
 MONITOR_SPECS = [
     *SHARED_SPECS,
@@ -103,7 +105,7 @@ class StabilityMonitor(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'stability_monitor'), namespace='/irst', **options)
+        super().__init__(options.pop('name', 'stability_monitor'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._dirty = True
         self._guard = ParameterGuard(self, MONITOR_SPECS, MonitorConfig, self._configure)
@@ -116,20 +118,20 @@ class StabilityMonitor(Node):
         self._observed = {'pitch': float('nan'), 'roll': float('nan')}
         self._answered = 0
         self._recomputed = 0
-        self._max_real_pub = self.create_publisher(Float64, 'stability/max_real', qos.COMMAND)
-        self._eig_pub = self.create_publisher(Float64MultiArray, 'stability/eigenvalues',
+        self._max_real_pub = self.create_publisher(Float64, MAX_REAL_TOPIC, qos.COMMAND)
+        self._eig_pub = self.create_publisher(Float64MultiArray, EIGENVALUES_TOPIC,
                                               qos.COMMAND)
         self._margins: AxisMargins | None = None
         self._margins_due = True   # a gain change, or margins.period of simulated time
         self._margins_t = -math.inf
         self._margins_failed = 0
-        self._margins_pub = self.create_publisher(Float64MultiArray, 'stability/margins',
+        self._margins_pub = self.create_publisher(Float64MultiArray, MARGINS_TOPIC,
                                                   qos.COMMAND)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         # Gain events first: taken in one wake-up with a state, they are applied before it.
         self.hot_entities = [self._tracker.subscription, self.create_subscription(
-            JointState, 'joint_states', self._on_state, qos.STATE_RECORDING)]
+            JointState, STATE_TOPIC, self._on_state, qos.STATE_RECORDING)]
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
 
     def _configure(self, cfg: MonitorConfig) -> None:

@@ -45,14 +45,13 @@ from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import cdr_stamp_ns
 from irst_ros.core.base import BASE_TOPIC
 from irst_ros.core.frames import ROBOT_DESCRIPTION_TOPIC, TF_TOPIC
-from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError, ParameterError
 from irst_ros.ros import diagnostics, qos
-from irst_ros.ros.gains import controllers_for
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import message_class
 from irst_ros.view.channels import ChannelTable
+from irst_ros.names import CONTROLLER_NAMES, NAMESPACE, STATE_TOPIC, fqn
 
 VIEWER_SPECS = [
     ParamSpec('port', 'TCP port of the Foxglove WebSocket server (0: any free port)',
@@ -144,7 +143,7 @@ class ParameterMirror:
                           start_parameter_services=False)
         self._executor = SingleThreadedExecutor(context=context)
         self._executor.add_node(self._node)
-        self._nodes = {f'{namespace}/{n}' for n in controllers_for(list(AXES)).values()}
+        self._nodes = {fqn(n, namespace) for n in CONTROLLER_NAMES}
         self._values: dict[str, tuple[int, Any]] = {}
         self._lock = threading.Lock()
         self._clients: dict[str, tuple[Any, Any, Any]] = {}
@@ -175,19 +174,19 @@ class ParameterMirror:
         answers (a service may drop a reply to a client whose reader it has not matched
         yet: DDS discovery is per pair of endpoints)."""
         now = time.monotonic()
-        for fqn in sorted(self._nodes & present):
-            if fqn not in self._clients:
-                self._clients[fqn] = (
-                    self._node.create_client(ListParameters, f'{fqn}/list_parameters'),
-                    self._node.create_client(GetParameters, f'{fqn}/get_parameters'),
-                    self._node.create_client(SetParameters, f'{fqn}/set_parameters'))
-            lister = self._clients[fqn][0]
-            if (fqn in self._known or now - self._asked.get(fqn, -ASK_AGAIN_S) < ASK_AGAIN_S
+        for node in sorted(self._nodes & present):
+            if node not in self._clients:
+                self._clients[node] = (
+                    self._node.create_client(ListParameters, f'{node}/list_parameters'),
+                    self._node.create_client(GetParameters, f'{node}/get_parameters'),
+                    self._node.create_client(SetParameters, f'{node}/set_parameters'))
+            lister = self._clients[node][0]
+            if (node in self._known or now - self._asked.get(node, -ASK_AGAIN_S) < ASK_AGAIN_S
                     or not lister.service_is_ready()):
                 continue
-            self._asked[fqn] = now
+            self._asked[node] = now
             lister.call_async(ListParameters.Request()).add_done_callback(
-                lambda f, fqn=fqn: self._on_list(fqn, f))
+                lambda f, node=node: self._on_list(node, f))
 
     def _on_list(self, fqn: str, future: Any) -> None:
         names = list(future.result().result.names) if future.result() else []
@@ -288,15 +287,15 @@ class Viewer(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'viewer'), namespace='/irst', **options)
+        super().__init__(options.pop('name', 'viewer'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, VIEWER_SPECS, ViewerConfig.from_values,
                                      self._configure)
         cfg = self._cfg
         ns = self.get_namespace().rstrip('/')
-        self._state_topic = f'{ns}/joint_states'
-        self._base_topic = f'{ns}/{BASE_TOPIC}'
-        self._description_topic = f'{ns}/{ROBOT_DESCRIPTION_TOPIC}'
+        self._state_topic = fqn(STATE_TOPIC, ns)
+        self._base_topic = fqn(BASE_TOPIC, ns)
+        self._description_topic = fqn(ROBOT_DESCRIPTION_TOPIC, ns)
         self._stamp_ns = 0        # the newest state's stamp: log time of what follows it
         self._sent_stamp = -1
         self._description: bytes | None = None

@@ -18,6 +18,7 @@ from rclpy.parameter import parameter_value_to_python
 
 from irst_ros.core.control import OPEN_LOOP, Gains
 from irst_ros.core.state import AXES
+from irst_ros.names import controller_name, fqn
 
 GAIN_NAMES = [f.name for f in fields(Gains)]
 
@@ -37,7 +38,7 @@ class GainTracker:
                  on_change: Callable[[str], None] | None = None, skip: str | None = None):
         self._node = node
         ns = node.get_namespace().rstrip('/')
-        self._fqn = {axis: f'{ns}/{name}' for axis, name in controllers.items() if axis != skip}
+        self._fqn = {axis: fqn(name, ns) for axis, name in controllers.items() if axis != skip}
         self._axis_of = {fqn: axis for axis, fqn in self._fqn.items()}
         self._values: dict[str, dict[str, Any]] = {axis: {} for axis in self._fqn}
         self.gains: dict[str, Gains | None] = {axis: None for axis in self._fqn}
@@ -124,4 +125,4 @@ def controllers_for(axes: list[str]) -> dict[str, str]:
     bad = [a for a in axes if a not in AXES]
     if bad:
         raise ValueError(f'controlled_axes names unknown axes {bad}; choose among {AXES}')
-    return {axis: f'{axis}_controller' for axis in axes}
+    return {axis: controller_name(axis) for axis in axes}

@@ -27,6 +27,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from irst_ros.config import defaults_file, parameters_for
 from irst_ros.entry import HELD
+from irst_ros import names
 from irst_ros.errors import IrstError
 from irst_ros.procs import NODE_MODULES
 from irst_ros.ros.executor import LoopExecutor
@@ -187,7 +188,7 @@ def main_for(factory: Callable[[], Node], name: str, *, specs: Sequence[ParamSpe
         argv = sys.argv[1:] if args is None else list(args)
         ours = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
         if '-h' in ours or '--help' in ours:
-            print(usage(name, summary, specs, fqn or f'/irst/{name}'))
+            print(usage(name, summary, specs, fqn or names.fqn(name)))
             sys.exit(0)
         sys.exit(run(factory, name, args))
     return main

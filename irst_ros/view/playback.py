@@ -23,6 +23,7 @@ from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import info, iter_raw
 from irst_ros.core.base import BASE_TOPIC
 from irst_ros.core.frames import TF_TOPIC
+from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn
 from irst_ros.view.channels import ChannelTable
 
 FRAMES_HZ = 50.0
@@ -47,7 +48,7 @@ class BagPlayer:
         If ``path`` is not a readable bag, or holds no message.
     """
 
-    def __init__(self, path: str | Path, *, namespace: str = '/irst',
+    def __init__(self, path: str | Path, *, namespace: str = NAMESPACE,
                  context: foxglove.Context) -> None:
         bag = info(path)
         self.table = ChannelTable(context)
@@ -58,9 +59,9 @@ class BagPlayer:
                 pass   # a type whose definition is not installed is not served
         rows = [(t, topic, data) for topic, _msgtype, data, t in iter_raw(path)
                 if topic in self.table.channels]
-        state = f'{namespace.rstrip("/")}/joint_states'
+        state = fqn(STATE_TOPIC, namespace)
         if TF_TOPIC not in self.table.channels and state in self.table.channels:
-            rows += self._frames(rows, state, f'{namespace.rstrip("/")}/{BASE_TOPIC}')
+            rows += self._frames(rows, state, fqn(BASE_TOPIC, namespace))
             self.table.add(TF_TOPIC, TF_TYPE)
         if not rows:
             raise BagError(f'{path} holds no message to play')
@@ -139,7 +140,7 @@ class BagServer:
     """A Foxglove WebSocket server playing one bag; :meth:`run` until :meth:`stop`."""
 
     def __init__(self, path: str | Path, *, port: int, host: str = '127.0.0.1',
-                 namespace: str = '/irst') -> None:
+                 namespace: str = NAMESPACE) -> None:
         self._context = foxglove.Context()
         self.player = BagPlayer(path, namespace=namespace, context=self._context)
         self._lock = threading.Lock()
