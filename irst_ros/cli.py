@@ -205,11 +205,17 @@ def cmd_up(args: argparse.Namespace) -> int:
         jitter = noise_jitter(setup.gimbal, setup.op, setup.laws, period=setup.period,
                               noise_density=Sensors.from_values(plant).noise_density,
                               model=setup.model, hardware=setup.hardware)
+    share = None
+    if friction is not None and len(results) == 1 and results[0].bag is not None:
+        # Friction's share of the tracking error: the run as recorded, beside the same run
+        # re-simulated by the core's stack loop with the friction set to 0.
+        from irst_ros.analysis.campaign import friction_share
+        share = friction_share(results[0].bag, str(scenario.path), overrides)
     report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
                           margins=margins_of(setup), setpoints=setpoints, step_targets=steps,
                           friction_topic=friction, friction_axes=friction_model.axes,
                           measured_topic=measured, base_topics=base_topics, motor=motor,
-                          noise_jitter=jitter)
+                          noise_jitter=jitter, friction_share=share)
     for r in results:
         m = r.monitor
         if m:
@@ -226,6 +232,13 @@ def cmd_up(args: argparse.Namespace) -> int:
             print('  friction: ' + '; '.join(
                 f'{a} stuck {100 * v["stuck_share"]:.0f}% of the time, {v["slips"]:.0f} slips'
                 for a, v in figures.items()))
+        if (r.directory / 'friction_share.json').is_file():
+            shares = json.loads((r.directory / 'friction_share.json').read_text())
+            rate = shares.get('rate_error_rms_azimuth')
+            if rate is not None and rate['share'] is not None and rate['share'] == rate['share']:
+                print(f"  friction's share of the azimuth rate error: "
+                      f"{100 * rate['share']:.1f} % ({rate['with_friction']:.3g} rad/s RMS; "
+                      f"{rate['without']:.3g} without friction)")
         if base_topics is not None and (r.directory / 'base.json').is_file():
             figures = json.loads((r.directory / 'base.json').read_text())
             print(f'  line of sight in inertial space: elevation '
@@ -480,7 +493,7 @@ def cmd_bag_export(args: argparse.Namespace) -> int:
 def cmd_analyze(args: argparse.Namespace) -> int:
     """Metrics and plots of a bag, beside the monitor's predictions recorded in it."""
     from irst_ros.analysis.bag_report import analyze
-    jitter = None
+    jitter = share = None
     if args.scenario:   # the gyro noise's share of the jitter needs the scenario's loops
         from irst_ros.analysis.loops import setup_from_bag
         from irst_ros.config import defaults_file, parameters_for
@@ -492,12 +505,17 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         plant = {**parameters_for([defaults_file(), scenario.path], names.fqn('plant')),
                  **overrides.get('*', {}), **overrides.get('plant', {})}
         sensors = Sensors.from_values(plant)
+        from irst_ros.core.friction import Friction
+        if Friction.from_values(plant).enabled:   # and friction's share, its laws
+            from irst_ros.analysis.campaign import friction_share
+            share = friction_share(Path(args.path), str(scenario.path), overrides)
         if sensors.enabled:
             setup = setup_from_bag(Path(args.path), scenario, overrides=overrides)
             jitter = noise_jitter(setup.gimbal, setup.op, setup.laws, period=setup.period,
                                   noise_density=sensors.noise_density, model=setup.model,
                                   hardware=setup.hardware)
-    report = analyze(args.path, args.output, args.torque_limit, noise_jitter=jitter)
+    report = analyze(args.path, args.output, args.torque_limit, noise_jitter=jitter,
+                     friction_share=share)
     if args.loops:
         from irst_ros.analysis.loops import setup_from_bag, write_loops_report
         from irst_ros.scenario import Scenario

@@ -443,6 +443,21 @@ def test_the_friction_scenario_sticks_and_slips_as_the_core_loop_does(tmp_path):
     assert azimuth[1000] == 0.0 and azimuth.max() > 0.01
     figures = json.loads((out / 'friction.json').read_text())
     assert figures['pitch']['stuck_share'] == 1.0 and figures['azimuth']['slips'] >= 1
+    # Friction's share of the rate error, in one run's report: the recorded run's figure
+    # (as the friction table computes it) beside the core loop's run without friction.
+    shares = json.loads((out / 'friction_share.json').read_text())
+    rate = shares['rate_error_rms_azimuth']
+    assert rate['with_friction'] == pytest.approx(figures['azimuth']['rate_error_rms'],
+                                                  rel=1e-9)
+    assert rate['without'] < 0.1 * rate['with_friction'] and rate['share'] > 0.9
+    assert "friction's share" in (out / 'report.md').read_text()
+    assert "friction's share of the azimuth rate error" in done.stdout
+    # ... and irst analyze of the bag, told the scenario, gives the same table.
+    analysed = irst('analyze', str(out / 'bag'), '--scenario', 'friction', '--output',
+                    str(tmp_path / 'analysis'))
+    assert analysed.returncode == 0, analysed.stderr
+    text = (tmp_path / 'analysis' / 'report.md').read_text()
+    assert f"| azimuth rate error RMS (rad/s) | {rate['with_friction']:.5g} | " in text
     assert 0.0 < figures['azimuth']['stuck_share'] < 1.0
     assert '### Friction' in (out / 'report.md').read_text()
     assert 'friction: azimuth stuck' in done.stdout

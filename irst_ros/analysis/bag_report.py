@@ -152,12 +152,15 @@ def _margins_table(values: np.ndarray) -> list[str]:
 def analyze(path: str | Path, output: str | Path | None = None,
             torque_limit: float | None = None,
             current_limit: Sequence[float] | None = None,
-            noise_jitter: tuple[float, float] | None = None) -> Path:
+            noise_jitter: tuple[float, float] | None = None,
+            friction_share: tuple[dict[str, float], dict[str, float]] | None = None) -> Path:
     """Write ``report.md`` and PNGs for the bag at ``path``; return the report's path.
 
     ``torque_limit`` (N m) defaults to the one in ``config/gimbal.yaml``, and so do the
     motor's ``current_limit`` (A, (3,)). ``noise_jitter``: the gyro noise's predicted
     share of the pitch and roll jitter (rad RMS), for the sensor section.
+    ``friction_share``: as :func:`irst_ros.analysis.campaign.friction_share` gives it
+    (``irst analyze --scenario``), for the friction section.
     """
     if torque_limit is None:
         from irst_ros.config import defaults_file, parameters_for
@@ -183,7 +186,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
     if rec['friction_t'].size:
         friction_lines, figures = friction_section(
             rec, {'t': rec['friction_t'], 'effort': rec['friction_effort']},
-            monitor.get('azimuth_rate_setpoint'), path.name, out, out)
+            monitor.get('azimuth_rate_setpoint'), path.name, out, out, share=friction_share)
         lines += friction_lines
         m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
     if rec['current_t'].size:
@@ -201,7 +204,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
     if inertial is not None and rec['base_t'].size:
         base_lines, figures = base_section(
             rec, inertial, {'t': rec['base_t'], 'x': rec['base_x']}, None,
-            monitor.get('azimuth_rate_setpoint'), path.name, out, out)
+            monitor.get('azimuth_rate_setpoint'), path.name, out, out, share=friction_share)
         lines += base_lines
         m.update(figures)
     if rec['measured_t'].size:

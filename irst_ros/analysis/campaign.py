@@ -753,6 +753,43 @@ def load_sample(reference: str) -> tuple[CampaignSpec, int, dict[str, dict[str, 
     return spec, index, sample_overrides(spec, base_of(spec), values, index), metrics
 
 
+def core_metrics(scenario: str, overrides: Mapping[str, Mapping[str, Any]],
+                 duration: float | None = None) -> dict[str, float]:
+    """The figures of :data:`METRICS` of ``scenario`` (a name or a parameter file) with
+    ``overrides`` (as ``irst up --set`` gives them) for ``duration`` simulated seconds
+    (default the scenario's), run by the core's stack loop: the plant's own integrator
+    (friction, motor, sensors, base, faults) and the laws as the controllers apply them,
+    with the scenario's disturbances. A friction run equals the stack's to the bit
+    (test_montecarlo); this is the stack's run without its processes."""
+    from irst_ros.core.batch import LawBatch
+    from irst_ros.core.stack_loop import run_stack_loop
+    spec = CampaignSpec(scenario=scenario, samples=1, seed=0, duration=duration, chunk=1,
+                        spreads=())
+    base = base_of(spec)
+    sample = sample_of(base, overrides)
+    metric = _batch_metrics(base, [LawBatch.of([law]) for law in sample.laws])
+    run_stack_loop(sample.plant, sample.laws, steps=base.steps, law_limit=sample.law_limit,
+                   damping=sample.plant.gimbal.damping, disturbance=base.disturbance,
+                   observer=metric, line_of_sight=base.moving)
+    return {k: float(v[0]) for k, v in metric.result().items()}
+
+
+def friction_share(bag: Path, scenario: str, overrides: Mapping[str, Mapping[str, Any]]
+                   ) -> tuple[dict[str, float], dict[str, float]]:
+    """Friction's share of a run's tracking error: the figures of :data:`METRICS` of the
+    run in ``bag`` (of ``scenario`` with ``overrides``), and those of the same run
+    re-simulated by the core's stack loop with the friction set to 0."""
+    from irst_ros.bag.reader import read_joint_states
+    t = read_joint_states(bag)['t']
+    duration = float(t[-1] - t[0])
+    spec = CampaignSpec(scenario=scenario, samples=1, seed=0, duration=duration, chunk=1,
+                        spreads=())
+    frictionless = {**overrides, 'plant': {**overrides.get('plant', {}),
+                                           'friction.static': [0.0] * 3,
+                                           'friction.coulomb': [0.0] * 3}}
+    return stack_metrics(bag, spec, overrides), core_metrics(scenario, frictionless, duration)
+
+
 def stack_metrics(bag: Path, spec: CampaignSpec, overrides: Mapping[str, Mapping[str, Any]]
                   ) -> dict[str, float]:
     """The figures of :data:`METRICS` from a stack run's bag, as the campaign computes

@@ -179,12 +179,31 @@ def plot_friction(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | 
     return _finish(fig, f'{title}: friction', path)
 
 
+SHARE_FIGURES = (('rate_error_rms_azimuth', 'azimuth rate error RMS', 'rad/s'),
+                 ('los_rms_pitch', 'pitch LOS error RMS', 'rad'),
+                 ('los_rms_roll', 'roll LOS error RMS', 'rad'))
+"""The figures the friction section sets beside the same run without friction."""
+
+
+def friction_shares(with_friction: dict[str, float], without: dict[str, float]
+                    ) -> dict[str, dict[str, float]]:
+    """``{figure: {with_friction, without, share}}`` for each of SHARE_FIGURES the run has
+    (a finite figure); ``share`` = (with - without) / with, NaN where with is 0."""
+    return {key: {'with_friction': with_friction[key], 'without': without[key],
+                  'share': ((with_friction[key] - without[key]) / with_friction[key]
+                            if with_friction[key] > 0 else math.nan)}
+            for key, _, _ in SHARE_FIGURES if math.isfinite(with_friction.get(key, math.nan))}
+
+
 def friction_section(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | None,
                      rate_setpoint: float | None, title: str, directory: Path,
-                     base: Path, axes: Sequence[str] | None = None
+                     base: Path, axes: Sequence[str] | None = None,
+                     share: tuple[dict[str, float], dict[str, float]] | None = None
                      ) -> tuple[list[str], dict[str, dict[str, float]]]:
     """The report's friction lines (plot in ``directory``, linked relative to ``base``)
-    and their figures (``axes``: as :func:`friction_metrics` takes them)."""
+    and their figures (``axes``: as :func:`friction_metrics` takes them). ``share``: the
+    run's figures and the same run's without friction (``figures['share']`` then holds
+    both, for a table of friction's share of each)."""
     figures = friction_metrics(rec, friction, rate_setpoint, axes)
     png = plot_friction(rec, friction, rate_setpoint, title, directory / 'friction.png')
     names = sorted({k for v in figures.values() for k in v}, key=FRICTION_FIELDS.index)
@@ -197,6 +216,18 @@ def friction_section(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray]
              '| axis | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v.get(k, math.nan)) for k in names) + ' |'
               for a, v in figures.items()]
+    if share is not None:
+        shares = friction_shares(*share)
+        lines += ['', "Friction's share of the tracking error: the run as recorded, beside "
+                  "the same run re-simulated by the core's stack loop with the friction set "
+                  "to 0 (the plant's own integrator, the same laws and disturbances; with "
+                  "friction it equals the stack's run to the bit).", '',
+                  "| figure | with friction | without | friction's share |", '|---|---|---|---|']
+        lines += [f'| {name} ({unit}) | {_fmt(shares[key]["with_friction"])} | '
+                  f'{_fmt(shares[key]["without"])} | '
+                  + (f'{100 * shares[key]["share"]:.1f} % |'
+                     if math.isfinite(shares[key]['share']) else '— |')
+                  for key, name, unit in SHARE_FIGURES if key in shares]
     return lines + [''], figures
 
 
@@ -564,7 +595,9 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                  friction_axes: Sequence[str] = (), measured_topic: str | None = None,
                  base_topics: tuple[str, str] | None = None,
                  motor: tuple[str, Sequence[float]] | None = None,
-                 noise_jitter: tuple[float, float] | None = None) -> Path:
+                 noise_jitter: tuple[float, float] | None = None,
+                 friction_share: tuple[dict[str, float], dict[str, float]] | None = None
+                 ) -> Path:
     """Write ``report.md`` (and its PNGs) for the runs of ``scenario`` in ``directory``;
     ``loops`` and ``margins``: the loop report of the same plan and its AxisMargins;
     ``setpoints``: pitch and roll angle setpoints (rad) the LOS error is measured from;
@@ -576,7 +609,9 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
     base motion topics, for an isolation section; ``motor``: with the motor model on,
     the plant's current topic and the current limits (A), for a motor section;
     ``noise_jitter``: the gyro noise's predicted share of the pitch and roll jitter (rad
-    RMS), for the sensor section."""
+    RMS), for the sensor section; ``friction_share``: the run's figures of
+    :data:`irst_ros.core.campaign.METRICS` beside those of the same run without friction
+    (:func:`irst_ros.analysis.campaign.core_metrics`), for the friction section."""
     lines = [f'# irst_ros run: {scenario.name}', '', scenario.description, '']
     if loops is not None and margins is not None:
         lines += _loops_section(loops, margins, directory)
@@ -608,9 +643,12 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
             torques = _joint_states_of(result.bag, friction_topic)
             friction_lines, figures = friction_section(
                 rec, torques, rate_setpoint, f'{scenario.name} ({label})', result.directory,
-                directory, friction_axes)
+                directory, friction_axes, share=friction_share)
             lines += friction_lines
             (result.directory / 'friction.json').write_text(json.dumps(figures, indent=1))
+            if friction_share is not None:
+                (result.directory / 'friction_share.json').write_text(
+                    json.dumps(friction_shares(*friction_share), indent=1))
         if base_topics is not None:
             inertial, motion = (_joint_states_of(result.bag, tp) for tp in base_topics)
             if inertial is not None and motion is not None:
