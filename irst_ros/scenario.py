@@ -23,8 +23,8 @@ from irst_ros.core.inputs import (
     DISTURBANCE_INPUT, MAX_REAL_TOPIC, RECORDER_READY, TORQUE_INPUTS)
 from irst_ros.core.sensors import MEASURED_TOPIC
 from irst_ros.core.state import AXES
-from irst_ros.errors import ConfigError, ParameterError
 from irst_ros import names
+from irst_ros.errors import ConfigError, ParameterError
 from irst_ros.names import CONTROLLER_NAMES, NAMESPACE, controller_name
 
 MODES = ('lockstep', 'realtime')
@@ -114,7 +114,6 @@ class NodeLaunch:
     overrides: dict[str, Any]
 
 
-
 @dataclass(frozen=True)
 class StackPlan:
     """Everything that starts one run of a scenario: the single description behind both
@@ -178,7 +177,7 @@ def sweep_of(scenario: Scenario, overrides: dict[str, dict[str, Any]] | None = N
         If it enables more than one sweep: a frequency response needs one input.
     """
     from irst_ros.core.disturbance import COMPONENT_FIELDS, SWEEPS
-    values = {**parameters_for([defaults_file(), scenario.path], names.fqn(DISTURBANCE_INPUT)),
+    values = {**parameters_for([defaults_file(), scenario.path], names.fqn('disturbance')),
               **(overrides or {}).get('disturbance', {})}
     found = [(a, k) for a in AXES for k in SWEEPS if values.get(f'{a}.{k}.enabled')]
     if len(found) > 1:

@@ -9,7 +9,7 @@ rebuilds it up to the last flush.
 With ``frames_hz`` > 0 it also writes ``/tf`` (tf2_msgs/TFMessage, the gimbal's frames
 of :mod:`irst_ros.core.frames`) from the states, at that simulated rate: tf2_msgs has
 no wheel on PyPI, so no node of the stack can publish it, and a bag opened in Foxglove
-or replayed then shows the gimbal turn.
+or played by ``irst view --bag`` then shows the gimbal turn.
 """
 
 from __future__ import annotations
