@@ -209,8 +209,7 @@ def cmd_up(args: argparse.Namespace) -> int:
     if friction is not None and len(results) == 1 and results[0].bag is not None:
         # Friction's share of the tracking error: the run as recorded, beside the same run
         # re-simulated by the core's stack loop with the friction set to 0.
-        from irst_ros.analysis.campaign import friction_share
-        share = friction_share(results[0].bag, str(scenario.path), overrides)
+        share = _friction_share(results[0].bag, scenario, overrides)
     report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
                           margins=margins_of(setup), setpoints=setpoints, step_targets=steps,
                           friction_topic=friction, friction_axes=friction_model.axes,
@@ -490,6 +489,20 @@ def cmd_bag_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _friction_share(bag: Path, scenario: Any, overrides: dict[str, dict[str, Any]]
+                    ) -> tuple[dict[str, float], dict[str, float]] | None:
+    """analysis.campaign.friction_share, or None with a line saying why it is left out
+    of the report (the run itself stands)."""
+    from irst_ros.analysis.campaign import friction_share
+    from irst_ros.bag.errors import BagError
+    from irst_ros.errors import ConfigError, ParameterError
+    try:
+        return friction_share(bag, str(scenario.path), overrides)
+    except (ParameterError, ConfigError, BagError) as exc:
+        print(f"  friction's share not computed: {exc}")
+        return None
+
+
 def cmd_analyze(args: argparse.Namespace) -> int:
     """Metrics and plots of a bag, beside the monitor's predictions recorded in it."""
     from irst_ros.analysis.bag_report import analyze
@@ -507,8 +520,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         sensors = Sensors.from_values(plant)
         from irst_ros.core.friction import Friction
         if Friction.from_values(plant).enabled:   # and friction's share, its laws
-            from irst_ros.analysis.campaign import friction_share
-            share = friction_share(Path(args.path), str(scenario.path), overrides)
+            share = _friction_share(Path(args.path), scenario, overrides)
         if sensors.enabled:
             setup = setup_from_bag(Path(args.path), scenario, overrides=overrides)
             jitter = noise_jitter(setup.gimbal, setup.op, setup.laws, period=setup.period,

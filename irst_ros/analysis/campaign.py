@@ -778,15 +778,29 @@ def friction_share(bag: Path, scenario: str, overrides: Mapping[str, Mapping[str
                    ) -> tuple[dict[str, float], dict[str, float]]:
     """Friction's share of a run's tracking error: the figures of :data:`METRICS` of the
     run in ``bag`` (of ``scenario`` with ``overrides``), and those of the same run
-    re-simulated by the core's stack loop with the friction set to 0."""
+    re-simulated by the core's stack loop with the friction set to 0 (and without the
+    faults that scale a friction, which then has none).
+
+    Raises
+    ------
+    ParameterError, ConfigError
+        As :func:`core_metrics` does for values the plant would refuse.
+    """
     from irst_ros.bag.reader import read_joint_states
+    from irst_ros.config import defaults_file, parameters_for
+    from irst_ros.core.faults import faults_from_values
+    from irst_ros.scenario import Scenario
     t = read_joint_states(bag)['t']
     duration = float(t[-1] - t[0])
     spec = CampaignSpec(scenario=scenario, samples=1, seed=0, duration=duration, chunk=1,
                         spreads=())
+    plant = {**parameters_for([defaults_file(), Scenario.load(scenario).path], fqn('plant')),
+             **overrides.get('*', {}), **overrides.get('plant', {})}
+    kept = [f for f in faults_from_values(plant) if f.kind != 'friction_increase']
     frictionless = {**overrides, 'plant': {**overrides.get('plant', {}),
                                            'friction.static': [0.0] * 3,
-                                           'friction.coulomb': [0.0] * 3}}
+                                           'friction.coulomb': [0.0] * 3,
+                                           **faults_as_values(kept)}}
     return stack_metrics(bag, spec, overrides), core_metrics(scenario, frictionless, duration)
 
 
