@@ -290,6 +290,40 @@ def test_launch_of_every_scenario_equals_irst_up_and_ends_by_itself(ros2, tmp_pa
     assert len(read_joint_states(out / 'bag')['t']) == 301
 
 
+def test_launch_moves_the_sweep_to_the_axis_it_is_told(ros2, tmp_path):
+    """sweep_axis:=roll through the real ros2 launch: the disturbance node gets the chirp
+    on roll (and none on pitch), as irst up --sweep-axis roll plans it, and the bag's
+    disturbance holds the chirp (from 3 s) on roll alone."""
+    import numpy as np
+    from irst_ros.bag.reader import read_joint_states
+    from irst_ros.scenario import sweep_overrides
+    out = tmp_path / 'run'
+    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:=frf sweep_axis:=roll '
+                      f'duration:=3.5 output:={out}', tmp_path / 'launch.log')
+    try:
+        deadline = time.monotonic() + 30
+        launched: dict = {}
+        while ('/irst/disturbance' not in launched and time.monotonic() < deadline
+               and proc.poll() is None):
+            launched = _launched(proc.pid)
+            time.sleep(0.2)
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            interrupt(proc)
+    log = (tmp_path / 'launch.log').read_text()
+    assert rc == 0, log[-4000:]
+    no_traceback(log)
+    moved = sweep_overrides(Scenario.load('frf'), 'roll')
+    planned = _planned('frf', tmp_path, out / 'bag',
+                       overrides={'plant': {'stop_after': 3.5}, **moved})
+    got = launched['/irst/disturbance'][1]
+    assert got == planned['/irst/disturbance'][1]
+    assert got['roll.log_chirp.enabled'] is True and got['pitch.log_chirp.enabled'] is False
+    effort = read_joint_states(out / 'bag', '/irst/disturbance')['effort']
+    assert np.abs(effort[:, 2]).max() > 0 and np.abs(effort[:, 1]).max() == 0
+
+
 def test_launch_with_view_serves_the_stack_to_foxglove(ros2, tmp_path):
     """view:=true adds the viewer the plan adds for irst up --view, among the followers,
     and a Foxglove client sees the launched stack's states."""
