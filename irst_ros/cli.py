@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -161,15 +162,15 @@ def cmd_up(args: argparse.Namespace) -> int:
     print(f'  {mode}, ROS_DOMAIN_ID={domain} (localhost only), nodes: '
           f'{", ".join(n for n in scenario.nodes if n not in args.leave_out)}; output {out}')
     if args.view is not None:
-        print(f'  Foxglove: ws://127.0.0.1:{args.view} (open a Foxglove WebSocket connection; '
-              f'layout docs/foxglove/irst.json)')
+        from irst_ros.view import viewer_defaults
+        print(f'  Foxglove: ws://{viewer_defaults()["host"]}:{args.view} (open a Foxglove '
+              f'WebSocket connection; layout docs/foxglove/irst.json)')
     results = _run_all(scenario, out, domain, mode, tuple(args.leave_out), overrides,
                        args.layout, view_port=args.view)
     if args.no_report:
         if sample is not None:
             _compare_sample(sample, results[0], overrides)
-        print(f'bag: {", ".join(str(r.bag) for r in results if r.bag is not None)}')
-        print(f'record: {", ".join(str(r.record) for r in results)}')
+        _print_outputs(results)
         print(f'no report (--no-report): irst analyze {results[0].bag} writes one from the bag')
         return 0
     values = {**parameters_for([scenario.path], names.fqn(names.controller_name('azimuth'))),
@@ -234,7 +235,7 @@ def cmd_up(args: argparse.Namespace) -> int:
         if (r.directory / 'friction_share.json').is_file():
             shares = json.loads((r.directory / 'friction_share.json').read_text())
             rate = shares.get('rate_error_rms_azimuth')
-            if rate is not None and rate['share'] is not None and rate['share'] == rate['share']:
+            if rate is not None and math.isfinite(rate['share']):
                 print(f"  friction's share of the azimuth rate error: "
                       f"{100 * rate['share']:.1f} % ({rate['with_friction']:.3g} rad/s RMS; "
                       f"{rate['without']:.3g} without friction)")
@@ -256,12 +257,17 @@ def cmd_up(args: argparse.Namespace) -> int:
                       f'{share["roll_rms_rad"] * 1e6:.4g} µrad RMS')
     if sample is not None:
         _compare_sample(sample, results[0], overrides)
+    _print_outputs(results)
+    print(f'report: {report}')
+    return 0
+
+
+def _print_outputs(results: Sequence[Any]) -> None:
+    """Where the runs' bags and records are."""
     bags = [str(r.bag) for r in results if r.bag is not None]
     if bags:
         print(f'bag: {", ".join(bags)}')
     print(f'record: {", ".join(str(r.record) for r in results)}')
-    print(f'report: {report}')
-    return 0
 
 
 def _sample_of(args: argparse.Namespace, scenario: Any, overrides: dict[str, dict[str, Any]]
@@ -562,8 +568,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from irst_ros.view import default_port
-    DEFAULT_PORT = default_port()
+    from irst_ros.view import viewer_defaults
+    viewer = viewer_defaults()
     parser = argparse.ArgumentParser(prog='irst', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True)
     up = sub.add_parser('up', help='run a scenario end to end (default: scan)')
@@ -573,9 +579,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="simulated seconds (default: the scenario's)")
     up.add_argument('--mode', choices=['lockstep', 'realtime'], default=None,
                     help='time mode (default lockstep; realtime with --view)')
-    up.add_argument('--view', nargs='?', type=int, const=DEFAULT_PORT, default=None,
+    up.add_argument('--view', nargs='?', type=int, const=viewer['port'], default=None,
                     metavar='PORT', help='serve the stack live to Foxglove on this port '
-                    f'(default {DEFAULT_PORT}); the run is then realtime unless --mode says')
+                    f'(default {viewer["port"]}); the run is then realtime unless --mode says')
     up.add_argument('--set', action='append', default=[], metavar='[NODE.]NAME=VALUE',
                     help='override a parameter of one node (pitch_controller.k_v=0.3) or of '
                          'all (gimbal.k2=6.0); repeatable')
@@ -600,9 +606,10 @@ def build_parser() -> argparse.ArgumentParser:
     vw = sub.add_parser('view', help='serve a running stack (or a bag, --bag) to Foxglove')
     vw.add_argument('--bag', default=None, metavar='DIR',
                     help='play this bag instead, with play/pause/seek/rate from Foxglove')
-    vw.add_argument('--port', type=int, default=DEFAULT_PORT,
-                    help=f'WebSocket port (default {DEFAULT_PORT}; 0: any free port)')
-    vw.add_argument('--host', default='127.0.0.1', help='listen address (default 127.0.0.1)')
+    vw.add_argument('--port', type=int, default=viewer['port'],
+                    help=f'WebSocket port (default {viewer["port"]}; 0: any free port)')
+    vw.add_argument('--host', default=viewer['host'],
+                    help=f'listen address (default {viewer["host"]})')
     vw.add_argument('--namespace', default=names.NAMESPACE,
                     help=f"the stack's namespace (default {names.NAMESPACE})")
     vw.add_argument('--domain-id', type=int, default=None,

@@ -255,16 +255,16 @@ def _planned(name: str, work: Path, bag: Path, **kwargs) -> dict[str, tuple[str,
         stack.parameter_files(n, work), f'{stack.namespace}/{n.label}')) for n in stack.nodes}
 
 
-@pytest.mark.parametrize('scenario', available())
-def test_launch_of_every_scenario_equals_irst_up_and_ends_by_itself(ros2, tmp_path, scenario):
-    out = tmp_path / 'run'
-    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:={scenario} '
-                      f'duration:=0.3 output:={out}', tmp_path / 'launch.log')
+def launch_to_the_end(ros2: Ros2, tmp_path: Path, arguments: str, ready) -> dict:
+    """``ros2 launch irst_ros irst.launch.py ARGUMENTS`` until it ends by itself (exit 0,
+    no traceback); return the node processes it started, read once ``ready(launched)``
+    holds of them (or after 30 s): {fqn: (executable, parameters)}."""
+    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py {arguments}',
+                      tmp_path / 'launch.log')
     try:
         deadline = time.monotonic() + 30
         launched: dict = {}
-        want = len(plan(Scenario.load(scenario), bag=out / 'bag').nodes)
-        while len(launched) < want and time.monotonic() < deadline and proc.poll() is None:
+        while not ready(launched) and time.monotonic() < deadline and proc.poll() is None:
             launched = _launched(proc.pid)
             time.sleep(0.2)
         rc = proc.wait(timeout=120)
@@ -274,6 +274,15 @@ def test_launch_of_every_scenario_equals_irst_up_and_ends_by_itself(ros2, tmp_pa
     log = (tmp_path / 'launch.log').read_text()
     assert rc == 0, log[-4000:]
     no_traceback(log)
+    return launched
+
+
+@pytest.mark.parametrize('scenario', available())
+def test_launch_of_every_scenario_equals_irst_up_and_ends_by_itself(ros2, tmp_path, scenario):
+    out = tmp_path / 'run'
+    want = len(plan(Scenario.load(scenario), bag=out / 'bag').nodes)
+    launched = launch_to_the_end(ros2, tmp_path, f'scenario:={scenario} duration:=0.3 '
+                                 f'output:={out}', lambda got: len(got) >= want)
     planned = _planned(scenario, tmp_path, out / 'bag', overrides={'plant': {'stop_after': 0.3}})
     assert sorted(launched) == sorted(planned)
     for fqn, (exe, values) in planned.items():
@@ -298,22 +307,9 @@ def test_launch_moves_the_sweep_to_the_axis_it_is_told(ros2, tmp_path):
     from irst_ros.bag.reader import read_joint_states
     from irst_ros.scenario import sweep_overrides
     out = tmp_path / 'run'
-    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:=frf sweep_axis:=roll '
-                      f'duration:=3.5 output:={out}', tmp_path / 'launch.log')
-    try:
-        deadline = time.monotonic() + 30
-        launched: dict = {}
-        while ('/irst/disturbance' not in launched and time.monotonic() < deadline
-               and proc.poll() is None):
-            launched = _launched(proc.pid)
-            time.sleep(0.2)
-        rc = proc.wait(timeout=120)
-    finally:
-        if proc.poll() is None:
-            interrupt(proc)
-    log = (tmp_path / 'launch.log').read_text()
-    assert rc == 0, log[-4000:]
-    no_traceback(log)
+    launched = launch_to_the_end(ros2, tmp_path, f'scenario:=frf sweep_axis:=roll '
+                                 f'duration:=3.5 output:={out}',
+                                 lambda got: '/irst/disturbance' in got)
     moved = sweep_overrides(Scenario.load('frf'), 'roll')
     planned = _planned('frf', tmp_path, out / 'bag',
                        overrides={'plant': {'stop_after': 3.5}, **moved})
@@ -412,16 +408,20 @@ def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
             '/irst/stability/margins': 'std_msgs/msg/Float64MultiArray',
             '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
             '/clock': 'rosgraph_msgs/msg/Clock',
+            '/irst/robot_description': 'std_msgs/msg/String',   # transient-local, said once
         }
-        # All at once, as several terminals would. No loss is asserted here: this
-        # lockstep loop runs at 1–1.5 kHz on both cores, and an echo starting up beside it
-        # can fall more than the writers' 2000 samples behind (see the README). The
-        # realtime test above asserts none lost at 1 kHz on an idle stack.
-        *echoes, hz = ros2.run_together(
-            [f'ros2 topic echo --once {topic} {msgtype}' for topic, msgtype in topics.items()]
-            + ['timeout -s INT 8 ros2 topic hz /irst/pitch/torque_cmd'])
+        # The echoes all at once, as several terminals would. No loss is asserted here:
+        # this lockstep loop runs at 1–1.5 kHz on both cores, and an echo starting up
+        # beside it can fall more than the writers' 2000 samples behind (see the README).
+        # The realtime test above asserts none lost at 1 kHz on an idle stack.
+        echoes = ros2.run_together(
+            [f'ros2 topic echo --once {topic} {msgtype}' for topic, msgtype in topics.items()])
         for topic, echo in zip(topics, echoes):
             assert echo.returncode == 0 and echo.stdout.strip(), (topic, echo.stderr)
+        # a default echo adapts to the latched description's durability: it gets the URDF
+        assert 'irst_gimbal' in echoes[list(topics).index('/irst/robot_description')].stdout
+        # hz alone: beside ten starting echoes it printed nothing in 8 s once
+        hz = ros2.run('timeout -s INT 6 ros2 topic hz /irst/pitch/torque_cmd', timeout=30)
         assert 'average rate' in hz.stdout, hz.stdout + hz.stderr
         tune_by_topic(ros2, 'roll', 0.04)
     finally:

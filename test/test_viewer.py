@@ -21,11 +21,11 @@ from scipy.spatial.transform import Rotation
 
 from foxglove_client import FoxgloveClient
 from irst_ros.bag import msgdefs
-from irst_ros.bag.cdr import FrameSampler, string_message, tf_message
+from irst_ros.bag.cdr import FrameSampler, tf_message
 from irst_ros.bag.reader import cdr_stamp_ns, info, iter_raw
 from irst_ros.core.base import camera_rotation
 from irst_ros.core.frames import (
-    JOINT_AXES, LINK_FRAMES, frame_transforms, link_inertia, urdf)
+    JOINT_AXES, LINK_FRAMES, frame_transforms, urdf)
 from irst_ros.core.state import AXES
 from irst_ros.procs import ros_env
 from rosutil import fresh_domain_id
@@ -80,11 +80,12 @@ def test_the_urdf_parses_and_its_joints_inertias_and_limits_are_the_models(gimba
         assert j.type == 'continuous' and list(j.axis) == list(direction)
         assert j.limit.effort == effort and j.limit.velocity == 100.0
     links = {link.name: link for link in robot.links}
-    for name in LINK_FRAMES:
+    g = gimbal   # the turret's transverse moments are a thin disc's (not in eq 13)
+    for name, moments in (('azimuth_link', (g.I3A / 2, g.I3A / 2, g.I3A)),
+                          ('pitch_link', (g.I1B, g.I2B, g.I3B)),
+                          ('roll_link', (g.I1C, g.I2C, g.I3C))):
         i = links[name].inertial.inertia
-        assert (i.ixx, i.iyy, i.izz) == link_inertia(gimbal, name)
-    assert links['pitch_link'].inertial.inertia.iyy == gimbal.I2B
-    assert links['roll_link'].inertial.inertia.ixx == gimbal.I1C
+        assert (i.ixx, i.iyy, i.izz) == moments and (i.ixy, i.ixz, i.iyz) == (0, 0, 0)
     # no safety stop: no velocity limit to state, so no <limit>
     free = URDF.from_xml_string(urdf(gimbal, torque_limits=[1, 1, 1], max_rate=0.0).encode())
     assert all(j.limit is None for j in free.joints)
@@ -115,8 +116,6 @@ def test_the_cdr_written_by_hand_reads_with_rosbags_and_the_tf_hash_is_rosidls()
         assert (r.x, r.y, r.z, r.w) == want.rotation
         v = got.transform.translation
         assert (v.x, v.y, v.z) == want.translation
-    assert TYPES.deserialize_cdr(string_message('<robot/>é'), 'std_msgs/msg/String').data == \
-        '<robot/>é'
     assert msgdefs.type_hash('tf2_msgs/msg/TFMessage') == \
         TYPES.hash_rihs01('tf2_msgs/msg/TFMessage')
     # The hash function against rosidl's own hashes of installed types.

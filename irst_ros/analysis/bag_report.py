@@ -10,8 +10,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from irst_ros.analysis.report import (
-    base_section, friction_section, metrics, motor_section, plot_eigenvalues, plot_los,
-    plot_run, sensor_section)
+    base_section, friction_section, friction_shares, metrics, motor_section, plot_eigenvalues,
+    plot_los, plot_run, sensor_section)
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import decode_joint_state, info, iter_raw
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
@@ -186,7 +186,8 @@ def analyze(path: str | Path, output: str | Path | None = None,
     if rec['friction_t'].size:
         friction_lines, figures = friction_section(
             rec, {'t': rec['friction_t'], 'effort': rec['friction_effort']},
-            monitor.get('azimuth_rate_setpoint'), path.name, out, out, share=friction_share)
+            monitor.get('azimuth_rate_setpoint'), path.name, out, out,
+            shares=friction_shares(*friction_share) if friction_share else None)
         lines += friction_lines
         m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
     if rec['current_t'].size:
@@ -204,7 +205,8 @@ def analyze(path: str | Path, output: str | Path | None = None,
     if inertial is not None and rec['base_t'].size:
         base_lines, figures = base_section(
             rec, inertial, {'t': rec['base_t'], 'x': rec['base_x']}, None,
-            monitor.get('azimuth_rate_setpoint'), path.name, out, out, share=friction_share)
+            monitor.get('azimuth_rate_setpoint'), path.name, out, out,
+            shares=friction_shares(*friction_share) if friction_share else None)
         lines += base_lines
         m.update(figures)
     if rec['measured_t'].size:

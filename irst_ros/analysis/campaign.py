@@ -344,7 +344,6 @@ def run_chunk(spec_json: str, lo: int, hi: int,
     from irst_ros.core.batch import LawBatch, batch_from, closed_loop_run
     from irst_ros.core.loops import loop_hardware
     from irst_ros.core.stability import analyse
-    from irst_ros.core.stack_loop import run_stack_loop
     spec, base = _cached_base(spec_json)
     index = np.arange(lo, hi)
     values = sample_values(spec.spreads, base.nominal, spec.seed, index)
@@ -388,13 +387,9 @@ def run_chunk(spec_json: str, lo: int, hi: int,
             metrics[name][rows] = figure
         diverged_at[rows] = gone
     for done, (row, sample) in enumerate(zip(rows, samples) if base.engine == 'stack' else ()):
-        metric = _batch_metrics(base, [LawBatch.of([law]) for law in sample.laws])
-        diverged_at[row] = run_stack_loop(
-            sample.plant, sample.laws, steps=base.steps, law_limit=sample.law_limit,
-            damping=sample.plant.gimbal.damping, disturbance=base.disturbance,
-            observer=metric, line_of_sight=base.moving)
-        for name, figure in metric.result().items():
-            metrics[name][row] = figure[0]
+        figures, diverged_at[row] = _stack_run(base, sample)
+        for name, figure in figures.items():
+            metrics[name][row] = figure
         if progress is not None:
             progress((done + 1) / len(samples))
     for name in METRICS:
@@ -405,6 +400,19 @@ def run_chunk(spec_json: str, lo: int, hi: int,
                 'reasons': np.array(json.dumps(reasons))})
     out.update({f'metric.{k}': v for k, v in metrics.items()})
     return out
+
+
+def _stack_run(base: Base, sample: Sample) -> tuple[dict[str, float], float]:
+    """One sample on the core's stack loop: its figures of :data:`METRICS`, and when the
+    plant's safety stop would have tripped (s; NaN: never)."""
+    from irst_ros.core.batch import LawBatch
+    from irst_ros.core.stack_loop import run_stack_loop
+    metric = _batch_metrics(base, [LawBatch.of([law]) for law in sample.laws])
+    diverged_at = run_stack_loop(
+        sample.plant, sample.laws, steps=base.steps, law_limit=sample.law_limit,
+        damping=sample.plant.gimbal.damping, disturbance=base.disturbance,
+        observer=metric, line_of_sight=base.moving)
+    return {k: float(v[0]) for k, v in metric.result().items()}, diverged_at
 
 
 def _batch_metrics(base: Base, laws: Sequence[Any]) -> LoopMetrics:
@@ -761,17 +769,10 @@ def core_metrics(scenario: str, overrides: Mapping[str, Mapping[str, Any]],
     (friction, motor, sensors, base, faults) and the laws as the controllers apply them,
     with the scenario's disturbances. A friction run equals the stack's to the bit
     (test_montecarlo); this is the stack's run without its processes."""
-    from irst_ros.core.batch import LawBatch
-    from irst_ros.core.stack_loop import run_stack_loop
     spec = CampaignSpec(scenario=scenario, samples=1, seed=0, duration=duration, chunk=1,
                         spreads=())
     base = base_of(spec)
-    sample = sample_of(base, overrides)
-    metric = _batch_metrics(base, [LawBatch.of([law]) for law in sample.laws])
-    run_stack_loop(sample.plant, sample.laws, steps=base.steps, law_limit=sample.law_limit,
-                   damping=sample.plant.gimbal.damping, disturbance=base.disturbance,
-                   observer=metric, line_of_sight=base.moving)
-    return {k: float(v[0]) for k, v in metric.result().items()}
+    return _stack_run(base, sample_of(base, overrides))[0]
 
 
 def friction_share(bag: Path, scenario: str, overrides: Mapping[str, Mapping[str, Any]]

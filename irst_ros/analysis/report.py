@@ -198,12 +198,11 @@ def friction_shares(with_friction: dict[str, float], without: dict[str, float]
 def friction_section(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | None,
                      rate_setpoint: float | None, title: str, directory: Path,
                      base: Path, axes: Sequence[str] | None = None,
-                     share: tuple[dict[str, float], dict[str, float]] | None = None
+                     shares: dict[str, dict[str, float]] | None = None
                      ) -> tuple[list[str], dict[str, dict[str, float]]]:
     """The report's friction lines (plot in ``directory``, linked relative to ``base``)
-    and their figures (``axes``: as :func:`friction_metrics` takes them). ``share``: the
-    run's figures and the same run's without friction (``figures['share']`` then holds
-    both, for a table of friction's share of each)."""
+    and their figures (``axes``: as :func:`friction_metrics` takes them). ``shares``:
+    :func:`friction_shares` of the run, for a table of friction's share of its errors."""
     figures = friction_metrics(rec, friction, rate_setpoint, axes)
     png = plot_friction(rec, friction, rate_setpoint, title, directory / 'friction.png')
     names = sorted({k for v in figures.values() for k in v}, key=FRICTION_FIELDS.index)
@@ -216,8 +215,7 @@ def friction_section(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray]
              '| axis | ' + ' | '.join(names) + ' |', '|---|' + '---|' * len(names)]
     lines += [f'| {a} | ' + ' | '.join(_fmt(v.get(k, math.nan)) for k in names) + ' |'
               for a, v in figures.items()]
-    if share is not None:
-        shares = friction_shares(*share)
+    if shares is not None:
         lines += ['', "Friction's share of the tracking error: the run as recorded, beside "
                   "the same run re-simulated by the core's stack loop with the friction set "
                   "to 0 (the plant's own integrator, the same laws and disturbances; with "
@@ -641,14 +639,15 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
                       f'![line of sight]({los.relative_to(directory)})', '']
         if friction_topic is not None:
             torques = _joint_states_of(result.bag, friction_topic)
+            shares = friction_shares(*friction_share) if friction_share else None
             friction_lines, figures = friction_section(
                 rec, torques, rate_setpoint, f'{scenario.name} ({label})', result.directory,
-                directory, friction_axes, share=friction_share)
+                directory, friction_axes, shares=shares)
             lines += friction_lines
             (result.directory / 'friction.json').write_text(json.dumps(figures, indent=1))
-            if friction_share is not None:
+            if shares is not None:
                 (result.directory / 'friction_share.json').write_text(
-                    json.dumps(friction_shares(*friction_share), indent=1))
+                    json.dumps(shares, indent=1))
         if base_topics is not None:
             inertial, motion = (_joint_states_of(result.bag, tp) for tp in base_topics)
             if inertial is not None and motion is not None:

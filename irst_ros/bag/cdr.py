@@ -58,15 +58,7 @@ def tf_message(stamp_ns: int, transforms: Sequence[FrameTransform]) -> bytes:
     return bytes(buf.parts)
 
 
-def string_message(text: str) -> bytes:
-    """A std_msgs/msg/String holding ``text``."""
-    buf = _Buffer()
-    buf.string(text)
-    return bytes(buf.parts)
-
-
 TF_TYPE = 'tf2_msgs/msg/TFMessage'
-STRING_TYPE = 'std_msgs/msg/String'
 
 
 class FrameSampler:

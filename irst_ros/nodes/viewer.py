@@ -343,8 +343,7 @@ class Viewer(Node):
     # -- the graph ------------------------------------------------------------------------
     def _discover(self) -> None:
         """Advertise every topic with a publisher (its channel), and learn the controllers."""
-        present = {f'{ns.rstrip("/")}/{name}' for name, ns in
-                   self.get_node_names_and_namespaces()}
+        present = {fqn(name, ns) for name, ns in self.get_node_names_and_namespaces()}
         self.params.discover(present)
         graph = self.get_topic_names_and_types()
         for topic, types in graph:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 
-def default_port() -> int:
-    """The viewer's default WebSocket port: its ``port`` default in config/gimbal.yaml
-    (Foxglove's own default, 8765)."""
+def viewer_defaults() -> dict:
+    """The viewer node's parameter defaults in config/gimbal.yaml (``port``: Foxglove's
+    own default, 8765; ``host``), for the commands that start one."""
     from irst_ros.config import defaults_file, parameters_for
     from irst_ros.names import fqn
-    return int(parameters_for([defaults_file()], fqn('viewer'))['port'])
+    return parameters_for([defaults_file()], fqn('viewer'))

@@ -26,9 +26,6 @@ from irst_ros.core.frames import TF_TOPIC
 from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn
 from irst_ros.view.channels import ChannelTable
 
-FRAMES_HZ = 50.0
-"""Simulated rate of the frames made for a bag without ``/tf``."""
-
 TICK_S = 0.005
 """Wall seconds between the player's steps (messages due by then are sent)."""
 
@@ -57,15 +54,15 @@ class BagPlayer:
                 self.table.add(topic, msgtype)
             except BagError:
                 pass   # a type whose definition is not installed is not served
-        rows = [(t, topic, data) for topic, _msgtype, data, t in iter_raw(path)
-                if topic in self.table.channels]
+        rows = sorted(((t, topic, data) for topic, _msgtype, data, t in iter_raw(path)
+                       if topic in self.table.channels), key=lambda r: r[0])
         state = fqn(STATE_TOPIC, namespace)
         if TF_TOPIC not in self.table.channels and state in self.table.channels:
-            rows += self._frames(rows, state, fqn(BASE_TOPIC, namespace))
+            frames = self._frames(rows, state, fqn(BASE_TOPIC, namespace))
             self.table.add(TF_TOPIC, TF_TYPE)
+            rows = sorted(rows + frames, key=lambda r: r[0])
         if not rows:
             raise BagError(f'{path} holds no message to play')
-        rows.sort(key=lambda r: r[0])
         self.times = [r[0] for r in rows]
         self._rows = rows
         self.start_ns, self.end_ns = self.times[0], self.times[-1]
@@ -73,15 +70,18 @@ class BagPlayer:
         self.now_ns = self.start_ns      # playback time
         self.speed = 1.0
         self.playing = False
-        self.sent = 0
 
     @staticmethod
     def _frames(rows: list[tuple[int, str, bytes]], state: str, base: str
                 ) -> list[tuple[int, str, bytes]]:
+        """The frames of the states in ``rows`` (in log-time order), at the viewer's
+        default ``frames_hz``."""
+        from irst_ros.view import viewer_defaults
         moving = any(topic == base for _, topic, _ in rows)
-        sampler = FrameSampler(round(1e9 / FRAMES_HZ), moving_base=moving)
+        sampler = FrameSampler(round(1e9 / float(viewer_defaults()['frames_hz'])),
+                               moving_base=moving)
         out = []
-        for t, topic, data in sorted(rows, key=lambda r: r[0]):
+        for t, topic, data in rows:
             if topic not in (state, base):
                 continue
             try:
@@ -108,7 +108,6 @@ class BagPlayer:
             self.table.channels[topic].log(data, log_time=t)
         count = end - self.cursor
         self.cursor = end
-        self.sent += count
         if self.cursor >= len(self._rows):
             self.playing = False
         return count
