@@ -28,7 +28,7 @@ def run(quick: bool = False) -> list[Row]:
         return Gains(v['law'], v['k_v'], v['kp'], v['ki'], v['kd'], v['setpoint'],
                      v['rate_setpoint'], v['feedforward'])
     laws = [law(a) for a in ('azimuth', 'pitch', 'roll')]
-    op = OperatingPoint(0.005, -0.003, 6.283)
+    op = OperatingPoint(theta=0.005, phi=-0.003, omega=6.283)
     n = 200 if quick else 2000
     kps = [20.0 + 0.001 * i for i in range(n)]  # a new pitch gain each time
 

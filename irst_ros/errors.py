@@ -11,3 +11,11 @@ class ParameterError(IrstError, ValueError):
 
 class ConfigError(IrstError):
     """A parameter file cannot be read or does not describe a valid configuration."""
+
+
+def is_real(value: object) -> bool:
+    """True for a real number a parameter may hold: Python's or numpy's ints and floats
+    (np.float32, np.int64, ...), not a bool (a flag given where a number belongs)."""
+    import numbers
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and \
+        type(value).__name__ != 'bool_'

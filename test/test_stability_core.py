@@ -77,8 +77,8 @@ LAW_SETS = {
 
 @pytest.mark.parametrize('model', ['paper', 'exact'])
 @pytest.mark.parametrize('laws', list(LAW_SETS))
-@pytest.mark.parametrize('op', [OperatingPoint(), OperatingPoint(0.3, 0.0, 2 * np.pi),
-                                OperatingPoint(-0.2, 0.4, 5.0)])
+@pytest.mark.parametrize('op', [OperatingPoint(), OperatingPoint(theta=0.3, omega=2 * np.pi),
+                                OperatingPoint(theta=-0.2, phi=0.4, omega=5.0)])
 def test_analytic_linearization_equals_central_differences(gimbal, model, laws, op):
     p = gimbal.with_values(I2C=0.22, I3C=0.31)
     cl = closed_loop(p, op, LAW_SETS[laws], model)
@@ -156,7 +156,7 @@ def test_gate_refuses_case_iii_with_the_predicted_eigenvalue(gimbal):
 
 def test_equilibrium_torques_are_eq_20_to_22_for_small_angles(gimbal):
     omega, theta, phi = 2 * np.pi, 1e-4, 2e-4
-    torques = equilibrium_torques(gimbal, OperatingPoint(theta, phi, omega))
+    torques = equilibrium_torques(gimbal, OperatingPoint(theta=theta, phi=phi, omega=omega))
     assert torques[0] == pytest.approx(gimbal.c1 * omega)                         # eq 20
     k_eff = (gimbal.I3B + gimbal.I3C - gimbal.I1B - gimbal.I1C) * omega ** 2 + gimbal.k2
     assert torques[1] == pytest.approx(k_eff * theta, rel=1e-6)                  # eq 21
@@ -171,5 +171,8 @@ def test_decoupled_inertias_remove_the_scan_rate_from_pitch(gimbal):
 
 
 def test_case_tolerance(gimbal):
-    laws = [OFF.with_values(k_v=c * (1 + 1e-9)) for c in gimbal.damping]
+    # MARGINAL_TOLERANCE (1e-9), the verdict's too: test_core_api holds them together.
+    laws = [OFF.with_values(k_v=c * (1 + 1e-10)) for c in gimbal.damping]
     assert axis_cases(gimbal, laws) == ('I', 'I', 'I')
+    laws = [OFF.with_values(k_v=c * (1 + 1e-8)) for c in gimbal.damping]
+    assert axis_cases(gimbal, laws) == ('III', 'III', 'III')

@@ -59,7 +59,7 @@ def predicted_rates(p: GimbalParams, k_v: Array, omega: Array, k_v_roll: float,
     """Largest real part (1/s) of the closed loop's eigenvalues per (omega, k_v) cell."""
     out = np.empty((len(omega), len(k_v)))
     for i, w in enumerate(omega):
-        op = OperatingPoint(0.0, 0.0, float(w))
+        op = OperatingPoint(omega=float(w))
         for j, k in enumerate(k_v):
             lam, _ = eigen_modes(closed_loop(
                 p, op, _laws(p, float(w), float(k), k_v_roll, azimuth_kp), model))

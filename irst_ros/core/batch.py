@@ -176,6 +176,10 @@ class BatchPlant:
         held (zero-order hold, as the plant node does). Returns the new states (6, n)."""
         out = np.array(x, dtype=float)
         u = np.asarray(u, dtype=float)
+        n = self.gimbals.n
+        if out.shape != (6, n) or u.shape != (3, n):
+            raise ParameterError(f'need x of shape (6, {n}) and u of shape (3, {n}) (one column '
+                                 f'per gimbal), got {out.shape} and {u.shape}')
         for lo in range(0, x.shape[1], BLOCK):
             hi = min(lo + BLOCK, x.shape[1])
             if self._exact:
@@ -382,10 +386,19 @@ def velocity_feedback_run(gimbals: GimbalBatch, k_v: Array, x0: Array, *, rate_h
     t : ndarray, shape (m,), s
     x : ndarray, shape (m, 6, n)
     """
+    n = gimbals.n
+    k_v = np.asarray(k_v, dtype=float)
+    x = np.array(x0, dtype=float)
+    # Exact shapes: with three gimbals a per-axis (3,) gain would broadcast, per gimbal,
+    # without an error, and be wrong.
+    if k_v.shape != (3, n):
+        raise ParameterError(f'k_v must have shape (3, {n}) (axis, gimbal), got {k_v.shape}: '
+                             f'for one gain per axis use np.repeat(k[:, None], {n}, axis=1)')
+    if x.shape != (6, n):
+        raise ParameterError(f'x0 must have shape (6, {n}) (state, gimbal), got {x.shape}')
     plant = BatchPlant(gimbals, model)
     dt = 1.0 / rate_hz
     steps = int(round(duration * rate_hz))
-    x = np.array(x0, dtype=float)
     kept_t, kept_x = [0.0], [x.copy()]
     for k in range(1, steps + 1):
         u = np.clip(k_v * x[3:6], -torque_limit, torque_limit)

@@ -26,7 +26,7 @@ from typing import Any, Mapping
 
 from irst_ros.core.params import GimbalParams, check_model, real
 from irst_ros.core.state import AXES, axis_index
-from irst_ros.errors import ParameterError
+from irst_ros.errors import ParameterError, is_real
 
 LAWS = ('velocity_feedback', 'rate_pi', 'position_pd')
 
@@ -70,7 +70,7 @@ class Gains:
             if f.name == 'law':
                 continue
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if not is_real(value):
                 raise ParameterError(f'{f.name} must be a number, got {value!r}')
             if not math.isfinite(value):
                 raise ParameterError(f'{f.name} must be finite, got {value}')

@@ -30,9 +30,13 @@ from irst_ros.core.state import AXES
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class OperatingPoint:
-    """A steady spin: q2 = theta (rad), q3 = phi (rad), q1' = omega (rad/s)."""
+    """A steady spin: q2 = theta (rad), q3 = phi (rad), q1' = omega (rad/s).
+
+    Keyword-only: ``OperatingPoint(omega=6.283)`` is a 1 Hz scan, where a positional
+    6.283 would have been a pitch angle.
+    """
 
     theta: float = 0.0
     phi: float = 0.0
@@ -278,4 +282,7 @@ class OperatingPointFilter:
     @property
     def point(self) -> OperatingPoint:
         """The current estimate (at rest before any measurement)."""
-        return OperatingPoint(*self._v) if self._v is not None else OperatingPoint()
+        if self._v is None:
+            return OperatingPoint()
+        theta, phi, omega = self._v
+        return OperatingPoint(theta=theta, phi=phi, omega=omega)

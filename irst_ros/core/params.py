@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Mapping
 
-from irst_ros.errors import ParameterError
+from irst_ros.errors import ParameterError, is_real
 
 #: Upper bound for every inertia (kg m^2), damping and stiffness: far above any
 #: sensor gimbal, low enough that a typo (1e9) is caught.
@@ -63,7 +63,7 @@ class GimbalParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if not is_real(value):
                 raise ParameterError(
                     f'gimbal.{f.name} must be a number, got {value!r}')
             if not math.isfinite(value):
@@ -112,6 +112,15 @@ class GimbalParams:
             raise ParameterError(
                 f'missing gimbal parameter(s): {", ".join("gimbal." + m for m in missing)}')
         return cls(**plain)
+
+    @classmethod
+    def default(cls) -> GimbalParams:
+        """The design gimbal: the ``gimbal.*`` values of ``config/gimbal.yaml``, which every
+        node starts from (read at the call, with PyYAML; this module imports without it)."""
+        from irst_ros.config import defaults_file, parameters_for
+        from irst_ros.names import fqn
+        values = parameters_for([defaults_file()], fqn('plant'))
+        return cls.from_mapping({k: v for k, v in values.items() if k.startswith('gimbal.')})
 
     def with_values(self, **changes: float) -> GimbalParams:
         """Return a validated copy with some values changed."""

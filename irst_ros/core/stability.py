@@ -23,10 +23,17 @@ from irst_ros.core.linearize import (
     plant_linearization, sampled_closed_loop)
 from irst_ros.core.loops import LoopHardware
 from irst_ros.core.params import GimbalParams
+from irst_ros.errors import ParameterError
 from irst_ros.core.state import AXES
 
-CASE_TOLERANCE = 1e-6
-"""Relative tolerance on an axis' net damping below which it is case I (c = k)."""
+VERDICTS: tuple[str, ...] = ('asymptotically stable', 'marginally stable', 'unstable')
+"""What :func:`analyse` can say of a loop."""
+
+MARGINAL_TOLERANCE = 1e-9
+"""The one relative tolerance of marginality: an axis whose net damping is within it
+of zero is case I (c = k), and a loop whose largest real part is within it of zero
+is marginally stable (see :func:`verdict_scale`), so a case I loop is never called
+unstable for a rounding error, nor a gain 1e-7 above c case I."""
 
 
 @dataclass(frozen=True)
@@ -93,7 +100,7 @@ def net_damping(p: GimbalParams, laws: Sequence[Gains]) -> tuple[float, float, f
 
 
 def axis_cases(p: GimbalParams, laws: Sequence[Gains],
-               tolerance: float = CASE_TOLERANCE) -> tuple[str, str, str]:
+               tolerance: float = MARGINAL_TOLERANCE) -> tuple[str, str, str]:
     """Classify each axis as the paper's case I (c = k), II (c > k) or III (c < k).
 
     From the axis' net damping d: |d| <= tolerance * max(c, k, 1e-12) is I, d > 0 II,
@@ -142,7 +149,16 @@ class StabilityReport:
                 f'azimuth rate {self.op.omega:.4g} rad/s')
 
 
-MARGINAL_TOLERANCE = 1e-9
+def verdict_scale(p: GimbalParams, laws: Sequence[Gains], eigenvalues: NDArray[np.complex128]
+                  ) -> float:
+    """The rate (1/s) the largest real part is compared with, times
+    :data:`MARGINAL_TOLERANCE`: at least 1, the largest eigenvalue modulus, and each
+    axis' damping or gain over its inertia. With the last, an axis that is case I within
+    the tolerance (|c - k| <= tol * max(c, k)), whose mode then grows or decays at
+    |c - k| / (2 I), is marginally stable within it too."""
+    inertias = (p.azimuth_inertia, p.pitch_inertia, p.I1C)
+    damping = max(max(abs(c), abs(g.k_v)) / i for c, g, i in zip(p.damping, laws, inertias))
+    return max(1.0, float(np.abs(eigenvalues).max()), damping)
 
 
 def eigen_modes(cl: ClosedLoop) -> tuple[NDArray[np.complex128], dict[str, float]]:
@@ -157,8 +173,9 @@ def eigen_modes(cl: ClosedLoop) -> tuple[NDArray[np.complex128], dict[str, float
     return lam, modes
 
 
-def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: float,
-            model: str = 'paper', hardware: LoopHardware = LoopHardware()) -> StabilityReport:
+def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains],
+            period: float | None = None, model: str = 'paper',
+            hardware: LoopHardware = LoopHardware()) -> StabilityReport:
     """Return the stability report of the closed loop at ``op`` with ``laws``.
 
     Parameters
@@ -166,8 +183,9 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
     p : GimbalParams
     op : OperatingPoint
     laws : sequence of Gains, one per axis (azimuth, pitch, roll)
-    period : float
-        Controller period (s) for the sampled-data eigenvalues.
+    period : float or None
+        Controller period (s) for the sampled-data eigenvalues; None for the continuous
+        analysis alone (the sampled-data figures are then NaN).
     model : {'paper', 'exact'}
     hardware : LoopHardware
         The motors' and gyros' lags and the gyros' delay. With any, the eigenvalues,
@@ -186,20 +204,26 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
         A_cl = rr.A - rr.B @ rr.C
         lam, states = np.linalg.eigvals(A_cl), rr.states
     max_real = float(lam.real.max())
-    scale = max(1.0, float(np.abs(lam).max()))
+    scale = verdict_scale(p, laws, lam)
     if max_real > MARGINAL_TOLERANCE * scale:
         stable, verdict = False, 'unstable'
     elif max_real >= -MARGINAL_TOLERANCE * scale:
         stable, verdict = False, 'marginally stable'
     else:
         stable, verdict = True, 'asymptotically stable'
-    if hardware.enabled:
-        rr = _open_at(p, op, laws, range(3), model, period, 0, True, plant)
-        mu = np.linalg.eigvals(rr.A - rr.B @ rr.C)
+    if period is None:
+        max_mod = sampled_rate = float('nan')
     else:
-        mu = np.linalg.eigvals(sampled_closed_loop(p, op, laws, period, model,
-                                                   linearization).A)
-    max_mod = float(np.abs(mu).max())
+        if not period > 0.0:
+            raise ParameterError(f'the controller period must be > 0 s, got {period}')
+        if hardware.enabled:
+            rr = _open_at(p, op, laws, range(3), model, period, 0, True, plant)
+            mu = np.linalg.eigvals(rr.A - rr.B @ rr.C)
+        else:
+            mu = np.linalg.eigvals(sampled_closed_loop(p, op, laws, period, model,
+                                                       linearization).A)
+        max_mod = float(np.abs(mu).max())
+        sampled_rate = float(np.log(max_mod) / period)
     paper_lam, gap = None, float('nan')
     if all(g.law == 'velocity_feedback' for g in laws):
         paper_lam = np.linalg.eigvals(paper_state_matrix(p, [g.k_v for g in laws]))
@@ -208,7 +232,7 @@ def analyse(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], period: 
         op=op, states=states, eigenvalues=lam, max_real=max_real, stable=stable,
         verdict=verdict, lyapunov=lyapunov_test(A_cl, eigenvalues=lam),
         cases=axis_cases(p, laws),
-        sampled_max_modulus=max_mod, sampled_max_rate=float(np.log(max_mod) / period),
+        sampled_max_modulus=max_mod, sampled_max_rate=sampled_rate,
         paper_eigenvalues=paper_lam, paper_gap=gap,
         decoupling_residual=decoupling_residual(p),
         pitch_stiffness=p.k2 - p.inertia_difference * op.omega ** 2, mode_rates=modes)
