@@ -23,7 +23,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from irst_ros.ros import qos
-from irst_ros.ros.executor import LoopExecutor
+from irst_ros.ros.executor import LoopExecutor, make_hot
 rclpy.init()
 node = Node('raw_counter', namespace='/irst')
 seen = {'n': 0, 'first': 0.0, 'last': 0.0}
@@ -33,8 +33,8 @@ def on(data):
         seen['first'] = now
     seen['n'] += 1
     seen['last'] = now
-node.hot_entities = [node.create_subscription(JointState, 'joint_states', on,
-                                              qos.STATE_RECORDING, raw=True)]
+make_hot(node, node.create_subscription(JointState, 'joint_states', on,
+                                        qos.STATE_RECORDING, raw=True))
 executor = LoopExecutor()
 executor.add_node(node)
 deadline = time.monotonic() + float(sys.argv[1])

@@ -83,6 +83,8 @@ def echo_node(index: int, topology: str, context=None):  # type: ignore[no-untyp
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
+    from irst_ros.ros.executor import make_hot
+
     node = Node(f'echo{index}', context=context)
     pub = node.create_publisher(Float64, f'pong{index}', _qos().COMMAND)
     out = Float64()
@@ -90,8 +92,8 @@ def echo_node(index: int, topology: str, context=None):  # type: ignore[no-untyp
     def answer(msg) -> None:  # type: ignore[no-untyped-def]
         out.data = float(_step_of(msg))
         pub.publish(out)
-    node.hot_entities = [node.create_subscription(_state_type(topology), 'ping', answer,
-                                                  _qos().STATE_SUBSCRIPTION)]
+    make_hot(node, node.create_subscription(_state_type(topology), 'ping', answer,
+                                            _qos().STATE_SUBSCRIPTION))
     return node
 
 
@@ -106,6 +108,8 @@ def follower_node(role: str, topology: str):  # type: ignore[no-untyped-def]
     from rclpy.node import Node
     from std_msgs.msg import Float64
 
+    from irst_ros.ros.executor import make_hot, set_batch_period
+
     node = Node(f'follower_{role}')
     echoes = TOPOLOGIES[topology][0]
     subs = [node.create_subscription(_state_type(topology), 'ping', lambda data: None,
@@ -114,8 +118,8 @@ def follower_node(role: str, topology: str):  # type: ignore[no-untyped-def]
         subs += [node.create_subscription(Float64, f'pong{i}', lambda data: None,
                                           _qos().ANSWER_RECORDING, raw=True)
                  for i in range(echoes)]
-    node.hot_entities = subs
-    node.batch_period = FOLLOWER_BATCH_S
+    make_hot(node, *subs)
+    set_batch_period(node, FOLLOWER_BATCH_S)
     return node
 
 
@@ -125,6 +129,8 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> floa
     from rclpy.context import Context
     from rclpy.node import Node
     from std_msgs.msg import Float64
+
+    from irst_ros.ros.executor import make_hot
 
     echoes, followers = TOPOLOGIES[topology]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
@@ -171,12 +177,13 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> floa
                     raise Done
                 send()
         return callback
-    node.hot_entities = [node.create_subscription(Float64, f'pong{i}', on_pong(i), _qos().STATE)
-                         for i in range(echoes)]
+    pongs = [node.create_subscription(Float64, f'pong{i}', on_pong(i), _qos().STATE)
+             for i in range(echoes)]
+    make_hot(node, *pongs)
 
     def start() -> None:
         if pub.get_subscription_count() < echoes + len(followers) or any(
-                s.get_publisher_count() < 1 for s in node.hot_entities):
+                s.get_publisher_count() < 1 for s in pongs):
             return
         timer.cancel()
         time.sleep(1.0)  # let every reader match the driver back

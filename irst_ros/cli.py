@@ -218,10 +218,11 @@ def cmd_up(args: argparse.Namespace) -> int:
                           noise_jitter=jitter, friction_share=share)
     for r in results:
         m = r.monitor
-        if m:
-            print(f'  stability: {m.get("message", "")}; max real part {m.get("max_real")} 1/s'
-                  f'; pitch rate predicted {m.get("predicted_rate.pitch")} observed '
-                  f'{m.get("observed_rate.pitch")} 1/s')
+        if m.verdict is not None:
+            f = m.figures
+            print(f'  stability: {m.summary()}; max real part {f["max_real"]:.4g} 1/s; pitch '
+                  f'rate predicted {f["predicted_rate.pitch"]:.4g} observed '
+                  f'{f["observed_rate.pitch"]:.4g} 1/s')
         rec = np.load(r.record)
         print(f'  azimuth rate at the end {float(rec["x"][-1, 3]):.4f} rad/s; '
               f'|pitch| <= {float(np.abs(rec["x"][len(rec["t"]) // 4:, 1]).max()):.4g} rad, '

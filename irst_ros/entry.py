@@ -11,6 +11,7 @@ them. ``python -m irst_ros.entry EXE [ARGS]`` runs executable ``EXE`` the same w
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 from typing import Callable
@@ -31,10 +32,19 @@ MODULES = {
 scripts and the process commands are built from it)."""
 
 
+SINGLE_THREADED = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
+"""Set to 1 in a node process (unless set already) before numpy loads: the nodes'
+matrices are 6x6 to 12x12, and OpenBLAS worker threads spin after every call, taking a
+core from the loop for nothing. Only the process's entry sets them; importing a node
+module changes no environment."""
+
+
 def main_of(exe: str) -> Callable[[list[str] | None], None]:
     """Return the console-script ``main`` of executable ``exe``."""
     def main(args: list[str] | None = None) -> None:
         signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
+        for var in SINGLE_THREADED:
+            os.environ.setdefault(var, '1')
         importlib.import_module(MODULES[exe]).main(args)
     return main
 

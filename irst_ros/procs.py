@@ -1,7 +1,7 @@
 """Starting and stopping node processes with their own ROS domain (no rclpy here).
 
 Used by the ``irst`` command and by the tests: every node is its own process,
-started as ``python -m irst_ros.nodes.<exe> --ros-args ...``, and stopped by its
+started as ``python -m irst_ros.entry <exe> --ros-args ...``, and stopped by its
 PID with SIGINT, then SIGTERM, then SIGKILL, each with a bound.
 """
 

@@ -19,9 +19,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from irst_ros.bag.reader import cdr_stamp_ns, decode_joint_state
+from irst_ros.bag.cdr import cdr_stamp_ns, joint_state_row
 from irst_ros.errors import IrstError
-from irst_ros.core.inputs import EIGENVALUES_TOPIC
+from irst_ros.core.inputs import EIGENVALUES_TOPIC, STATUS_TOPIC
+from irst_ros.core.monitor_status import MonitorStatus
 from irst_ros.names import STATE_TOPIC, fqn
 from irst_ros.procs import NodeProcess, process_argv, ros_args, ros_env, start_node
 from irst_ros.scenario import Scenario, StackPlan, plan
@@ -42,7 +43,8 @@ class RunResult:
     wall_s: float
     sim_s: float
     record: Path
-    monitor: dict[str, str] = field(default_factory=dict)
+    monitor: MonitorStatus = field(default_factory=MonitorStatus)
+    """The stability monitor's last ``stability/status`` (empty without a monitor)."""
     bag: Path | None = None
     loop: dict[str, Any] = field(default_factory=dict)
     diagnostics: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -75,7 +77,7 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     from std_msgs.msg import Float64MultiArray
 
     from irst_ros.ros import qos
-    from irst_ros.ros.executor import LoopExecutor
+    from irst_ros.ros.executor import LoopExecutor, make_hot, set_batch_period
 
     directory.mkdir(parents=True, exist_ok=True)
     # This runner reads the states too: state 0 waits for it as for the stack's readers.
@@ -89,28 +91,30 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     node = Node('irst_runner', namespace=stack.namespace, context=context)
     states: list[bytes] = []  # CDR, decoded at the end: the loop waits for no reader
     eigen: list[tuple[int, list[float]]] = []
-    monitor: dict[str, str] = {}
-    health: dict[str, dict[str, Any]] = {}  # the newest diagnostics of every node
+    monitor = [MonitorStatus()]  # the newest stability/status
+    health: dict[str, dict[str, Any]] = {}  # the newest diagnostics of every node, for people
 
     def on_diag(msg: DiagnosticArray) -> None:
         for s in msg.status:
             health[s.name] = {'level': ord(s.level), 'message': s.message,
                               **{kv.key: kv.value for kv in s.values}}
-            if s.name.endswith('/stability_monitor') and s.values:
-                monitor.clear()
-                monitor.update({kv.key: kv.value for kv in s.values})
-                monitor['message'] = s.message
+
+    def on_status(msg: Float64MultiArray) -> None:
+        try:
+            monitor[0] = MonitorStatus.from_values(msg.data)
+        except ValueError as exc:
+            progress(f'  ignored a stability/status that does not fit: {exc}')
     def on_state(cdr: bytes) -> None:
         if not states or cdr_stamp_ns(cdr) != cdr_stamp_ns(states[-1]):
             states.append(cdr)  # a state the plant sent again is kept once
-    node.hot_entities = [
-        node.create_subscription(JointState, STATE_TOPIC, on_state,
-                                 qos.STATE_RECORDING, raw=True),
-        node.create_subscription(Float64MultiArray, EIGENVALUES_TOPIC,
-                                 lambda m: eigen.append((len(states), list(m.data))),
-                                 qos.ANSWER_RECORDING)]
+    make_hot(node, node.create_subscription(JointState, STATE_TOPIC, on_state,
+                                            qos.STATE_RECORDING, raw=True),
+             node.create_subscription(Float64MultiArray, EIGENVALUES_TOPIC,
+                                      lambda m: eigen.append((len(states), list(m.data))),
+                                      qos.ANSWER_RECORDING))
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
-    node.batch_period = 0.02  # a follower: take states many at a time
+    node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, qos.STATUS)
+    set_batch_period(node, 0.02)  # a follower: take states many at a time
     executor = LoopExecutor(context=context)
     executor.add_node(node)
     procs: list[NodeProcess] = []
@@ -142,17 +146,18 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
                 next_report = now + 1.0
                 meter.sample(len(states), procs)
                 sim = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
-                verdict = monitor.get('message', '')
+                verdict = monitor[0].summary() if monitor[0].stamp_ns >= 0 else ''
                 progress(f'  t = {sim:7.2f} / {duration:g} s   real-time factor '
                          f'{sim / (now - start):5.2f}   {verdict}')
             if now - start > timeout_s:
                 raise IrstError(f'run did not finish within {timeout_s:g} s of wall time')
         # The monitor may still be reading the last states (it follows asynchronously):
-        # its diagnostics (once a second) say when it has answered the last one, and what
-        # it published before them (the eigenvalues) is here a moment later.
-        if any('stability_monitor' in holds[p.label] for p in procs):
+        # its status (a few times a second) says which state it has answered last, and
+        # what it published before (the eigenvalues) is here a moment later.
+        if states and any('stability_monitor' in holds[p.label] for p in procs):
+            last = cdr_stamp_ns(states[-1])
             settle = time.monotonic() + 5.0
-            while time.monotonic() < settle and monitor.get('answered') != str(len(states)):
+            while time.monotonic() < settle and monitor[0].stamp_ns < last:
                 executor.spin_for(0.05)
             executor.spin_for(0.25)
         # The recorder too may be behind; its metadata (rewritten at every flush, once a
@@ -178,7 +183,7 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         # Also after a failure or Ctrl-C: what was seen up to then stays readable.
         record = directory / 'run.npz'
         _save(record, states, eigen)
-        (directory / 'monitor.json').write_text(json.dumps(monitor, indent=1))
+        (directory / 'monitor.json').write_text(json.dumps(monitor[0].to_json(), indent=1))
         (directory / 'diagnostics.json').write_text(json.dumps(health, indent=1))
     wall = time.monotonic() - start
     bag = directory / 'bag'
@@ -188,7 +193,7 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     (directory / 'loop.json').write_text(json.dumps(loop, indent=1))
     sim_s = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
     return RunResult(scenario.name, dict(run or {}), directory, len(states), wall, sim_s,
-                     record, dict(monitor),
+                     record, monitor[0],
                      bag if bag.is_dir() else None, loop, dict(health))
 
 
@@ -255,10 +260,10 @@ def _sim_time(cdr: bytes) -> float:
 
 
 def _save(path: Path, states: list[bytes], eigen: list[tuple[int, list[float]]]) -> None:
-    decoded = [decode_joint_state(cdr) for cdr in states]
-    t = np.array([ns * 1e-9 for ns, _, _, _ in decoded])
-    x = np.array([[*q, *qd] for _, q, qd, _ in decoded]).reshape(-1, 6)
-    effort = np.array([e for _, _, _, e in decoded]).reshape(-1, 3)
+    rows = [joint_state_row(cdr) for cdr in states]
+    t = np.array([t for t, _, _ in rows])
+    x = np.array([x for _, x, _ in rows]).reshape(-1, 6)
+    effort = np.array([e for _, _, e in rows]).reshape(-1, 3)
     n = max((len(d) for _, d in eigen), default=0)
     eig = np.full((len(eigen), n), np.nan)
     for i, (_, d) in enumerate(eigen):

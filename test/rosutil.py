@@ -13,7 +13,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from irst_ros.procs import NodeProcess, node_command, ros_env, start_node
-from irst_ros.ros.executor import ALL_SUBSCRIPTIONS, LoopExecutor
+from irst_ros.ros.executor import LoopExecutor, make_all_hot
 
 _domains = itertools.count()
 REPO = Path(__file__).resolve().parent.parent
@@ -45,7 +45,7 @@ class Harness:
         self.node = Node('test_harness', namespace='/irst', context=self.context)
         # Every subscription drained at each wake-up: a reader that falls behind a KEEP_ALL
         # queue's resource limits loses messages its KEEP_LAST writer no longer has.
-        self.node.hot_entities = ALL_SUBSCRIPTIONS
+        make_all_hot(self.node)
         self.executor = LoopExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.procs: list[NodeProcess] = []

@@ -244,7 +244,11 @@ def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path, recorded_run)
     assert m['pitch_envelope_rate'] == pytest.approx(-(p.c2 - 0.5 * p.c2) / (2 * p.pitch_inertia),
                                                      rel=0.05)
     assert m['roll_envelope_rate'] == pytest.approx(-(p.c3 - 0.5 * p.c3) / (2 * p.I1C), rel=0.05)
-    assert float(m['predicted_rate.pitch']) == pytest.approx(m['pitch_envelope_rate'], rel=0.05)
+    assert m['predicted_rate.pitch'] == pytest.approx(m['pitch_envelope_rate'], rel=0.05)
+    # The laws, as the monitor published them (stability/laws): case II's k = c/2.
+    assert [m[f'law.{a}'] for a in ('azimuth', 'pitch', 'roll')] == ['velocity_feedback'] * 3
+    assert m['k_v.pitch'] == pytest.approx(0.5 * p.c2)
+    assert m['verdict'] == 'asymptotically stable'
     assert 'azimuth_settling_1pct_s' not in m   # case2 holds no azimuth rate (no rate_pi)
     assert (tmp_path / 'analysis' / 'states.png').stat().st_size > 1000
     assert (tmp_path / 'analysis' / 'eigenvalues.png').stat().st_size > 1000
@@ -282,7 +286,7 @@ def test_the_fast_reader_equals_the_message_by_message_decoder(tmp_path):
     from sensor_msgs.msg import JointState
 
     from irst_ros.bag.fastread import decode_joint_states
-    from irst_ros.bag.reader import decode_joint_state
+    from irst_ros.bag.cdr import decode_joint_state
     states = [joint_state(k) for k in range(50)]
     odd = JointState(name=['azimuth', 'pitch', 'roll', 'extra'], position=[1.0, 2, 3, 4],
                      velocity=[5.0, 6, 7, 8], effort=[])

@@ -37,11 +37,6 @@ def predicted_rates(name: str) -> tuple[float, float]:
     return (-(p.c2 - k[0]) / (2 * p.pitch_inertia), -(p.c3 - k[1]) / (2 * p.I1C))
 
 
-def monitor_values(diags: list) -> dict[str, str]:
-    mine = [s for s in diags if s.name == '/irst/stability_monitor' and s.values]
-    return {kv.key: kv.value for kv in mine[-1].values} if mine else {}
-
-
 @pytest.mark.parametrize('name', ['case2', 'case3'])
 def test_case_envelope_rates_match_the_prediction(recorded_run, name):
     """irst up of the case (the case II run is shared with test_bag's analysis of its
@@ -58,11 +53,14 @@ def test_case_envelope_rates_match_the_prediction(recorded_run, name):
     assert envelope_rate(t, x[:, 2]) == pytest.approx(roll, rel=0.05)
     assert np.sign(pitch) == (1 if name == 'case3' else -1)
     # The monitor saw the same: its observed rates agree with its predictions.
-    v = json.loads((out / 'diagnostics.json').read_text())['/irst/stability_monitor']
+    # (monitor.json: its last stability/status, numbers as the topic carried them)
+    v = json.loads((out / 'monitor.json').read_text())
     assert v['case.pitch'] == v['case.roll'] == {'case2': 'II', 'case3': 'III'}[name]
+    assert v['verdict'] == {'case2': 'asymptotically stable', 'case3': 'unstable'}[name]
+    assert v['stamp_ns'] == round(t[-1] * 1e9)   # it answered the last state
     for axis, rate in (('pitch', pitch), ('roll', roll)):
-        assert float(v[f'predicted_rate.{axis}']) == pytest.approx(rate, rel=1e-3)
-        assert float(v[f'observed_rate.{axis}']) == pytest.approx(rate, rel=0.05), axis
+        assert v[f'predicted_rate.{axis}'] == pytest.approx(rate, rel=1e-3)
+        assert v[f'observed_rate.{axis}'] == pytest.approx(rate, rel=0.05), axis
 
 
 def test_case1_keeps_its_amplitude(harness):

@@ -10,6 +10,8 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64, Float64MultiArray
 
 from irst_ros.core.margins import MARGIN_FIELDS, AxisMargins
+from irst_ros.core.monitor_status import STATUS_FIELDS, MonitorStatus, laws_from_values
+from irst_ros.ros.types import stamp_ns
 from irst_ros.ros import qos
 
 from conftest import default_gimbal
@@ -36,6 +38,12 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     margins: list = []
     harness.node.create_subscription(Float64MultiArray, 'stability/margins',
                                      margins.append, qos.ANSWER_RECORDING)
+    status: list = []
+    harness.node.create_subscription(Float64MultiArray, 'stability/status', status.append,
+                                     qos.STATUS)
+    laws: list = []
+    harness.node.create_subscription(Float64MultiArray, 'stability/laws', laws.append,
+                                     qos.STATUS)
     states = record_states(harness)
     _, plant = start_stack(harness, 'case2', sync_monitor=True, leave_out=('recorder',),
                            overrides={'plant': {'stop_after': 5.0,
@@ -46,7 +54,10 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     assert harness.call(setter, SetParameters.Request(
         parameters=[_param('k_v', 0.3)])).results[0].successful
     harness.spin_until(lambda: plant.poll() == 0, 120, 'the run to end')
-    harness.spin_for(1.5)
+    # The monitor's status says, as data, when it has answered the last state.
+    last = stamp_ns(states[-1])
+    harness.spin_until(lambda: status and MonitorStatus.from_values(status[-1].data).stamp_ns
+                       == last, 10, 'the status of the last state')
     # The first state whose torque used the new gain: effort_k = 0.3 * qd_{k-1}.
     first = next(k for k in range(1, len(states)) if states[k].effort[1] ==
                  pytest.approx(0.3 * states[k - 1].velocity[1], abs=1e-15)
@@ -71,6 +82,15 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
                 .continuous['pitch'].gain_margin_db for m in margins]
     assert pitch_gm[0] == pytest.approx(20 * np.log10(p.c2 / 0.2), abs=1e-6)
     assert pitch_gm[-1] == pytest.approx(20 * np.log10(p.c2 / 0.3), abs=1e-6)
+    # The status and the laws, typed: the count of states answered, the verdict, and the
+    # pitch law before and after the change.
+    final = MonitorStatus.from_values(status[-1].data)
+    assert [d.label for d in status[-1].layout.dim] == [f'figure({",".join(STATUS_FIELDS)})']
+    assert final.answered == len(eigen)   # one answer per state, each with its eigenvalues
+    assert final.verdict == 'asymptotically stable'
+    assert final.figures['predicted_rate.pitch'] == pytest.approx(new_pitch, rel=1e-9)
+    k_v = [laws_from_values(m.data)['pitch'].k_v for m in laws]
+    assert k_v[0] == 0.2 and k_v[-1] == 0.3, k_v
 
 
 def test_gated_tuning_refuses_unstable_gains_by_both_routes(harness):

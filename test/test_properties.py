@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from conftest import default_values
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.reader import decode_joint_state
+from irst_ros.bag.cdr import decode_joint_state
 from irst_ros.core.control import ControllerConfig
 from irst_ros.core.inputs import (
     StampFilter, check_input, check_joint_state, disturbance_torques)

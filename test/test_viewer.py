@@ -12,6 +12,7 @@ import math
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,8 @@ from scipy.spatial.transform import Rotation
 from foxglove_client import FoxgloveClient
 from irst_ros.bag import msgdefs
 from irst_ros.bag.cdr import FrameSampler, tf_message
-from irst_ros.bag.reader import cdr_stamp_ns, info, iter_raw
+from irst_ros.bag.cdr import cdr_stamp_ns
+from irst_ros.bag.reader import info, iter_raw
 from irst_ros.core.base import camera_rotation
 from irst_ros.core.frames import (
     JOINT_AXES, LINK_FRAMES, frame_transforms, urdf)
@@ -183,6 +185,15 @@ def viewed(tmp_path_factory):
     dropper.pump(0.3)
     dropper.ws.socket.shutdown(socket.SHUT_RDWR)   # gone, without a closing handshake
     dropper.ws.socket.close()
+    # Both parameter refusals come back while the stack runs (a set is retried until the
+    # controller has matched the viewer's reply reader).
+    def refused() -> bool:
+        return len([s for s in vandal.received.statuses if 'kd' in s['message']]) >= 2
+    end = time.monotonic() + 30
+    while not refused() and time.monotonic() < end:
+        reader.pump(0.05)
+        vandal.pump(0.01)
+    assert refused(), [s['message'] for s in vandal.received.statuses]
     while proc.poll() is None:
         reader.pump(0.05)
         vandal.pump(0.01)

@@ -5,20 +5,25 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
 
 from irst_ros.analysis.report import (
-    base_section, friction_section, friction_shares, metrics, motor_section, plot_eigenvalues,
-    plot_los, plot_run, sensor_section)
+    base_section, friction_section, friction_shares, metrics, monitor_table, motor_section,
+    plot_eigenvalues, plot_los, plot_run, sensor_section)
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.reader import decode_joint_state, info, iter_raw
+from irst_ros.bag.cdr import joint_state_row
+from irst_ros.bag.reader import info, iter_raw
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
 from irst_ros.core.sensors import MEASURED_TOPIC
-from irst_ros.core.inputs import EIGENVALUES_TOPIC, MARGINS_TOPIC
+from irst_ros.core.inputs import EIGENVALUES_TOPIC, LAWS_TOPIC, MARGINS_TOPIC, STATUS_TOPIC
+from irst_ros.core.control import Gains
+from irst_ros.core.monitor_status import LAW_FIELDS, MonitorStatus, laws_from_values
+from irst_ros.core.state import AXES
 from irst_ros.names import STATE_TOPIC, controller_name, fqn
 
 
@@ -32,10 +37,24 @@ def _progress(done: int, total: int, state: dict[str, int]) -> None:
         state['next'] = pct + 5
 
 
-def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Return the record arrays (as ``run.npz`` holds them) and the monitor's last status."""
+@dataclass(frozen=True)
+class BagLoop:
+    """What a bag says of its loop besides the arrays."""
+
+    status: MonitorStatus | None
+    """The monitor's last ``stability/status``; None without a monitor."""
+    laws: dict[str, Gains]
+    """The laws the monitor analysed last (``stability/laws``), by axis; empty without one."""
+    figures: dict[str, Any]
+    """Plain figures for ``metrics.json``: the status and laws by name,
+    ``azimuth_rate_setpoint`` (rad/s, with a rate PI azimuth law) and
+    ``saturation_share.<axis>`` (of the torque commands at the limit)."""
+
+
+def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], BagLoop]:
+    """Return the record arrays (as ``run.npz`` holds them) and what the bag says of the
+    loop."""
     from rclpy.serialization import deserialize_message
-    from diagnostic_msgs.msg import DiagnosticArray
     from rcl_interfaces.msg import ParameterEvent
     from rclpy.parameter import parameter_value_to_python
     from std_msgs.msg import Float64, Float64MultiArray
@@ -53,37 +72,48 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
     current: list[list[float]] = []      # the motor currents, with the motor model on
     measured: list[list[float]] = []     # what the sensors read, with the sensors on
     commands: dict[str, list[float]] = {}
-    monitor: dict[str, Any] = {}
+    status: MonitorStatus | None = None   # the monitor's last stability/status
+    laws: dict[str, Any] = {}             # the laws it analysed last (stability/laws)
+    unread: dict[str, str] = {}           # a topic this version cannot read: why
     azimuth: dict[str, Any] = {}   # the azimuth controller's law, from /parameter_events
     show = total > 50_000
     for i, (topic, _type, data, _) in enumerate(iter_raw(path)):
         if show and i % 5000 == 0:
             _progress(i, total, tick)
         if topic == fqn(STATE_TOPIC):
-            stamp, q, qd, e = decode_joint_state(data)
-            t.append(stamp * 1e-9)
-            x.append([*q[:3], *qd[:3]])
-            effort.append(list(e[:3]))
+            stamp_s, row, e = joint_state_row(data)
+            t.append(stamp_s)
+            x.append(row)
+            effort.append(e)
         elif topic in (fqn(INERTIAL_TOPIC), fqn(BASE_TOPIC)):
-            stamp, q, qd, _ = decode_joint_state(data)
-            moving[topic].append((stamp * 1e-9, [*q[:3], *qd[:3]]))
+            stamp_s, row, _ = joint_state_row(data)
+            moving[topic].append((stamp_s, row))
         elif topic == fqn(CURRENT_TOPIC):
-            stamp, _, _, e = decode_joint_state(data)
-            current_t.append(stamp * 1e-9)
-            current.append(list(e[:3]))
+            stamp_s, _, e = joint_state_row(data)
+            current_t.append(stamp_s)
+            current.append(e)
         elif topic == fqn(MEASURED_TOPIC):
-            stamp, q, qd, _ = decode_joint_state(data)
-            measured_t.append(stamp * 1e-9)
-            measured.append([*q[:3], *qd[:3]])
+            stamp_s, row, _ = joint_state_row(data)
+            measured_t.append(stamp_s)
+            measured.append(row)
         elif topic == fqn(FRICTION_TOPIC):
-            stamp, _, _, e = decode_joint_state(data)
-            friction_t.append(stamp * 1e-9)
-            friction.append(list(e[:3]))
+            stamp_s, _, e = joint_state_row(data)
+            friction_t.append(stamp_s)
+            friction.append(e)
         elif topic == fqn(EIGENVALUES_TOPIC):
             eig.append(list(deserialize_message(data, Float64MultiArray).data))
             eig_index.append(len(t))
         elif topic == fqn(MARGINS_TOPIC):
             margins.append(list(deserialize_message(data, Float64MultiArray).data))
+        elif topic in (fqn(STATUS_TOPIC), fqn(LAWS_TOPIC)):
+            values = deserialize_message(data, Float64MultiArray).data
+            try:
+                if topic == fqn(STATUS_TOPIC):
+                    status = MonitorStatus.from_values(values)
+                else:
+                    laws = laws_from_values(values)
+            except ValueError as exc:   # a bag of another version, or garbage
+                unread[topic] = str(exc)
         elif topic.endswith('/torque_cmd'):
             commands.setdefault(topic, []).append(deserialize_message(data, Float64).data)
         elif topic == '/parameter_events':
@@ -92,17 +122,6 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
                 for p in [*event.new_parameters, *event.changed_parameters]:
                     if p.name in ('law', 'rate_setpoint'):
                         azimuth[p.name] = parameter_value_to_python(p.value)
-        elif topic == '/diagnostics':
-            for s in deserialize_message(data, DiagnosticArray).status:
-                if s.name == fqn(controller_name('azimuth')) and s.values:
-                    # Periodic, so present even when the start-up parameter events are not.
-                    kv = {k.key: k.value for k in s.values}
-                    azimuth.setdefault('law', kv.get('law'))
-                    if 'rate_setpoint' in kv:
-                        azimuth.setdefault('rate_setpoint', float(kv['rate_setpoint']))
-                if s.name.endswith('/stability_monitor') and s.values:
-                    monitor = {kv.key: kv.value for kv in s.values}
-                    monitor['message'] = s.message
     if show:
         _progress(total, total, tick)
     if not t:
@@ -122,12 +141,28 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], di
         samples = moving[fqn(topic)]
         rec[f'{key}_t'] = np.array([t for t, _ in samples])
         rec[f'{key}_x'] = np.array([v for _, v in samples])
+    for topic, why in unread.items():
+        print(f'  {topic} not read: {why}', file=sys.stderr)
+    monitor: dict[str, Any] = {} if status is None else status.to_json()
+    monitor.pop('paper_eq33_eigenvalues', None)
+    for axis, g in laws.items():
+        monitor.update({f'law.{axis}': g.law,
+                        **{f'{name}.{axis}': getattr(g, name) for name in LAW_FIGURES[g.law]}})
+    # The monitor's laws where it ran; else the azimuth controller's parameter events.
+    if 'azimuth' in laws:
+        azimuth = {'law': laws['azimuth'].law, 'rate_setpoint': laws['azimuth'].rate_setpoint}
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
         monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])
     for topic, values in commands.items():
         axis = topic.split('/')[-2]
         monitor[f'saturation_share.{axis}'] = float(np.mean(np.abs(values) >= torque_limit))
-    return rec, monitor
+    return rec, BagLoop(status, laws, monitor)
+
+
+LAW_FIGURES = {'velocity_feedback': ('k_v', 'feedforward'),
+               'rate_pi': ('kp', 'ki', 'rate_setpoint', 'feedforward'),
+               'position_pd': ('kp', 'kd', 'ki', 'setpoint', 'feedforward')}
+"""The figures of each law a report shows (the others are unused by it)."""
 
 
 def _margins_table(values: np.ndarray) -> list[str]:
@@ -168,11 +203,13 @@ def analyze(path: str | Path, output: str | Path | None = None,
     path = Path(path)
     out = Path(output) if output else path.parent / f'{path.name}_analysis'
     out.mkdir(parents=True, exist_ok=True)
-    rec, monitor = read_bag(path, torque_limit)
+    rec, loop = read_bag(path, torque_limit)
+    status, laws, monitor = loop.status, loop.laws, loop.figures
     m = metrics(rec, monitor.get('azimuth_rate_setpoint'))
     plot_run(rec, f'{path.name}', out / 'states.png')
     los = plot_los(rec, None, path.name, out / 'los.png')
-    eig_png = plot_eigenvalues(rec, monitor.get('paper_eq33_eigenvalues'), out / 'eigenvalues.png')
+    eig_png = plot_eigenvalues(rec, None if status is None else status.paper_eq33_eigenvalues,
+                               out / 'eigenvalues.png')
     lines = [f'# Analysis of {path}', '', f'{len(rec["t"])} states over '
              f'{m["duration_s"]:.3f} s of simulated time.', '', '![states](states.png)', '']
     if eig_png is not None:
@@ -217,14 +254,25 @@ def analyze(path: str | Path, output: str | Path | None = None,
         m.update({f'{axis}_{k}': v for axis, f in figures.items() for k, v in f.items()})
     lines += ['| metric | value |', '|---|---|']
     lines += [f'| {k} | {v:.5g} |' for k, v in m.items()]
-    if monitor:
+    if status is not None and status.verdict is not None:
         lines += ['', '## Measured beside predicted', '', '| axis | measured rate (1/s) | '
                   'predicted by the monitor (1/s) |', '|---|---|---|']
         for axis in ('pitch', 'roll'):
             lines.append(f'| {axis} | {m[f"{axis}_envelope_rate"]:.5g} | '
-                         f'{monitor.get(f"predicted_rate.{axis}", "n/a")} |')
-        lines += ['', '| monitor (last report in the bag) | value |', '|---|---|']
-        lines += [f'| {k} | {v} |' for k, v in monitor.items()]
+                         f'{status.figures[f"predicted_rate.{axis}"]:.5g} |')
+        lines += ['', f"The monitor's last status in the bag: {status.summary()}.", '']
+        lines += monitor_table(status, rec)
+    if laws:
+        lines += ['', "| law (the monitor's last) | " + ' | '.join(AXES) + ' |',
+                  '|---|' + '---|' * len(AXES),
+                  '| law | ' + ' | '.join(laws[a].law for a in AXES) + ' |']
+        names = sorted({n for g in laws.values() for n in LAW_FIGURES[g.law]},
+                       key=LAW_FIELDS.index)
+        lines += [f'| {n} | ' + ' | '.join(f'{getattr(laws[a], n):.5g}' for a in AXES) + ' |'
+                  for n in names]
+    elif 'azimuth_rate_setpoint' in monitor:
+        lines += ['', f"Azimuth rate setpoint (the controller's parameters): "
+                  f'{monitor["azimuth_rate_setpoint"]:.5g} rad/s.']
     report = out / 'report.md'
     report.write_text('\n'.join(lines) + '\n')
     (out / 'metrics.json').write_text(json.dumps(

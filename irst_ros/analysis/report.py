@@ -11,6 +11,8 @@ import numpy as np
 
 from irst_ros.core.metrics import (
     URAD, envelope_rate, los_spectrum, rms, settling_time, stick_slip)
+from irst_ros.core.monitor_status import MonitorStatus
+from irst_ros.core.state import AXES
 from irst_ros.errors import IrstError
 
 
@@ -471,8 +473,39 @@ def motor_section(rec: dict[str, np.ndarray], currents: dict[str, np.ndarray],
     return lines + [''], figures
 
 
-def plot_eigenvalues(rec: dict[str, np.ndarray], paper: str | None, path: Path) -> Path | None:
-    """Write the monitor's eigenvalues in the complex plane over the run, and eq 33's."""
+MONITOR_ROWS = ('max_real', 'predicted_rate.pitch', 'observed_rate.pitch',
+                'predicted_rate.roll', 'observed_rate.roll', 'sampled_max_rate',
+                'lyapunov_min_eig_P', 'pitch_stiffness_eq21', 'decoupling_residual_eq23',
+                'paper_eq33_gap', 'operating_point.theta', 'operating_point.phi',
+                'operating_point.omega')
+"""The monitor's figures a report shows, in this order (units in the monitor's docs)."""
+
+
+def monitor_table(status: MonitorStatus, rec: dict[str, np.ndarray]) -> list[str]:
+    """The monitor's last status as a markdown table: verdict, cases, the figures of
+    :data:`MONITOR_ROWS`, the last live eigenvalues (``rec``) and eq 33's."""
+    lines = ['| monitor | value |', '|---|---|', f'| verdict | {status.verdict} |']
+    lines += [f'| case.{a} | {c} |' for a, c in zip(AXES, status.cases or ())]
+    lines += [f'| {k} | {_fmt(status.figures[k])} |' for k in MONITOR_ROWS
+              if k in status.figures]
+    eig = rec.get('eigenvalues')
+    if eig is not None and eig.size:
+        n = eig.shape[1] // 2
+        lines.append(f'| eigenvalues | {_complex_text(eig[-1, :n] + 1j * eig[-1, n:])} |')
+    if status.paper_eq33_eigenvalues is not None:
+        lines.append(f'| paper_eq33_eigenvalues | '
+                     f'{_complex_text(status.paper_eq33_eigenvalues)} |')
+    return lines
+
+
+def _complex_text(values: np.ndarray) -> str:
+    return ', '.join(f'{z.real:.4g}{z.imag:+.4g}j' for z in values if np.isfinite(z))
+
+
+def plot_eigenvalues(rec: dict[str, np.ndarray], paper: np.ndarray | None,
+                     path: Path) -> Path | None:
+    """Write the monitor's eigenvalues in the complex plane over the run, and eq 33's
+    (``paper``: 1/s, complex, or None)."""
     eig = rec.get('eigenvalues')
     if eig is None or eig.size == 0:
         return None
@@ -487,9 +520,9 @@ def plot_eigenvalues(rec: dict[str, np.ndarray], paper: str | None, path: Path) 
         ax.scatter(row[:n], row[n:], s=6, color=plt.cm.viridis(c))
     ax.scatter(eig[-1, :n], eig[-1, n:], s=40, facecolors='none', edgecolors='k',
                label='live linearization (end)')
-    if paper:
-        z = np.array([complex(s.replace('j', 'j').replace(' ', '')) for s in paper.split(',')])
-        ax.scatter(z.real, z.imag, marker='x', color='tab:red', s=50, label='paper eq 33')
+    if paper is not None:
+        ax.scatter(paper.real, paper.imag, marker='x', color='tab:red', s=50,
+                   label='paper eq 33')
     ax.axvline(0.0, color='grey', lw=0.8)
     ax.set_xlabel('real part (1/s)')
     ax.set_ylabel('imaginary part (rad/s)')
@@ -621,8 +654,8 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
         los = plot_los(rec, setpoints, f'{scenario.name} ({label})',
                        result.directory / 'los.png')
         steps = step_metrics(rec, step_targets) if step_targets else {}
-        monitor = json.loads((result.directory / 'monitor.json').read_text())
-        eig_png = plot_eigenvalues(rec, monitor.get('paper_eq33_eigenvalues'),
+        monitor = result.monitor
+        eig_png = plot_eigenvalues(rec, monitor.paper_eq33_eigenvalues,
                                    result.directory / 'eigenvalues.png')
         rel = figure.relative_to(directory)
         lines += [f'## {label}', '',
@@ -683,16 +716,9 @@ def write_report(directory: Path, scenario: Any, runs: Sequence[Any],
             (result.directory / 'step.json').write_text(json.dumps(steps, indent=1))
         lines += ['| metric | value |', '|---|---|']
         lines += [f'| {k} | {_fmt(v)} |' for k, v in m.items()]
-        if monitor:
+        if monitor.verdict is not None:
             lines += ['', '**Stability monitor** (at the end of the run): ' +
-                      monitor.get('message', ''), '', '| monitor | value |', '|---|---|']
-            for key in ('verdict', 'max_real', 'case.azimuth', 'case.pitch', 'case.roll',
-                        'lyapunov', 'predicted_rate.pitch', 'observed_rate.pitch',
-                        'predicted_rate.roll', 'observed_rate.roll', 'sampled_max_rate',
-                        'pitch_stiffness_eq21', 'decoupling_residual_eq23', 'paper_eq33_gap',
-                        'eigenvalues', 'paper_eq33_eigenvalues', 'operating_point.omega'):
-                if key in monitor:
-                    lines.append(f'| {key} | {monitor[key]} |')
+                      monitor.summary(), ''] + monitor_table(monitor, rec)
         lines.append('')
     path = directory / 'report.md'
     path.write_text('\n'.join(lines))

@@ -1,4 +1,6 @@
-"""CDR serialization of the few messages the stack writes without a ROS type support.
+"""CDR by hand: the few messages the stack writes without a ROS type support, and the
+JointState and stamp reading that the bag tools, the recorder and the runner do on raw
+bytes without deserializing.
 
 tf2_msgs has no wheel on PyPI, so rclpy cannot publish ``/tf``; the recorder and the
 Foxglove bridge write it themselves, as bytes, in the layout rmw_fastrtps gives any
@@ -18,6 +20,75 @@ from irst_ros.core.frames import FrameTransform, frame_transforms
 
 ENCAPSULATION = b'\x00\x01\x00\x00'
 """CDR_LE: little-endian plain CDR."""
+
+
+def cdr_stamp_ns(buf: bytes) -> int:
+    """The builtin_interfaces/Time (ns) that opens a CDR message: a Header's stamp, or a
+    rosgraph_msgs/Clock. Raises BagError if ``buf`` is not little-endian CDR."""
+    if len(buf) < 12 or buf[1] != 1:
+        raise BagError('not a little-endian CDR message')
+    sec, nsec = struct.unpack_from('<iI', buf, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def joint_state_layout(buf: bytes) -> list[tuple[int, int]]:
+    """(offset, count) of position, velocity and effort in a CDR sensor_msgs/JointState.
+
+    Little-endian CDR with the 4-byte encapsulation header; alignment counts from
+    the end of that header. Raises BagError where a length runs past the buffer.
+    """
+    size = len(buf)
+
+    def count(off: int) -> int:
+        if off + 4 > size:
+            raise BagError(f'JointState CDR truncated at byte {off} of {size}')
+        return int(struct.unpack_from('<I', buf, off)[0])
+
+    def string(off: int) -> int:
+        return off + 4 + count(off)
+
+    def align(off: int, n: int) -> int:
+        return 4 + ((off - 4 + n - 1) & ~(n - 1))
+    off = align(string(12), 4)                    # after frame_id
+    n = count(off)                                # name: sequence<string>
+    off += 4
+    if n > size:
+        raise BagError(f'JointState CDR names {n} joints in {size} bytes')
+    for _ in range(n):
+        off = align(string(off), 4)
+    out = []
+    for _ in range(3):
+        off = align(off, 4)
+        m = count(off)
+        off += 4
+        if m:
+            off = align(off, 8)
+        if off + 8 * m > size:
+            raise BagError(f'JointState CDR holds {m} doubles past its {size} bytes')
+        out.append((off, m))
+        off += 8 * m
+    return out
+
+
+def decode_joint_state(buf: bytes) -> tuple[int, list[float], list[float], list[float]]:
+    """Decode a CDR sensor_msgs/JointState: (stamp ns, position, velocity, effort)."""
+    if len(buf) < 16:
+        raise BagError('not a little-endian CDR message')
+    stamp = cdr_stamp_ns(buf)
+    arrays = [list(struct.unpack_from(f'<{m}d', buf, off)) for off, m in joint_state_layout(buf)]
+    return stamp, arrays[0], arrays[1], arrays[2]
+
+
+def joint_state_row(buf: bytes) -> tuple[float, list[float], list[float]]:
+    """A CDR sensor_msgs/JointState as the stack's arrays hold it: the stamp (s, from
+    whole nanoseconds), x = [q, q'] of the first three joints (6,), and their effort
+    (3,); what a message lacks is NaN. Raises BagError as :func:`decode_joint_state`."""
+    stamp, q, qd, e = decode_joint_state(buf)
+    nan = float('nan')
+
+    def three(v: list[float]) -> list[float]:
+        return [*v[:3], *(nan,) * (3 - len(v[:3]))]
+    return stamp * 1e-9, three(q) + three(qd), three(e)
 
 
 class _Buffer:
@@ -82,7 +153,6 @@ class FrameSampler:
 
     def state(self, data: bytes) -> tuple[int, bytes] | None:
         """A state arrived; raises BagError for one that does not decode."""
-        from irst_ros.bag.reader import decode_joint_state
         stamp, q = decode_joint_state(data)[:2]
         if len(q) < 3:
             raise BagError(f'a state with {len(q)} positions has no frames')
@@ -91,7 +161,6 @@ class FrameSampler:
 
     def base(self, data: bytes) -> tuple[int, bytes] | None:
         """A base motion arrived (angles in ``position``); raises BagError as state()."""
-        from irst_ros.bag.reader import decode_joint_state
         stamp, angles = decode_joint_state(data)[:2]
         if len(angles) < 3:
             raise BagError(f'a base motion with {len(angles)} angles has no frames')

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.reader import joint_state_layout
+from irst_ros.bag.cdr import joint_state_layout
 
 MESSAGE = 0x05
 CHUNK = 0x06

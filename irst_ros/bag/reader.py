@@ -10,7 +10,9 @@ from typing import Any, Iterator
 import numpy as np
 import yaml
 
+from irst_ros.bag.cdr import joint_state_row
 from irst_ros.bag.errors import BagError
+from irst_ros.bag.fastread import channel_messages, decode_joint_states
 from irst_ros.bag.qos import parse_profiles
 from irst_ros.names import STATE_TOPIC, fqn
 
@@ -87,63 +89,6 @@ def _damaged(file: Path, path: str | Path, exc: BaseException) -> BagError:
                     f'can be read')
 
 
-def cdr_stamp_ns(buf: bytes) -> int:
-    """The builtin_interfaces/Time (ns) that opens a CDR message: a Header's stamp, or a
-    rosgraph_msgs/Clock. Raises BagError if ``buf`` is not little-endian CDR."""
-    if len(buf) < 12 or buf[1] != 1:
-        raise BagError('not a little-endian CDR message')
-    sec, nsec = struct.unpack_from('<iI', buf, 4)
-    return sec * 1_000_000_000 + nsec
-
-
-def joint_state_layout(buf: bytes) -> list[tuple[int, int]]:
-    """(offset, count) of position, velocity and effort in a CDR sensor_msgs/JointState.
-
-    Little-endian CDR with the 4-byte encapsulation header; alignment counts from
-    the end of that header. Raises BagError where a length runs past the buffer.
-    """
-    size = len(buf)
-
-    def count(off: int) -> int:
-        if off + 4 > size:
-            raise BagError(f'JointState CDR truncated at byte {off} of {size}')
-        return int(struct.unpack_from('<I', buf, off)[0])
-
-    def string(off: int) -> int:
-        return off + 4 + count(off)
-
-    def align(off: int, n: int) -> int:
-        return 4 + ((off - 4 + n - 1) & ~(n - 1))
-    off = align(string(12), 4)                    # after frame_id
-    n = count(off)                                # name: sequence<string>
-    off += 4
-    if n > size:
-        raise BagError(f'JointState CDR names {n} joints in {size} bytes')
-    for _ in range(n):
-        off = align(string(off), 4)
-    out = []
-    for _ in range(3):
-        off = align(off, 4)
-        m = count(off)
-        off += 4
-        if m:
-            off = align(off, 8)
-        if off + 8 * m > size:
-            raise BagError(f'JointState CDR holds {m} doubles past its {size} bytes')
-        out.append((off, m))
-        off += 8 * m
-    return out
-
-
-def decode_joint_state(buf: bytes) -> tuple[int, list[float], list[float], list[float]]:
-    """Decode a CDR sensor_msgs/JointState: (stamp ns, position, velocity, effort)."""
-    if len(buf) < 16:
-        raise BagError('not a little-endian CDR message')
-    stamp = cdr_stamp_ns(buf)
-    arrays = [list(struct.unpack_from(f'<{m}d', buf, off)) for off, m in joint_state_layout(buf)]
-    return stamp, arrays[0], arrays[1], arrays[2]
-
-
 def read_joint_states(path: str | Path, topic: str = fqn(STATE_TOPIC)
                       ) -> dict[str, np.ndarray]:
     """Return a bag's joint_states as arrays: t (n,) s, x (n, 6), effort (n, 3), log_time.
@@ -154,7 +99,6 @@ def read_joint_states(path: str | Path, topic: str = fqn(STATE_TOPIC)
     """
     from mcap.exceptions import McapError
 
-    from irst_ros.bag.fastread import channel_messages, decode_joint_states
     data: list[bytes] = []
     log: list[int] = []
     for name in info(path).files:
@@ -182,11 +126,8 @@ def read_joint_states(path: str | Path, topic: str = fqn(STATE_TOPIC)
         return {'t': fast['stamp_ns'] * 1e-9,
                 'x': np.hstack([fast['position'][:, :3], fast['velocity'][:, :3]]),
                 'effort': effort, 'log_time': np.array(log, dtype=np.int64)}
-    t, x, efforts = [], [], []
-    for payload in data:
-        stamp, q, qd, e = decode_joint_state(payload)
-        t.append(stamp * 1e-9)
-        x.append([*q[:3], *qd[:3]])
-        efforts.append(e[:3] if len(e) >= 3 else [np.nan] * 3)
-    return {'t': np.array(t), 'x': np.array(x), 'effort': np.array(efforts),
+    rows = [joint_state_row(payload) for payload in data]
+    return {'t': np.array([t for t, _, _ in rows]),
+            'x': np.array([x for _, x, _ in rows]).reshape(-1, 6),
+            'effort': np.array([e for _, _, e in rows]).reshape(-1, 3),
             'log_time': np.array(log, dtype=np.int64)}

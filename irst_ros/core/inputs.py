@@ -32,6 +32,15 @@ EIGENVALUES_TOPIC = 'stability/eigenvalues'
 MARGINS_TOPIC = 'stability/margins'
 """The monitor's std_msgs/Float64MultiArray of every axis' margins."""
 
+STATUS_TOPIC = 'stability/status'
+"""The monitor's std_msgs/Float64MultiArray: its newest analysis and how far it has
+followed the states (:data:`irst_ros.core.monitor_status.STATUS_FIELDS`), a few times a
+second of wall time."""
+
+LAWS_TOPIC = 'stability/laws'
+"""The monitor's std_msgs/Float64MultiArray: the laws it analyses, whenever one changes
+(:func:`irst_ros.core.monitor_status.laws_values`)."""
+
 SYNC_TOPICS: tuple[str, ...] = (MAX_REAL_TOPIC,)
 """Answers the plant may wait for in lockstep without applying them: with the monitor
 in the loop, its eigenvalues for a state arrive before the next state is made."""

@@ -25,6 +25,7 @@ from irst_ros.core.stability import gate
 from irst_ros.errors import ParameterError
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import HARDWARE_SPECS, SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
@@ -86,8 +87,8 @@ class Controller(Node):
         self._pub = self.create_publisher(Float64, f'{axis}/torque_cmd', qos.COMMAND)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.hot_entities = [self.create_subscription(
-            JointState, self._cfg.state_topic, self._on_state, qos.STATE_SUBSCRIPTION)]
+        make_hot(self, self.create_subscription(
+            JointState, self._cfg.state_topic, self._on_state, qos.STATE_SUBSCRIPTION))
         for gain in TUNABLE:
             self.create_subscription(Float64, f'{axis}/tune/{gain}', self._tuner(gain),
                                      qos.TUNING)

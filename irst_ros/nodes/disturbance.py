@@ -21,6 +21,7 @@ from irst_ros.core.disturbance import (
 from irst_ros.core.inputs import DISTURBANCE_INPUT, StampFilter
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
@@ -64,8 +65,8 @@ class Disturbance(Node):
         self._out = JointState(name=list(AXES))
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
-        self.hot_entities = [self.create_subscription(
-            JointState, STATE_TOPIC, self._on_state, qos.STATE_SUBSCRIPTION)]
+        make_hot(self, self.create_subscription(
+            JointState, STATE_TOPIC, self._on_state, qos.STATE_SUBSCRIPTION))
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._last = [0.0, 0.0, 0.0]
 

@@ -41,6 +41,7 @@ from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.any_durability import subscribe_any_durability
+from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import stamp, stamp_ns
@@ -194,16 +195,15 @@ class Plant(Node):
                            if cfg.mode == 'lockstep' else None)
         # The per-step entities, which irst_ros.ros.executor.LoopExecutor spins directly.
         # Every input also takes volatile writers (ros2 topic pub at its defaults).
-        self.hot_entities = []
         for topic in TORQUE_INPUTS:
-            self.hot_entities += subscribe_any_durability(
-                self, Float64, topic, self._input_callback(topic), qos.COMMAND_SUBSCRIPTION)
-        self.hot_entities += subscribe_any_durability(
-            self, JointState, DISTURBANCE_INPUT, self._on_disturbance, qos.COMMAND_SUBSCRIPTION)
+            make_hot(self, *subscribe_any_durability(
+                self, Float64, topic, self._input_callback(topic), qos.COMMAND_SUBSCRIPTION))
+        make_hot(self, *subscribe_any_durability(
+            self, JointState, DISTURBANCE_INPUT, self._on_disturbance, qos.COMMAND_SUBSCRIPTION))
         for topic in SYNC_TOPICS:
             if topic in cfg.wait_for:
-                self.hot_entities += subscribe_any_durability(
-                    self, Float64, topic, self._sync_callback(topic), qos.COMMAND_SUBSCRIPTION)
+                make_hot(self, *subscribe_any_durability(
+                    self, Float64, topic, self._sync_callback(topic), qos.COMMAND_SUBSCRIPTION))
         self.create_service(Trigger, '~/reset', self._on_reset)
         # Simulation control, in the spirit of ROS simulation_interfaces.
         self._paused = bool(self.get_parameter('start_paused').value)
@@ -252,8 +252,8 @@ class Plant(Node):
         if self._cfg.mode == 'realtime':
             # Simulated time is wall time from here on, one state per timer tick.
             self._t0_ns = self.get_clock().now().nanoseconds
-            self.hot_entities.append(
-                self.create_timer(self._cfg.dt, self._realtime_tick, clock=self._steady))
+            make_hot(self, self.create_timer(self._cfg.dt, self._realtime_tick,
+                                             clock=self._steady))
         self._started = True
         self._publish_state()
 

@@ -26,13 +26,14 @@ from std_msgs.msg import Empty
 from irst_ros.bag.cdr import TF_TYPE, FrameSampler
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.qos import duration
-from irst_ros.bag.reader import cdr_stamp_ns
+from irst_ros.bag.cdr import cdr_stamp_ns
 from irst_ros.bag.writer import BagWriter
 from irst_ros.core.base import BASE_TOPIC
 from irst_ros.core.frames import TF_TOPIC
 from irst_ros.core.inputs import RECORDER_READY
 from irst_ros.errors import ParameterError
 from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.executor import make_hot, set_batch_period
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import message_class
@@ -152,8 +153,7 @@ class Recorder(Node):
         self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig, self._configure)
         cfg = self._cfg
         self._subs: dict[str, Any] = {}
-        self.hot_entities: list[Any] = []
-        self.batch_period = BATCH_PERIOD_S  # see irst_ros.ros.executor
+        set_batch_period(self, BATCH_PERIOD_S)   # see irst_ros.ros.executor
         # Under use_sim_time the log time is the newest /clock this recorder received
         # itself: the node clock follows /clock only when the executor's slow path runs.
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
@@ -251,7 +251,7 @@ class Recorder(Node):
         # /clock and the states first, so what answers a state taken in the same wake-up
         # is logged at its time.
         first = topic in ('/clock', self._state_topic)
-        self.hot_entities.insert(0 if first else len(self.hot_entities), self._subs[topic])
+        make_hot(self, self._subs[topic], first=first)
 
     def _writer_for(self, topic: str):  # type: ignore[no-untyped-def]
         follows_clock = topic == '/clock'

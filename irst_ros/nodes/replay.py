@@ -20,6 +20,7 @@ from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import info, iter_raw
 from irst_ros.errors import ParameterError
 from irst_ros.ros import qos
+from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import message_class, stamp
@@ -125,7 +126,7 @@ class Replay(Node):
         self._playing = False
         self._matched_at: float | None = None
         # Spun directly by irst_ros.ros.executor.LoopExecutor: this is the playback clock.
-        self.hot_entities = [self.create_timer(TICK_S, self._tick, clock=self._steady)]
+        make_hot(self, self.create_timer(TICK_S, self._tick, clock=self._steady))
         span = (self._messages[-1][0] - self._messages[0][0]) * 1e-9
         self.get_logger().info(f'replaying {len(self._messages)} messages ({span:.3f} s of bag '
                                f'time) at rate {cfg.rate:g}')

@@ -24,25 +24,29 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, MultiArrayLayout
+from std_msgs.msg import Float64, Float64MultiArray
 
 from irst_ros.core.inputs import StampFilter
 from irst_ros.core.linearize import OperatingPointFilter
 from irst_ros.core.loops import LoopHardware
 from irst_ros.core.margins import LOOP_KINDS, MARGIN_FIELDS, AxisMargins, axis_margins
 from irst_ros.core.metrics import envelope_rate
+from irst_ros.core.monitor_status import (
+    LAW_FIELDS, STATUS_FIELDS, MonitorStatus, laws_values)
 from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.core.plant_config import period_ns
 from irst_ros.core.stability import StabilityReport, analyse
 from irst_ros.core.state import AXES
 from irst_ros.errors import ParameterError
 from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.executor import make_hot, set_batch_period
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros.params import (
     HARDWARE_SPECS, SHARED_SPECS, ParameterGuard, ParamSpec, gimbal_from)
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.types import stamp_ns, state_time
-from irst_ros.core.inputs import EIGENVALUES_TOPIC, MARGINS_TOPIC, MAX_REAL_TOPIC
+from irst_ros.ros.types import labelled_layout, stamp_ns, state_time
+from irst_ros.core.inputs import (
+    EIGENVALUES_TOPIC, LAWS_TOPIC, MARGINS_TOPIC, MAX_REAL_TOPIC, STATUS_TOPIC)
 from irst_ros.names import NAMESPACE, STATE_TOPIC
 
 MONITOR_SPECS = [
@@ -64,14 +68,14 @@ MONITOR_SPECS = [
               kind='bool'),
 ]
 
-MARGINS_LAYOUT = MultiArrayLayout(dim=[
-    MultiArrayDimension(label=f'{name}({",".join(items)})', size=len(items),
-                        stride=stride)
-    for name, items, stride in (
-        ('kind', LOOP_KINDS, len(LOOP_KINDS) * len(AXES) * len(MARGIN_FIELDS)),
-        ('axis', AXES, len(AXES) * len(MARGIN_FIELDS)),
-        ('figure', MARGIN_FIELDS, len(MARGIN_FIELDS)))])
+MARGINS_LAYOUT = labelled_layout(('kind', LOOP_KINDS), ('axis', AXES),
+                                 ('figure', MARGIN_FIELDS))
 """``stability/margins``' layout: each dimension's label names its entries in order."""
+STATUS_LAYOUT = labelled_layout(('figure', STATUS_FIELDS))
+LAWS_LAYOUT = labelled_layout(('axis', AXES), ('field', LAW_FIELDS))
+
+STATUS_PERIOD_S = 0.25
+"""Wall time between ``stability/status`` messages (and on every gain change)."""
 
 BATCH_PERIOD_S = 0.005
 """Wall time states gather between takes when the plant does not wait for the monitor."""
@@ -127,25 +131,30 @@ class StabilityMonitor(Node):
         self._margins_failed = 0
         self._margins_pub = self.create_publisher(Float64MultiArray, MARGINS_TOPIC,
                                                   qos.COMMAND)
+        self._status_pub = self.create_publisher(Float64MultiArray, STATUS_TOPIC, qos.STATUS)
+        self._laws_pub = self.create_publisher(Float64MultiArray, LAWS_TOPIC, qos.STATUS)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         # Gain events first: taken in one wake-up with a state, they are applied before it.
-        self.hot_entities = [self._tracker.subscription, self.create_subscription(
-            JointState, STATE_TOPIC, self._on_state, qos.STATE_RECORDING)]
+        make_hot(self, self._tracker.subscription, self.create_subscription(
+            JointState, STATE_TOPIC, self._on_state, qos.STATE_RECORDING))
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
+        self.create_timer(STATUS_PERIOD_S, self._publish_status, clock=self._steady)
+        self._publish_laws()
 
     def _configure(self, cfg: MonitorConfig) -> None:
         self._cfg = cfg
         self._margins_due = True
         # Following asynchronously, it takes states in batches (irst_ros.ros.executor);
         # when the plant waits for its answers it must answer at once.
-        self.batch_period = 0.0 if cfg.answer_every_state else BATCH_PERIOD_S
+        set_batch_period(self, 0.0 if cfg.answer_every_state else BATCH_PERIOD_S)
         self._filter = OperatingPointFilter(cfg.tau)
         self._dirty = True
 
     def _gains_changed(self, axis: str) -> None:
         self._dirty = True
         self._margins_due = True
+        self._publish_laws()
         if self._held and self._tracker.complete:
             held, self._held = self._held, []
             for msg in held:
@@ -230,47 +239,56 @@ class StabilityMonitor(Node):
             # The raw angle: a window mean or a lagged operating point biases the peaks.
             self._observed[axis] = envelope_rate(h[:, 0], h[:, col])
 
+    def _publish_laws(self) -> None:
+        """``stability/laws``, once every law is known and whenever one changes."""
+        laws = self._tracker.laws()
+        if laws is not None:
+            self._laws_pub.publish(Float64MultiArray(layout=LAWS_LAYOUT,
+                                                     data=laws_values(laws)))
+
+    def status(self) -> MonitorStatus:
+        """The newest analysis and how far the states have been followed."""
+        last = self._stamps.last
+        counts = {'stamp_ns': -1 if last is None else last, 'answered': self._answered,
+                  'recomputed': self._recomputed, 'margins_failed': self._margins_failed}
+        if self._report is None:
+            return MonitorStatus(**counts)
+        return MonitorStatus.of(self._report, observed=self._observed, **counts)
+
+    def _publish_status(self) -> None:
+        self._status_pub.publish(Float64MultiArray(layout=STATUS_LAYOUT,
+                                                   data=self.status().values()))
+
     def _publish_diagnostics(self) -> None:
+        """For people: the status in words; nothing reads it back."""
         self._observe()
         report = self._report
+        status = self.status()
         if report is None:
             missing = [a for a, g in self._tracker.gains.items() if g is None]
-            status = diagnostics.status(
+            line = diagnostics.status(
                 self.get_fully_qualified_name(), diagnostics.WARN,
                 f'waiting for the laws of {", ".join(missing)}' if missing else
                 'waiting for joint_states', {'answered': self._answered})
         else:
             level = {'asymptotically stable': diagnostics.OK,
                      'marginally stable': diagnostics.WARN}.get(report.verdict, diagnostics.ERROR)
-            lam = report.eigenvalues
             values: dict[str, Any] = {
-                'verdict': report.verdict, 'max_real': report.max_real,
-                **{f'case.{a}': c for a, c in zip(AXES, report.cases)},
+                **{k: v for k, v in status.to_json().items() if k != 'paper_eq33_eigenvalues'},
                 'lyapunov': report.lyapunov.message,
-                'lyapunov_min_eig_P': report.lyapunov.min_eigenvalue_P,
-                'sampled_max_modulus': report.sampled_max_modulus,
-                'sampled_max_rate': report.sampled_max_rate,
-                'eigenvalues': ', '.join(f'{z.real:.4g}{z.imag:+.4g}j' for z in lam),
-                'paper_eq33_gap': report.paper_gap,
-                'decoupling_residual_eq23': report.decoupling_residual,
-                'pitch_stiffness_eq21': report.pitch_stiffness,
-                'operating_point.theta': report.op.theta, 'operating_point.phi': report.op.phi,
-                'operating_point.omega': report.op.omega,
-                **{f'predicted_rate.{a}': r for a, r in report.mode_rates.items()},
-                **{f'observed_rate.{a}': r for a, r in self._observed.items()},
-                'answered': self._answered, 'recomputed': self._recomputed}
-            values['margins_failed'] = self._margins_failed
+                'eigenvalues': _complex_text(report.eigenvalues)}
             if self._margins is not None:
                 for axis, m in self._margins.sampled.items():
                     values[f'margins.{axis}'] = m.summary()
-                    values[f'margins.{axis}.bandwidth_rad_s'] = m.bandwidth_rad_s
             if report.paper_eigenvalues is not None:
-                values['paper_eq33_eigenvalues'] = ', '.join(
-                    f'{z.real:.4g}{z.imag:+.4g}j' for z in report.paper_eigenvalues)
-            status = diagnostics.status(self.get_fully_qualified_name(), level,
-                                        f'{report.verdict}; cases {"/".join(report.cases)}',
-                                        values)
-        self._diag_pub.publish(diagnostics.array(state_time(self._stamps.last, self), status))
+                values['paper_eq33_eigenvalues'] = _complex_text(report.paper_eigenvalues)
+            line = diagnostics.status(self.get_fully_qualified_name(), level,
+                                      status.summary(), values)
+        self._diag_pub.publish(diagnostics.array(state_time(self._stamps.last, self), line))
+
+
+def _complex_text(values: Any) -> str:
+    return ', '.join(f'{z.real:.4g}{z.imag:+.4g}j' for z in values)
 
 
 node_factory = StabilityMonitor

@@ -42,11 +42,12 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 
 from irst_ros.bag.cdr import TF_TYPE, FrameSampler
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.reader import cdr_stamp_ns
+from irst_ros.bag.cdr import cdr_stamp_ns
 from irst_ros.core.base import BASE_TOPIC
 from irst_ros.core.frames import ROBOT_DESCRIPTION_TOPIC, TF_TOPIC
 from irst_ros.errors import ConfigError, ParameterError
 from irst_ros.ros import diagnostics, qos
+from irst_ros.ros.executor import make_cold, make_hot, set_batch_period
 from irst_ros.ros.params import ParameterGuard, ParamSpec
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import message_class
@@ -66,6 +67,12 @@ VIEWER_SPECS = [
 
 SET_TIMEOUT_S = 3.0
 """Longest a parameter set from Foxglove waits for the controller's answer."""
+
+SET_RETRY_S = 0.5
+"""A set not answered in this long is sent again (until SET_TIMEOUT_S), the first reply
+to any copy taken: a service drops the reply to a client whose reader it has not
+matched yet (discovery is per pair of endpoints), and setting the same values twice
+changes nothing."""
 
 ASK_AGAIN_S = 2.0
 """Wall seconds after which a controller that has not told its parameters is asked again."""
@@ -245,7 +252,7 @@ class ParameterMirror:
                 types = [self._values.get(f'{fqn}.{n}', (None,))[0] for n, _ in items]
             request = SetParameters.Request(
                 parameters=[_to_ros(n, t, v) for (n, v), t in zip(items, types)])
-            reply = self._clients[fqn][2].call(request, timeout_sec=SET_TIMEOUT_S)
+            reply = _call_retrying(self._clients[fqn][2], request)
             if reply is None:
                 refusals += [f'{fqn}.{n}: {fqn} did not answer within {SET_TIMEOUT_S:g} s'
                              for n, _ in items]
@@ -257,6 +264,28 @@ class ParameterMirror:
                     self.refused += 1
                     refusals.append(f'{fqn}.{name} = {value!r} refused: {result.reason}')
         return [p.name for p in params], refusals
+
+
+def _call_retrying(client: Any, request: Any) -> Any:
+    """``client``'s reply to ``request``, sent again every SET_RETRY_S while none has come,
+    the first reply to any copy taken; None if none came in SET_TIMEOUT_S. Not on the
+    client node's executor thread."""
+    end = time.monotonic() + SET_TIMEOUT_S
+    done = threading.Event()
+    pending = []
+    try:
+        while True:
+            future = client.call_async(request)
+            future.add_done_callback(lambda _f: done.set())
+            pending.append(future)
+            if done.wait(max(0.0, min(SET_RETRY_S, end - time.monotonic()))):
+                return next(f.result() for f in pending if f.done())
+            if time.monotonic() >= end:
+                return None
+    finally:
+        for future in pending:
+            if not future.done():
+                client.remove_pending_request(future)
 
 
 class _Listener(ServerListener):
@@ -310,8 +339,7 @@ class Viewer(Node):
         self._fox_context = foxglove.Context()
         self._table = ChannelTable(self._fox_context)
         self._tf = self._table.add(TF_TOPIC, TF_TYPE) if cfg.frames_hz > 0 else None
-        self.hot_entities: list[Any] = []   # every stream and the time tick: see
-        self.batch_period = BATCH_PERIOD_S  # irst_ros.ros.executor
+        set_batch_period(self, BATCH_PERIOD_S)   # every stream and the time tick are hot
         try:
             self.server = foxglove.start_server(
                 name=f'irst_ros {ns}', host=cfg.host, port=cfg.port,
@@ -331,8 +359,7 @@ class Viewer(Node):
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self.create_timer(0.25, self._discover, clock=self._steady)
         self.create_timer(0.05, self._follow_clients, clock=self._steady)
-        self.hot_entities.append(self.create_timer(TIME_PERIOD_S, self._tick,
-                                                   clock=self._steady))
+        make_hot(self, self.create_timer(TIME_PERIOD_S, self._tick, clock=self._steady))
         self.create_timer(1.0, self._heartbeat, clock=self._steady)
         self._discover()
         self.get_logger().info(f'Foxglove: ws://{cfg.host}:{self.port}')
@@ -378,9 +405,9 @@ class Viewer(Node):
                     message_class(type_name), topic,
                     self._forward(topic, self._table.channels[topic]), profile, raw=True)
                 self._subs[topic] = sub
-                self.hot_entities.append(sub)
+                make_hot(self, sub)
             elif not wanted and sub is not None:
-                self.hot_entities.remove(sub)
+                make_cold(self, sub)
                 self.destroy_subscription(sub)
                 del self._subs[topic]
 

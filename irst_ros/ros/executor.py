@@ -4,38 +4,131 @@ rclpy's executors rebuild a wait set from every entity of every node (parameter
 services, clients, guard conditions, ...) for each callback they run, which costs
 more than the work of a control step. :class:`LoopExecutor` keeps that general
 path, run every ``slow_period`` seconds, and between those waits only on the
-entities a node lists in its ``hot_entities`` attribute (the state and command
+entities a node registered with :func:`make_hot` (the state and command
 subscriptions, the realtime step timer), taking every message that is ready at each
 wake-up. Callbacks run on one thread, as with
 :class:`rclpy.executors.SingleThreadedExecutor`.
 
-A node off the loop's critical path (the recorder, an asynchronous monitor) sets
-``batch_period`` (s): after each wake-up the executor sleeps that long, so messages
-gather in the KEEP_ALL reader queues and are taken many at a time. A wake-up costs
-far more than taking one message, and on a loaded machine those wake-ups are CPU
-that the loop itself needs. The sleep is skipped while a topic's messages come so
-fast that they would fill a sixteenth of its writer's history (irst_ros.ros.qos) in
-one batch period: a reliable KEEP_LAST writer drops what a reader has not
-acknowledged, so a flood must be taken as it comes.
+A node off the loop's critical path (the recorder, an asynchronous monitor) sets a
+batch period with :func:`set_batch_period`: after each wake-up the executor sleeps
+that long, so messages gather in the KEEP_ALL reader queues and are taken many at a
+time. A wake-up costs far more than taking one message, and on a loaded machine those
+wake-ups are CPU that the loop itself needs. The sleep is skipped while a topic's
+messages come so fast that they would fill a sixteenth of its writer's history
+(irst_ros.ros.qos) in one batch period: a reliable KEEP_LAST writer drops what a reader
+has not acknowledged, so a flood must be taken as it comes. In a process shared with a
+node that does not batch (a loop node), nobody sleeps.
+
+The fast path uses rclpy internals (:data:`PRIVATE_API`); :func:`check_rclpy` says at
+once, naming them, if an rclpy release has changed one.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 from typing import Any
+from weakref import WeakKeyDictionary
 
 from rclpy.executors import (
     ExternalShutdownException, SingleThreadedExecutor, TimeoutException)
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 
 from irst_ros.ros.qos import STATE_HISTORY
 
 
-ALL_SUBSCRIPTIONS = 'all subscriptions'
-"""``hot_entities`` value of a node whose every subscription is hot (a follower that
-reads everything it subscribes, such as the runner or a test harness)."""
+@dataclass
+class _Registration:
+    entities: list[Subscription | Timer] = field(default_factory=list)
+    every_subscription: bool = False
+    batch_period: float = 0.0
+
+
+_REGISTRY: WeakKeyDictionary[Node, _Registration] = WeakKeyDictionary()
+
+
+def _registration(node: Node) -> _Registration:
+    if not isinstance(node, Node):
+        raise TypeError(f'need an rclpy Node, got {type(node).__name__}')
+    return _REGISTRY.setdefault(node, _Registration())
+
+
+def make_hot(node: Node, *entities: Subscription | Timer, first: bool = False) -> None:
+    """Put ``entities`` (subscriptions or timers of ``node``) on the fast path, after those
+    registered before (``first``: before them). In one wake-up, messages are taken in
+    registration order, then the timers run.
+
+    Raises ValueError for an entity that is not ``node``'s own (it would never run).
+    """
+    reg = _registration(node)
+    for entity in entities:
+        own = (node.subscriptions if isinstance(entity, Subscription) else
+               node.timers if isinstance(entity, Timer) else None)
+        if own is None:
+            raise TypeError(f'only subscriptions and timers can be hot, got '
+                            f'{type(entity).__name__}')
+        if entity not in own:
+            raise ValueError(f'{entity!r} is not an entity of node {node.get_name()!r}: '
+                             'register it with the node that created it')
+    if first:
+        reg.entities[:0] = entities
+    else:
+        reg.entities.extend(entities)
+
+
+def make_cold(node: Node, entity: Subscription | Timer) -> None:
+    """Take ``entity`` off the fast path (before destroying it, say)."""
+    reg = _registration(node)
+    if entity in reg.entities:
+        reg.entities.remove(entity)
+
+
+def make_all_hot(node: Node) -> None:
+    """Put every subscription ``node`` has, now or later, on the fast path (a follower
+    that reads everything it subscribes, such as the runner or a test harness)."""
+    _registration(node).every_subscription = True
+
+
+def set_batch_period(node: Node, seconds: float) -> None:
+    """Let the executor sleep ``seconds`` after each wake-up while ``node`` is alone with
+    other batching nodes in it (0: never); see the module's notes."""
+    if not seconds >= 0.0:
+        raise ValueError(f'a batch period is >= 0 s, got {seconds}')
+    _registration(node).batch_period = float(seconds)
+
+
+PRIVATE_API: dict[str, tuple[str, ...]] = {
+    'rclpy_implementation.WaitSet': ('clear_entities', 'add_subscription', 'add_timer',
+                                     'add_guard_condition', 'wait', 'get_ready_entities'),
+    'rclpy_implementation.Timer': ('call_timer', 'is_timer_ready'),
+    'rclpy_implementation.Subscription': ('take_message',),
+    'Executor': ('_guard', '_sigint_gc', '_is_shutdown', '_context'),
+    'Subscription': ('_callback_type', 'handle', 'msg_type', 'raw', 'callback'),
+}
+"""The rclpy internals the fast path uses: attributes of each class (the Executor's and a
+Subscription's are those of an instance), checked by :func:`check_rclpy`."""
+
+
+def check_rclpy(executor: Any = None, subscription: Any = None) -> None:
+    """Raise RuntimeError naming every private rclpy API of :data:`PRIVATE_API` that the
+    installed rclpy no longer has, so the fast path fails loudly at once and not in a
+    confusing way later. ``executor``, ``subscription``: instances to check too."""
+    owners = {'rclpy_implementation.WaitSet': _rclpy.WaitSet,
+              'rclpy_implementation.Timer': _rclpy.Timer,
+              'rclpy_implementation.Subscription': _rclpy.Subscription,
+              'Executor': executor, 'Subscription': subscription}
+    missing = [f'{owner}.{name}' for owner, names in PRIVATE_API.items()
+               if owners[owner] is not None
+               for name in names if not hasattr(owners[owner], name)]
+    if subscription is not None and not hasattr(Subscription, 'CallbackType'):
+        missing.append('Subscription.CallbackType')
+    if missing:
+        raise RuntimeError('irst_ros.ros.executor relies on rclpy internals that this rclpy '
+                           'has changed: ' + ', '.join(missing) + '. Use rclpy of ROS 2 '
+                           'Jazzy, or update LoopExecutor.')
 
 
 BATCH_MARGIN = STATE_HISTORY // 16
@@ -50,6 +143,8 @@ class LoopExecutor(SingleThreadedExecutor):
 
     def __init__(self, *, slow_period: float = 0.1, context: Any = None) -> None:
         super().__init__(context=context)
+        check_rclpy(executor=self)
+        self._subscription_checked = False
         self.slow_period = slow_period
         self.batch_period = 0.0
         self._rate = 0.0  # smoothed messages per second of a batching node's busiest topic
@@ -59,18 +154,21 @@ class LoopExecutor(SingleThreadedExecutor):
         subs: list[Subscription] = []
         timers: list[Timer] = []
         nodes = self.get_nodes()
+        regs = [_REGISTRY.get(n) or _Registration() for n in nodes]
         # Batching only where every node follows: a loop node in the process must not wait.
-        self.batch_period = min((getattr(n, 'batch_period', 0.0) for n in nodes), default=0.0)
-        for node in nodes:
-            hot = getattr(node, 'hot_entities', ())
-            if hot == ALL_SUBSCRIPTIONS:
+        self.batch_period = min((r.batch_period for r in regs), default=0.0)
+        for node, reg in zip(nodes, regs):
+            if reg.every_subscription:
                 subs.extend(node.subscriptions)
                 continue
-            for entity in hot:
+            for entity in reg.entities:
                 if isinstance(entity, Subscription) and entity in node.subscriptions:
                     subs.append(entity)
                 elif isinstance(entity, Timer) and entity in node.timers:
                     timers.append(entity)
+        if subs and not self._subscription_checked:
+            check_rclpy(subscription=subs[0])
+            self._subscription_checked = True
         return subs, timers
 
     def _spin_slow(self, hot: set[int]) -> None:

@@ -77,6 +77,13 @@ ANSWER_RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
 """Readers that must see every answer (recorder, runner, tests): as STATE_RECORDING, and
 sent what a writer they matched late still holds."""
 
+STATUS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""The monitor's ``stability/status`` and ``stability/laws``: the newest few, to every
+reader that ever joins (a runner, a recorder or an echo started late), and no more
+than a default ``ros2 topic echo`` holds."""
+
 READY = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                    reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.TRANSIENT_LOCAL)

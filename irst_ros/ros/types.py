@@ -37,3 +37,18 @@ def state_time(last_stamp_ns: int | None, node: Any) -> Time:
     if last_stamp_ns is None:
         return node.get_clock().now().to_msg()
     return stamp(last_stamp_ns)
+
+
+def labelled_layout(*dims: tuple[str, tuple[str, ...]]) -> Any:
+    """Return a std_msgs/MultiArrayLayout of row-major ``dims`` (outermost first), each
+    ``(name, entries)``: a dimension's label is ``name(entry,entry,...)``, so the message
+    names its own numbers."""
+    from std_msgs.msg import MultiArrayDimension, MultiArrayLayout
+    strides = []
+    stride = 1
+    for _, items in reversed(dims):
+        stride *= len(items)
+        strides.append(stride)
+    return MultiArrayLayout(dim=[
+        MultiArrayDimension(label=f'{name}({",".join(items)})', size=len(items), stride=s)
+        for (name, items), s in zip(dims, reversed(strides))])

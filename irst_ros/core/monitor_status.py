@@ -1,0 +1,200 @@
+"""The stability monitor's results as data: what ``stability/status`` and
+``stability/laws`` carry, and how a runner or an analysis reads them back.
+
+Both topics are std_msgs/Float64MultiArray: numbers in a fixed order, named once here
+(:data:`STATUS_FIELDS`, :data:`LAW_FIELDS`) and in the message's layout labels. The
+monitor's ``/diagnostics`` say the same for people; nothing reads them back.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from irst_ros.core.control import LAWS, Gains
+from irst_ros.core.stability import VERDICTS
+from irst_ros.core.state import AXES
+
+
+CASES: tuple[str, ...] = ('I', 'II', 'III')
+"""The paper's cases of an axis (section 5); ``case.<axis>`` is an index here."""
+
+PAPER_EIGENVALUES = 5
+"""Eigenvalues of eq 33's state matrix (5 states: q2, q3, q1', q2', q3')."""
+
+RATE_AXES = ('pitch', 'roll')
+"""The axes whose decay or growth rate the monitor predicts and observes."""
+
+STATUS_FIELDS: tuple[str, ...] = (
+    'stamp_ns', 'answered', 'recomputed', 'margins_failed', 'verdict', 'max_real',
+    'sampled_max_modulus', 'sampled_max_rate', *(f'case.{a}' for a in AXES),
+    'operating_point.theta', 'operating_point.phi', 'operating_point.omega',
+    *(f'predicted_rate.{a}' for a in RATE_AXES), *(f'observed_rate.{a}' for a in RATE_AXES),
+    'lyapunov_min_eig_P', 'pitch_stiffness_eq21', 'decoupling_residual_eq23',
+    'paper_eq33_gap', *(f'paper_eq33.real.{i}' for i in range(PAPER_EIGENVALUES)),
+    *(f'paper_eq33.imag.{i}' for i in range(PAPER_EIGENVALUES)))
+"""``stability/status``, in order. ``stamp_ns``: the newest state answered (ns of
+simulated time; exact in a float64 up to 104 days), -1 before the first. Counts are
+whole numbers; ``verdict`` and ``case.<axis>`` index
+:data:`~irst_ros.core.stability.VERDICTS` and :data:`CASES`; a figure not known yet
+(no analysis, or eq 33 with a law other than velocity feedback) is NaN."""
+
+
+@dataclass(frozen=True)
+class MonitorStatus:
+    """The monitor's newest analysis and how far it has followed the states.
+
+    Rates in 1/s, angles in rad, the azimuth rate in rad/s, the eq 21 stiffness in N m/rad.
+    ``verdict`` and ``cases`` are None, and the figures NaN, before the first analysis;
+    ``paper_eq33_eigenvalues`` (1/s, shape (5,)) is None unless every law is velocity
+    feedback.
+    """
+
+    stamp_ns: int = -1
+    answered: int = 0
+    recomputed: int = 0
+    margins_failed: int = 0
+    verdict: str | None = None
+    cases: tuple[str, ...] | None = None
+    figures: Mapping[str, float] = field(default_factory=dict)
+    """Every other field of :data:`STATUS_FIELDS` but the eq 33 eigenvalues, by name."""
+    paper_eq33_eigenvalues: NDArray[np.complex128] | None = None
+
+    @classmethod
+    def of(cls, report: Any, *, stamp_ns: int, answered: int, recomputed: int,
+           margins_failed: int, observed: Mapping[str, float]) -> MonitorStatus:
+        """From a :class:`~irst_ros.core.stability.StabilityReport` and the monitor's
+        counts; ``observed``: the observed rate (1/s) of pitch and roll."""
+        figures = {'max_real': report.max_real,
+                   'sampled_max_modulus': report.sampled_max_modulus,
+                   'sampled_max_rate': report.sampled_max_rate,
+                   'operating_point.theta': report.op.theta,
+                   'operating_point.phi': report.op.phi,
+                   'operating_point.omega': report.op.omega,
+                   **{f'predicted_rate.{a}': report.mode_rates[a] for a in RATE_AXES},
+                   **{f'observed_rate.{a}': observed[a] for a in RATE_AXES},
+                   'lyapunov_min_eig_P': report.lyapunov.min_eigenvalue_P,
+                   'pitch_stiffness_eq21': report.pitch_stiffness,
+                   'decoupling_residual_eq23': report.decoupling_residual,
+                   'paper_eq33_gap': report.paper_gap}
+        return cls(stamp_ns=stamp_ns, answered=answered, recomputed=recomputed,
+                   margins_failed=margins_failed, verdict=report.verdict,
+                   cases=tuple(report.cases),
+                   figures={k: float(v) for k, v in figures.items()},
+                   paper_eq33_eigenvalues=report.paper_eigenvalues)
+
+    def values(self) -> list[float]:
+        """The status in :data:`STATUS_FIELDS` order."""
+        paper = (np.full(PAPER_EIGENVALUES, complex(math.nan, math.nan))
+                 if self.paper_eq33_eigenvalues is None else self.paper_eq33_eigenvalues)
+        if len(paper) != PAPER_EIGENVALUES:
+            raise ValueError(f'eq 33 has {PAPER_EIGENVALUES} eigenvalues, got {len(paper)}')
+        named: dict[str, float] = {
+            'stamp_ns': float(self.stamp_ns), 'answered': float(self.answered),
+            'recomputed': float(self.recomputed),
+            'margins_failed': float(self.margins_failed),
+            'verdict': math.nan if self.verdict is None else float(VERDICTS.index(self.verdict)),
+            **{f'case.{a}': math.nan if self.cases is None else
+               float(CASES.index(self.cases[i])) for i, a in enumerate(AXES)},
+            **{f'paper_eq33.real.{i}': float(z.real) for i, z in enumerate(paper)},
+            **{f'paper_eq33.imag.{i}': float(z.imag) for i, z in enumerate(paper)}}
+        return [named[name] if name in named else float(self.figures.get(name, math.nan))
+                for name in STATUS_FIELDS]
+
+    @classmethod
+    def from_values(cls, values: Sequence[float]) -> MonitorStatus:
+        """Inverse of :meth:`values`; raises ValueError naming what does not fit."""
+        if len(values) != len(STATUS_FIELDS):
+            raise ValueError(f'a monitor status has {len(STATUS_FIELDS)} figures '
+                             f'({", ".join(STATUS_FIELDS[:3])}, ...), got {len(values)}')
+        named = dict(zip(STATUS_FIELDS, (float(v) for v in values)))
+        verdict = _item(VERDICTS, named.pop('verdict'), 'verdict')
+        cases = [_item(CASES, named.pop(f'case.{a}'), f'case.{a}') for a in AXES]
+        real = [named.pop(f'paper_eq33.real.{i}') for i in range(PAPER_EIGENVALUES)]
+        imag = [named.pop(f'paper_eq33.imag.{i}') for i in range(PAPER_EIGENVALUES)]
+        paper = np.array(real) + 1j * np.array(imag)
+        counts = {k: int(named.pop(k)) for k in
+                  ('stamp_ns', 'answered', 'recomputed', 'margins_failed')}
+        return cls(**counts, verdict=verdict,
+                   cases=None if None in cases else tuple(cases),  # type: ignore[arg-type]
+                   figures=named,
+                   paper_eq33_eigenvalues=None if np.isnan(paper).all() else paper)
+
+    def to_json(self) -> dict[str, Any]:
+        """Plain numbers and strings by field name (``monitor.json``); eq 33's
+        eigenvalues as ``[[real, imag], ...]`` or None."""
+        paper = self.paper_eq33_eigenvalues
+        return {'stamp_ns': self.stamp_ns, 'answered': self.answered,
+                'recomputed': self.recomputed, 'margins_failed': self.margins_failed,
+                'verdict': self.verdict,
+                **{f'case.{a}': c for a, c in zip(AXES, self.cases or (None,) * 3)},
+                **dict(self.figures),
+                'paper_eq33_eigenvalues': None if paper is None else
+                [[float(z.real), float(z.imag)] for z in paper]}
+
+    @classmethod
+    def from_json(cls, values: Mapping[str, Any]) -> MonitorStatus:
+        """Inverse of :meth:`to_json`."""
+        own = {'stamp_ns', 'answered', 'recomputed', 'margins_failed', 'verdict',
+               'paper_eq33_eigenvalues', *(f'case.{a}' for a in AXES)}
+        cases = tuple(values.get(f'case.{a}') for a in AXES)
+        paper = values.get('paper_eq33_eigenvalues')
+        return cls(stamp_ns=int(values.get('stamp_ns', -1)),
+                   answered=int(values.get('answered', 0)),
+                   recomputed=int(values.get('recomputed', 0)),
+                   margins_failed=int(values.get('margins_failed', 0)),
+                   verdict=values.get('verdict'),
+                   cases=None if None in cases else cases,  # type: ignore[arg-type]
+                   figures={k: float(v) for k, v in values.items() if k not in own},
+                   paper_eq33_eigenvalues=None if paper is None else
+                   np.array([complex(re, im) for re, im in paper]))
+
+    def summary(self) -> str:
+        """One line for people: the verdict and the cases."""
+        if self.verdict is None:
+            return 'no analysis yet'
+        return f'{self.verdict}; cases {"/".join(self.cases or ())}'
+
+
+def _item(names: tuple[str, ...], code: float, what: str) -> str | None:
+    if math.isnan(code):
+        return None
+    if code != int(code) or not 0 <= code < len(names):
+        raise ValueError(f'{what} = {code:g} is not an index of ({", ".join(names)})')
+    return names[int(code)]
+
+
+LAW_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Gains))
+"""One axis' row of ``stability/laws``: the :class:`~irst_ros.core.control.Gains` fields
+in their order, ``law`` as an index into :data:`~irst_ros.core.control.LAWS`."""
+
+
+def laws_values(laws: Sequence[Gains]) -> list[float]:
+    """The three laws (azimuth, pitch, roll) flattened for ``stability/laws``: [axis][field]
+    in the orders of :data:`AXES` and :data:`LAW_FIELDS`. An axis without a controller
+    has :data:`~irst_ros.core.control.OPEN_LOOP`."""
+    if len(laws) != len(AXES):
+        raise ValueError(f'need one law per axis ({", ".join(AXES)}), got {len(laws)}')
+    return [float(LAWS.index(g.law)) if name == 'law' else float(getattr(g, name))
+            for g in laws for name in LAW_FIELDS]
+
+
+def laws_from_values(values: Sequence[float]) -> dict[str, Gains]:
+    """Inverse of :func:`laws_values`: ``{axis: Gains}``; raises ValueError naming what
+    does not fit."""
+    n = len(LAW_FIELDS)
+    if len(values) != len(AXES) * n:
+        raise ValueError(f'the laws of {len(AXES)} axes have {len(AXES) * n} figures '
+                         f'({", ".join(LAW_FIELDS)} per axis), got {len(values)}')
+    out = {}
+    for i, axis in enumerate(AXES):
+        row = dict(zip(LAW_FIELDS, values[i * n:(i + 1) * n]))
+        law = _item(LAWS, float(row.pop('law')), f'{axis} law')
+        if law is None:
+            raise ValueError(f'the {axis} law is NaN')
+        out[axis] = Gains(law=law, **{k: float(v) for k, v in row.items()})
+    return out

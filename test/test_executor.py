@@ -1,0 +1,143 @@
+"""LoopExecutor's registration API and the rclpy internals its fast path relies on
+(issue 17): a changed private API fails loudly, a misregistered entity is refused, and
+hot and cold entities both run, in the order registered."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from std_msgs.msg import Float64
+
+from irst_ros.ros import qos
+from irst_ros.ros.executor import (
+    PRIVATE_API, LoopExecutor, check_rclpy, make_cold, make_hot, set_batch_period)
+
+from rosutil import fresh_domain_id
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def context():
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=fresh_domain_id())
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(executor: LoopExecutor, done, timeout: float, what: str) -> None:
+    end = time.monotonic() + timeout
+    while not done():
+        assert time.monotonic() < end, f'no {what} within {timeout:g} s'
+        executor.spin_for(0.02)
+
+
+def test_the_private_rclpy_api_is_there_and_a_missing_piece_is_named(context):
+    executor = LoopExecutor(context=context)   # checks its own internals
+    node = Node('probe', context=context)
+    sub = node.create_subscription(Float64, 'x', lambda m: None, 10)
+    check_rclpy(executor=executor, subscription=sub)
+    assert set(PRIVATE_API) >= {'Executor', 'Subscription', 'rclpy_implementation.WaitSet'}
+
+    class Changed:   # an rclpy that renamed what the fast path reads
+        _guard = _sigint_gc = _context = None
+    with pytest.raises(RuntimeError, match=r'Executor\._is_shutdown'):
+        check_rclpy(executor=Changed())
+    with pytest.raises(RuntimeError, match=r'Subscription\._callback_type'):
+        check_rclpy(subscription=object())
+    executor.shutdown()
+    node.destroy_node()
+
+
+def test_registration_refuses_what_would_never_run(context):
+    a, b = Node('a', context=context), Node('b', context=context)
+    foreign = b.create_subscription(Float64, 'x', lambda m: None, 10)
+    with pytest.raises(ValueError, match="not an entity of node 'a'"):
+        make_hot(a, foreign)
+    with pytest.raises(TypeError, match='only subscriptions and timers'):
+        make_hot(a, a.create_publisher(Float64, 'x', 10))
+    with pytest.raises(TypeError, match='need an rclpy Node'):
+        make_hot(object())
+    with pytest.raises(ValueError, match='batch period is >= 0'):
+        set_batch_period(a, -0.1)
+    a.destroy_node()
+    b.destroy_node()
+
+
+def test_hot_and_cold_entities_run_in_registration_order(context):
+    node = Node('loop', context=context)
+    seen: list[str] = []
+    pub_a = node.create_publisher(Float64, 'a', qos.COMMAND)
+    pub_b = node.create_publisher(Float64, 'b', qos.COMMAND)
+    sub_a = node.create_subscription(Float64, 'a', lambda m: seen.append('a'),
+                                     qos.ANSWER_RECORDING)
+    # With message info: the path that reads Subscription._callback_type.
+    sub_b = node.create_subscription(
+        Float64, 'b', lambda m, info: seen.append(f'b{info["publication_sequence_number"]}'),
+        qos.ANSWER_RECORDING)
+    cold: list[float] = []
+    node.create_subscription(Float64, 'c', lambda m: cold.append(m.data), 10)
+    pub_c = node.create_publisher(Float64, 'c', 10)
+    ticks: list[int] = []
+
+    def tick() -> None:   # hot: run by the fast path, after the messages of its wake-up
+        ticks.append(len(ticks))
+        if len(ticks) == 3:
+            pub_a.publish(Float64(data=1.0))
+            pub_b.publish(Float64(data=2.0))
+            pub_c.publish(Float64(data=3.0))
+    timer = node.create_timer(0.02, tick)
+    make_hot(node, sub_a, timer)
+    make_hot(node, sub_b, first=True)   # taken before a's in one wake-up
+    # The general (slow) path only when a spin starts: the wake-up after the tick is the
+    # fast path's.
+    executor = LoopExecutor(context=context, slow_period=60.0)
+    executor.add_node(node)
+    spin_until(executor, lambda: sub_a.get_publisher_count() and sub_b.get_publisher_count()
+               and pub_c.get_subscription_count(), 10, 'matched endpoints')
+    ticks.clear()
+    executor.spin_for(0.3)
+    assert len(ticks) >= 5
+    assert seen == ['b1', 'a'], seen
+    spin_until(executor, lambda: cold, 10, 'the cold subscription')
+    assert cold == [3.0]   # the slow path runs what is not hot
+    # Cold again: the fast path no longer takes it; the slow path still does.
+    make_cold(node, sub_a)
+    pub_a.publish(Float64(data=4.0))
+    spin_until(executor, lambda: len(seen) == 3, 10, 'the subscription made cold')
+    executor.shutdown()
+    node.destroy_node()
+
+
+def test_a_batching_node_sleeps_only_among_followers(context):
+    follower, loop = Node('follower', context=context), Node('loop', context=context)
+    set_batch_period(follower, 0.02)
+    executor = LoopExecutor(context=context)
+    executor.add_node(follower)
+    executor.spin_for(0.0)
+    assert executor.batch_period == 0.02
+    executor.add_node(loop)   # a loop node in the same process must never wait
+    executor.spin_for(0.0)
+    assert executor.batch_period == 0.0
+    executor.shutdown()
+    follower.destroy_node()
+    loop.destroy_node()
+
+
+def test_importing_a_node_module_changes_no_environment():
+    import os
+    import subprocess
+    import sys
+    env = {k: v for k, v in os.environ.items() if not k.endswith('_NUM_THREADS')}
+    code = ('import os, irst_ros.nodes.plant, irst_ros.nodes.recorder\n'
+            'print(sorted(k for k in os.environ if k.endswith("_NUM_THREADS")))')
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          env=env, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == '[]'
