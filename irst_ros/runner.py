@@ -1,11 +1,12 @@
-"""The stack runner behind ``irst up``: every node its own process, one run directory.
+"""The stack runner behind ``irst up``: the plan's processes, one run directory.
 
 The runner gives the run its own ROS domain (localhost discovery), starts the
-scenario's nodes, waits until the graph is connected (the plant holds state 0 until
-every reader of ``joint_states`` matched), follows progress, and stops every process
-by its PID when the plant finishes, when a node dies, or on Ctrl-C. It records what
-it observes (states, torques, monitor eigenvalues) to ``run.npz`` in the run
-directory, from which the report is made.
+processes of the scenario's plan (one per node, or several nodes per process in the
+composed layout), lets the plant hold state 0 until every reader of ``joint_states``
+matched, follows progress, and stops every process by its PID when the plant
+finishes, when a process dies, or on Ctrl-C. It records what it observes (states,
+torques, the monitor's eigenvalues and status) to the run directory, from which the
+report is made.
 """
 
 from __future__ import annotations
@@ -47,9 +48,10 @@ class RunResult:
     """The stability monitor's last ``stability/status`` (empty without a monitor)."""
     bag: Path | None = None
     loop: dict[str, Any] = field(default_factory=dict)
-    diagnostics: dict[str, dict[str, Any]] = field(default_factory=dict)
     """The steady loop (from the first state to the last report): ``steps_per_s`` and
-    ``cpu`` = {node: share of one core}; see :class:`LoopMeter`."""
+    ``cpu`` = {process: share of one core}; see :class:`LoopMeter`."""
+    diagnostics: dict[str, dict[str, Any]] = field(default_factory=dict)
+    """Every node's last diagnostics, for people."""
 
     @property
     def real_time_factor(self) -> float:
@@ -64,137 +66,235 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
                  view_port: int | None = None) -> RunResult:
     """Run one scenario run to completion; return what it left.
 
+    In four parts: the plan (:func:`irst_ros.scenario.plan`), the :class:`Supervisor` of
+    the processes, the :class:`Follower` that reads the run, and :func:`finalise`,
+    which writes what was seen, also after a failure or Ctrl-C.
+
     Raises
     ------
     NodeDied
         Naming the node and its exit status; every other process is stopped first.
     """
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.node import Node
-    from diagnostic_msgs.msg import DiagnosticArray
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
-
-    from irst_ros.ros import qos
-    from irst_ros.ros.executor import LoopExecutor, make_hot, set_batch_period
-
     directory.mkdir(parents=True, exist_ok=True)
     # This runner reads the states too: state 0 waits for it as for the stack's readers.
     stack = plan(scenario, mode=mode, leave_out=leave_out, overrides=overrides, run=run,
                  bag=directory / 'bag', observers=1, layout=layout, view_port=view_port)
-    holds = {label: [n.label for n in nodes] for label, nodes in stack.processes()}
-    duration = stack.duration
-    env = ros_env(domain_id)
-    context = Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    node = Node('irst_runner', namespace=stack.namespace, context=context)
-    states: list[bytes] = []  # CDR, decoded at the end: the loop waits for no reader
-    eigen: list[tuple[int, list[float]]] = []
-    monitor = [MonitorStatus()]  # the newest stability/status
-    health: dict[str, dict[str, Any]] = {}  # the newest diagnostics of every node, for people
-
-    def on_diag(msg: DiagnosticArray) -> None:
-        for s in msg.status:
-            health[s.name] = {'level': ord(s.level), 'message': s.message,
-                              **{kv.key: kv.value for kv in s.values}}
-
-    def on_status(msg: Float64MultiArray) -> None:
-        try:
-            monitor[0] = MonitorStatus.from_values(msg.data)
-        except ValueError as exc:
-            progress(f'  ignored a stability/status that does not fit: {exc}')
-    def on_state(cdr: bytes) -> None:
-        if not states or cdr_stamp_ns(cdr) != cdr_stamp_ns(states[-1]):
-            states.append(cdr)  # a state the plant sent again is kept once
-    make_hot(node, node.create_subscription(JointState, STATE_TOPIC, on_state,
-                                            qos.STATE_RECORDING, raw=True),
-             node.create_subscription(Float64MultiArray, EIGENVALUES_TOPIC,
-                                      lambda m: eigen.append((len(states), list(m.data))),
-                                      qos.ANSWER_RECORDING))
-    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 50)
-    node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, qos.STATUS)
-    set_batch_period(node, 0.02)  # a follower: take states many at a time
-    executor = LoopExecutor(context=context)
-    executor.add_node(node)
-    procs: list[NodeProcess] = []
+    follower = Follower(stack.namespace, domain_id)
+    supervisor = Supervisor(stack, directory, ros_env(domain_id))
     start = time.monotonic()
+    meter = LoopMeter()
     try:
-        for label, argv in commands(stack, directory):
-            procs.append(start_node(label, argv, env, directory / f'{label}.log'))
-        # node -> pid (nodes of one process share its pid)
-        (directory / 'processes.json').write_text(json.dumps(
-            {node: p.pid for p in procs for node in holds[p.label]}, indent=1))
-        plant = procs[0]
-        next_report = time.monotonic() + 1.0
-        meter = LoopMeter()
-        while True:
-            executor.spin_for(0.05)
-            for proc in procs:
-                code = proc.poll()
-                if code is not None and (proc is not plant or code != 0):
-                    tail = proc.output().strip().splitlines()[-3:]
-                    what = (f'node {proc.label}' if holds[proc.label] == [proc.label] else
-                            f'process {proc.label} ({", ".join(holds[proc.label])})')
-                    raise NodeDied(f'{what} (pid {proc.pid}) exited with status '
-                                   f'{code} before the run was complete; its last words: '
-                                   + ' | '.join(tail))
-            if plant.poll() == 0:
-                break
-            now = time.monotonic()
-            if now >= next_report:
-                next_report = now + 1.0
-                meter.sample(len(states), procs)
-                sim = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
-                verdict = monitor[0].summary() if monitor[0].stamp_ns >= 0 else ''
-                progress(f'  t = {sim:7.2f} / {duration:g} s   real-time factor '
-                         f'{sim / (now - start):5.2f}   {verdict}')
-            if now - start > timeout_s:
-                raise IrstError(f'run did not finish within {timeout_s:g} s of wall time')
-        # The monitor may still be reading the last states (it follows asynchronously):
-        # its status (a few times a second) says which state it has answered last, and
-        # what it published before (the eigenvalues) is here a moment later.
-        if states and any('stability_monitor' in holds[p.label] for p in procs):
-            last = cdr_stamp_ns(states[-1])
-            settle = time.monotonic() + 5.0
-            while time.monotonic() < settle and monitor[0].stamp_ns < last:
-                executor.spin_for(0.05)
-            executor.spin_for(0.25)
-        # The recorder too may be behind; its metadata (rewritten at every flush, once a
-        # second) says how many states it has written.
-        if any('recorder' in holds[p.label] for p in procs):
-            settle = time.monotonic() + 10.0
-            while time.monotonic() < settle and _recorded(directory / 'bag', stack) < len(states):
-                executor.spin_for(0.1)
+        supervisor.start()
+        follow(supervisor, follower, meter, stack.duration, progress, timeout_s)
+        settle(supervisor, follower, directory / 'bag', stack)
     finally:
-        # The plant first (nothing new is made), the recorder last (it keeps it all).
-        order = sorted(procs, key=lambda p: 0 if 'plant' in holds[p.label] else
-                       2 if 'recorder' in holds[p.label] else 1)
-        for proc in order:
-            proc.stop()
-        # Take what arrived while the nodes were stopping (a follower takes in batches).
-        try:
-            executor.spin_for(0.2)
-        except Exception:  # noqa: BLE001 - Ctrl-C may have shut the context down
-            pass
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        # Also after a failure or Ctrl-C: what was seen up to then stays readable.
-        record = directory / 'run.npz'
-        _save(record, states, eigen)
-        (directory / 'monitor.json').write_text(json.dumps(monitor[0].to_json(), indent=1))
-        (directory / 'diagnostics.json').write_text(json.dumps(health, indent=1))
+        supervisor.stop()
+        follower.close()
+        finalise(directory, follower)
     wall = time.monotonic() - start
     bag = directory / 'bag'
     # The window needs two samples a second apart: a run shorter than that has none.
     loop = {**meter.result(), 'layout': layout,
-            'processes': {**holds, 'runner': ['irst_runner']}}
+            'processes': {**supervisor.holds, 'runner': ['irst_runner']}}
     (directory / 'loop.json').write_text(json.dumps(loop, indent=1))
-    sim_s = _sim_time(states[-1]) - _sim_time(states[0]) if states else 0.0
-    return RunResult(scenario.name, dict(run or {}), directory, len(states), wall, sim_s,
-                     record, monitor[0],
-                     bag if bag.is_dir() else None, loop, dict(health))
+    return RunResult(scenario.name, dict(run or {}), directory, len(follower.states), wall,
+                     follower.sim_s(), directory / 'run.npz', follower.status,
+                     bag if bag.is_dir() else None, loop, dict(follower.health))
+
+
+class Follower:
+    """The runner's own node in its own rclpy context: it keeps every state (as CDR,
+    decoded at the end: the loop waits for no reader), the eigenvalues with the index
+    of the state they came after, the monitor's newest ``stability/status`` and, for
+    people, every node's newest diagnostics."""
+
+    def __init__(self, namespace: str, domain_id: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.node import Node
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        from irst_ros.ros import qos
+        from irst_ros.ros.executor import LoopExecutor, make_hot, set_batch_period
+
+        self.states: list[bytes] = []
+        self.eigen: list[tuple[int, list[float]]] = []
+        self.status = MonitorStatus()
+        self.health: dict[str, dict[str, Any]] = {}
+        self.ignored: list[str] = []   # statuses that did not fit, for the run's log
+        self._context = Context()
+        rclpy.init(context=self._context, domain_id=domain_id)
+        self._node = node = Node('irst_runner', namespace=namespace, context=self._context)
+        make_hot(node, node.create_subscription(JointState, STATE_TOPIC, self._on_state,
+                                                qos.STATE_RECORDING, raw=True),
+                 node.create_subscription(Float64MultiArray, EIGENVALUES_TOPIC,
+                                          self._on_eigenvalues, qos.ANSWER_RECORDING))
+        node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        node.create_subscription(Float64MultiArray, STATUS_TOPIC, self._on_status,
+                                 qos.STATUS)
+        set_batch_period(node, 0.02)  # a follower: take states many at a time
+        self._executor = LoopExecutor(context=self._context)
+        self._executor.add_node(node)
+
+    def _on_state(self, cdr: bytes) -> None:
+        if not self.states or cdr_stamp_ns(cdr) != cdr_stamp_ns(self.states[-1]):
+            self.states.append(cdr)  # a state the plant sent again is kept once
+
+    def _on_eigenvalues(self, msg: Any) -> None:
+        self.eigen.append((len(self.states), list(msg.data)))
+
+    def _on_status(self, msg: Any) -> None:
+        try:
+            self.status = MonitorStatus.from_values(msg.data)
+        except ValueError as exc:
+            self.ignored.append(str(exc))
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for s in msg.status:
+            self.health[s.name] = {'level': ord(s.level), 'message': s.message,
+                                   **{kv.key: kv.value for kv in s.values}}
+
+    def spin_for(self, seconds: float) -> None:
+        self._executor.spin_for(seconds)
+
+    def spin_until(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """Spin until ``done()`` or ``timeout_s`` of wall time; return ``done()``."""
+        end = time.monotonic() + timeout_s
+        while not done() and time.monotonic() < end:
+            self._executor.spin_for(0.05)
+        return done()
+
+    def last_stamp_ns(self) -> int | None:
+        return cdr_stamp_ns(self.states[-1]) if self.states else None
+
+    def sim_s(self) -> float:
+        """Simulated seconds from the first state seen to the last."""
+        if not self.states:
+            return 0.0
+        return _sim_time(self.states[-1]) - _sim_time(self.states[0])
+
+    def close(self) -> None:
+        """Take what arrived while the nodes were stopping (a follower takes in
+        batches), then end the context."""
+        import rclpy
+        try:
+            self._executor.spin_for(0.2)
+        except Exception:  # noqa: BLE001 - Ctrl-C may have shut the context down
+            pass
+        self._executor.shutdown()
+        self._node.destroy_node()
+        rclpy.try_shutdown(context=self._context)
+
+
+class Supervisor:
+    """The stack's processes: started in the plan's order, watched, stopped by PID."""
+
+    def __init__(self, stack: StackPlan, directory: Path, env: dict[str, str]) -> None:
+        self.stack = stack
+        self.directory = directory
+        self.env = env
+        self.holds = {label: [n.label for n in nodes] for label, nodes in stack.processes()}
+        """process label -> the node labels it holds"""
+        self.procs: list[NodeProcess] = []
+
+    def start(self) -> None:
+        for label, argv in commands(self.stack, self.directory):
+            self.procs.append(start_node(label, argv, self.env,
+                                         self.directory / f'{label}.log'))
+        # node -> pid (nodes of one process share its pid)
+        (self.directory / 'processes.json').write_text(json.dumps(
+            {node: p.pid for p in self.procs for node in self.holds[p.label]}, indent=1))
+
+    def runs(self, node: str) -> bool:
+        """Whether a process of the stack holds ``node`` (a label)."""
+        return any(node in self.holds[p.label] for p in self.procs)
+
+    def finished(self) -> bool:
+        """True once the plant has ended by itself (exit 0).
+
+        Raises
+        ------
+        NodeDied
+            When any process has exited otherwise, naming it and its last words.
+        """
+        plant = self.procs[0]
+        for proc in self.procs:
+            code = proc.poll()
+            if code is not None and (proc is not plant or code != 0):
+                tail = proc.output().strip().splitlines()[-3:]
+                held = self.holds[proc.label]
+                what = (f'node {proc.label}' if held == [proc.label] else
+                        f'process {proc.label} ({", ".join(held)})')
+                raise NodeDied(f'{what} (pid {proc.pid}) exited with status {code} before '
+                               f'the run was complete; its last words: ' + ' | '.join(tail))
+        return plant.poll() == 0
+
+    def stop(self) -> None:
+        """The plant first (nothing new is made), the recorder last (it keeps it all)."""
+        order = sorted(self.procs, key=lambda p: 0 if 'plant' in self.holds[p.label] else
+                       2 if 'recorder' in self.holds[p.label] else 1)
+        for proc in order:
+            proc.stop()
+
+
+def follow(supervisor: Supervisor, follower: Follower, meter: LoopMeter, duration: float,
+           progress: Callable[[str], None], timeout_s: float) -> None:
+    """Follow the run until the plant ends, with a progress line a second; raises
+    NodeDied (a process died) or IrstError (``timeout_s`` of wall time passed)."""
+    start = time.monotonic()
+    next_report = start + 1.0
+    while True:
+        follower.spin_for(0.05)
+        if supervisor.finished():
+            return
+        now = time.monotonic()
+        if now >= next_report:
+            next_report = now + 1.0
+            meter.sample(len(follower.states), supervisor.procs)
+            sim = follower.sim_s()
+            status = follower.status
+            verdict = status.summary() if status.stamp_ns >= 0 else ''
+            progress(f'  t = {sim:7.2f} / {duration:g} s   real-time factor '
+                     f'{sim / (now - start):5.2f}   {verdict}')
+        if now - start > timeout_s:
+            raise IrstError(f'run did not finish within {timeout_s:g} s of wall time')
+
+
+MONITOR_SETTLE_S = 5.0
+"""Longest wait, after the plant ends, for the monitor to say it answered the last state."""
+RECORDER_SETTLE_S = 10.0
+"""Longest wait, after the plant ends, for the recorder's bag to hold the last state."""
+
+
+def settle(supervisor: Supervisor, follower: Follower, bag: Path, stack: StackPlan) -> None:
+    """After the plant has ended: wait until the followers have caught up, each told by
+    what it says itself. The monitor follows asynchronously; its status says which
+    state it answered last and how many eigenvalue messages it has published; the
+    eigenvalues' reader (keep all, transient-local) has them all once it counted as
+    many. The recorder's metadata (rewritten at every flush) says how many states its
+    bag holds."""
+    last = follower.last_stamp_ns()
+    if last is not None and supervisor.runs('stability_monitor'):
+        follower.spin_until(lambda: follower.status.stamp_ns >= last
+                            and len(follower.eigen) >= follower.status.published,
+                            MONITOR_SETTLE_S)
+    if supervisor.runs('recorder'):
+        follower.spin_until(lambda: _recorded(bag, stack) >= len(follower.states),
+                            RECORDER_SETTLE_S)
+
+
+def finalise(directory: Path, follower: Follower) -> None:
+    """Write what the follower saw: ``run.npz``, ``monitor.json`` (the monitor's last
+    status, as numbers) and ``diagnostics.json`` (every node's last words, for people)."""
+    _save(directory / 'run.npz', follower.states, follower.eigen)
+    (directory / 'monitor.json').write_text(json.dumps(follower.status.to_json(), indent=1))
+    (directory / 'diagnostics.json').write_text(json.dumps(follower.health, indent=1))
+    if follower.ignored:
+        (directory / 'runner.log').write_text(
+            ''.join(f'ignored a stability/status that does not fit: {why}\n'
+                    for why in follower.ignored))
 
 
 class LoopMeter:

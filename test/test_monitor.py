@@ -54,10 +54,14 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     assert harness.call(setter, SetParameters.Request(
         parameters=[_param('k_v', 0.3)])).results[0].successful
     harness.spin_until(lambda: plant.poll() == 0, 120, 'the run to end')
-    # The monitor's status says, as data, when it has answered the last state.
+    # The monitor's status says, as data, when it has answered the last state and how
+    # many eigenvalue messages it published before: the reader has them all then.
     last = stamp_ns(states[-1])
-    harness.spin_until(lambda: status and MonitorStatus.from_values(status[-1].data).stamp_ns
-                       == last, 10, 'the status of the last state')
+
+    def caught_up() -> bool:
+        final = MonitorStatus.from_values(status[-1].data) if status else MonitorStatus()
+        return final.stamp_ns == last and len(eigen) >= final.published
+    harness.spin_until(caught_up, 10, 'the status of the last state, and its eigenvalues')
     # The first state whose torque used the new gain: effort_k = 0.3 * qd_{k-1}.
     first = next(k for k in range(1, len(states)) if states[k].effort[1] ==
                  pytest.approx(0.3 * states[k - 1].velocity[1], abs=1e-15)
@@ -86,7 +90,7 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     # pitch law before and after the change.
     final = MonitorStatus.from_values(status[-1].data)
     assert [d.label for d in status[-1].layout.dim] == [f'figure({",".join(STATUS_FIELDS)})']
-    assert final.answered == len(eigen)   # one answer per state, each with its eigenvalues
+    assert final.answered == final.published == len(eigen)   # each answer has eigenvalues
     assert final.verdict == 'asymptotically stable'
     assert final.figures['predicted_rate.pitch'] == pytest.approx(new_pitch, rel=1e-9)
     k_v = [laws_from_values(m.data)['pitch'].k_v for m in laws]

@@ -29,17 +29,23 @@ PAPER_EIGENVALUES = 5
 RATE_AXES = ('pitch', 'roll')
 """The axes whose decay or growth rate the monitor predicts and observes."""
 
+COUNT_FIELDS: tuple[str, ...] = ('stamp_ns', 'answered', 'recomputed', 'published',
+                                  'margins_failed')
+"""The status's whole numbers: the stamp of the newest state answered (ns of simulated
+time, -1 before the first), the states answered, the analyses made, the
+``stability/eigenvalues`` messages published (a reader has them all once it has counted
+as many) and the margin computations that failed."""
+
 STATUS_FIELDS: tuple[str, ...] = (
-    'stamp_ns', 'answered', 'recomputed', 'margins_failed', 'verdict', 'max_real',
+    *COUNT_FIELDS, 'verdict', 'max_real',
     'sampled_max_modulus', 'sampled_max_rate', *(f'case.{a}' for a in AXES),
     'operating_point.theta', 'operating_point.phi', 'operating_point.omega',
     *(f'predicted_rate.{a}' for a in RATE_AXES), *(f'observed_rate.{a}' for a in RATE_AXES),
     'lyapunov_min_eig_P', 'pitch_stiffness_eq21', 'decoupling_residual_eq23',
     'paper_eq33_gap', *(f'paper_eq33.real.{i}' for i in range(PAPER_EIGENVALUES)),
     *(f'paper_eq33.imag.{i}' for i in range(PAPER_EIGENVALUES)))
-"""``stability/status``, in order. ``stamp_ns``: the newest state answered (ns of
-simulated time; exact in a float64 up to 104 days), -1 before the first. Counts are
-whole numbers; ``verdict`` and ``case.<axis>`` index
+"""``stability/status``, in order. The :data:`COUNT_FIELDS` are whole numbers (the stamp
+is exact in a float64 up to 104 days); ``verdict`` and ``case.<axis>`` index
 :data:`~irst_ros.core.stability.VERDICTS` and :data:`CASES`; a figure not known yet
 (no analysis, or eq 33 with a law other than velocity feedback) is NaN."""
 
@@ -57,6 +63,7 @@ class MonitorStatus:
     stamp_ns: int = -1
     answered: int = 0
     recomputed: int = 0
+    published: int = 0
     margins_failed: int = 0
     verdict: str | None = None
     cases: tuple[str, ...] | None = None
@@ -65,10 +72,11 @@ class MonitorStatus:
     paper_eq33_eigenvalues: NDArray[np.complex128] | None = None
 
     @classmethod
-    def of(cls, report: Any, *, stamp_ns: int, answered: int, recomputed: int,
-           margins_failed: int, observed: Mapping[str, float]) -> MonitorStatus:
+    def of(cls, report: Any, *, observed: Mapping[str, float], **counts: int
+           ) -> MonitorStatus:
         """From a :class:`~irst_ros.core.stability.StabilityReport` and the monitor's
-        counts; ``observed``: the observed rate (1/s) of pitch and roll."""
+        ``counts`` (:data:`COUNT_FIELDS`); ``observed``: the observed rate (1/s) of pitch
+        and roll."""
         figures = {'max_real': report.max_real,
                    'sampled_max_modulus': report.sampled_max_modulus,
                    'sampled_max_rate': report.sampled_max_rate,
@@ -81,8 +89,7 @@ class MonitorStatus:
                    'pitch_stiffness_eq21': report.pitch_stiffness,
                    'decoupling_residual_eq23': report.decoupling_residual,
                    'paper_eq33_gap': report.paper_gap}
-        return cls(stamp_ns=stamp_ns, answered=answered, recomputed=recomputed,
-                   margins_failed=margins_failed, verdict=report.verdict,
+        return cls(**counts, verdict=report.verdict,
                    cases=tuple(report.cases),
                    figures={k: float(v) for k, v in figures.items()},
                    paper_eq33_eigenvalues=report.paper_eigenvalues)
@@ -94,9 +101,7 @@ class MonitorStatus:
         if len(paper) != PAPER_EIGENVALUES:
             raise ValueError(f'eq 33 has {PAPER_EIGENVALUES} eigenvalues, got {len(paper)}')
         named: dict[str, float] = {
-            'stamp_ns': float(self.stamp_ns), 'answered': float(self.answered),
-            'recomputed': float(self.recomputed),
-            'margins_failed': float(self.margins_failed),
+            **{k: float(getattr(self, k)) for k in COUNT_FIELDS},
             'verdict': math.nan if self.verdict is None else float(VERDICTS.index(self.verdict)),
             **{f'case.{a}': math.nan if self.cases is None else
                float(CASES.index(self.cases[i])) for i, a in enumerate(AXES)},
@@ -117,8 +122,7 @@ class MonitorStatus:
         real = [named.pop(f'paper_eq33.real.{i}') for i in range(PAPER_EIGENVALUES)]
         imag = [named.pop(f'paper_eq33.imag.{i}') for i in range(PAPER_EIGENVALUES)]
         paper = np.array(real) + 1j * np.array(imag)
-        counts = {k: int(named.pop(k)) for k in
-                  ('stamp_ns', 'answered', 'recomputed', 'margins_failed')}
+        counts = {k: int(named.pop(k)) for k in COUNT_FIELDS}
         return cls(**counts, verdict=verdict,
                    cases=None if None in cases else tuple(cases),  # type: ignore[arg-type]
                    figures=named,
@@ -128,9 +132,7 @@ class MonitorStatus:
         """Plain numbers and strings by field name (``monitor.json``); eq 33's
         eigenvalues as ``[[real, imag], ...]`` or None."""
         paper = self.paper_eq33_eigenvalues
-        return {'stamp_ns': self.stamp_ns, 'answered': self.answered,
-                'recomputed': self.recomputed, 'margins_failed': self.margins_failed,
-                'verdict': self.verdict,
+        return {**{k: getattr(self, k) for k in COUNT_FIELDS}, 'verdict': self.verdict,
                 **{f'case.{a}': c for a, c in zip(AXES, self.cases or (None,) * 3)},
                 **dict(self.figures),
                 'paper_eq33_eigenvalues': None if paper is None else
@@ -139,15 +141,12 @@ class MonitorStatus:
     @classmethod
     def from_json(cls, values: Mapping[str, Any]) -> MonitorStatus:
         """Inverse of :meth:`to_json`."""
-        own = {'stamp_ns', 'answered', 'recomputed', 'margins_failed', 'verdict',
-               'paper_eq33_eigenvalues', *(f'case.{a}' for a in AXES)}
+        own = {*COUNT_FIELDS, 'verdict', 'paper_eq33_eigenvalues',
+               *(f'case.{a}' for a in AXES)}
         cases = tuple(values.get(f'case.{a}') for a in AXES)
         paper = values.get('paper_eq33_eigenvalues')
-        return cls(stamp_ns=int(values.get('stamp_ns', -1)),
-                   answered=int(values.get('answered', 0)),
-                   recomputed=int(values.get('recomputed', 0)),
-                   margins_failed=int(values.get('margins_failed', 0)),
-                   verdict=values.get('verdict'),
+        counts = {k: int(values[k]) for k in COUNT_FIELDS if k in values}
+        return cls(**counts, verdict=values.get('verdict'),
                    cases=None if None in cases else cases,  # type: ignore[arg-type]
                    figures={k: float(v) for k, v in values.items() if k not in own},
                    paper_eq33_eigenvalues=None if paper is None else

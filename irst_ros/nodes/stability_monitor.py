@@ -122,6 +122,7 @@ class StabilityMonitor(Node):
         self._observed = {'pitch': float('nan'), 'roll': float('nan')}
         self._answered = 0
         self._recomputed = 0
+        self._published = 0   # stability/eigenvalues messages
         self._max_real_pub = self.create_publisher(Float64, MAX_REAL_TOPIC, qos.COMMAND)
         self._eig_pub = self.create_publisher(Float64MultiArray, EIGENVALUES_TOPIC,
                                               qos.COMMAND)
@@ -202,6 +203,7 @@ class StabilityMonitor(Node):
         self._max_real_pub.publish(Float64(data=report.max_real))
         self._eig_pub.publish(Float64MultiArray(
             data=[*report.eigenvalues.real.tolist(), *report.eigenvalues.imag.tolist()]))
+        self._published += 1
 
     def _recompute(self, op: Any, t: float) -> None:
         laws = self._tracker.laws()
@@ -250,7 +252,8 @@ class StabilityMonitor(Node):
         """The newest analysis and how far the states have been followed."""
         last = self._stamps.last
         counts = {'stamp_ns': -1 if last is None else last, 'answered': self._answered,
-                  'recomputed': self._recomputed, 'margins_failed': self._margins_failed}
+                  'recomputed': self._recomputed, 'published': self._published,
+                  'margins_failed': self._margins_failed}
         if self._report is None:
             return MonitorStatus(**counts)
         return MonitorStatus.of(self._report, observed=self._observed, **counts)
