@@ -90,3 +90,8 @@ def test_the_readme_python_example_runs():
     lines = done.stdout.splitlines()
     assert lines[0].startswith('asymptotically stable: max real part -0.09091 1/s')
     assert lines[1].startswith('GM 11.3 dB')
+
+
+def test_the_accelerations_are_where_the_fast_paths_read_them():
+    from irst_ros.core.eom import TERMS
+    assert TERMS[17:20] == ('a1', 'a2', 'a3')   # FastPlant and BatchPlant index them

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from irst_ros.core.batch import BatchPlant, GimbalBatch, growth_rate
+from irst_ros.core.batch import GimbalBatch, LawBatch, closed_loop_run, growth_rate
 from irst_ros.core.control import Gains
 from irst_ros.core.linearize import OperatingPoint, closed_loop
 from irst_ros.core.params import GimbalParams
@@ -48,10 +48,8 @@ class Atlas:
 
 def _laws(p: GimbalParams, omega: float, k_v: float, k_v_roll: float,
           azimuth_kp: float) -> list[Gains]:
-    def feedback(k: float) -> Gains:
-        return Gains('velocity_feedback', k, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    return [Gains('rate_pi', 0.0, azimuth_kp, 0.0, 0.0, 0.0, omega, 0.0), feedback(k_v),
-            feedback(k_v_roll)]
+    return [Gains.rate_pi(kp=azimuth_kp, rate_setpoint=omega),
+            Gains.velocity_feedback(k_v=k_v), Gains.velocity_feedback(k_v=k_v_roll)]
 
 
 def predicted_rates(p: GimbalParams, k_v: Array, omega: Array, k_v_roll: float,
@@ -74,25 +72,32 @@ def simulated_rates(p: GimbalParams, k_v: Array, omega: Array, k_v_roll: float,
     run of ``duration`` s per cell, from q2 = q3 = ``amplitude`` rad and q1' = Omega."""
     kk, ww = np.meshgrid(k_v, omega)
     n = kk.size
-    plant = BatchPlant(GimbalBatch.broadcast(p, n), model)
-    k_pitch, target = kk.ravel(), ww.ravel()
-    x = np.zeros((6, n))
-    x[1] = x[2] = amplitude
-    x[3] = target
+    cells = [_laws(p, float(w), float(k), k_v_roll, azimuth_kp)
+             for k, w in zip(kk.ravel(), ww.ravel())]
+    laws = [LawBatch.of([cell[axis] for cell in cells]) for axis in range(3)]
+    x0 = np.zeros((6, n))
+    x0[1] = x0[2] = amplitude
+    x0[3] = ww.ravel()
     dt = 1.0 / rate_hz
     steps = int(round(duration * rate_hz))
     every = max(1, steps // 2000)
-    kept_t, kept = [], []
-    u = np.empty((3, n))
-    for k in range(1, steps + 1):
-        # The laws of irst_ros.core.control.control_step, sampled and held.
-        u[0] = p.c1 * target + azimuth_kp * (target - x[3])
-        u[1] = k_pitch * x[4]
-        u[2] = k_v_roll * x[5]
-        x = plant.integrate_period(x, u, dt, substeps)
-        if k % every == 0 and k >= steps // 2:
-            kept_t.append(k * dt)
-            kept.append(x[[1, 2, 4, 5]].copy())
+    kept_t: list[float] = []
+    kept: list[Array] = []
+
+    class Keep:
+        """Keeps every ``every``-th state of the second half."""
+
+        def add_state(self, k: int, x: Array) -> None:
+            if k and k % every == 0 and k >= steps // 2:
+                kept_t.append(k * dt)
+                kept.append(x[[1, 2, 4, 5]].copy())
+
+        def add_torque(self, motor: Array, limits: Array) -> None:
+            pass
+    # The stack's laws (irst_ros.core.control.law_output), sampled and held.
+    closed_loop_run(GimbalBatch.broadcast(p, n), laws, x0, dt=dt, steps=steps,
+                    substeps=substeps, model=model, torque_limit=np.full(n, np.inf),
+                    observer=Keep(), elementwise=False)
     t, h = np.array(kept_t), np.stack(kept)
     # Natural frequencies weigh angle against rate, so the amplitude hardly ripples.
     w2 = math.sqrt(max(p.k2, 1e-6) / (p.I2B + p.I2C))

@@ -1,9 +1,11 @@
 """Many gimbals at once: eq 13 vectorized across gimbals, for parameter sweeps.
 
 Every quantity is an array over gimbals, shape ``(n,)``; a state batch is ``(6, n)``
-(rows q1, q2, q3, q1', q2', q3'), so each row is contiguous. The equations are
-those of :class:`irst_ros.core.fast.FastPlant` (tests hold the two equal to
-rounding); work is done in blocks of :data:`BLOCK` gimbals so that the temporaries
+(rows q1, q2, q3, q1', q2', q3'), so each row is contiguous. The terms are
+:func:`irst_ros.core.eom.terms`, the one statement the scalar plant and the reference
+use too, but for the paper model's RK4 kernel (:func:`_paper_accel`), which restates
+them rearranged for fewer array operations (tests hold it to the scalar plant to
+rounding). Work is done in blocks of :data:`BLOCK` gimbals so that the temporaries
 stay in cache, and in place where numpy allows.
 """
 
@@ -15,7 +17,8 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from irst_ros.core.control import TUNABLE
+from irst_ros.core.control import TUNABLE, law_output
+from irst_ros.core.eom import terms
 from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.errors import ParameterError
 
@@ -102,6 +105,7 @@ class BatchPlant:
         self._m11_0 = g.I3A + g.I3B + g.I3C
         self._s2 = g.I1B + g.I1C - g.I3B - g.I3C
         self._m22 = g.I2B + g.I2C
+        self._blocks: dict[tuple[int, int], GimbalBatch] = {}
 
     def derivative(self, x: Array, u: Array) -> Array:
         """Return dx/dt, shape (6, n), for states ``x`` (6, n) and torques ``u`` (3, n)."""
@@ -112,63 +116,18 @@ class BatchPlant:
         return out
 
     def _deriv(self, x: Array, u: Array, lo: int, hi: int) -> Array:
-        g = self.gimbals
-        q2, q3, w1, w2, w3 = x[1], x[2], x[3], x[4], x[5]
-        I1C = g.I1C[lo:hi]
-        s, c = np.sin(q2), np.cos(q2)
-        if self._exact:
-            return self._deriv_exact(x, u, lo, hi, s, c)
-        # Paper model: m12 = 0 and M depends on q2 only.
-        m11 = self._m11_0[lo:hi] + self._s2[lo:hi] * (s * s)
-        m11_2 = 2.0 * self._s2[lo:hi] * (s * c)
-        m13 = -I1C * s
-        m13_2 = -I1C * c
-        w1w2 = w1 * w2
-        b1 = u[0] - m11_2 * w1w2 - m13_2 * (w2 * w3) - g.c1[lo:hi] * w1
-        b2 = (u[1] + 0.5 * m11_2 * (w1 * w1) + m13_2 * (w1 * w3) - g.c2[lo:hi] * w2
-              - g.k2[lo:hi] * q2)
-        b3 = u[2] - m13_2 * w1w2 - g.c3[lo:hi] * w3 - g.k3[lo:hi] * q3
-        # det M = m22 (m11 m33 - m13^2) with m33 = I1C.
-        d = m11 * I1C - m13 * m13
+        """dx/dt of the block lo:hi from the one statement of the terms (eom.terms)."""
+        key = (lo, hi)
+        g = self._blocks.get(key)
+        if g is None:
+            g = self._blocks[key] = self.gimbals.block(lo, hi)
+        q2, q3 = x[1], x[2]
+        trig = (np.sin(q3), np.cos(q3)) if self._exact else (None, None)
+        k = terms(g, q2, q3, x[3], x[4], x[5], u[0], u[1], u[2], np.sin(q2), np.cos(q2),
+                  *trig)
         out = np.empty((6, hi - lo))
-        out[0], out[1], out[2] = w1, w2, w3
-        out[3] = (I1C * b1 - m13 * b3) / d
-        out[4] = b2 / self._m22[lo:hi]
-        out[5] = (m11 * b3 - m13 * b1) / d
-        return out
-
-    def _deriv_exact(self, x: Array, u: Array, lo: int, hi: int, s: Array, c: Array) -> Array:
-        g = self.gimbals
-        q2, q3, w1, w2, w3 = x[1], x[2], x[3], x[4], x[5]
-        I1C, I2C, I3C, e = g.I1C[lo:hi], g.I2C[lo:hi], g.I3C[lo:hi], self._e[lo:hi]
-        s3, c3 = np.sin(q3), np.cos(q3)
-        cb3 = I2C * s3 * s3 + I3C * c3 * c3
-        m22 = g.I2B[lo:hi] + I2C * c3 * c3 + I3C * s3 * s3
-        m12 = e * c * s3 * c3
-        m11_3 = c * c * e * 2.0 * s3 * c3
-        m12_2 = -e * s * s3 * c3
-        m12_3 = e * c * (c3 * c3 - s3 * s3)
-        m22_3 = -e * 2.0 * s3 * c3
-        m11 = g.I3A[lo:hi] + (g.I1B[lo:hi] + I1C) * s * s + (g.I3B[lo:hi] + cb3) * c * c
-        m13 = -I1C * s
-        m33 = I1C
-        m11_2 = (g.I1B[lo:hi] + I1C - g.I3B[lo:hi] - cb3) * 2.0 * s * c
-        m13_2 = -I1C * c
-        dm11 = m11_2 * w2 + m11_3 * w3
-        dm12 = m12_2 * w2 + m12_3 * w3
-        dm13 = m13_2 * w2
-        dm22 = m22_3 * w3
-        b1 = u[0] - (dm11 * w1 + dm12 * w2 + dm13 * w3) - g.c1[lo:hi] * w1
-        b2 = (u[1] - (dm12 * w1 + dm22 * w2 - 0.5 * m11_2 * w1 * w1 - m12_2 * w1 * w2
-                      - m13_2 * w1 * w3) - g.c2[lo:hi] * w2 - g.k2[lo:hi] * q2)
-        b3 = (u[2] - (dm13 * w1 - 0.5 * m11_3 * w1 * w1 - m12_3 * w1 * w2
-                      - 0.5 * m22_3 * w2 * w2) - g.c3[lo:hi] * w3 - g.k3[lo:hi] * q3)
-        det = m11 * m22 * m33 - m12 * m12 * m33 - m13 * m13 * m22
-        out = np.empty((6, hi - lo))
-        out[0], out[1], out[2] = w1, w2, w3
-        out[3] = (m22 * m33 * b1 - m12 * m33 * b2 - m13 * m22 * b3) / det
-        out[4] = (-m12 * m33 * b1 + (m11 * m33 - m13 * m13) * b2 + m12 * m13 * b3) / det
-        out[5] = (-m13 * m22 * b1 + m12 * m13 * b2 + (m11 * m22 - m12 * m12) * b3) / det
+        out[0:3] = x[3:6]
+        out[3], out[4], out[5] = k[17:20]   # a1, a2, a3 (eom.TERMS)
         return out
 
     def integrate_period(self, x: Array, u: Array, dt: float, substeps: int) -> Array:
@@ -436,16 +395,16 @@ class LawBatch:
 def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *,
                     dt: float, steps: int, substeps: int, model: str = 'paper',
                     torque_limit: Array, disturbance: Array | None = None,
-                    faults: Any = None, max_rate: float = 0.0, observer: Any = None
-                    ) -> tuple[Array, Array]:
+                    faults: Any = None, max_rate: float = 0.0, observer: Any = None,
+                    elementwise: bool = True) -> tuple[Array, Array]:
     """Run every gimbal's closed loop as the lockstep stack runs it.
 
     In each period k the laws read state k (with a fault's gyro bias), integrate and
     saturate at their limit exactly as :func:`irst_ros.core.control.control_step`; the
     plant zeroes a dropped command, clips to its limit (a fault's reduced one), adds the
     disturbance and holds the sum over the period. Each gimbal's run is independent of
-    the others in the batch, to the bit (``BatchPlant(elementwise=True)``), so a
-    campaign's sample does not depend on its chunk.
+    the others in the batch, to the bit (``BatchPlant(elementwise=True)``, unless
+    ``elementwise=False``), so a campaign's sample does not depend on its chunk.
 
     Parameters
     ----------
@@ -463,6 +422,8 @@ def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *
         is frozen from then on.
     observer : object with ``add_state(k, x)`` and ``add_torque(motor, limits)``, or None
         Sees every state (6, n), k = 0 .. steps, and each period's motor torques (3, n).
+    elementwise : as :class:`BatchPlant` takes it; False is a little faster, and each
+        gimbal's result then depends on its batch within rounding.
 
     Returns
     -------
@@ -473,47 +434,49 @@ def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *
     if len(laws) != 3 or any(law.k_v.shape != (n,) for law in laws):
         raise ParameterError(f'closed_loop_run needs 3 laws of shape ({n},), one per axis')
     limit = np.broadcast_to(np.asarray(torque_limit, dtype=float), (n,))
-    plant = BatchPlant(gimbals, model, elementwise=True)
+    plant = BatchPlant(gimbals, model, elementwise=elementwise)
     x = np.array(np.broadcast_to(np.asarray(x0, dtype=float).reshape(6, -1), (6, n)))
     integral = np.zeros((3, n))
     cmd = np.empty((3, n))
     damping = (gimbals.c1, gimbals.c2, gimbals.c3)
     diverged_at = np.full(n, np.nan)
+    # Per step only what can change: without faults, the gains, limits and bias stand.
+    healthy = ((1.0,) * 3, (np.inf,) * 3, (0.0,) * 3, None)
+    healthy_limits = np.stack([limit] * 3)
+    integrates = [law.law != 'velocity_feedback' and bool(np.any(law.ki > 0.0))
+                  for law in laws]
+    bounded = bool(np.isfinite(limit).any())   # an unlimited motor clips nothing
     if observer is not None:
         observer.add_state(0, x)
     with np.errstate(invalid='ignore', over='ignore'):
         for k in range(steps):
-            gain, fault_limit, bias, _ = faults.at(k) if faults else (
-                (1.0,) * 3, (np.inf,) * 3, (0.0,) * 3, None)
+            gain, fault_limit, bias, _ = faults.at(k) if faults else healthy
             for j, law in enumerate(laws):
                 q, qd = x[j], x[3 + j] + bias[j] if bias[j] else x[3 + j]
-                if law.law == 'velocity_feedback':
-                    raw, error, ki = law.k_v * qd, None, None
-                elif law.law == 'rate_pi':
-                    error, ki = law.rate_setpoint - qd, law.ki
-                    raw = damping[j] * law.rate_setpoint + law.kp * error + ki * integral[j]
-                else:
-                    error, ki = law.setpoint - q, law.ki
-                    raw = law.kp * error - law.kd * qd + ki * integral[j]
-                raw = raw + law.feedforward
-                torque = np.minimum(np.maximum(raw, -limit), limit)
-                if error is not None:
+                raw, error, ki = law_output(law, q, qd, integral[j], damping[j])
+                torque = np.minimum(np.maximum(raw, -limit), limit) if bounded else raw
+                if integrates[j]:
                     # Conditional integration, as control_step: not into the limit.
                     held = (torque != raw) & (error * raw > 0.0)
                     integral[j] = np.where((ki > 0.0) & ~held, integral[j] + error * dt,
                                            integral[j])
-                cmd[j] = torque * gain[j]
-            limits = np.stack([np.minimum(limit, fault_limit[j]) for j in range(3)])
-            motor = np.minimum(np.maximum(cmd, -limits), limits)
+                cmd[j] = torque * gain[j] if faults else torque
+            if faults:
+                limits = np.stack([np.minimum(limit, fault_limit[j]) for j in range(3)])
+                motor = np.minimum(np.maximum(cmd, -limits), limits)
+            else:   # the laws' own clip was the limit
+                limits, motor = healthy_limits, cmd.copy()
             u = motor + disturbance[k][:, None] if disturbance is not None else motor
             new = plant.integrate_period(x, u, dt, substeps)
             tripped = ~np.all(np.isfinite(new), axis=0)
             if max_rate > 0.0:
                 tripped |= np.any(np.abs(new[3:6]) > max_rate, axis=0)
-            fresh = tripped & np.isnan(diverged_at)
-            diverged_at[fresh] = (k + 1) * dt
-            gone = ~np.isnan(diverged_at)
-            new[:, gone] = x[:, gone]
+            if tripped.any():
+                fresh = tripped & np.isnan(diverged_at)
+                diverged_at[fresh] = (k + 1) * dt
+            if not np.isnan(diverged_at).all():
+                gone = ~np.isnan(diverged_at)
+                new[:, gone] = x[:, gone]
             x = new
             if observer is not None:
                 observer.add_torque(motor, limits)

@@ -121,6 +121,29 @@ class LawState:
     integral: float = 0.0
 
 
+def law_output(gains: Any, q: Any, qd: Any, integral: Any, damping: Any
+               ) -> tuple[Any, Any, Any]:
+    """The law's unsaturated torque (N m), its error and its integral gain: the laws
+    written once, in plain arithmetic, for one axis (floats, :func:`control_step`) or
+    many gimbals at once (arrays, :func:`irst_ros.core.batch.closed_loop_run`).
+
+    ``gains``: a :class:`Gains` or anything with its attributes (e.g. a
+    :class:`~irst_ros.core.batch.LawBatch`); ``q``, ``qd``: the axis' angle (rad) and
+    rate (rad/s); ``integral``: the integral of the error so far; ``damping``: the
+    axis' c_i (N m s/rad), for ``rate_pi``'s feed-forward. For velocity feedback the
+    error and the integral gain are 0.
+    """
+    if gains.law == 'velocity_feedback':
+        raw, error, ki = gains.k_v * qd, 0.0, 0.0
+    elif gains.law == 'rate_pi':
+        error, ki = gains.rate_setpoint - qd, gains.ki
+        raw = damping * gains.rate_setpoint + gains.kp * error + ki * integral
+    else:
+        error, ki = gains.setpoint - q, gains.ki
+        raw = gains.kp * error - gains.kd * qd + ki * integral
+    return raw + gains.feedforward, error, ki
+
+
 def control_step(gains: Gains, state: LawState, q: float, qd: float, dt: float,
                  damping: float, torque_limit: float) -> tuple[float, LawState, bool]:
     """Compute one axis' torque for one sample.
@@ -149,15 +172,7 @@ def control_step(gains: Gains, state: LawState, q: float, qd: float, dt: float,
         True when the unsaturated output exceeded the limit.
     """
     integral = state.integral
-    if gains.law == 'velocity_feedback':
-        raw, error, ki = gains.k_v * qd, 0.0, 0.0
-    elif gains.law == 'rate_pi':
-        error, ki = gains.rate_setpoint - qd, gains.ki
-        raw = damping * gains.rate_setpoint + gains.kp * error + ki * integral
-    else:
-        error, ki = gains.setpoint - q, gains.ki
-        raw = gains.kp * error - gains.kd * qd + ki * integral
-    raw += gains.feedforward
+    raw, error, ki = law_output(gains, q, qd, integral, damping)
     torque = min(max(raw, -torque_limit), torque_limit)
     saturated = torque != raw
     # Conditional integration: do not integrate an error that pushes further into the limit.

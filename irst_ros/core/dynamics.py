@@ -27,51 +27,31 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from irst_ros.core.eom import TERMS, terms
 from irst_ros.core.params import check_model
 
 Array = NDArray[np.float64]
 
 
-class _Inertial(NamedTuple):
-    """Entries of M (M23 = 0 always) and their partial derivatives by q2 and q3."""
-
-    m11: Any
-    m12: Any
-    m13: Any
-    m22: Any
-    m33: Any
-    m11_2: Any
-    m11_3: Any
-    m12_2: Any
-    m12_3: Any
-    m13_2: Any
-    m22_3: Any
+Terms = NamedTuple('Terms', [(name, Any) for name in TERMS])
+"""The equation's terms by name (:data:`irst_ros.core.eom.TERMS`)."""
 
 
-def _inertial(q2: Any, q3: Any, p: Any, model: str) -> _Inertial:
-    s, c = np.sin(q2), np.cos(q2)
-    if model == 'exact':
-        s3, c3 = np.sin(q3), np.cos(q3)
-        e = p.I2C - p.I3C
-        # Moments of C about B's 3- and 2-axes as C turns by q3 about b1.
-        c_about_b3 = p.I2C * s3 * s3 + p.I3C * c3 * c3
-        c_about_b2 = p.I2C * c3 * c3 + p.I3C * s3 * s3
-        m12 = e * c * s3 * c3
-        sin2q3 = 2.0 * s3 * c3
-        m11_3 = c * c * e * sin2q3
-        m12_2 = -e * s * s3 * c3
-        m12_3 = e * c * (c3 * c3 - s3 * s3)
-        m22_3 = -e * sin2q3
-    elif model == 'paper':
-        c_about_b3, c_about_b2 = p.I3C, p.I2C
-        m12 = m11_3 = m12_2 = m12_3 = m22_3 = 0.0 * q2
-    else:
-        check_model(model)
-    m11 = p.I3A + (p.I1B + p.I1C) * s * s + (p.I3B + c_about_b3) * c * c
-    m11_2 = (p.I1B + p.I1C - p.I3B - c_about_b3) * 2.0 * s * c
-    return _Inertial(
-        m11=m11, m12=m12, m13=-p.I1C * s, m22=p.I2B + c_about_b2, m33=p.I1C + 0.0 * q2,
-        m11_2=m11_2, m11_3=m11_3, m12_2=m12_2, m12_3=m12_3, m13_2=-p.I1C * c, m22_3=m22_3)
+def _terms(x: Any, u: Any, p: Any, model: str) -> Terms:
+    """:func:`irst_ros.core.eom.terms` at states ``x`` (..., 6), torques ``u`` (..., 3)."""
+    check_model(model)
+    q2, q3 = x[..., 1], x[..., 2]
+    trig = (np.sin(q3), np.cos(q3)) if model == 'exact' else (None, None)
+    return Terms(*terms(p, q2, q3, x[..., 3], x[..., 4], x[..., 5], u[..., 0], u[..., 1],
+                        u[..., 2], np.sin(q2), np.cos(q2), *trig))
+
+
+def _inertial(q2: Any, q3: Any, p: Any, model: str) -> Terms:
+    """The terms at angles q2, q3 (rad) at rest: M's entries and their partials."""
+    q2 = np.asarray(q2, dtype=float)
+    x = np.stack(np.broadcast_arrays(0.0 * q2, q2, np.asarray(q3, dtype=float),
+                                     0.0 * q2, 0.0 * q2, 0.0 * q2), axis=-1)
+    return _terms(x, np.zeros(x.shape[:-1] + (3,)), p, model)
 
 
 def mass_matrix(q: ArrayLike, p: Any, model: str = 'paper') -> Array:
@@ -93,23 +73,9 @@ def mass_matrix(q: ArrayLike, p: Any, model: str = 'paper') -> Array:
     q = np.asarray(q, dtype=float)
     k = _inertial(q[..., 1], q[..., 2], p, model)
     zero = np.zeros_like(k.m11)
-    rows = [[k.m11, k.m12 + zero, k.m13], [k.m12 + zero, k.m22 + zero, zero],
-            [k.m13, zero, k.m33 + zero]]
+    rows = [[k.m11, k.m12 + zero, k.m13 + zero], [k.m12 + zero, k.m22 + zero, zero],
+            [k.m13 + zero, zero, k.m33 + zero]]
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
-
-
-def _coriolis(k: _Inertial, qd1: Any, qd2: Any, qd3: Any) -> tuple[Any, Any, Any]:
-    # h = M'(q) q' - 1/2 d(q'^T M q')/dq, with M' = dM/dq2 q2' + dM/dq3 q3'.
-    dm11 = k.m11_2 * qd2 + k.m11_3 * qd3
-    dm12 = k.m12_2 * qd2 + k.m12_3 * qd3
-    dm13 = k.m13_2 * qd2
-    dm22 = k.m22_3 * qd3
-    h1 = dm11 * qd1 + dm12 * qd2 + dm13 * qd3
-    h2 = (dm12 * qd1 + dm22 * qd2
-          - 0.5 * k.m11_2 * qd1 * qd1 - k.m12_2 * qd1 * qd2 - k.m13_2 * qd1 * qd3)
-    h3 = (dm13 * qd1
-          - 0.5 * k.m11_3 * qd1 * qd1 - k.m12_3 * qd1 * qd2 - 0.5 * k.m22_3 * qd2 * qd2)
-    return h1, h2, h3
 
 
 def velocity_terms(x: ArrayLike, p: Any, model: str = 'paper') -> Array:
@@ -128,26 +94,15 @@ def velocity_terms(x: ArrayLike, p: Any, model: str = 'paper') -> Array:
         N (N m), paper eq 15 for ``model='paper'``.
     """
     x = np.asarray(x, dtype=float)
-    qd1, qd2, qd3 = x[..., 3], x[..., 4], x[..., 5]
-    h1, h2, h3 = _coriolis(_inertial(x[..., 1], x[..., 2], p, model), qd1, qd2, qd3)
-    return np.stack([h1 + p.c1 * qd1, h2 + p.c2 * qd2, h3 + p.c3 * qd3], axis=-1)
+    k = _terms(x, np.zeros(x.shape[:-1] + (3,)), p, model)
+    return np.stack([k.h1 + p.c1 * x[..., 3], k.h2 + p.c2 * x[..., 4],
+                     k.h3 + p.c3 * x[..., 5]], axis=-1)
 
 
 def stiffness_terms(q: ArrayLike, p: Any) -> Array:
     """Return P(q) = [0, k2 q2, k3 q3] (N m), paper eq 16. ``q`` has shape (..., 3)."""
     q = np.asarray(q, dtype=float)
     return np.stack([0.0 * q[..., 0], p.k2 * q[..., 1], p.k3 * q[..., 2]], axis=-1)
-
-
-def _solve(k: _Inertial, b1: Any, b2: Any, b3: Any) -> tuple[Any, Any, Any]:
-    # Closed-form solve of the symmetric M with M23 = 0; broadcasts over a batch.
-    det = k.m11 * k.m22 * k.m33 - k.m12 * k.m12 * k.m33 - k.m13 * k.m13 * k.m22
-    a1 = (k.m22 * k.m33 * b1 - k.m12 * k.m33 * b2 - k.m13 * k.m22 * b3) / det
-    a2 = (-k.m12 * k.m33 * b1 + (k.m11 * k.m33 - k.m13 * k.m13) * b2
-          + k.m12 * k.m13 * b3) / det
-    a3 = (-k.m13 * k.m22 * b1 + k.m12 * k.m13 * b2
-          + (k.m11 * k.m22 - k.m12 * k.m12) * b3) / det
-    return a1, a2, a3
 
 
 def accelerations(x: ArrayLike, u: ArrayLike, p: Any, model: str = 'paper') -> Array:
@@ -169,13 +124,8 @@ def accelerations(x: ArrayLike, u: ArrayLike, p: Any, model: str = 'paper') -> A
     """
     x = np.asarray(x, dtype=float)
     u = np.asarray(u, dtype=float)
-    qd1, qd2, qd3 = x[..., 3], x[..., 4], x[..., 5]
-    k = _inertial(x[..., 1], x[..., 2], p, model)
-    h1, h2, h3 = _coriolis(k, qd1, qd2, qd3)
-    b1 = u[..., 0] - h1 - p.c1 * qd1
-    b2 = u[..., 1] - h2 - p.c2 * qd2 - p.k2 * x[..., 1]
-    b3 = u[..., 2] - h3 - p.c3 * qd3 - p.k3 * x[..., 2]
-    return np.stack(_solve(k, b1, b2, b3), axis=-1)
+    k = _terms(x, u, p, model)
+    return np.stack(np.broadcast_arrays(k.a1, k.a2, k.a3), axis=-1)
 
 
 def state_derivative(x: ArrayLike, u: ArrayLike, p: Any, model: str = 'paper') -> Array:
@@ -188,7 +138,7 @@ def kinetic_energy(x: ArrayLike, p: Any, model: str = 'paper') -> Array:
     """Return T = 1/2 q'^T M(q) q' (J), paper eq 10. ``x`` has shape (..., 6)."""
     x = np.asarray(x, dtype=float)
     qd1, qd2, qd3 = x[..., 3], x[..., 4], x[..., 5]
-    k = _inertial(x[..., 1], x[..., 2], p, model)
+    k = _terms(x, np.zeros(x.shape[:-1] + (3,)), p, model)
     return 0.5 * (k.m11 * qd1 * qd1 + k.m22 * qd2 * qd2 + k.m33 * qd3 * qd3
                   + 2.0 * k.m12 * qd1 * qd2 + 2.0 * k.m13 * qd1 * qd3)
 

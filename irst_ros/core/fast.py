@@ -2,8 +2,8 @@
 
 :mod:`irst_ros.core.dynamics` is the reference (vectorized, written for reading);
 numpy's per-call overhead on three-element arrays costs tens of microseconds per
-derivative, so the plant node steps with this plain-float transcription of the
-same equations. Tests hold the two equal to rounding.
+derivative, so the plant node steps with the same terms (:mod:`irst_ros.core.eom`,
+one text for floats and arrays) on plain Python floats.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from irst_ros.core.eom import terms
 from irst_ros.core.params import GimbalParams, check_model
 
 
@@ -38,50 +39,22 @@ class FastPlant:
     def terms(self, q2: float, q3: float, w1: float, w2: float, w3: float,
               u1: float, u2: float, u3: float) -> tuple[float, ...]:
         """The equation at one state: M's entries and the right-hand side b, with
-        ``M(q) q'' = b = F - N(q, q') - P(q)``.
+        ``M(q) q'' = b = F - N(q, q') - P(q)`` (:func:`irst_ros.core.eom.terms`).
 
         Returns (m11, m12, m13, m22, m33, b1, b2, b3); M23 = 0 (kg m^2, N m).
         """
-        p = self.params
-        s, c = sin(q2), cos(q2)
-        if self._exact:
-            s3, c3 = sin(q3), cos(q3)
-            e = p.I2C - p.I3C
-            cb3 = p.I2C * s3 * s3 + p.I3C * c3 * c3
-            m22 = p.I2B + p.I2C * c3 * c3 + p.I3C * s3 * s3
-            m12 = e * c * s3 * c3
-            m11_3 = c * c * e * 2.0 * s3 * c3
-            m12_2 = -e * s * s3 * c3
-            m12_3 = e * c * (c3 * c3 - s3 * s3)
-            m22_3 = -e * 2.0 * s3 * c3
-        else:
-            cb3 = p.I3C
-            m22 = p.I2B + p.I2C
-            m12 = m11_3 = m12_2 = m12_3 = m22_3 = 0.0
-        m11 = p.I3A + (p.I1B + p.I1C) * s * s + (p.I3B + cb3) * c * c
-        m13 = -p.I1C * s
-        m33 = p.I1C
-        m11_2 = (p.I1B + p.I1C - p.I3B - cb3) * 2.0 * s * c
-        m13_2 = -p.I1C * c
-        dm11 = m11_2 * w2 + m11_3 * w3
-        dm12 = m12_2 * w2 + m12_3 * w3
-        dm13 = m13_2 * w2
-        dm22 = m22_3 * w3
-        b1 = u1 - (dm11 * w1 + dm12 * w2 + dm13 * w3) - p.c1 * w1
-        b2 = (u2 - (dm12 * w1 + dm22 * w2 - 0.5 * m11_2 * w1 * w1 - m12_2 * w1 * w2
-                    - m13_2 * w1 * w3) - p.c2 * w2 - p.k2 * q2)
-        b3 = (u3 - (dm13 * w1 - 0.5 * m11_3 * w1 * w1 - m12_3 * w1 * w2
-                    - 0.5 * m22_3 * w2 * w2) - p.c3 * w3 - p.k3 * q3)
-        return m11, m12, m13, m22, m33, b1, b2, b3
+        trig = (sin(q3), cos(q3)) if self._exact else (None, None)
+        return terms(self.params, q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2),
+                     *trig)[:8]
 
     def _deriv(self, q2: float, q3: float, w1: float, w2: float, w3: float,
                u1: float, u2: float, u3: float) -> tuple[float, ...]:
-        m11, m12, m13, m22, m33, b1, b2, b3 = self.terms(q2, q3, w1, w2, w3, u1, u2, u3)
-        det = m11 * m22 * m33 - m12 * m12 * m33 - m13 * m13 * m22
-        a1 = (m22 * m33 * b1 - m12 * m33 * b2 - m13 * m22 * b3) / det
-        a2 = (-m12 * m33 * b1 + (m11 * m33 - m13 * m13) * b2 + m12 * m13 * b3) / det
-        a3 = (-m13 * m22 * b1 + m12 * m13 * b2 + (m11 * m22 - m12 * m12) * b3) / det
-        return w1, w2, w3, a1, a2, a3
+        if self._exact:
+            k = terms(self.params, q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2),
+                      sin(q3), cos(q3))
+        else:
+            k = terms(self.params, q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2))
+        return w1, w2, w3, k[17], k[18], k[19]   # a1, a2, a3 (eom.TERMS)
 
     def integrate_period(self, x: Sequence[float], u: Sequence[float], dt: float,
                          substeps: int) -> NDArray[np.float64]:

@@ -1,0 +1,76 @@
+"""The terms of the equation of motion, written once (paper eq 13, DESIGN errata 1-2).
+
+``M(q) q'' = b = F - N(q, q') - P(q)``, with ``N = h + c q'``, ``h`` the Christoffel
+(Coriolis and centrifugal) terms ``M'(q) q' - 1/2 d(q'^T M q')/dq``, and
+``P = [0, k2 q2, k3 q3]``. :func:`terms` is plain arithmetic on its arguments, so one
+text serves Python floats (:class:`irst_ros.core.fast.FastPlant`, the plant's hot
+loop), arrays of any shape (:mod:`irst_ros.core.dynamics`, the reference) and arrays
+of gimbals with arrays of parameters (:class:`irst_ros.core.batch.BatchPlant`). The
+callers take the sines and cosines with their own library (math or numpy).
+
+Only the batch integrator's paper-model kernel (``batch._paper_accel``) states the
+same terms again, rearranged for fewer array operations; a test holds it to this one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+TERMS = ('m11', 'm12', 'm13', 'm22', 'm33', 'b1', 'b2', 'b3', 'h1', 'h2', 'h3',
+         'm11_2', 'm11_3', 'm12_2', 'm12_3', 'm13_2', 'm22_3', 'a1', 'a2', 'a3')
+"""What :func:`terms` returns, in order: M's entries (M23 = 0 always, kg m^2), the
+right-hand side b (N m), the Christoffel terms h (N m), the partial derivatives of
+M's entries by q2 (``_2``) and q3 (``_3``) (kg m^2/rad), and q'' = M^-1 b (rad/s^2),
+solved in closed form (the plant's hot loop gets it all from one call)."""
+
+
+def terms(p: Any, q2: Any, q3: Any, w1: Any, w2: Any, w3: Any, u1: Any, u2: Any, u3: Any,
+          s: Any, c: Any, s3: Any = None, c3: Any = None) -> tuple[Any, ...]:
+    """The equation at one state (or many at once), as :data:`TERMS` lists them.
+
+    Parameters
+    ----------
+    p : GimbalParams, or any object with its attributes (floats, or arrays that
+        broadcast with the state's)
+    q2, q3 : pitch and roll angles (rad); w1, w2, w3 : the rates q' (rad/s)
+    u1, u2, u3 : applied torques F (N m)
+    s, c : sin q2 and cos q2
+    s3, c3 : sin q3 and cos q3 for the exact model (body C's 2- and 3-axes turn with
+        q3); None for the paper's (its kinetic energy, eq 10, takes them about B's axes)
+    """
+    if s3 is not None:
+        e = p.I2C - p.I3C
+        # Moments of C about B's 3- and 2-axes as C turns by q3 about b1.
+        cb3 = p.I2C * s3 * s3 + p.I3C * c3 * c3
+        m22 = p.I2B + p.I2C * c3 * c3 + p.I3C * s3 * s3
+        m12 = e * c * s3 * c3
+        m11_3 = c * c * e * 2.0 * s3 * c3
+        m12_2 = -e * s * s3 * c3
+        m12_3 = e * c * (c3 * c3 - s3 * s3)
+        m22_3 = -e * 2.0 * s3 * c3
+    else:
+        cb3 = p.I3C
+        m22 = p.I2B + p.I2C
+        m12 = m11_3 = m12_2 = m12_3 = m22_3 = 0.0
+    m11 = p.I3A + (p.I1B + p.I1C) * s * s + (p.I3B + cb3) * c * c
+    m13 = -p.I1C * s
+    m33 = p.I1C
+    m11_2 = (p.I1B + p.I1C - p.I3B - cb3) * 2.0 * s * c
+    m13_2 = -p.I1C * c
+    dm11 = m11_2 * w2 + m11_3 * w3
+    dm12 = m12_2 * w2 + m12_3 * w3
+    dm13 = m13_2 * w2
+    dm22 = m22_3 * w3
+    h1 = dm11 * w1 + dm12 * w2 + dm13 * w3
+    h2 = dm12 * w1 + dm22 * w2 - 0.5 * m11_2 * w1 * w1 - m12_2 * w1 * w2 - m13_2 * w1 * w3
+    h3 = dm13 * w1 - 0.5 * m11_3 * w1 * w1 - m12_3 * w1 * w2 - 0.5 * m22_3 * w2 * w2
+    b1 = u1 - h1 - p.c1 * w1
+    b2 = u2 - h2 - p.c2 * w2 - p.k2 * q2
+    b3 = u3 - h3 - p.c3 * w3 - p.k3 * q3
+    # q'' from the symmetric M with M23 = 0, in closed form.
+    det = m11 * m22 * m33 - m12 * m12 * m33 - m13 * m13 * m22
+    a1 = (m22 * m33 * b1 - m12 * m33 * b2 - m13 * m22 * b3) / det
+    a2 = (-m12 * m33 * b1 + (m11 * m33 - m13 * m13) * b2 + m12 * m13 * b3) / det
+    a3 = (-m13 * m22 * b1 + m12 * m13 * b2 + (m11 * m22 - m12 * m12) * b3) / det
+    return (m11, m12, m13, m22, m33, b1, b2, b3, h1, h2, h3,
+            m11_2, m11_3, m12_2, m12_3, m13_2, m22_3, a1, a2, a3)
