@@ -82,7 +82,7 @@ def _as_declared(value: Any, name: str, labels: Sequence[str]) -> Any:
 
 def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[str, ...],
              overrides: dict[str, dict[str, Any]], layout: str = 'composed',
-             view_port: int | None = None) -> list[Any]:
+             view_port: int | None = None, namespace: str = names.NAMESPACE) -> list[Any]:
     """Run every run of ``scenario`` into ``out`` (``run<i>/`` when it has several)."""
     from irst_ros.ros.security import check_security_request
     from irst_ros.runner import run_scenario
@@ -98,7 +98,7 @@ def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[
         run_domain = 1 + (domain - 1 + i) % 100
         results.append(run_scenario(scenario, directory, domain_id=run_domain, mode=mode,
                                     leave_out=leave_out, overrides=overrides, run=run,
-                                    layout=layout, view_port=view_port))
+                                    layout=layout, view_port=view_port, namespace=namespace))
         r = results[-1]
         print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
               f'(real-time factor {r.real_time_factor:.2f} with start-up and shut-down)')
@@ -159,14 +159,15 @@ def cmd_up(args: argparse.Namespace) -> int:
     # Watching in Foxglove is at the pace of a person: realtime, unless asked otherwise.
     mode = args.mode or ('realtime' if args.view is not None else 'lockstep')
     print(f'irst up {scenario.name}: {scenario.description}')
-    print(f'  {mode}, ROS_DOMAIN_ID={domain} (localhost only), nodes: '
+    print(f'  {mode}, ROS_DOMAIN_ID={domain} (localhost only), namespace {args.namespace}, '
+          f'nodes: '
           f'{", ".join(n for n in scenario.nodes if n not in args.leave_out)}; output {out}')
     if args.view is not None:
         from irst_ros.view import viewer_defaults
         print(f'  Foxglove: ws://{viewer_defaults()["host"]}:{args.view} (open a Foxglove '
               f'WebSocket connection; layout docs/foxglove/irst.json)')
     results = _run_all(scenario, out, domain, mode, tuple(args.leave_out), overrides,
-                       args.layout, view_port=args.view)
+                       args.layout, view_port=args.view, namespace=args.namespace)
     if args.no_report:
         if sample is not None:
             _compare_sample(sample, results[0], overrides)
@@ -187,17 +188,17 @@ def cmd_up(args: argparse.Namespace) -> int:
     # The plan's loops: margins, Bode and Nyquist (irst loops draws the rest).
     write_loops_report(setup, out / 'loops', cross_check=False, figures=('bode', 'nyquist'))
     from irst_ros.core.friction import FRICTION_TOPIC, Friction
-    from irst_ros.names import fqn
     from irst_ros.core.sensors import MEASURED_TOPIC
     friction_model = Friction.from_values(plant)
-    friction = fqn(FRICTION_TOPIC) if friction_model.enabled else None
-    measured = fqn(MEASURED_TOPIC) if plant.get('sensors.enabled') is True else None
+    # Topics relative to the stack: the bag tools read them in the bag's own namespace.
+    friction = FRICTION_TOPIC if friction_model.enabled else None
+    measured = MEASURED_TOPIC if plant.get('sensors.enabled') is True else None
     from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC, BaseMotion
-    base_topics = ((fqn(INERTIAL_TOPIC), fqn(BASE_TOPIC))
+    base_topics = ((INERTIAL_TOPIC, BASE_TOPIC)
                    if BaseMotion.from_values(plant).enabled else None)
     from irst_ros.core.motor import CURRENT_TOPIC, Motor
     motor_model = Motor.from_values(plant)
-    motor = ((fqn(CURRENT_TOPIC), motor_model.current_limit)
+    motor = ((CURRENT_TOPIC, motor_model.current_limit)
              if motor_model.enabled else None)
     jitter = None
     if measured is not None:
@@ -323,10 +324,11 @@ def cmd_view(args: argparse.Namespace) -> int:
     """Serve a running stack live, or a bag, to Foxglove until Ctrl-C."""
     if args.bag:
         from irst_ros.bag.errors import BagError
+        from irst_ros.bag.reader import bag_namespace
         from irst_ros.view.playback import BagServer
         try:
             server = BagServer(args.bag, host=args.host, port=args.port,
-                               namespace=args.namespace)
+                               namespace=args.namespace or bag_namespace(args.bag))
         except BagError as exc:
             raise IrstError(str(exc)) from None
         p = server.player
@@ -349,10 +351,11 @@ def cmd_view(args: argparse.Namespace) -> int:
                                                     ).items() if k not in os.environ})
     from irst_ros.ros.runtime import run
     from irst_ros.nodes.viewer import Viewer
-    ros_args = ['--ros-args', '-r', f'__ns:={args.namespace}', '-p', f'port:={args.port}',
+    namespace = args.namespace or names.NAMESPACE
+    ros_args = ['--ros-args', '-r', f'__ns:={namespace}', '-p', f'port:={args.port}',
                 '-p', f'host:={args.host}']
     print(f'irst view: ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, namespace '
-          f'{args.namespace}; Foxglove: ws://{args.host}:{args.port} (Ctrl-C to stop)',
+          f'{namespace}; Foxglove: ws://{args.host}:{args.port} (Ctrl-C to stop)',
           flush=True)
     return run(Viewer, 'viewer', ros_args)
 
@@ -484,7 +487,7 @@ def cmd_bag_recover(args: argparse.Namespace) -> int:
 def cmd_bag_export(args: argparse.Namespace) -> int:
     """Write a bag's joint_states as NumPy (.npz) or CSV."""
     from irst_ros.bag.reader import read_joint_states
-    data = read_joint_states(args.path, args.topic)
+    data = read_joint_states(args.path, args.topic, namespace=args.namespace)
     out = Path(args.output)
     if out.suffix == '.csv':
         header = 't,q1,q2,q3,q1_dot,q2_dot,q3_dot,effort1,effort2,effort3'
@@ -534,7 +537,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
                                   noise_density=sensors.noise_density, model=setup.model,
                                   hardware=setup.hardware)
     report = analyze(args.path, args.output, args.torque_limit, noise_jitter=jitter,
-                     friction_share=share)
+                     friction_share=share, namespace=args.namespace)
     if args.loops:
         from irst_ros.analysis.loops import setup_from_bag, write_loops_report
         from irst_ros.scenario import Scenario
@@ -603,6 +606,9 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument('--output', default=None,
                     help='run directory (default runs/<scenario>-<time>)')
     up.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID (default: random)')
+    up.add_argument('--namespace', default=names.NAMESPACE,
+                    help=f"the stack's namespace (default {names.NAMESPACE}), as a second "
+                         'gimbal beside the first would have it')
     up.set_defaults(func=cmd_up)
     vw = sub.add_parser('view', help='serve a running stack (or a bag, --bag) to Foxglove')
     vw.add_argument('--bag', default=None, metavar='DIR',
@@ -611,8 +617,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f'WebSocket port (default {viewer["port"]}; 0: any free port)')
     vw.add_argument('--host', default=viewer['host'],
                     help=f'listen address (default {viewer["host"]})')
-    vw.add_argument('--namespace', default=names.NAMESPACE,
-                    help=f"the stack's namespace (default {names.NAMESPACE})")
+    vw.add_argument('--namespace', default=None,
+                    help=f"the stack's namespace (default {names.NAMESPACE}, or the one the "
+                         'bag recorded)')
     vw.add_argument('--domain-id', type=int, default=None,
                     help='ROS_DOMAIN_ID of the running stack (irst up prints it)')
     vw.set_defaults(func=cmd_view)
@@ -627,7 +634,10 @@ def build_parser() -> argparse.ArgumentParser:
     b_exp = bag_sub.add_parser('export', help='joint_states to .npz or .csv')
     b_exp.add_argument('path')
     b_exp.add_argument('output', help='a .npz or .csv file')
-    b_exp.add_argument('--topic', default=names.fqn(names.STATE_TOPIC))
+    b_exp.add_argument('--topic', default=names.STATE_TOPIC,
+                       help='absolute, or relative to the namespace (default joint_states)')
+    b_exp.add_argument('--namespace', default=None,
+                       help="the stack's namespace (default: the one the bag recorded)")
     b_exp.set_defaults(func=cmd_bag_export)
     pp = sub.add_parser('paper', help="reproduce the paper's figures 2-7 and eigenvalues")
     pp.add_argument('--output', default='runs/paper', help='report directory (default runs/paper)')
@@ -638,6 +648,8 @@ def build_parser() -> argparse.ArgumentParser:
     an = sub.add_parser('analyze', help='metrics, plots and a report from a bag')
     an.add_argument('path', help='bag directory')
     an.add_argument('--output', default=None, help='report directory (default <bag>_analysis)')
+    an.add_argument('--namespace', default=None,
+                    help="the stack's namespace (default: the one the bag recorded)")
     an.add_argument('--torque-limit', type=float, default=None,
                     help='motor limit (N*m) for the saturation share (default: config)')
     an.add_argument('--frf', action='store_true',

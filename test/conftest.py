@@ -39,20 +39,20 @@ def harness(tmp_path):
 
 @pytest.fixture(scope='session')
 def recorded_run(tmp_path_factory):
-    """``recorded_run(scenario, duration)``: the directory of ``irst up SCENARIO
-    --duration S --no-report`` (bag, run.npz, diagnostics.json), run once per session
-    for every test that reads the same run."""
+    """``recorded_run(scenario, duration, namespace)``: the directory of ``irst up
+    SCENARIO --duration S --namespace NS --no-report`` (bag, run.npz, monitor.json,
+    diagnostics.json), run once per session for every test that reads the same run."""
     from irst_ros.procs import ros_env
     from rosutil import fresh_domain_id
     runs: dict[tuple[str, float], Path] = {}
 
-    def get(scenario: str, duration: float) -> Path:
-        key = (scenario, float(duration))
+    def get(scenario: str, duration: float, namespace: str = '/irst') -> Path:
+        key = (scenario, float(duration), namespace)
         if key not in runs:
             out = tmp_path_factory.mktemp(f'{scenario}-{duration:g}s') / 'run'
             done = subprocess.run(
                 [sys.executable, '-m', 'irst_ros.cli', 'up', scenario, '--duration',
-                 str(duration), '--no-report', '--output', str(out)],
+                 str(duration), '--no-report', '--output', str(out), '--namespace', namespace],
                 cwd=Path(__file__).resolve().parent.parent, capture_output=True, text=True,
                 timeout=600, env=ros_env(fresh_domain_id()), stdin=subprocess.DEVNULL)
             assert done.returncode == 0, done.stdout + done.stderr

@@ -235,9 +235,12 @@ def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path, recorded_run)
     from conftest import default_gimbal
     out = recorded_run('case2', 12.0)   # shared with test_closed_loop's case II rates
     env = ros_env(fresh_domain_id())
+    # One analysis with the loops as the bag recorded them (case II's gains at the
+    # recorded point), beside the report of the bag alone.
     done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(out / 'bag'),
-                           '--output', str(tmp_path / 'analysis')], cwd=REPO,
-                          capture_output=True, text=True, timeout=120, env=env)
+                           '--output', str(tmp_path / 'analysis'), '--loops', '--scenario',
+                           'case2'], cwd=REPO, capture_output=True, text=True, timeout=300,
+                          env=env)
     assert done.returncode == 0, done.stderr
     m = json.loads((tmp_path / 'analysis' / 'metrics.json').read_text())
     p = default_gimbal()
@@ -258,18 +261,67 @@ def test_analyze_a_case2_bag_reports_the_predicted_decay(tmp_path, recorded_run)
     # feedback at k = c/2 has a gain margin of 20 log10(2) dB on every axis.
     assert '## Margins (the last the monitor published)' in report
     assert f'| pitch | continuous | {20 * np.log10(2):.4g} |' in report
-    # The loops as the bag recorded them: case II's gains at the recorded point.
-    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(out / 'bag'),
-                           '--output', str(tmp_path / 'analysis2'), '--loops', '--scenario',
-                           'case2'], cwd=REPO, capture_output=True, text=True, timeout=300,
-                          env=env)
-    assert done.returncode == 0, done.stderr
-    loops = (tmp_path / 'analysis2' / 'loops' / 'report.md').read_text()
+    loops = (tmp_path / 'analysis' / 'loops' / 'report.md').read_text()
     assert f'| pitch | continuous | {20 * np.log10(2):.4g} |' in loops
     rec = np.load(out / 'run.npz')
     late = rec['t'] >= 0.25 * rec['t'][-1]
     assert m['pitch_los_rms_urad'] == pytest.approx(
         np.sqrt(np.mean(rec['x'][late, 1] ** 2)) * 1e6, rel=1e-6)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_second_gimbals_bag_is_read_in_its_own_namespace(tmp_path, recorded_run):
+    from irst_ros.bag.reader import bag_namespace
+    from irst_ros.scenario import Scenario
+    # irst up case3 --namespace /g2 (shared with test_closed_loop's case III rates)
+    out = recorded_run('case3', Scenario.load('case3').duration, '/g2')
+    names = {name for name, _, _ in info(out / 'bag').topics}
+    assert {'/g2/joint_states', '/g2/pitch/torque_cmd', '/g2/stability/status'} <= names
+    assert not any(name.startswith('/irst/') for name in names)
+    assert bag_namespace(out / 'bag') == '/g2'
+    env = ros_env(fresh_domain_id())
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(out / 'bag'),
+                           '--output', str(tmp_path / 'analysis')], cwd=REPO,
+                          capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    m = json.loads((tmp_path / 'analysis' / 'metrics.json').read_text())
+    assert m['verdict'] == 'unstable' and m['case.pitch'] == 'III'
+    assert m['pitch_envelope_rate'] == pytest.approx(m['predicted_rate.pitch'], rel=0.05)
+    assert m['law.pitch'] == 'velocity_feedback'
+    csv = tmp_path / 'states.csv'
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'bag', 'export',
+                           str(out / 'bag'), str(csv)], cwd=REPO, capture_output=True,
+                          text=True, timeout=60, env=env)
+    assert done.returncode == 0 and 'of joint_states written' in done.stdout, done.stderr
+    rows = np.loadtxt(csv, delimiter=',', skiprows=1)
+    np.testing.assert_array_equal(rows[:, 1:7], np.load(out / 'run.npz')['x'])
+
+
+def test_a_bag_names_its_stack_or_says_why_it_cannot(tmp_path):
+    from irst_ros.bag.reader import bag_namespace
+    one = tmp_path / 'one'
+    with BagWriter(one) as bag:   # a second gimbal, with sensors: /g2/measured is its own
+        for topic in ('/g2/joint_states', '/g2/measured/joint_states'):
+            bag.add_topic(topic, 'sensor_msgs/msg/JointState')
+            bag.write(topic, serialize_message(joint_state(0)), 0)
+    assert bag_namespace(one) == '/g2'
+    assert read_joint_states(one)['x'].shape == (1, 6)
+    two = tmp_path / 'two'
+    with BagWriter(two) as bag:
+        for topic in ('/irst/joint_states', '/g2/joint_states'):
+            bag.add_topic(topic, 'sensor_msgs/msg/JointState')
+            bag.write(topic, serialize_message(joint_state(0)), 0)
+    with pytest.raises(BagError, match=r'several stacks \(/g2, /irst\): say which with '
+                                       r'--namespace'):
+        bag_namespace(two)
+    assert read_joint_states(two, namespace='/g2')['x'].shape == (1, 6)
+    none = tmp_path / 'none'
+    with BagWriter(none) as bag:
+        bag.add_topic('/chatter', 'std_msgs/msg/Float64')
+        bag.write('/chatter', serialize_message(Float64(data=1.0)), 0)
+    with pytest.raises(BagError, match='no stack was recorded'):
+        bag_namespace(none)
 
 
 def test_analyze_a_corrupt_bag_gives_one_line(tmp_path):

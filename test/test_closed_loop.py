@@ -44,7 +44,8 @@ def test_case_envelope_rates_match_the_prediction(recorded_run, name):
     same in its last word."""
     # 12 s of case II hold ~10 peaks per axis: plenty for a 5 % rate, and CI time counts.
     duration = {'case2': 12.0, 'case3': Scenario.load('case3').duration}[name]
-    out = recorded_run(name, duration)
+    # Case III as a second gimbal would run (shared with test_bag's /g2 analysis).
+    out = recorded_run(name, duration, {'case2': '/irst', 'case3': '/g2'}[name])
     with np.load(out / 'run.npz') as rec:
         t, x = rec['t'], rec['x']
     assert len(t) == round(duration * 1000) + 1  # every step seen

@@ -15,7 +15,7 @@ from irst_ros.analysis.report import (
     plot_eigenvalues, plot_los, plot_run, sensor_section)
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.cdr import joint_state_row
-from irst_ros.bag.reader import info, iter_raw
+from irst_ros.bag.reader import bag_namespace, info, iter_raw
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
@@ -51,14 +51,20 @@ class BagLoop:
     ``saturation_share.<axis>`` (of the torque commands at the limit)."""
 
 
-def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], BagLoop]:
+def read_bag(path: Path, torque_limit: float, namespace: str | None = None
+             ) -> tuple[dict[str, np.ndarray], BagLoop]:
     """Return the record arrays (as ``run.npz`` holds them) and what the bag says of the
-    loop."""
+    loop, for the stack in ``namespace`` (default: the one the bag recorded)."""
     from rclpy.serialization import deserialize_message
     from rcl_interfaces.msg import ParameterEvent
     from rclpy.parameter import parameter_value_to_python
     from std_msgs.msg import Float64, Float64MultiArray
     bag = info(path)
+    ns = namespace if namespace is not None else bag_namespace(path)
+    # The stack's topics as the bag names them.
+    ours = {name: fqn(name, ns) for name in (
+        STATE_TOPIC, INERTIAL_TOPIC, BASE_TOPIC, CURRENT_TOPIC, MEASURED_TOPIC, FRICTION_TOPIC,
+        EIGENVALUES_TOPIC, MARGINS_TOPIC, STATUS_TOPIC, LAWS_TOPIC)}
     total = bag.message_count
     tick = {'next': 0}
     t, x, effort, eig, eig_index = [], [], [], [], []
@@ -68,7 +74,7 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], Ba
     measured_t: list[float] = []
     current_t: list[float] = []
     moving: dict[str, list[tuple[float, list[float]]]] = {   # on a moving base
-        fqn(INERTIAL_TOPIC): [], fqn(BASE_TOPIC): []}
+        ours[INERTIAL_TOPIC]: [], ours[BASE_TOPIC]: []}
     current: list[list[float]] = []      # the motor currents, with the motor model on
     measured: list[list[float]] = []     # what the sensors read, with the sensors on
     commands: dict[str, list[float]] = {}
@@ -80,35 +86,35 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], Ba
     for i, (topic, _type, data, _) in enumerate(iter_raw(path)):
         if show and i % 5000 == 0:
             _progress(i, total, tick)
-        if topic == fqn(STATE_TOPIC):
+        if topic == ours[STATE_TOPIC]:
             stamp_s, row, e = joint_state_row(data)
             t.append(stamp_s)
             x.append(row)
             effort.append(e)
-        elif topic in (fqn(INERTIAL_TOPIC), fqn(BASE_TOPIC)):
+        elif topic in (ours[INERTIAL_TOPIC], ours[BASE_TOPIC]):
             stamp_s, row, _ = joint_state_row(data)
             moving[topic].append((stamp_s, row))
-        elif topic == fqn(CURRENT_TOPIC):
+        elif topic == ours[CURRENT_TOPIC]:
             stamp_s, _, e = joint_state_row(data)
             current_t.append(stamp_s)
             current.append(e)
-        elif topic == fqn(MEASURED_TOPIC):
+        elif topic == ours[MEASURED_TOPIC]:
             stamp_s, row, _ = joint_state_row(data)
             measured_t.append(stamp_s)
             measured.append(row)
-        elif topic == fqn(FRICTION_TOPIC):
+        elif topic == ours[FRICTION_TOPIC]:
             stamp_s, _, e = joint_state_row(data)
             friction_t.append(stamp_s)
             friction.append(e)
-        elif topic == fqn(EIGENVALUES_TOPIC):
+        elif topic == ours[EIGENVALUES_TOPIC]:
             eig.append(list(deserialize_message(data, Float64MultiArray).data))
             eig_index.append(len(t))
-        elif topic == fqn(MARGINS_TOPIC):
+        elif topic == ours[MARGINS_TOPIC]:
             margins.append(list(deserialize_message(data, Float64MultiArray).data))
-        elif topic in (fqn(STATUS_TOPIC), fqn(LAWS_TOPIC)):
+        elif topic in (ours[STATUS_TOPIC], ours[LAWS_TOPIC]):
             values = deserialize_message(data, Float64MultiArray).data
             try:
-                if topic == fqn(STATUS_TOPIC):
+                if topic == ours[STATUS_TOPIC]:
                     status = MonitorStatus.from_values(values)
                 else:
                     laws = laws_from_values(values)
@@ -118,14 +124,14 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], Ba
             commands.setdefault(topic, []).append(deserialize_message(data, Float64).data)
         elif topic == '/parameter_events':
             event = deserialize_message(data, ParameterEvent)
-            if event.node == fqn(controller_name('azimuth')):
+            if event.node == fqn(controller_name('azimuth'), ns):
                 for p in [*event.new_parameters, *event.changed_parameters]:
                     if p.name in ('law', 'rate_setpoint'):
                         azimuth[p.name] = parameter_value_to_python(p.value)
     if show:
         _progress(total, total, tick)
     if not t:
-        raise BagError(f'{path} holds no {fqn(STATE_TOPIC)}: nothing to analyse')
+        raise BagError(f'{path} holds no {ours[STATE_TOPIC]}: nothing to analyse')
     n = max((len(e) for e in eig), default=0)
     eigenvalues = np.full((len(eig), n), np.nan)  # a bag without the monitor: (0, 0)
     for row, e in zip(eigenvalues, eig):
@@ -138,7 +144,7 @@ def read_bag(path: Path, torque_limit: float) -> tuple[dict[str, np.ndarray], Ba
            'measured_t': np.array(measured_t), 'measured_x': np.array(measured),
            'current_t': np.array(current_t), 'current': np.array(current)}
     for key, topic in (('inertial', INERTIAL_TOPIC), ('base', BASE_TOPIC)):
-        samples = moving[fqn(topic)]
+        samples = moving[ours[topic]]
         rec[f'{key}_t'] = np.array([t for t, _ in samples])
         rec[f'{key}_x'] = np.array([v for _, v in samples])
     for topic, why in unread.items():
@@ -188,14 +194,16 @@ def analyze(path: str | Path, output: str | Path | None = None,
             torque_limit: float | None = None,
             current_limit: Sequence[float] | None = None,
             noise_jitter: tuple[float, float] | None = None,
-            friction_share: tuple[dict[str, float], dict[str, float]] | None = None) -> Path:
+            friction_share: tuple[dict[str, float], dict[str, float]] | None = None,
+            namespace: str | None = None) -> Path:
     """Write ``report.md`` and PNGs for the bag at ``path``; return the report's path.
 
     ``torque_limit`` (N m) defaults to the one in ``config/gimbal.yaml``, and so do the
     motor's ``current_limit`` (A, (3,)). ``noise_jitter``: the gyro noise's predicted
     share of the pitch and roll jitter (rad RMS), for the sensor section.
     ``friction_share``: as :func:`irst_ros.analysis.campaign.friction_share` gives it
-    (``irst analyze --scenario``), for the friction section.
+    (``irst analyze --scenario``), for the friction section. ``namespace``: the stack
+    to analyse (default: the one the bag recorded, :func:`~irst_ros.bag.reader.bag_namespace`).
     """
     if torque_limit is None:
         from irst_ros.config import defaults_file, parameters_for
@@ -203,7 +211,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
     path = Path(path)
     out = Path(output) if output else path.parent / f'{path.name}_analysis'
     out.mkdir(parents=True, exist_ok=True)
-    rec, loop = read_bag(path, torque_limit)
+    rec, loop = read_bag(path, torque_limit, namespace)
     status, laws, monitor = loop.status, loop.laws, loop.figures
     m = metrics(rec, monitor.get('azimuth_rate_setpoint'))
     plot_run(rec, f'{path.name}', out / 'states.png')

@@ -41,6 +41,7 @@ from irst_ros.core.campaign import (
     METRICS, VECTOR_SPREADS, LoopMetrics, Spread, sample_values, wilson_interval)
 from irst_ros.core.control import TUNABLE
 from irst_ros.core.faults import Fault, FaultSchedule, faults_as_values
+from irst_ros.core.inputs import DISTURBANCE_INPUT
 from irst_ros.core.state import AXES
 from irst_ros.errors import ConfigError, ParameterError
 from irst_ros.names import CONTROLLER_NAMES, controller_name, fqn
@@ -819,10 +820,9 @@ def stack_metrics(bag: Path, spec: CampaignSpec, overrides: Mapping[str, Mapping
     sample = sample_of(base, overrides)
     states = read_joint_states(bag)
     t, effort = states['t'], states['effort']
-    x = read_joint_states(bag, fqn(INERTIAL_TOPIC))['x'] if base.moving \
-        else states['x']
+    x = read_joint_states(bag, INERTIAL_TOPIC)['x'] if base.moving else states['x']
     if base.disturbance is not None:
-        d = read_joint_states(bag, fqn('disturbance'))
+        d = read_joint_states(bag, DISTURBANCE_INPUT)
         by_stamp = dict(zip(np.round(d['t'] * 1e9).astype(np.int64).tolist(), d['effort']))
         dist = np.array([by_stamp.get(int(round(s * 1e9)), np.zeros(3)) for s in t[:-1]])
     else:

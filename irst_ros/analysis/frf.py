@@ -19,7 +19,7 @@ import numpy as np
 
 from irst_ros.analysis.loops import LoopSetup
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.reader import info, read_joint_states
+from irst_ros.bag.reader import bag_namespace, info, read_joint_states
 from irst_ros.core.disturbance import SWEEPS
 from irst_ros.core.frf import (
     FrfError, MeasuredResponse, agreement, h1_response, stepped_response)
@@ -122,12 +122,13 @@ def write_frf_report(bag: Path, out: Path, setup: LoopSetup, torque_limit: float
     import matplotlib.pyplot as plt
 
     names = {name for name, _, _ in info(bag).topics}
-    for topic in (fqn(STATE_TOPIC), fqn(DISTURBANCE_INPUT)):
+    ns = bag_namespace(bag)
+    for topic in (fqn(STATE_TOPIC, ns), fqn(DISTURBANCE_INPUT, ns)):
         if topic not in names:
             raise BagError(f'{bag} has no {topic}: a frequency response needs the states and '
                            f'the injected torque; record a run of scenario frf')
-    states = read_joint_states(bag)
-    dist = read_joint_states(bag, fqn(DISTURBANCE_INPUT))
+    states = read_joint_states(bag, namespace=ns)
+    dist = read_joint_states(bag, DISTURBANCE_INPUT, namespace=ns)
     rec = sweep_record(states, dist['t'], dist['effort'], setup, axis)
     m = measure(rec, setup, torque_limit, band_hz=band_hz, stepped=stepped)
     pred = predicted(setup, rec.axis, rec.op, m.frequency_hz)

@@ -87,17 +87,19 @@ def setup_from_scenario(scenario: Any, *, overrides: dict[str, dict[str, Any]] |
 
 def recorded_gain_changes(bag: Path) -> dict[str, dict[str, Any]]:
     """Every controller parameter a bag's ``/parameter_events`` set, the last value of
-    each: ``{'pitch_controller': {'k_v': 0.3}, ...}`` (as ``--set`` overrides)."""
+    each: ``{'pitch_controller': {'k_v': 0.3}, ...}`` (as ``--set`` overrides), for the
+    controllers of the stack the bag recorded (:func:`~irst_ros.bag.reader.bag_namespace`)."""
     from rcl_interfaces.msg import ParameterEvent
     from rclpy.parameter import parameter_value_to_python
     from rclpy.serialization import deserialize_message
 
-    from irst_ros.bag.reader import iter_raw
+    from irst_ros.bag.reader import bag_namespace, iter_raw
+    mine = {fqn(label, bag_namespace(bag)): label for label in CONTROLLER_NAMES}
     out: dict[str, dict[str, Any]] = {}
     for _, _, data, _ in iter_raw(bag, {'/parameter_events'}):
         event = deserialize_message(data, ParameterEvent)
-        label = event.node.rsplit('/', 1)[-1]
-        if label in CONTROLLER_NAMES:
+        label = mine.get(event.node)
+        if label is not None:
             for p in [*event.new_parameters, *event.changed_parameters]:
                 out.setdefault(label, {})[p.name] = parameter_value_to_python(p.value)
     return out

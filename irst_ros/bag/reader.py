@@ -89,9 +89,47 @@ def _damaged(file: Path, path: str | Path, exc: BaseException) -> BagError:
                     f'can be read')
 
 
-def read_joint_states(path: str | Path, topic: str = fqn(STATE_TOPIC)
-                      ) -> dict[str, np.ndarray]:
+JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
+
+
+def bag_namespace(path: str | Path) -> str:
+    """The namespace of the stack a bag recorded (``/irst``, ``/g2``, ...): the N whose
+    ``N/joint_states`` (names relative to the stack, as :mod:`irst_ros.names` gives them)
+    the bag holds, a sub-namespace of another such N (``N/measured``) not counted.
+
+    Raises
+    ------
+    BagError
+        When the bag holds no stack's states, or several stacks' (then name one).
+    """
+    suffix = '/' + STATE_TOPIC
+    found = {name[:-len(suffix)] or '/' for name, kind, _ in info(path).topics
+             if name.endswith(suffix) and kind == JOINT_STATE_TYPE}
+    stacks = sorted(n for n in found if not any(n.startswith(o.rstrip('/') + '/')
+                                                for o in found if o != n))
+    if not stacks:
+        raise BagError(f'{path} holds no <namespace>/{STATE_TOPIC} of type '
+                       f'{JOINT_STATE_TYPE}: no stack was recorded in it')
+    if len(stacks) > 1:
+        raise BagError(f'{path} holds the states of several stacks ({", ".join(stacks)}): '
+                       f'say which with --namespace')
+    return stacks[0]
+
+
+def resolve_topic(path: str | Path, topic: str, namespace: str | None = None) -> str:
+    """``topic`` as the bag names it: an absolute name as it is, a relative one in
+    ``namespace`` (default: the bag's own, :func:`bag_namespace`)."""
+    if topic.startswith('/'):
+        return topic
+    return fqn(topic, namespace if namespace is not None else bag_namespace(path))
+
+
+def read_joint_states(path: str | Path, topic: str = STATE_TOPIC, *,
+                      namespace: str | None = None) -> dict[str, np.ndarray]:
     """Return a bag's joint_states as arrays: t (n,) s, x (n, 6), effort (n, 3), log_time.
+
+    ``topic``: absolute, or relative to ``namespace`` (default: the stack the bag
+    recorded, :func:`bag_namespace`).
 
     In log-time order within each file. Chunks are read directly and states of one
     layout decoded at once (:mod:`irst_ros.bag.fastread`); a file without a summary
@@ -99,6 +137,7 @@ def read_joint_states(path: str | Path, topic: str = fqn(STATE_TOPIC)
     """
     from mcap.exceptions import McapError
 
+    topic = resolve_topic(path, topic, namespace)
     data: list[bytes] = []
     log: list[int] = []
     for name in info(path).files:
