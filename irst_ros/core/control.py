@@ -25,6 +25,7 @@ from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 from irst_ros.core.params import GimbalParams, check_model, real
+from irst_ros.core.schema import HARDWARE_SPECS, SHARED_SPECS, ParamSpec, check_values
 from irst_ros.core.state import AXES, axis_index
 from irst_ros.errors import ParameterError, is_real
 
@@ -185,6 +186,38 @@ TUNABLE = ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward')
 """Gains a ``<axis>/tune/<gain>`` topic may set."""
 
 
+CONTROLLER_SPECS = [
+    *SHARED_SPECS,
+    *HARDWARE_SPECS,
+    ParamSpec('axis', 'axis this controller drives: azimuth, pitch or roll', read_only=True,
+              kind='string'),
+    ParamSpec('law', 'control law: velocity_feedback, rate_pi or position_pd', kind='string'),
+    ParamSpec('state_topic', 'the JointState the law reads: joint_states (the true state), '
+              "measured/joint_states (the plant's sensors) or inertial/joint_states (inertial "
+              'axis angles and rates on a moving base)', read_only=True, kind='string'),
+    ParamSpec('k_v', "velocity feedback gain of eq 30, torque = k_v * q' (N*m*s/rad)",
+              -GAIN_MAX, GAIN_MAX),
+    ParamSpec('kp', 'proportional gain (rate_pi: N*m*s/rad; position_pd: N*m/rad)',
+              0.0, GAIN_MAX),
+    ParamSpec('ki', 'integral gain (rate_pi: N*m/rad; position_pd: N*m/(rad*s))',
+              0.0, GAIN_MAX),
+    ParamSpec('kd', 'position_pd rate gain (N*m*s/rad)', 0.0, GAIN_MAX),
+    ParamSpec('setpoint', 'position_pd angle setpoint (rad)', -1e3, 1e3),
+    ParamSpec('rate_setpoint', 'rate_pi rate setpoint (rad/s)', -1e3, 1e3),
+    ParamSpec('feedforward', 'constant torque added to the law (N*m)', -GAIN_MAX, GAIN_MAX),
+    ParamSpec('tuning_enabled', 'accept gains on <axis>/tune/<gain> topics', kind='bool'),
+    ParamSpec('allow_unstable', 'accept gains whose predicted closed loop is unstable',
+              kind='bool'),
+    ParamSpec('min_phase_margin_deg', 'stability gate floor: refuse gains that leave any '
+              "axis' sampled loop less phase margin (deg; 0 is off)", 0.0, 180.0),
+    ParamSpec('min_gain_margin_db', 'stability gate floor: refuse gains that leave any '
+              "axis' sampled loop less gain margin (dB, in magnitude; 0 is off)", 0.0, 100.0),
+    ParamSpec('operating_point.time_constant',
+              'lag (s) of the operating point the stability gate predicts at', 1e-3, 1e3),
+]
+"""A controller's parameters: the one statement of their types and ranges."""
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """One axis controller's validated configuration (SI units as in :class:`Gains`)."""
@@ -206,8 +239,11 @@ class ControllerConfig:
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> ControllerConfig:
-        """Build from a controller node's ``{parameter: value}``; raise ParameterError."""
+        """Build from a controller node's ``{parameter: value}``; raise ParameterError.
+
+        Types and ranges are :data:`CONTROLLER_SPECS`'; what follows checks the rest."""
         from irst_ros.core.plant_config import period_ns
+        check_values(values, CONTROLLER_SPECS)
         axis = values['axis']
         if axis not in AXES:
             raise ParameterError(
@@ -215,15 +251,12 @@ class ControllerConfig:
                 f'or name the node <axis>_controller)')
         gimbal = GimbalParams.from_mapping(
             {k: v for k, v in values.items() if k.startswith('gimbal.')})
-        limit = real('torque_limit', values['torque_limit'])
-        if not (math.isfinite(limit) and limit > 0.0):
-            raise ParameterError(f'torque_limit must be a positive number of N*m, got {limit}')
+        limit = float(values['torque_limit'])
         from irst_ros.core.base import INERTIAL_TOPIC
         from irst_ros.core.loops import LoopHardware
         from irst_ros.core.sensors import MEASURED_TOPIC
-        hardware = (LoopHardware.from_values(values) if 'hardware.gyro_delay_periods' in values
-                    else LoopHardware())
-        state_topic = values.get('state_topic', 'joint_states')
+        hardware = LoopHardware.from_values(values)
+        state_topic = values['state_topic']
         if state_topic not in ('joint_states', MEASURED_TOPIC, INERTIAL_TOPIC):
             raise ParameterError(
                 f'state_topic must be joint_states (the true state), {MEASURED_TOPIC} (what '

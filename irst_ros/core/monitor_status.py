@@ -16,8 +16,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from irst_ros.core.control import LAWS, Gains
+from irst_ros.core.loops import LoopHardware
+from irst_ros.core.params import GimbalParams, check_model
+from irst_ros.core.plant_config import period_ns
+from irst_ros.core.schema import HARDWARE_SPECS, SHARED_SPECS, ParamSpec, check_values
 from irst_ros.core.stability import VERDICTS
 from irst_ros.core.state import AXES
+from irst_ros.errors import ParameterError
 
 
 CASES: tuple[str, ...] = ('I', 'II', 'III')
@@ -197,3 +202,63 @@ def laws_from_values(values: Sequence[float]) -> dict[str, Gains]:
             raise ValueError(f'the {axis} law is NaN')
         out[axis] = Gains(law=law, **{k: float(v) for k, v in row.items()})
     return out
+
+
+MONITOR_SPECS = [
+    *SHARED_SPECS,
+    ParamSpec('operating_point.time_constant', 'lag (s) of the operating point estimate',
+              1e-3, 1e3),
+    ParamSpec('observe.window', 'simulated seconds of history for the observed rates',
+              0.5, 600.0),
+    ParamSpec('controlled_axes', 'axes with a running <axis>_controller; the rest are open loop',
+              read_only=True, kind='string_array'),
+    ParamSpec('recompute.every', 'states between recomputations at a steady point', 1, 1e6,
+              kind='integer'),
+    ParamSpec('margins.period', 'simulated s between margin recomputations while only the '
+              'operating point moves (a gain change recomputes them at once; 0: with every '
+              'eigenvalue recomputation)', 0.0, 3600.0),
+    *HARDWARE_SPECS,
+    ParamSpec('answer_every_state', 'publish for every state (the plant waits for it in '
+              'lockstep); otherwise only when the eigenvalues are recomputed', read_only=True,
+              kind='bool'),
+]
+"""The monitor's parameters: the one statement of their types and ranges."""
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """The monitor's validated parameters (SI: s, and the gimbal's units)."""
+
+    gimbal: GimbalParams
+    model: str
+    period: float
+    """The control period (s), for the sampled-data analysis."""
+    tau: float
+    """Lag (s) of the operating point estimate."""
+    window: float
+    """Simulated seconds of history for the observed rates."""
+    every: int
+    margins_period: float
+    answer_every_state: bool
+    hardware: LoopHardware
+    controlled_axes: tuple[str, ...]
+    """The axes with a running controller; the others are open loop."""
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> MonitorConfig:
+        """Build from the monitor's ``{parameter: value}``; raise ParameterError."""
+        check_values(values, MONITOR_SPECS)
+        axes = tuple(a for a in values['controlled_axes'] if a)
+        unknown = [a for a in axes if a not in AXES]
+        if unknown:
+            raise ParameterError(f'controlled_axes names unknown axes {unknown}; choose among '
+                                 f'{", ".join(AXES)}')
+        return cls(gimbal=GimbalParams.from_mapping(
+                       {k: v for k, v in values.items() if k.startswith('gimbal.')}),
+                   model=check_model(values['model']),
+                   period=period_ns(float(values['rate_hz'])) * 1e-9,
+                   tau=float(values['operating_point.time_constant']),
+                   window=float(values['observe.window']), every=int(values['recompute.every']),
+                   margins_period=float(values['margins.period']),
+                   answer_every_state=bool(values['answer_every_state']),
+                   hardware=LoopHardware.from_values(values), controlled_axes=axes)

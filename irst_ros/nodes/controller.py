@@ -18,7 +18,7 @@ from std_msgs.msg import Float64
 from typing import Any
 
 from irst_ros.core.control import (
-    GAIN_MAX, OPEN_LOOP, TUNABLE, ControllerConfig, LawState, control_step)
+    CONTROLLER_SPECS, OPEN_LOOP, TUNABLE, ControllerConfig, LawState, control_step)
 from irst_ros.core.inputs import StampFilter, check_joint_state
 from irst_ros.core.linearize import OperatingPointFilter
 from irst_ros.core.stability import gate
@@ -26,41 +26,10 @@ from irst_ros.errors import ParameterError
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_hot
-from irst_ros.ros.params import HARDWARE_SPECS, SHARED_SPECS, ParameterGuard, ParamSpec
+from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
 from irst_ros.names import NAMESPACE, controller_name, fqn
-
-CONTROLLER_SPECS = [
-    *SHARED_SPECS,
-    *HARDWARE_SPECS,
-    ParamSpec('axis', 'axis this controller drives: azimuth, pitch or roll', read_only=True,
-              kind='string'),
-    ParamSpec('law', 'control law: velocity_feedback, rate_pi or position_pd', kind='string'),
-    ParamSpec('state_topic', 'the JointState the law reads: joint_states (the true state), '
-              "measured/joint_states (the plant's sensors) or inertial/joint_states (inertial "
-              'axis angles and rates on a moving base)', read_only=True, kind='string'),
-    ParamSpec('k_v', "velocity feedback gain of eq 30, torque = k_v * q' (N*m*s/rad)",
-              -GAIN_MAX, GAIN_MAX),
-    ParamSpec('kp', 'proportional gain (rate_pi: N*m*s/rad; position_pd: N*m/rad)',
-              0.0, GAIN_MAX),
-    ParamSpec('ki', 'integral gain (rate_pi: N*m/rad; position_pd: N*m/(rad*s))',
-              0.0, GAIN_MAX),
-    ParamSpec('kd', 'position_pd rate gain (N*m*s/rad)', 0.0, GAIN_MAX),
-    ParamSpec('setpoint', 'position_pd angle setpoint (rad)', -1e3, 1e3),
-    ParamSpec('rate_setpoint', 'rate_pi rate setpoint (rad/s)', -1e3, 1e3),
-    ParamSpec('feedforward', 'constant torque added to the law (N*m)', -GAIN_MAX, GAIN_MAX),
-    ParamSpec('tuning_enabled', 'accept gains on <axis>/tune/<gain> topics', kind='bool'),
-    ParamSpec('allow_unstable', 'accept gains whose predicted closed loop is unstable',
-              kind='bool'),
-    ParamSpec('min_phase_margin_deg', 'stability gate floor: refuse gains that leave any '
-              "axis' sampled loop less phase margin (deg; 0 is off)", 0.0, 180.0),
-    ParamSpec('min_gain_margin_db', 'stability gate floor: refuse gains that leave any '
-              "axis' sampled loop less gain margin (dB, in magnitude; 0 is off)", 0.0, 100.0),
-    ParamSpec('operating_point.time_constant',
-              'lag (s) of the operating point the stability gate predicts at', 1e-3, 1e3),
-]
-
 
 class Controller(Node):
     """Holds one axis' law state; the law itself is :func:`irst_ros.core.control.control_step`."""

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import re
 import time
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -67,21 +68,34 @@ RECORDER_SPECS = [
 LOG_TIMES = ('clock', 'state')
 
 
+@dataclass(frozen=True)
 class RecorderConfig:
     """The recorder's validated parameters."""
 
-    def __init__(self, values: dict[str, Any]) -> None:
-        self.output = str(values['output'])
-        if not self.output:
+    output: str
+    topics: tuple[str, ...]
+    regex: re.Pattern[str] | None
+    exclude: re.Pattern[str] | None
+    expected: tuple[tuple[str, str], ...]
+    """(topic, pkg/msg/Type) to subscribe before their publishers exist."""
+    log_time: str
+    compression: str
+    max_bag_size: int
+    max_bag_duration: float
+    frames_hz: float
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> RecorderConfig:
+        """Build from the node's ``{parameter: value}``; raise ParameterError."""
+        if not values['output']:
             raise ParameterError('output must name the bag directory to create '
                                  '(-p output:=/path/to/bag)')
-        self.topics = [t for t in values['topics'] if t]
         try:
-            self.regex = re.compile(values['regex']) if values['regex'] else None
-            self.exclude = re.compile(values['exclude']) if values['exclude'] else None
+            regex = re.compile(values['regex']) if values['regex'] else None
+            exclude = re.compile(values['exclude']) if values['exclude'] else None
         except re.error as exc:
             raise ParameterError(f'regex/exclude is not a regular expression: {exc}') from None
-        self.expected: list[tuple[str, str]] = []
+        expected = []
         for item in values['expected_topics']:
             if not item:
                 continue
@@ -89,15 +103,17 @@ class RecorderConfig:
             if not sep or msgtype.count('/') != 2:
                 raise ParameterError(f"expected_topics entries are 'name=pkg/msg/Type', "
                                      f"got {item!r}")
-            self.expected.append((name, msgtype))
-        self.log_time = str(values['log_time'])
-        if self.log_time not in LOG_TIMES:
+            expected.append((name, msgtype))
+        if values['log_time'] not in LOG_TIMES:
             raise ParameterError(f'log_time must be one of {", ".join(LOG_TIMES)}, '
-                                 f'got {self.log_time!r}')
-        self.compression = str(values['compression'])
-        self.max_bag_size = int(values['max_bag_size'])
-        self.max_bag_duration = float(values['max_bag_duration'])
-        self.frames_hz = float(values['frames_hz'])
+                                 f'got {values["log_time"]!r}')
+        return cls(output=str(values['output']),
+                   topics=tuple(t for t in values['topics'] if t), regex=regex,
+                   exclude=exclude, expected=tuple(expected), log_time=str(values['log_time']),
+                   compression=str(values['compression']),
+                   max_bag_size=int(values['max_bag_size']),
+                   max_bag_duration=float(values['max_bag_duration']),
+                   frames_hz=float(values['frames_hz']))
 
     def wants(self, topic: str, fqn_topics: set[str]) -> bool:
         if self.exclude is not None and self.exclude.search(topic):
@@ -150,7 +166,8 @@ class Recorder(Node):
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
         super().__init__(options.pop('name', 'recorder'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig, self._configure)
+        self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig.from_values,
+                                     self._configure)
         cfg = self._cfg
         self._subs: dict[str, Any] = {}
         set_batch_period(self, BATCH_PERIOD_S)   # see irst_ros.ros.executor

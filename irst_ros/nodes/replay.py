@@ -9,7 +9,8 @@ replayed). Each topic is published with the QoS recorded in the bag's metadata.
 from __future__ import annotations
 
 import time
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -18,7 +19,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import info, iter_raw
-from irst_ros.errors import ParameterError
+from irst_ros.errors import ConfigError, ParameterError
 from irst_ros.ros import qos
 from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import ParameterGuard, ParamSpec
@@ -62,33 +63,41 @@ def recorded_qos(profiles: list[dict[str, Any]]) -> QoSProfile:
                       else DurabilityPolicy.VOLATILE)
 
 
+@dataclass(frozen=True)
 class ReplayConfig:
-    """The replay node's validated parameters."""
+    """The replay node's validated parameters (the bag itself is read by the node)."""
 
-    def __init__(self, values: dict[str, Any]) -> None:
-        self.bag = str(values['bag'])
-        if not self.bag:
+    bag: str
+    rate: float
+    loop: bool
+    start_offset: float
+    duration: float
+    topics: frozenset[str]
+    remap: Mapping[str, str]
+    publish_clock: bool
+    wait_for_subscribers: int
+    start_delay: float
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> ReplayConfig:
+        """Build from the node's ``{parameter: value}``; raise ParameterError."""
+        if not values['bag']:
             raise ParameterError('bag must name a bag directory (-p bag:=/path/to/bag)')
-        try:
-            self.info = info(self.bag)
-        except BagError as exc:
-            raise ParameterError(str(exc)) from None
-        self.rate = float(values['rate'])
-        self.loop = bool(values['loop'])
-        self.start_offset = float(values['start_offset'])
-        self.duration = float(values['duration'])
-        self.topics = {t for t in values['topics'] if t}
-        self.remap: dict[str, str] = {}
+        remap: dict[str, str] = {}
         for item in values['remap']:
             if not item:
                 continue
             src, sep, dst = item.partition(':=')
             if not sep or not src or not dst:
                 raise ParameterError(f"remap entries are 'from:=to', got {item!r}")
-            self.remap[src] = dst
-        self.publish_clock = bool(values['publish_clock'])
-        self.wait_for_subscribers = int(values['wait_for_subscribers'])
-        self.start_delay = float(values['start_delay'])
+            remap[src] = dst
+        return cls(bag=str(values['bag']), rate=float(values['rate']),
+                   loop=bool(values['loop']), start_offset=float(values['start_offset']),
+                   duration=float(values['duration']),
+                   topics=frozenset(t for t in values['topics'] if t), remap=remap,
+                   publish_clock=bool(values['publish_clock']),
+                   wait_for_subscribers=int(values['wait_for_subscribers']),
+                   start_delay=float(values['start_delay']))
 
 
 class Replay(Node):
@@ -98,10 +107,15 @@ class Replay(Node):
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
         super().__init__(options.pop('name', 'replay'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._guard = ParameterGuard(self, REPLAY_SPECS, ReplayConfig, self._configure)
+        self._guard = ParameterGuard(self, REPLAY_SPECS, ReplayConfig.from_values,
+                                     self._configure)
         cfg = self._cfg
+        try:
+            self._info = info(cfg.bag)
+        except BagError as exc:
+            raise ConfigError(f'invalid start-up parameters: {exc}') from None
         self._pubs: dict[str, Any] = {}
-        for name, msgtype, _ in cfg.info.topics:
+        for name, msgtype, _ in self._info.topics:
             if cfg.topics and name not in cfg.topics:
                 continue
             if name == '/clock' and cfg.publish_clock:
@@ -115,7 +129,7 @@ class Replay(Node):
                 continue
             self._pubs[name] = self.create_publisher(
                 msg_class, cfg.remap.get(name, name),
-                recorded_qos(cfg.info.offered_qos.get(name, [])))
+                recorded_qos(self._info.offered_qos.get(name, [])))
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.publish_clock else None)
         self._messages = self._load()
@@ -136,7 +150,7 @@ class Replay(Node):
 
     def _load(self) -> list[tuple[int, str, bytes]]:
         cfg = self._cfg
-        start = cfg.info.start_ns + int(cfg.start_offset * 1e9)
+        start = self._info.start_ns + int(cfg.start_offset * 1e9)
         end = start + int(cfg.duration * 1e9) if cfg.duration > 0 else None
         out = [(log, topic, data)
                for topic, _, data, log in iter_raw(cfg.bag, set(self._pubs))

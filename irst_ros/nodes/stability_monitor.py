@@ -28,45 +28,21 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from irst_ros.core.inputs import StampFilter
 from irst_ros.core.linearize import OperatingPointFilter
-from irst_ros.core.loops import LoopHardware
 from irst_ros.core.margins import LOOP_KINDS, MARGIN_FIELDS, AxisMargins, axis_margins
 from irst_ros.core.metrics import envelope_rate
 from irst_ros.core.monitor_status import (
-    LAW_FIELDS, STATUS_FIELDS, MonitorStatus, laws_values)
-from irst_ros.core.params import GimbalParams, check_model
-from irst_ros.core.plant_config import period_ns
+    LAW_FIELDS, MONITOR_SPECS, STATUS_FIELDS, MonitorConfig, MonitorStatus, laws_values)
 from irst_ros.core.stability import StabilityReport, analyse
 from irst_ros.core.state import AXES
-from irst_ros.errors import ParameterError
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_hot, set_batch_period
 from irst_ros.ros.gains import GainTracker, controllers_for
-from irst_ros.ros.params import (
-    HARDWARE_SPECS, SHARED_SPECS, ParameterGuard, ParamSpec, gimbal_from)
+from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import labelled_layout, stamp_ns, state_time
 from irst_ros.core.inputs import (
     EIGENVALUES_TOPIC, LAWS_TOPIC, MARGINS_TOPIC, MAX_REAL_TOPIC, STATUS_TOPIC)
 from irst_ros.names import NAMESPACE, STATE_TOPIC
-
-MONITOR_SPECS = [
-    *SHARED_SPECS,
-    ParamSpec('operating_point.time_constant', 'lag (s) of the operating point estimate',
-              1e-3, 1e3),
-    ParamSpec('observe.window', 'simulated seconds of history for the observed rates',
-              0.5, 600.0),
-    ParamSpec('controlled_axes', 'axes with a running <axis>_controller; the rest are open loop',
-              read_only=True, kind='string_array'),
-    ParamSpec('recompute.every', 'states between recomputations at a steady point', 1, 1e6,
-              kind='integer'),
-    ParamSpec('margins.period', 'simulated s between margin recomputations while only the '
-              'operating point moves (a gain change recomputes them at once; 0: with every '
-              'eigenvalue recomputation)', 0.0, 3600.0),
-    *HARDWARE_SPECS,
-    ParamSpec('answer_every_state', 'publish for every state (the plant waits for it in '
-              'lockstep); otherwise only when the eigenvalues are recomputed', read_only=True,
-              kind='bool'),
-]
 
 MARGINS_LAYOUT = labelled_layout(('kind', LOOP_KINDS), ('axis', AXES),
                                  ('figure', MARGIN_FIELDS))
@@ -83,27 +59,6 @@ THETA_STEP = 1e-3   # rad: recompute when the operating point has moved this muc
 OMEGA_STEP = 1e-2   # relative change of the azimuth rate that triggers a recompute
 
 
-class MonitorConfig:
-    """The monitor's validated parameters."""
-
-    def __init__(self, values: dict[str, Any]) -> None:
-        self.gimbal: GimbalParams = gimbal_from(values)
-        self.model = check_model(values['model'])
-        self.period = period_ns(float(values['rate_hz'])) * 1e-9
-        self.tau = float(values['operating_point.time_constant'])
-        self.window = float(values['observe.window'])
-        self.every = int(values['recompute.every'])
-        self.margins_period = float(values['margins.period'])
-        self.answer_every_state = bool(values['answer_every_state'])
-        self.hardware = LoopHardware.from_values(values)
-        try:
-            self.controllers = controllers_for(list(values['controlled_axes']))
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from None
-        if self.tau <= 0 or self.window <= 0 or self.every < 1:
-            raise ParameterError('time constant, window and recompute.every must be positive')
-
-
 class StabilityMonitor(Node):
     """Thin adapter over :func:`irst_ros.core.stability.analyse`."""
 
@@ -112,8 +67,10 @@ class StabilityMonitor(Node):
         super().__init__(options.pop('name', 'stability_monitor'), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._dirty = True
-        self._guard = ParameterGuard(self, MONITOR_SPECS, MonitorConfig, self._configure)
-        self._tracker = GainTracker(self, self._cfg.controllers, on_change=self._gains_changed)
+        self._guard = ParameterGuard(self, MONITOR_SPECS, MonitorConfig.from_values,
+                                     self._configure)
+        self._tracker = GainTracker(self, controllers_for(list(self._cfg.controlled_axes)),
+                                    on_change=self._gains_changed)
         self._stamps = StampFilter()
         self._held: list[JointState] = []
         self._report: StabilityReport | None = None
