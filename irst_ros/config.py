@@ -37,6 +37,22 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep)
 
 
+DDS_PROFILES_FILE = 'fastdds.xml'
+"""The stack's Fast DDS defaults (in the config directory): see the file."""
+
+DDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
+"""The variable Fast DDS 2.x reads its default XML profiles from."""
+
+
+def dds_environment() -> dict[str, str]:
+    """``{DDS_PROFILES_VARIABLE: path}`` of the stack's Fast DDS defaults, or {} where the
+    config directory cannot be found (the defaults of Fast DDS then apply)."""
+    try:
+        return {DDS_PROFILES_VARIABLE: str(config_dir() / DDS_PROFILES_FILE)}
+    except ConfigError:
+        return {}
+
+
 def config_dir() -> Path:
     """Return the directory of the package's parameter files.
 

@@ -45,6 +45,11 @@ def main_of(exe: str) -> Callable[[list[str] | None], None]:
         signal.pthread_sigmask(signal.SIG_BLOCK, HELD)
         for var in SINGLE_THREADED:
             os.environ.setdefault(var, '1')
+        # The stack's Fast DDS defaults, before rclpy loads the middleware (a user's own
+        # profiles file wins).
+        from irst_ros.config import dds_environment
+        for var, value in dds_environment().items():
+            os.environ.setdefault(var, value)
         importlib.import_module(MODULES[exe]).main(args)
     return main
 

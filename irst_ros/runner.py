@@ -24,7 +24,7 @@ from irst_ros.bag.cdr import cdr_stamp_ns, joint_state_row
 from irst_ros.errors import IrstError
 from irst_ros.core.inputs import EIGENVALUES_TOPIC, STATUS_TOPIC
 from irst_ros.core.monitor_status import MonitorStatus
-from irst_ros.names import STATE_TOPIC, fqn
+from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn
 from irst_ros.procs import NodeProcess, process_argv, ros_args, ros_env, start_node
 from irst_ros.scenario import Scenario, StackPlan, plan
 
@@ -63,7 +63,7 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
                  overrides: dict[str, dict[str, Any]] | None = None,
                  run: dict[str, Any] | None = None, progress: Callable[[str], None] = print,
                  timeout_s: float = 3600.0, layout: str = 'composed',
-                 view_port: int | None = None) -> RunResult:
+                 view_port: int | None = None, namespace: str = NAMESPACE) -> RunResult:
     """Run one scenario run to completion; return what it left.
 
     In four parts: the plan (:func:`irst_ros.scenario.plan`), the :class:`Supervisor` of
@@ -78,18 +78,22 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     directory.mkdir(parents=True, exist_ok=True)
     # This runner reads the states too: state 0 waits for it as for the stack's readers.
     stack = plan(scenario, mode=mode, leave_out=leave_out, overrides=overrides, run=run,
-                 bag=directory / 'bag', observers=1, layout=layout, view_port=view_port)
+                 bag=directory / 'bag', observers=1, layout=layout, view_port=view_port,
+                 namespace=namespace)
     follower = Follower(stack.namespace, domain_id)
     supervisor = Supervisor(stack, directory, ros_env(domain_id))
     start = time.monotonic()
     meter = LoopMeter()
+    settled = False
     try:
         supervisor.start()
         follow(supervisor, follower, meter, stack.duration, progress, timeout_s)
         settle(supervisor, follower, directory / 'bag', stack)
+        settled = True
     finally:
         supervisor.stop()
-        follower.close()
+        # After a failure or Ctrl-C, take what arrived while the nodes were stopping.
+        follower.close(linger_s=0.0 if settled else 0.2)
         finalise(directory, follower)
     wall = time.monotonic() - start
     bag = directory / 'bag'
@@ -175,12 +179,13 @@ class Follower:
             return 0.0
         return _sim_time(self.states[-1]) - _sim_time(self.states[0])
 
-    def close(self) -> None:
-        """Take what arrived while the nodes were stopping (a follower takes in
-        batches), then end the context."""
+    def close(self, linger_s: float = 0.2) -> None:
+        """Take what arrives for ``linger_s`` more (a follower takes in batches), then end
+        the context."""
         import rclpy
         try:
-            self._executor.spin_for(0.2)
+            if linger_s > 0.0:
+                self._executor.spin_for(linger_s)
         except Exception:  # noqa: BLE001 - Ctrl-C may have shut the context down
             pass
         self._executor.shutdown()

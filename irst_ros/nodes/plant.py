@@ -29,115 +29,29 @@ from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.frames import ROBOT_DESCRIPTION_TOPIC, urdf
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
-from irst_ros.core.faults import FAULT_KINDS, FaultSchedule
+from irst_ros.core.faults import FaultSchedule
 from irst_ros.core.sensors import MEASURED_TOPIC, SensorModel
 from irst_ros.core.servo import ServoPlant
 from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.core.inputs import (
     ALL_INPUTS, DISTURBANCE_INPUT, SYNC_TOPICS, TORQUE_INPUTS, LockstepGate, applied_torque,
     check_input, disturbance_torques)
-from irst_ros.core.plant_config import PlantConfig, integrator_for
+from irst_ros.core.plant_config import PLANT_SPECS, PlantConfig, integrator_for
 from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.any_durability import subscribe_any_durability
 from irst_ros.ros.executor import make_hot
-from irst_ros.ros.params import SHARED_SPECS, ParameterGuard, ParamSpec
+from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import stamp, stamp_ns
 from irst_ros.names import NAMESPACE, STATE_TOPIC
 
-PLANT_SPECS = [
-    *SHARED_SPECS,
-    ParamSpec('substeps', 'RK4 steps per control period', 1, 1000, kind='integer'),
-    ParamSpec('initial_position', 'q(0) = [azimuth, pitch, roll] (rad); used by reset',
-              kind='double_array'),
-    ParamSpec('initial_velocity', "q'(0) (rad/s); used by reset", kind='double_array'),
-    ParamSpec('max_input_magnitude', 'inputs larger than this (N*m) are refused as garbage',
-              1e-6, 1.0e9),
-    ParamSpec('stop_after', 'simulated time (s) after which the plant exits; 0 runs forever',
-              0.0, 1.0e9),
-    ParamSpec('start_paused', 'hold state 0 until ~/set_paused false (or ~/step)',
-              read_only=True, kind='bool'),
-    ParamSpec('step_count', 'control periods one ~/step call advances while paused', 1, 1e6,
-              kind='integer'),
-    ParamSpec('lockstep.wait_for', 'input topics the plant waits for each lockstep step',
-              read_only=True, kind='string_array'),
-    ParamSpec('lockstep.min_subscribers', 'hold state 0 until this many joint_states readers '
-              'are matched, so a recorder sees every step (realtime too)', 0, 1000,
-              read_only=True, kind='integer'),
-    ParamSpec('lockstep.min_law_subscribers', 'with sensors or a moving base, also hold '
-              'state 0 until this many readers of what the laws read (measured/joint_states '
-              'or inertial/joint_states) are matched', 0, 1000, read_only=True, kind='integer'),
-    ParamSpec('motor.torque_constant', 'motor torque per amp of each axis (N*m/A, > 0)',
-              kind='double_array'),
-    ParamSpec('motor.current_limit', 'amplifier current limit of each axis (A; 0: none)',
-              kind='double_array'),
-    ParamSpec('motor.bandwidth_hz', 'current-loop bandwidth of each axis (Hz; 0: the current '
-              'follows at once)', kind='double_array'),
-    ParamSpec('base.amplitude', "sine angle of the base's roll, pitch and yaw (rad, >= 0; "
-              'all 0 with no sea: a fixed base)', kind='double_array'),
-    ParamSpec('base.frequency_hz', 'frequency of each base sine (Hz, > 0)',
-              kind='double_array'),
-    ParamSpec('base.phase', 'phase of each base sine (rad)', kind='double_array'),
-    ParamSpec('base.sea_rms', 'RMS angle of the seeded sea motion of each base axis (rad)',
-              kind='double_array'),
-    ParamSpec('base.sea_peak_hz', 'peak of the sea spectrum of each base axis (Hz, > 0)',
-              kind='double_array'),
-    ParamSpec('base.sea_seed', "seed of the sea motion's phases", 0, 2**31 - 1,
-              kind='integer'),
-    ParamSpec('lockstep.wait_ready', "topics that must each deliver a message before "
-              "state 0 (std_msgs/Empty, transient-local; [''] none): the recorder's "
-              'recorder/ready', read_only=True, kind='string_array'),
-    ParamSpec('lockstep.start_delay', 'wall time (s) between the readers matching and state 0 '
-              '(discovery is asymmetric: each reader must match the plant back)', 0.0, 60.0,
-              read_only=True),
-    ParamSpec('lockstep.retransmit_after', 'wall time (s) a state stands unanswered (or '
-              'paused) before it is sent again: a node that joined late never had it; '
-              'every reader drops a repeated stamp', 1e-3, 1.0e6),
-    ParamSpec('lockstep.warn_after', 'wall time (s) waiting for an input before it is reported',
-              1e-3, 1.0e6),
-    ParamSpec('friction.coulomb', 'sliding friction of each axis beyond the viscous c '
-              '(N*m, >= 0)', kind='double_array'),
-    ParamSpec('friction.static', 'breakaway torque of each axis (N*m, >= coulomb; all 0: no '
-              'friction, the ideal plant)', kind='double_array'),
-    ParamSpec('friction.stribeck_velocity', 'rate over which the friction falls from static '
-              'to Coulomb (rad/s, > 0)', kind='double_array'),
-    ParamSpec('sensors.enabled', 'publish what the sensors read on measured/joint_states '
-              '(controllers read it when the plan says so)', kind='bool'),
-    ParamSpec('sensors.noise_density', 'gyro white noise: sqrt of its one-sided PSD '
-              '(rad/s/sqrt(Hz), >= 0)', kind='double_array'),
-    ParamSpec('sensors.bias', 'gyro bias at the start (rad/s)', kind='double_array'),
-    ParamSpec('sensors.bias_walk', 'gyro rate random walk (rad/s/sqrt(s), >= 0)',
-              kind='double_array'),
-    ParamSpec('sensors.bandwidth_hz', 'gyro first-order bandwidth (Hz; 0: no lag; below '
-              'rate_hz / 2)', kind='double_array'),
-    ParamSpec('sensors.delay_periods', 'gyro delay in whole control periods', 0, 1000,
-              kind='integer'),
-    ParamSpec('sensors.counts_per_rev', 'encoder counts per revolution (0: exact angle)',
-              kind='double_array'),
-    ParamSpec('sensors.seed', 'gyro noise seed (axis i draws from seed + i)', 0, 2**31 - 1,
-              kind='integer'),
-    ParamSpec('faults.kind', f'scheduled faults, one of {", ".join(FAULT_KINDS)} per entry '
-              "(['']: none)", read_only=True, kind='string_array'),
-    ParamSpec('faults.axis', "each fault's axis", read_only=True, kind='string_array'),
-    ParamSpec('faults.start', "each fault's start (s, simulated)", read_only=True,
-              kind='double_array'),
-    ParamSpec('faults.end', "each fault's end (s; .inf: to the end)", read_only=True,
-              kind='double_array'),
-    ParamSpec('faults.value', "each fault's value: gyro_bias rad/s, torque_limit N*m, "
-              'friction_increase a factor', read_only=True, kind='double_array'),
-    ParamSpec('safety.command_timeout', 'realtime: an axis whose newest torque_cmd is older '
-              'than this (s) gets the safe torque; 0 disables', 0.0, 1.0e6),
-    ParamSpec('safety.torque', 'safe torque: zero (motors off) or brake (-brake_gain * rate)',
-              kind='string'),
-    ParamSpec('safety.brake_gain', 'brake of the safe torque (N*m*s/rad)', 0.0, 1.0e6),
-    ParamSpec('safety.max_rate', 'a rate above this (rad/s) latches a safety stop; 0 disables',
-              0.0, 1.0e6),
-]
-
-FINISH_GRACE_S = 0.5
-"""Wall time between the last step and exit, so the last messages leave the process."""
+FINISH_GRACE_S = 0.05
+"""Wall time between the last step and exit: one more turn of the executor. The last
+messages are delivered by the flush at exit (irst_ros.ros.runtime.flush_publishers),
+which waits for every reader's acknowledgement (a tenth of a second with the stack's
+heartbeat, config/fastdds.xml)."""
 
 
 class Plant(Node):
