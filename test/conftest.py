@@ -59,3 +59,15 @@ def recorded_run(tmp_path_factory):
             runs[key] = out
         return runs[key]
     return get
+
+
+PROCESS_FIXTURES = {'harness', 'recorded_run'}
+"""Fixtures that start node processes over real DDS: a test that uses one is of the
+stack tier (ros, slow) whatever its module says."""
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if PROCESS_FIXTURES & set(getattr(item, 'fixturenames', ())):
+            item.add_marker(pytest.mark.ros)
+            item.add_marker(pytest.mark.slow)

@@ -91,6 +91,7 @@ def test_growth_rate_recovers_an_envelope():
     np.testing.assert_allclose(growth_rate(t, amplitude), sigma, atol=5e-3)
 
 
+@pytest.mark.slow
 def test_atlas_simulation_agrees_with_the_linearized_prediction(tmp_path):
     p = default_gimbal()
     atlas = stability_atlas(p, np.linspace(-0.5, 1.2, 5), np.array([0.0, 6.0]),

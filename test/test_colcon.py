@@ -39,6 +39,7 @@ def install(tmp_path_factory) -> Path:
     return ws / 'install' / 'irst_ros'
 
 
+@pytest.mark.slow
 def test_layout(install):
     for exe in EXECUTABLES:
         path = install / 'lib' / 'irst_ros' / exe

@@ -75,6 +75,7 @@ def random_gimbal(rng: np.random.Generator, symmetric_camera: bool) -> GimbalPar
                         *rng.uniform(0.0, 10.0, 2))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('model', ['paper', 'exact'])
 @pytest.mark.parametrize('seed', range(5))
 def test_matches_symbolic_lagrangian(model, seed):

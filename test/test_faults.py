@@ -160,12 +160,14 @@ def test_a_full_disk_under_the_recorder_is_reported_and_the_run_goes_on(harness,
                 resource.setrlimit(resource.RLIMIT_FSIZE, limit)
         plant = proc if launch.label == 'plant' else plant
     harness.spin_until(lambda: plant.poll() == 0, 120, 'the run to end')
-    harness.spin_for(2.5)
+    # The writes fail once the compressed bag passes the limit, at one of the recorder's
+    # flushes (once a second), which may come after the plant has ended.
+    harness.spin_until(lambda: _errors(diags, '/recorder'), 30,
+                       "the recorder's diagnostics reporting its write errors")
     assert len(states) == 4001
     recorder = next(p for p in harness.procs if p.label == 'recorder')
     assert recorder.poll() is None, 'the recorder died of a full disk'
-    errors = _errors(diags, '/recorder')
-    assert errors and 'errors' in errors[-1]
+    assert 'errors' in _errors(diags, '/recorder')[-1]
     log = recorder.output()
     assert 'File too large' in log or 'No space' in log
 

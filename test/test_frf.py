@@ -64,6 +64,7 @@ def setup():
     return setup_from_scenario(Scenario.load('frf'))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('axis', ['pitch', 'roll'])
 def test_a_small_sweep_measures_the_predicted_loop(setup, axis):
     states, td, d3 = run_loop(setup, chirp(0.05), axis, 36.0)

@@ -45,6 +45,7 @@ def two_hosts():
 
 
 @needs_root
+@pytest.mark.ros
 def test_plant_and_controller_in_two_network_namespaces_close_the_loop(two_hosts, tmp_path):
     # Over UDP on the veth only: discovery beyond localhost, no shared memory.
     env = {**ros_env(fresh_domain_id()), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',

@@ -91,6 +91,7 @@ def brute_force(loop, lo=1e-2, hi=None, n=120_000):
     return pms, float(np.abs(S).max()), float(np.abs(L * S).max())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('period', [None, PERIOD])
 def test_margins_match_a_brute_force_computation(gimbal, period):
     for name, op, laws in points(gimbal):
@@ -111,6 +112,7 @@ def test_margins_match_a_brute_force_computation(gimbal, period):
                 assert m.peak_complementary == pytest.approx(mt, rel=1e-4), (name, axis)
 
 
+@pytest.mark.slow
 def test_margins_match_python_control_on_continuous_loops(gimbal):
     control = pytest.importorskip('control')
     for name, op, laws in points(gimbal):

@@ -300,6 +300,7 @@ def _results(out: Path) -> dict[str, np.ndarray]:
         return {k: z[k] for k in z.files}
 
 
+@pytest.mark.slow
 def test_a_campaign_reports_counts_impossible_draws_and_gives_identical_results_on_dask(
         tmp_path):
     """In-process against a two-worker LocalCluster with another chunking: the same
@@ -348,6 +349,7 @@ def dask_cluster():
         cluster.close()
 
 
+@pytest.mark.slow
 def test_a_campaign_sent_to_a_running_cluster_gives_the_same_results(tmp_path, dask_cluster):
     """irst montecarlo --scheduler tcp://...: the chunks run on an existing cluster's
     workers, and every per-sample result equals the in-process run's."""
@@ -369,6 +371,7 @@ def test_a_campaign_sent_to_a_running_cluster_gives_the_same_results(tmp_path, d
     assert refused.returncode == 2 and 'cannot reach the Dask scheduler' in refused.stderr
 
 
+@pytest.mark.slow
 def test_the_atlas_on_a_cluster_agrees_with_the_atlas_here(dask_cluster, gimbal):
     from distributed import Client
 
@@ -381,6 +384,7 @@ def test_the_atlas_on_a_cluster_agrees_with_the_atlas_here(dask_cluster, gimbal)
     np.testing.assert_allclose(there.simulated, here.simulated, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_a_killed_campaign_resumes_without_recomputing_finished_chunks(tmp_path):
     """SIGKILL once the first chunks are on disk; the rerun keeps them (same files,
     untouched), runs the rest, and the results equal an uninterrupted campaign's."""
@@ -419,6 +423,7 @@ def test_a_killed_campaign_resumes_without_recomputing_finished_chunks(tmp_path)
     assert refused.returncode == 2 and 'holds another campaign' in refused.stderr
 
 
+@pytest.mark.slow
 def test_a_chunk_is_a_pure_function_of_the_campaign_and_its_indices(tmp_path):
     spec = CampaignSpec.load(_spec(tmp_path, CAMPAIGN))
     text = json.dumps(spec.as_mapping(), indent=1, sort_keys=True)
@@ -462,6 +467,8 @@ def _rerun_worst(tmp_path: Path, scenario: str, text: str
 
 # --- a sample in the ROS stack -----------------------------------------------------------------
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_a_worst_sample_reruns_in_the_stack_with_the_batch_metrics(tmp_path):
     """The worst sample of a campaign with all three fault kinds, re-run across real
     processes with irst up --sample: the stack's metrics equal the batch's, and the bag
@@ -507,6 +514,7 @@ faults:
 
 # --- the stack engine: friction, sensors, a moving base --------------------------------------
 
+@pytest.mark.slow
 def test_the_two_engines_agree_on_ideal_hardware(tmp_path):
     """The per-sample stack loop (plain floats, the plant's own integrator) and the
     vectorized batch loop are independent codings of one loop: on the scan with its
@@ -552,6 +560,7 @@ def test_a_friction_increase_holds_what_the_old_friction_let_slip(gimbal):
         plant.set_friction(friction.scaled([0.0, 1.0, 1.0]))
 
 
+@pytest.mark.slow
 def test_a_sensor_campaign_draws_each_sample_its_own_noise(tmp_path):
     """On the sensors scenario (the stack engine): every sample gets its own gyro noise
     seed, so with nothing else spread the samples still differ; the noise density
@@ -578,6 +587,8 @@ parameters:
     assert len(seeds) == 6 and overrides['plant']['sensors.noise_density'][1] == density[4]
 
 
+@pytest.mark.ros
+@pytest.mark.slow
 def test_a_friction_sample_reruns_in_the_stack_to_the_bit(tmp_path):
     """A campaign on the friction scenario (the stack engine) with the azimuth's friction
     spread and a friction_increase fault; its worst sample across real processes gives

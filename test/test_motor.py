@@ -72,6 +72,7 @@ def test_the_current_limit_clips_in_current_and_says_so(gimbal):
     assert motor.torque_limits == (3.0, math.inf, 3.0)
 
 
+@pytest.mark.slow
 def test_every_model_at_once_still_conserves_what_it_should(gimbal):
     """Friction, a lagging motor and a moving base together: it runs, sticks, and with
     the base still and the motor instantaneous it is the friction plant exactly."""

@@ -69,6 +69,7 @@ def random_state(rng):
             rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('model', ['paper', 'exact'])
 def test_base_terms_match_an_independent_lagrangian(gimbal, model):
     """E(q, q', omega_b, omega_b') + N + P equals the Euler-Lagrange terms of a

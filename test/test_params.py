@@ -54,6 +54,7 @@ def test_from_mapping_names_unknown_and_missing_keys(gimbal):
 moments = st.floats(min_value=1e-3, max_value=10.0)
 
 
+@pytest.mark.slow
 @given(a=moments, b=moments, c=moments)
 def test_triangle_inequality_decides_admissibility(a, b, c):
     gimbal = default_gimbal()
@@ -68,6 +69,7 @@ def test_triangle_inequality_decides_admissibility(a, b, c):
 
 @given(value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=3),
                        st.none()))
+@pytest.mark.slow
 def test_any_value_is_accepted_or_refused_cleanly(value):
     gimbal = default_gimbal()
     try:

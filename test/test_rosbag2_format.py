@@ -171,6 +171,7 @@ def by_hand_bag(path: Path, n: int = 300) -> None:
         f'      message_count: {2 * n}\n  custom_data: ~\n  ros_distro: jazzy\n')
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('make', [rosbags_bag, by_hand_bag], ids=['rosbags', 'by_hand'])
 def test_bags_written_by_others_read_in_every_irst_tool(tmp_path, make):
     path = tmp_path / 'bag'

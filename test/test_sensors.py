@@ -44,6 +44,7 @@ def allan_deviation(y: np.ndarray, period: float, m: int) -> float:
     return math.sqrt(np.mean(d ** 2) / (2.0 * (m * period) ** 2))
 
 
+@pytest.mark.slow
 def test_the_bias_walks_with_its_allan_slope():
     """Rate random walk K: Allan deviation K sqrt(tau / 3) at long tau (IEEE 952),
     averaged over eight seeds; white noise off so the slope is the walk's alone."""
@@ -146,6 +147,7 @@ def test_the_monitor_and_the_loop_analysis_take_the_gyros_lag_and_delay():
     assert motor.overrides['hardware.motor_bandwidth_hz'] == [0.0, 300.0, 0.0]
 
 
+@pytest.mark.slow
 def test_the_predicted_gyro_noise_jitter_is_what_the_loop_shows():
     """The linear loop's prediction of the LOS jitter white gyro noise causes (discrete
     Lyapunov) against the nonlinear core loop with that noise alone, 40 s at 1 kHz, on
