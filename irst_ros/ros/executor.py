@@ -222,14 +222,22 @@ class LoopExecutor(SingleThreadedExecutor):
             # Messages before timers: a realtime step uses every input that has arrived.
             ready = wait_set.get_ready_entities('subscription')
             taken = 0
-            for sub in subs:
-                if sub.handle.pointer in ready:
-                    taken = max(taken, self._drain(sub))
-            ready_timers = wait_set.get_ready_entities('timer')
-            for tmr in timers:
-                if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
-                    tmr.handle.call_timer()
-                    tmr.callback()
+            try:
+                for sub in subs:
+                    if sub.handle.pointer in ready:
+                        taken = max(taken, self._drain(sub))
+                ready_timers = wait_set.get_ready_entities('timer')
+                for tmr in timers:
+                    if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
+                        tmr.handle.call_timer()
+                        tmr.callback()
+            except RuntimeError:
+                # A signal shuts the context down under a running callback (rclpy's
+                # handler, on its own thread): its next publish raises RCLError
+                # "publisher's context is invalid". That is the end, not an error.
+                if self._is_shutdown or not self._context.ok():
+                    raise ExternalShutdownException() from None
+                raise
             if self.batch_period > 0.0:
                 now = time.monotonic()
                 if taken:
