@@ -91,7 +91,21 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
         settle(supervisor, follower, directory / 'bag', stack)
         settled = True
     finally:
-        supervisor.stop()
+        bag = directory / 'bag'
+
+        def drain() -> None:
+            """Interrupted: the states the runner saw are made; let the recorder, which
+            may still have some queued in DDS, write them before it is stopped (its
+            metadata, rewritten at every flush, says how many it holds)."""
+            if settled or not follower.states:
+                return
+            end = time.monotonic() + RECORDER_DRAIN_S
+            try:
+                while time.monotonic() < end and _recorded(bag, stack) < len(follower.states):
+                    time.sleep(0.05)
+            except KeyboardInterrupt:   # a second Ctrl-C: stop at once
+                pass
+        supervisor.stop(before_recorder=drain)
         # After a failure or Ctrl-C, take what arrived while the nodes were stopping.
         follower.close(linger_s=0.0 if settled else 0.2)
         finalise(directory, follower)
@@ -236,11 +250,15 @@ class Supervisor:
                                f'the run was complete; its last words: ' + ' | '.join(tail))
         return plant.poll() == 0
 
-    def stop(self) -> None:
-        """The plant first (nothing new is made), the recorder last (it keeps it all)."""
+    def stop(self, before_recorder: Callable[[], None] | None = None) -> None:
+        """The plant first (nothing new is made), the recorder last (it keeps it all);
+        ``before_recorder`` runs just before the recorder's process is stopped."""
         order = sorted(self.procs, key=lambda p: 0 if 'plant' in self.holds[p.label] else
                        2 if 'recorder' in self.holds[p.label] else 1)
         for proc in order:
+            if before_recorder is not None and 'recorder' in self.holds[proc.label]:
+                before_recorder()
+                before_recorder = None
             proc.stop()
 
 
@@ -269,6 +287,9 @@ def follow(supervisor: Supervisor, follower: Follower, meter: LoopMeter, duratio
 
 MONITOR_SETTLE_S = 5.0
 """Longest wait, after the plant ends, for the monitor to say it answered the last state."""
+RECORDER_DRAIN_S = 2.0
+"""Longest wait, after an interruption has stopped the loop, for the recorder's bag to
+hold the states the runner saw."""
 RECORDER_SETTLE_S = 10.0
 """Longest wait, after the plant ends, for the recorder's bag to hold the last state."""
 

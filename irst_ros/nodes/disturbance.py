@@ -22,7 +22,8 @@ from irst_ros.core.inputs import DISTURBANCE_INPUT, StampFilter
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_hot
-from irst_ros.ros.params import ParameterGuard, ParamSpec
+from irst_ros.core.schema import ParamSpec
+from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
 from irst_ros.names import NAMESPACE, STATE_TOPIC

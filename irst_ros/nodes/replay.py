@@ -22,7 +22,8 @@ from irst_ros.bag.reader import info, iter_raw
 from irst_ros.errors import ConfigError, ParameterError
 from irst_ros.ros import qos
 from irst_ros.ros.executor import make_hot
-from irst_ros.ros.params import ParameterGuard, ParamSpec
+from irst_ros.core.schema import ParamSpec
+from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import message_class, stamp
 from irst_ros.names import NAMESPACE

@@ -51,7 +51,8 @@ STATUS_LAYOUT = labelled_layout(('figure', STATUS_FIELDS))
 LAWS_LAYOUT = labelled_layout(('axis', AXES), ('field', LAW_FIELDS))
 
 STATUS_PERIOD_S = 0.25
-"""Wall time between ``stability/status`` messages (and on every gain change)."""
+"""Wall time between ``stability/status`` messages (``stability/laws`` goes out on every
+change of a law instead)."""
 
 BATCH_PERIOD_S = 0.005
 """Wall time states gather between takes when the plant does not wait for the monitor."""

@@ -48,7 +48,8 @@ from irst_ros.core.frames import ROBOT_DESCRIPTION_TOPIC, TF_TOPIC
 from irst_ros.errors import ConfigError, ParameterError
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_cold, make_hot, set_batch_period
-from irst_ros.ros.params import ParameterGuard, ParamSpec
+from irst_ros.core.schema import ParamSpec
+from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import message_class
 from irst_ros.view.channels import ChannelTable

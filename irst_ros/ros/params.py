@@ -19,9 +19,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from irst_ros.config import defaults_file, parameters_for
-from irst_ros.core.params import GimbalParams
-from irst_ros.core.schema import (  # noqa: F401 - the specs' home, re-exported for nodes
-    HARDWARE_SPECS, SHARED_SPECS, ParamSpec, check_values)
+from irst_ros.core.schema import ParamSpec, check_values
 from irst_ros.errors import ConfigError, IrstError
 
 T = TypeVar('T')
@@ -39,12 +37,6 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
             d.floating_point_range = [FloatingPointRange(
                 from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)]
     return d
-
-
-def gimbal_from(values: dict[str, Any]) -> GimbalParams:
-    """Return the GimbalParams held in a node's ``{name: value}`` parameters."""
-    return GimbalParams.from_mapping(
-        {k: v for k, v in values.items() if k.startswith('gimbal.')})
 
 
 class ParameterGuard(Generic[T]):

@@ -31,7 +31,7 @@ from irst_ros import names
 from irst_ros.errors import IrstError
 from irst_ros.procs import NODE_MODULES
 from irst_ros.ros.executor import LoopExecutor
-from irst_ros.ros.params import ParamSpec
+from irst_ros.core.schema import ParamSpec
 
 STARTUP_ERRORS = (IrstError, InvalidParameterValueException, InvalidParameterTypeException,
                   ParameterUninitializedException)
