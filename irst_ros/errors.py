@@ -15,7 +15,7 @@ class ConfigError(IrstError):
 
 def is_real(value: object) -> bool:
     """True for a real number a parameter may hold: Python's or numpy's ints and floats
-    (np.float32, np.int64, ...), not a bool (a flag given where a number belongs)."""
+    (np.float32, np.int64, ...), not a bool (a flag given where a number belongs; numpy's
+    bool is not a numbers.Real)."""
     import numbers
-    return isinstance(value, numbers.Real) and not isinstance(value, bool) and \
-        type(value).__name__ != 'bool_'
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
