@@ -1,21 +1,17 @@
 """ament_python set-up: ``colcon build`` installs the layout ``ros2 run`` expects."""
 
+import sys
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = 'irst_ros'
 
-# Executables of DESIGN §4, as they exist.
-EXECUTABLES = {
-    'plant': 'irst_ros.entry:plant',
-    'controller': 'irst_ros.entry:controller',
-    'disturbance': 'irst_ros.entry:disturbance',
-    'stability_monitor': 'irst_ros.entry:stability_monitor',
-    'recorder': 'irst_ros.entry:recorder',
-    'replay': 'irst_ros.entry:replay',
-    'container': 'irst_ros.entry:container',
-}
+# The executables (DESIGN §4) are irst_ros.entry's one list; entry.py imports nothing
+# beyond the standard library, so reading it here costs nothing at build time.
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from irst_ros.entry import MODULES  # noqa: E402
 
 setup(
     name=PACKAGE,
@@ -37,7 +33,7 @@ setup(
     description='Three-axis IRST gimbal servo emulation, tuning and analysis for ROS 2 Jazzy',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [f'{name} = {target}' for name, target in EXECUTABLES.items()]
+        'console_scripts': [f'{exe} = irst_ros.entry:{exe}' for exe in MODULES]
         + ['irst = irst_ros.cli:main'],
     },
 )

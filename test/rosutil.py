@@ -20,12 +20,10 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def executables() -> list[str]:
-    """The console scripts setup.py installs (its EXECUTABLES, plus irst)."""
-    import ast
-    tree = ast.parse((REPO / 'setup.py').read_text())
-    table = next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
-                 and any(getattr(t, 'id', '') == 'EXECUTABLES' for t in n.targets))
-    return sorted([*ast.literal_eval(table), 'irst'])
+    """The console scripts setup.py installs: every executable of
+    :data:`irst_ros.entry.MODULES`, plus ``irst``."""
+    from irst_ros.entry import MODULES
+    return sorted([*MODULES, 'irst'])
 
 
 def fresh_domain_id() -> int:
