@@ -140,6 +140,16 @@ def run(quick: bool = False) -> list[Row]:
     rows.append(Row(NAME, f'batch RK4, {n} gimbals (paper model)', rate / 1e6,
                     'M gimbal-steps/s', 'FastPlant, one gimbal', single / 1e6,
                     '>= 10 M gimbal-steps/s', rate >= 10e6))
+    # The same paper model through the general kernel (eom.terms, the one statement of
+    # the terms): what the restated paper kernel buys.
+    general = BatchPlant(batch, paper_kernel=False)
+    start = time.perf_counter()
+    for _ in range(max(steps // 5, 2)):
+        general.integrate_period(xb, ub, dt, 1)
+    rate_general = n * max(steps // 5, 2) / (time.perf_counter() - start)
+    rows.append(Row(NAME, f'batch RK4, {n} gimbals (paper model, general kernel)',
+                    rate_general / 1e6, 'M gimbal-steps/s', 'paper kernel, same run',
+                    rate / 1e6, note='eom.terms alone; the paper kernel restates them'))
     # The exact model differs only when c2 != c3 (body C not axisymmetric about c1).
     exact = BatchPlant(GimbalBatch.broadcast(p, n, k2=np.linspace(0.5, 10.0, n), I2C=0.35),
                        'exact')

@@ -15,8 +15,11 @@ from irst_ros.core.metrics import LatencyHistogram
 from irst_ros.errors import ParameterError
 
 
-@pytest.mark.parametrize('model', ['paper', 'exact'])
-def test_batch_equals_the_scalar_plant_gimbal_by_gimbal(model):
+@pytest.mark.parametrize('model, paper_kernel', [('paper', True), ('paper', False),
+                                                 ('exact', True)])
+def test_batch_equals_the_scalar_plant_gimbal_by_gimbal(model, paper_kernel):
+    """The restated paper kernel and the general one (eom.terms alone) both agree with
+    the scalar plant: a term changed in eom.terms and not in the paper kernel fails."""
     p = default_gimbal()
     rng = np.random.default_rng(3)
     n = 40
@@ -25,7 +28,8 @@ def test_batch_equals_the_scalar_plant_gimbal_by_gimbal(model):
     # Large rates too: the paper path's small-angle sine must hand over to numpy's.
     x = rng.normal(size=(6, n)) * np.array([[1], [1], [1], [3], [300], [3]])
     u = rng.normal(size=(3, n))
-    got = BatchPlant(batch, model).integrate_period(x, u, 1e-3, 4)
+    got = BatchPlant(batch, model, paper_kernel=paper_kernel).integrate_period(
+        x, u, 1e-3, 4)
     for i in range(n):
         want = FastPlant(batch.gimbal(i), model).integrate_period(x[:, i], u[:, i], 1e-3, 4)
         np.testing.assert_allclose(got[:, i], want, rtol=1e-13, atol=1e-13)

@@ -89,17 +89,20 @@ class BatchPlant:
     """RK4 of eq 13 for a batch of gimbals (paper or exact model)."""
 
     def __init__(self, gimbals: GimbalBatch, model: str = 'paper', *,
-                 elementwise: bool = False) -> None:
+                 elementwise: bool = False, paper_kernel: bool = True) -> None:
         """``elementwise``: every gimbal's result independent of the others in its
         block (the paper kernel's small-angle series then picks its length per gimbal,
         not per block; a little slower), so that a gimbal's trajectory does not depend on
-        which batch it runs in, to the bit."""
+        which batch it runs in, to the bit. ``paper_kernel=False`` integrates the paper
+        model with the general kernel, from :func:`irst_ros.core.eom.terms` alone (the
+        same results to rounding, about 2.7 times slower; for checks and benchmarks)."""
         self.gimbals = gimbals
         self.model = check_model(model)
         self._small = _sincos_small_each if elementwise else _sincos_small
         g = gimbals
         # Configuration-independent combinations, per gimbal.
         self._exact = model == 'exact' and bool(np.any(g.I2C != g.I3C))
+        self._general = self._exact or not paper_kernel
         self._e = g.I2C - g.I3C
         # Paper model: m11 = m11_0 + s2 sin^2 q2, m22 constant.
         self._m11_0 = g.I3A + g.I3B + g.I3C
@@ -141,7 +144,7 @@ class BatchPlant:
                                  f'per gimbal), got {out.shape} and {u.shape}')
         for lo in range(0, x.shape[1], BLOCK):
             hi = min(lo + BLOCK, x.shape[1])
-            if self._exact:
+            if self._general:
                 out[:, lo:hi] = self._rk4(out[:, lo:hi], u[:, lo:hi], dt, substeps, lo, hi)
             else:
                 self._rk4_paper(out[:, lo:hi], u[:, lo:hi], dt, substeps, lo, hi)
