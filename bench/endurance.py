@@ -32,6 +32,9 @@ def _rss_mb(pid: int) -> float:
 
 def run(quick: bool = False) -> list[Row]:
     from irst_ros.bag.reader import info, read_joint_states
+    from irst_ros.core.inputs import DISTURBANCE_INPUT, TORQUE_INPUTS
+    from irst_ros.core.state import AXES
+    from irst_ros.names import fqn
     from irst_ros.procs import pick_domain_id
     from irst_ros.runner import run_scenario
     from irst_ros.scenario import Scenario
@@ -61,25 +64,24 @@ def run(quick: bool = False) -> list[Row]:
         done.set()
         sampler.join()
     (work / 'rss.json').write_text(json.dumps(samples))
-    plant = next(v for k, v in result.diagnostics.items() if k.endswith('/plant'))
+    plant = result.plant   # the plant's last plant/status
     bag_states = read_joint_states(result.bag)['t'].size
     counts = {name: n for name, _, n in info(result.bag).topics}
     rows = [Row(NAME, f'{seconds / 60:g} min realtime scan at 1 kHz: states in the bag',
-                bag_states, 'states', 'states the plant made', float(plant['step']) + 1,
-                'no loss', bag_states == int(plant['step']) + 1)]
-    # Every answer a node published is in the bag (in realtime a controller that falls
-    # behind answers only the newest state, so there are fewer answers than states).
-    for label, topics in (('pitch_controller', ['/irst/pitch/torque_cmd']),
-                          ('disturbance', ['/irst/disturbance'])):
-        sent = int(next(v for k, v in result.diagnostics.items()
-                        if k.endswith(f'/{label}'))['answered'])
-        got = counts.get(topics[0], 0)
-        rows.append(Row(NAME, f'{topics[0]} messages in the bag', got, 'messages',
-                        f'{label} answered', sent, 'no loss', got == sent))
+                bag_states, 'states', 'states the plant made', plant.states,
+                'no loss', bag_states == plant.states)]
+    # Every answer that reached the plant is in the bag: the recorder, another reader of
+    # the same writers, lost none (in realtime a controller that falls behind answers only
+    # the newest state, so there are fewer answers than states).
+    for topic in (TORQUE_INPUTS[AXES.index('pitch')], DISTURBANCE_INPUT):
+        got = counts.get(fqn(topic), 0)
+        rows.append(Row(NAME, f'{fqn(topic)} messages in the bag', got, 'messages',
+                        'messages the plant received', plant.received[topic], 'no loss',
+                        got == plant.received[topic]))
     rows.append(Row(NAME, 'state to last command p99 over the whole run',
-                    float(plant['answer_latency_p99_us']), 'us',
-                    note=f'median {float(plant["answer_latency_median_us"]):.0f} us, '
-                         f'{plant["answers_missed"]} cycles missed of {plant["step"]}'))
+                    1e6 * plant.answer_latency_p99_s, 'us',
+                    note=f'median {1e6 * plant.answer_latency_median_s:.0f} us, '
+                         f'{plant.answers_missed} cycles missed of {plant.step}'))
     # Memory: the RSS of each node in the last sample against the one a minute in.
     settled = [s for s in samples if s[0] - samples[0][0] >= 60.0] or samples
     first = settled[0][1]

@@ -14,21 +14,21 @@ NAME = 'realtime'
 
 
 def _rows(result, rate_hz: float) -> list[Row]:  # type: ignore[no-untyped-def]
-    plant = next(v for k, v in result.diagnostics.items() if k.endswith('/plant'))
+    plant = result.plant   # the plant's last plant/status
     period_us = 1e6 / rate_hz
-    cycles = int(plant['step'])
-    p99 = float(plant['answer_latency_p99_us'])
-    missed, late = int(plant['answers_missed']), int(plant['late_cycles'])
+    cycles = plant.step
+    p99 = 1e6 * plant.answer_latency_p99_s
+    missed, late = plant.answers_missed, plant.late_cycles
     cpu = ', '.join(f'{k} {100 * v:.0f}%' for k, v in result.loop['cpu'].items())
     at = f'at {rate_hz:g} Hz'
     return [
         Row(NAME, f'{at}: state to last command, median',
-            float(plant['answer_latency_median_us']), 'us',
+            1e6 * plant.answer_latency_median_s, 'us',
             note='plant publishes state k; all its inputs answered'),
         Row(NAME, f'{at}: state to last command, p99', p99, 'us', 'control period', period_us,
             f'<= {period_us:g} us', p99 <= period_us,
-            note=f'max {float(plant["answer_latency_max_us"]):.0f} us over '
-                 f'{plant["answers_timed"]} answered states'),
+            note=f'max {1e6 * plant.answer_latency_max_s:.0f} us over '
+                 f'{plant.answers_timed} answered states'),
         Row(NAME, f'{at}: cycles whose answers missed the next tick', 100.0 * missed / cycles,
             '%', target='<= 0.1 %', met=missed <= 0.001 * cycles, note=f'{missed} of {cycles}'),
         Row(NAME, f'{at}: ticks more than a period after the previous one',

@@ -103,9 +103,9 @@ def run(quick: bool = False) -> list[Row]:
     for _ in range(repeats):
         for view in realtime:
             result, _ = _run('realtime', duration, view)
-            plant = next(v for k, v in result.diagnostics.items() if k.endswith('/plant'))
-            realtime[view].append((float(plant['answer_latency_p99_us']),
-                                   100.0 * int(plant['answers_missed']) / int(plant['step'])))
+            plant = result.plant
+            realtime[view].append((1e6 * plant.answer_latency_p99_s,
+                                   100.0 * plant.answers_missed / plant.step))
     for view, label in (('none', 'without a viewer'),
                         ('layout', "viewer + client on the layout's topics"),
                         ('everything', 'viewer + client on every topic')):

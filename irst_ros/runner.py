@@ -24,6 +24,7 @@ from irst_ros.bag.cdr import cdr_stamp_ns, joint_state_row
 from irst_ros.errors import IrstError
 from irst_ros.core.inputs import EIGENVALUES_TOPIC, STATUS_TOPIC
 from irst_ros.core.monitor_status import MonitorStatus
+from irst_ros.core.plant_status import PLANT_STATUS_TOPIC, PlantStatus
 from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn
 from irst_ros.procs import NodeProcess, process_argv, ros_args, ros_env, start_node
 from irst_ros.scenario import Scenario, StackPlan, plan
@@ -46,6 +47,8 @@ class RunResult:
     record: Path
     monitor: MonitorStatus = field(default_factory=MonitorStatus)
     """The stability monitor's last ``stability/status`` (empty without a monitor)."""
+    plant: PlantStatus = field(default_factory=PlantStatus)
+    """The plant's last ``plant/status``: its counts and, in realtime, answer latency."""
     bag: Path | None = None
     loop: dict[str, Any] = field(default_factory=dict)
     """The steady loop (from the first state to the last report): ``steps_per_s`` and
@@ -117,14 +120,14 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     (directory / 'loop.json').write_text(json.dumps(loop, indent=1))
     return RunResult(scenario.name, dict(run or {}), directory, len(follower.states), wall,
                      follower.sim_s(), directory / 'run.npz', follower.status,
-                     bag if bag.is_dir() else None, loop, dict(follower.health))
+                     follower.plant, bag if bag.is_dir() else None, loop, dict(follower.health))
 
 
 class Follower:
     """The runner's own node in its own rclpy context: it keeps every state (as CDR,
     decoded at the end: the loop waits for no reader), the eigenvalues with the index
-    of the state they came after, the monitor's newest ``stability/status`` and, for
-    people, every node's newest diagnostics."""
+    of the state they came after, the monitor's newest ``stability/status``, the plant's
+    newest ``plant/status`` and, for people, every node's newest diagnostics."""
 
     def __init__(self, namespace: str, domain_id: int) -> None:
         import rclpy
@@ -140,6 +143,7 @@ class Follower:
         self.states: list[bytes] = []
         self.eigen: list[tuple[int, list[float]]] = []
         self.status = MonitorStatus()
+        self.plant = PlantStatus()
         self.health: dict[str, dict[str, Any]] = {}
         self.ignored: list[str] = []   # statuses that did not fit, for the run's log
         self._context = Context()
@@ -152,6 +156,8 @@ class Follower:
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
         node.create_subscription(Float64MultiArray, STATUS_TOPIC, self._on_status,
                                  qos.STATUS)
+        node.create_subscription(Float64MultiArray, PLANT_STATUS_TOPIC,
+                                 self._on_plant_status, qos.STATUS)
         set_batch_period(node, 0.02)  # a follower: take states many at a time
         self._executor = LoopExecutor(context=self._context)
         self._executor.add_node(node)
@@ -168,6 +174,12 @@ class Follower:
             self.status = MonitorStatus.from_values(msg.data)
         except ValueError as exc:
             self.ignored.append(str(exc))
+
+    def _on_plant_status(self, msg: Any) -> None:
+        try:
+            self.plant = PlantStatus.from_values(msg.data)
+        except ValueError as exc:
+            self.ignored.append(f'plant/status: {exc}')
 
     def _on_diagnostics(self, msg: Any) -> None:
         for s in msg.status:
@@ -285,6 +297,9 @@ def follow(supervisor: Supervisor, follower: Follower, meter: LoopMeter, duratio
             raise IrstError(f'run did not finish within {timeout_s:g} s of wall time')
 
 
+PLANT_SETTLE_S = 2.0
+"""Longest wait, after the plant ends, for its last ``plant/status`` (sent as it finishes
+and delivered before it exits: at most a follower's batch period)."""
 MONITOR_SETTLE_S = 5.0
 """Longest wait, after the plant ends, for the monitor to say it answered the last state."""
 RECORDER_DRAIN_S = 2.0
@@ -300,7 +315,9 @@ def settle(supervisor: Supervisor, follower: Follower, bag: Path, stack: StackPl
     state it answered last and how many eigenvalue messages it has published; the
     eigenvalues' reader (keep all, transient-local) has them all once it counted as
     many. The recorder's metadata (rewritten at every flush) says how many states its
-    bag holds."""
+    bag holds. The plant's status says it finished (it sends one as it does)."""
+    if supervisor.runs('plant'):
+        follower.spin_until(lambda: follower.plant.finished, PLANT_SETTLE_S)
     last = follower.last_stamp_ns()
     if last is not None and supervisor.runs('stability_monitor'):
         follower.spin_until(lambda: follower.status.stamp_ns >= last
@@ -312,14 +329,16 @@ def settle(supervisor: Supervisor, follower: Follower, bag: Path, stack: StackPl
 
 
 def finalise(directory: Path, follower: Follower) -> None:
-    """Write what the follower saw: ``run.npz``, ``monitor.json`` (the monitor's last
-    status, as numbers) and ``diagnostics.json`` (every node's last words, for people)."""
+    """Write what the follower saw: ``run.npz``, ``monitor.json`` and ``plant.json``
+    (the monitor's and the plant's last status, as numbers) and ``diagnostics.json``
+    (every node's last words, for people)."""
     _save(directory / 'run.npz', follower.states, follower.eigen)
     (directory / 'monitor.json').write_text(json.dumps(follower.status.to_json(), indent=1))
+    (directory / 'plant.json').write_text(json.dumps(follower.plant.to_json(), indent=1))
     (directory / 'diagnostics.json').write_text(json.dumps(follower.health, indent=1))
     if follower.ignored:
         (directory / 'runner.log').write_text(
-            ''.join(f'ignored a stability/status that does not fit: {why}\n'
+            ''.join(f'ignored a status that does not fit: {why}\n'
                     for why in follower.ignored))
 
 

@@ -113,6 +113,19 @@ def record_states(h: Harness) -> list:
     return states
 
 
+def plant_statuses(h: Harness) -> list:
+    """Subscribe to the plant's ``plant/status`` and return the growing list of
+    :class:`~irst_ros.core.plant_status.PlantStatus` (its counts, as numbers)."""
+    from std_msgs.msg import Float64MultiArray
+    from irst_ros.core.plant_status import PLANT_STATUS_TOPIC, PlantStatus
+    from irst_ros.ros import qos
+    statuses: list = []
+    h.node.create_subscription(Float64MultiArray, PLANT_STATUS_TOPIC,
+                               lambda m: statuses.append(PlantStatus.from_values(m.data)),
+                               qos.STATUS)
+    return statuses
+
+
 def start_stack(h: Harness, scenario_name: str, **plan_kwargs: Any):
     """Start every node of a scenario's plan in ``h``; return (scenario, plant process)."""
     from irst_ros.scenario import Scenario, plan
@@ -152,10 +165,21 @@ def run_stack(h: Harness, scenario_name: str, timeout: float = 240.0, **plan_kwa
     so the harness sees every step.
     """
     states = record_states(h)
+    statuses = plant_statuses(h)
     scenario, plant = start_stack(h, scenario_name, **plan_kwargs)
-    h.spin_until(lambda: plant.poll() == 0, timeout, f'{scenario_name} to finish')
-    h.spin_for(0.3)
+    wait_for_the_end(h, plant, states, statuses, timeout, f'{scenario_name} to finish')
     return as_arrays(states)
+
+
+def wait_for_the_end(h: Harness, plant: NodeProcess, states: list, statuses: list,
+                     timeout: float, what: str) -> None:
+    """Wait until the process holding the plant has exited 0 and ``states``
+    (:func:`record_states`) hold every state the plant made: its last ``plant/status``
+    (``statuses``, :func:`plant_statuses`), sent as it finished, says how many."""
+    h.spin_until(lambda: plant.poll() == 0, timeout, what)
+    h.spin_until(lambda: bool(statuses) and statuses[-1].finished
+                 and len(states) >= statuses[-1].states, 10,
+                 "the plant's last status and every state it made")
 
 
 def as_arrays(states: list):

@@ -20,7 +20,8 @@ from irst_ros.ros import qos
 from irst_ros.scenario import Scenario
 
 from conftest import default_gimbal
-from rosutil import as_arrays, record_states, run_stack, start_stack
+from rosutil import (as_arrays, plant_statuses, record_states, run_stack, start_stack,
+                     wait_for_the_end)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -62,6 +63,16 @@ def test_case_envelope_rates_match_the_prediction(recorded_run, name):
     for axis, rate in (('pitch', pitch), ('roll', roll)):
         assert v[f'predicted_rate.{axis}'] == pytest.approx(rate, rel=1e-3)
         assert v[f'observed_rate.{axis}'] == pytest.approx(rate, rel=0.05), axis
+    # The plant's last plant/status (plant.json): it made every state the runner saw,
+    # finished, took each controller's answer to every state but perhaps the last
+    # (sent as it exits), and refused nothing.
+    plant = json.loads((out / 'plant.json').read_text())
+    assert plant['step'] == len(t) - 1 and plant['finished'] is True
+    assert plant['stamp_ns'] == round(t[-1] * 1e9) and not plant['safety_stopped']
+    for axis in ('azimuth', 'pitch', 'roll'):
+        assert len(t) - 1 <= plant['received'][f'{axis}/torque_cmd'] <= len(t), axis
+    assert sum(plant['refused'].values()) == 0
+    assert plant['answer_latency_p99_s'] is None   # realtime only
 
 
 def test_case1_keeps_its_amplitude(harness):
@@ -88,13 +99,13 @@ def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
     # disturbance node's writer too, not only the plant's (DDS discovery is per pair of
     # endpoints): then it sees every answer.
     states = record_states(harness)
+    statuses = plant_statuses(harness)
     _, plant = start_stack(harness, 'scan', overrides={'plant': {
         'stop_after': 11.0, 'start_paused': True}}, leave_out=LIGHT)
     harness.spin_until(lambda: sub.get_publisher_count() > 0, 60, 'the disturbance writer')
     resume = harness.node.create_client(SetBool, '/irst/plant/set_paused')
     assert harness.call(resume, SetBool.Request(data=False)).success
-    harness.spin_until(lambda: plant.poll() == 0, 240, 'the scan to finish')
-    harness.spin_for(0.3)
+    wait_for_the_end(harness, plant, states, statuses, 240, 'the scan to finish')
     t, x, effort = as_arrays(states)
     omega = 2 * math.pi
     settled = t > 8.0

@@ -23,7 +23,8 @@ from std_srvs.srv import Trigger
 from irst_ros.core.safety import SafetyConfig, safe_torque, stale_axes, trip_reason
 from irst_ros.errors import ParameterError
 from irst_ros.ros import qos
-from rosutil import as_arrays, record_states, start_layout, start_stack
+from rosutil import (as_arrays, plant_statuses, record_states, start_layout, start_stack,
+                     wait_for_the_end)
 
 SAFETY = {'safety.command_timeout': 0.25, 'safety.torque': 'brake', 'safety.brake_gain': 2.0,
           'safety.max_rate': 100.0}
@@ -53,6 +54,7 @@ def test_realtime_plant_brakes_a_lost_controller_and_recovers(harness):
     diags: list = []
     harness.node.create_subscription(DiagnosticArray, '/diagnostics',
                                      lambda m: diags.extend(m.status), 50)
+    statuses = plant_statuses(harness)
     harness.start('plant', {'mode': 'realtime', 'lockstep.wait_for': ['pitch/torque_cmd'],
                             'initial_velocity': [0.0, 1.0, 0.0], **SAFETY})
     states = record_states(harness)
@@ -62,8 +64,12 @@ def test_realtime_plant_brakes_a_lost_controller_and_recovers(harness):
     assert states[-1].effort[1] == 0.5
     timer.cancel()  # the controller is gone
     lost_from = len(states)
+    harness.spin_until(lambda: statuses and statuses[-1].axes_lost == 1, 30,
+                       'plant/status to report the loss')
+    assert statuses[-1].command_losses == 1
+    # ... and the diagnostics say it to people, as an error.
     harness.spin_until(lambda: any('lost pitch/torque_cmd' in e for e in
-                                   _errors(diags, '/plant')), 30, 'the loss to be reported')
+                                   _errors(diags, '/plant')), 30, 'the loss in words')
     braked = [k for k in range(lost_from + 1, len(states))
               if states[k].effort[1] == pytest.approx(-2.0 * states[k - 1].velocity[1],
                                                       rel=1e-9, abs=1e-12)]
@@ -72,21 +78,29 @@ def test_realtime_plant_brakes_a_lost_controller_and_recovers(harness):
     back = len(states)
     harness.spin_until(lambda: len(states) > back + 300, 30, 'states after the return')
     assert states[-1].effort[1] == 0.5
-    n = len(diags)
-    harness.spin_for(2.5)
-    assert not _errors(diags[n:], '/plant'), 'still an error after the controller returned'
+    # The loss is over: the next two statuses (a second apart) and the diagnostics
+    # published with them say so.
+    n, m = len(statuses), len(diags)
+    harness.spin_until(lambda: len(statuses) >= n + 2, 10, 'two more plant statuses')
+    assert [s.axes_lost for s in statuses[n:]] == [0] * (len(statuses) - n)
+    assert statuses[-1].command_losses == 1
+    assert not _errors(diags[m:], '/plant'), 'still an error after the controller returned'
 
 
 def test_lockstep_resumes_after_a_controller_is_killed_and_restarted(harness):
     states = record_states(harness)
+    statuses = plant_statuses(harness)
     scenario, plant = start_stack(harness, 'case2', leave_out=('recorder', 'stability_monitor'),
                                   overrides={'plant': {'stop_after': 6.0}})
     pitch = next(p for p in harness.procs if p.label == 'pitch_controller')
     harness.spin_until(lambda: len(states) > 1500, 120, '1.5 s of the run')
     _kill(harness, pitch)
-    harness.spin_for(1.0)
-    stalled = len(states)
-    harness.spin_for(1.0)
+    # The plant says itself that it stands: two of its statuses (a second apart) after
+    # the kill name the same step, the last state this harness has.
+    n = len(statuses)
+    harness.spin_until(lambda: len(statuses) >= n + 2 and statuses[-1].step
+                       == statuses[-2].step, 10, 'the plant to report that it stands')
+    stalled = statuses[-1].states
     assert len(states) == stalled, 'the loop went on without the pitch command'
     assert all(p.poll() is None for p in harness.procs), 'another node died'
     from irst_ros.scenario import plan
@@ -94,8 +108,7 @@ def test_lockstep_resumes_after_a_controller_is_killed_and_restarted(harness):
                   if la.label == 'pitch_controller')
     harness.start(launch.exe, launch.overrides, label='pitch_controller_2',
                   name='pitch_controller', params_files=[scenario.path])
-    harness.spin_until(lambda: plant.poll() == 0, 120, 'the run to end')
-    harness.spin_for(0.3)
+    wait_for_the_end(harness, plant, states, statuses, 120, 'the run to end')
     t, x, effort = as_arrays(states)
     # Every step once, in order, none lost or repeated across the restart.
     assert t[-1] == pytest.approx(6.0)
@@ -109,11 +122,14 @@ def test_divergence_latches_a_safety_stop_and_states_stay_finite(harness):
     diags: list = []
     harness.node.create_subscription(DiagnosticArray, '/diagnostics',
                                      lambda m: diags.extend(m.status), 50)
+    statuses = plant_statuses(harness)
     states = record_states(harness)
     _, plant = start_stack(harness, 'case3', leave_out=('recorder', 'stability_monitor'),
                            overrides={'plant': {'stop_after': 6.0, 'safety.max_rate': 0.03}})
     harness.spin_until(lambda: plant.poll() == 0, 120, 'case3 to end')
-    harness.spin_for(1.5)
+    # The plant's last status (sent as it finishes) and the diagnostics sent with it.
+    harness.spin_until(lambda: statuses and statuses[-1].finished, 10, 'the last status')
+    assert statuses[-1].safety_stopped and statuses[-1].states == len(states)
     t, x, effort = as_arrays(states)
     assert np.all(np.isfinite(x)) and np.all(np.isfinite(effort))
     tripped = int(np.argmax(np.abs(x[:, 3:6]).max(axis=1) > 0.03))
@@ -211,14 +227,14 @@ def test_composed_killing_the_followers_never_stalls_the_loop(harness):
     """composed: the monitor and recorder share a process; SIGKILL it mid-run and the
     loop (plant, controllers, disturbance in the other process) steps on to its end."""
     states = record_states(harness)
+    statuses = plant_statuses(harness)
     procs = start_layout(harness, 'scan', 'composed',
                          overrides={'plant': {'stop_after': 4.0}})
     assert set(procs) == {'loop', 'followers'}
     harness.spin_until(lambda: len(states) > 1000, 120, '1 s of the run')
     _kill(harness, procs['followers'])
     killed_at = len(states)
-    harness.spin_until(lambda: procs['loop'].poll() == 0, 120, 'the loop to finish')
-    harness.spin_for(0.3)
+    wait_for_the_end(harness, procs['loop'], states, statuses, 120, 'the loop to finish')
     t, _, _ = as_arrays(states)
     assert len(states) > killed_at + 2000 and t[-1] == pytest.approx(4.0)
     np.testing.assert_array_equal(np.round(np.diff(t) * 1e3), np.ones(len(t) - 1))
@@ -235,9 +251,10 @@ def test_composed_a_controller_killed_with_its_process_stops_a_lockstep_loop_cle
     assert set(procs) == {'loop', 'stability_monitor'}
     harness.spin_until(lambda: len(states) > 500, 120, '0.5 s of the run')
     _kill(harness, procs['loop'])
-    harness.spin_for(1.0)
+    harness.spin_until(lambda: procs['loop'].poll() is not None, 10, 'the loop to be gone')
+    harness.spin_for(0.5)   # what was in flight
     stopped = len(states)
-    harness.spin_for(1.0)
+    harness.spin_for(0.5)
     assert len(states) == stopped
     assert procs['stability_monitor'].poll() is None, 'the monitor died with the loop'
 

@@ -19,7 +19,7 @@ from irst_ros.procs import node_command
 from irst_ros.ros import qos
 
 from conftest import default_gimbal, default_values
-from rosutil import Harness, record_states
+from rosutil import Harness, plant_statuses, record_states
 
 pytestmark = pytest.mark.ros
 
@@ -127,10 +127,7 @@ def _disturbance_for(k: int, last: list[float]) -> tuple[list[str], list[float],
 
 
 def test_lockstep_applies_the_stamped_disturbance_of_the_current_state_only(harness):
-    from diagnostic_msgs.msg import DiagnosticArray
-    diags: list = []
-    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
-                                     lambda m: diags.extend(m.status), 10)
+    statuses = plant_statuses(harness)
     harness.start('plant', {'lockstep.wait_for': [*TORQUES, 'disturbance'],
                             'initial_position': X0[:3]})
     pub = harness.node.create_publisher(JointState, 'disturbance', qos.COMMAND)
@@ -157,10 +154,8 @@ def test_lockstep_applies_the_stamped_disturbance_of_the_current_state_only(harn
         x = fast.integrate_period(x, u, 1e-3, values['substeps'])
     np.testing.assert_allclose(got[:, :6], np.array(want), rtol=0, atol=1e-12)
 
-    def counted():
-        return any({kv.key: kv.value for kv in s.values}.get('refused.disturbance') == '1'
-                   for s in diags if s.name == '/irst/plant')
-    harness.spin_until(counted, 10, 'diagnostics counting the refused disturbance')
+    harness.spin_until(lambda: any(s.refused['disturbance'] == 1 for s in statuses), 10,
+                       'plant/status counting the refused disturbance')
 
 
 def test_non_finite_torque_is_refused_counted_and_not_integrated(harness):
@@ -168,6 +163,7 @@ def test_non_finite_torque_is_refused_counted_and_not_integrated(harness):
     diags: list = []
     harness.node.create_subscription(DiagnosticArray, '/diagnostics',
                                      lambda m: diags.extend(m.status), 10)
+    statuses = plant_statuses(harness)
     harness.start('plant', LOCKSTEP_TORQUES_ONLY | {'initial_position': X0[:3]})
     responder = Responder(harness, corrupt={10: (1, math.nan), 20: (2, math.inf),
                                             30: (0, 1e12)})
@@ -178,15 +174,16 @@ def test_non_finite_torque_is_refused_counted_and_not_integrated(harness):
     assert got[11, 7] == 0.0 and got[21, 8] == 0.0 and got[31, 6] == 0.0
     assert got[12, 7] != 0.0
 
-    def counted():
-        values = [{kv.key: kv.value for kv in s.values} for s in diags
-                  if s.name == '/irst/plant']
-        return any(v.get('inputs_refused') == '3' for v in values)
-    harness.spin_until(counted, 10, 'diagnostics counting 3 refused inputs')
+    harness.spin_until(lambda: any(sum(s.refused.values()) == 3 for s in statuses), 10,
+                       'plant/status counting 3 refused inputs')
+    refused = next(s.refused for s in statuses if sum(s.refused.values()) == 3)
+    assert refused == {'azimuth/torque_cmd': 1, 'pitch/torque_cmd': 1,
+                       'roll/torque_cmd': 1, 'disturbance': 0}
+    # ... and the diagnostics tell people (a warning, with the count in words).
+    harness.spin_until(lambda: any(s.name == '/irst/plant' and '3 inputs refused' in s.message
+                                   for s in diags), 10, 'the warning for people')
     last = [s for s in diags if s.name == '/irst/plant'][-1]
-    keys = {kv.key: kv.value for kv in last.values}
-    assert keys['refused.pitch/torque_cmd'] == '1' and keys['refused.azimuth/torque_cmd'] == '1'
-    assert last.level == b'\x01' and 'inputs refused' in last.message
+    assert last.level == b'\x01'
 
 
 def _double(name: str, value: float) -> ParameterMsg:

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from irst_ros.core.monitor_status import MonitorStatus
+from irst_ros.core.plant_status import PlantStatus
 from irst_ros.runner import NodeDied, Supervisor, settle
 from irst_ros.scenario import Scenario, plan
 
@@ -61,11 +62,14 @@ def test_separate_layout_names_the_one_node_and_the_plant_ending_is_the_finish()
 
 
 class FakeFollower:
-    """Answers spin_until from a script of statuses, one per spin."""
+    """Answers spin_until from a script of statuses (the monitor's or the plant's), one
+    per spin; the plant has finished unless the script says when."""
 
-    def __init__(self, statuses: list[MonitorStatus], eigen: int, last: int) -> None:
+    def __init__(self, statuses: list, eigen: int, last: int) -> None:
         self.statuses, self.eigen, self.last = statuses, [None] * eigen, last
         self.status = MonitorStatus()
+        scripted = any(isinstance(s, PlantStatus) for s in statuses)
+        self.plant = PlantStatus(finished=not scripted)
         self.states: list[bytes] = []
         self.spins = 0
 
@@ -74,7 +78,11 @@ class FakeFollower:
 
     def spin_until(self, done, timeout_s: float) -> bool:
         while not done() and self.statuses:
-            self.status = self.statuses.pop(0)
+            status = self.statuses.pop(0)
+            if isinstance(status, PlantStatus):
+                self.plant = status
+            else:
+                self.status = status
             self.spins += 1
         return done()
 
@@ -88,3 +96,12 @@ def test_settle_waits_for_the_last_state_and_every_eigenvalue_message(tmp_path):
     follower = FakeFollower([behind, caught_up_but_eigen_in_flight, done], eigen=10, last=1000)
     settle(sup, follower, tmp_path / 'no_bag', stack)   # type: ignore[arg-type]
     assert follower.status is done and follower.spins == 3
+
+
+def test_settle_first_waits_for_the_plants_last_status():
+    sup, _ = supervisor_of('composed', {})
+    running, finished = PlantStatus(step=99), PlantStatus(step=100, finished=True)
+    done = MonitorStatus(stamp_ns=1000, published=0)
+    follower = FakeFollower([running, finished, done], eigen=0, last=1000)
+    settle(sup, follower, Path('no_bag'), sup.stack)   # type: ignore[arg-type]
+    assert follower.plant is finished and follower.status is done and follower.spins == 3

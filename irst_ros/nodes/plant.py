@@ -22,7 +22,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Empty, Float64, String
+from std_msgs.msg import Empty, Float64, Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
 from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
@@ -37,6 +37,7 @@ from irst_ros.core.inputs import (
     ALL_INPUTS, DISTURBANCE_INPUT, SYNC_TOPICS, TORQUE_INPUTS, LockstepGate, applied_torque,
     check_input, disturbance_torques)
 from irst_ros.core.plant_config import PLANT_SPECS, PlantConfig, integrator_for
+from irst_ros.core.plant_status import PLANT_STATUS_FIELDS, PLANT_STATUS_TOPIC, PlantStatus
 from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
@@ -44,7 +45,7 @@ from irst_ros.ros.any_durability import subscribe_any_durability
 from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import NodeFinished, main_for
-from irst_ros.ros.types import stamp, stamp_ns
+from irst_ros.ros.types import labelled_layout, stamp, stamp_ns
 from irst_ros.names import NAMESPACE, STATE_TOPIC
 
 FINISH_GRACE_S = 0.05
@@ -83,6 +84,7 @@ class Plant(Node):
         self._gate = LockstepGate(cfg.wait_for)
         self._stats_reset()
         self._refused = {topic: 0 for topic in ALL_INPUTS}
+        self._received = {topic: 0 for topic in ALL_INPUTS}
         # Realtime: from publishing a state to the last awaited input answering it.
         self._latency = LatencyHistogram()
         self._published_ns = 0
@@ -105,6 +107,8 @@ class Plant(Node):
         self._js_pub = self.create_publisher(JointState, STATE_TOPIC, qos.STATE)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        self._status_pub = self.create_publisher(Float64MultiArray, PLANT_STATUS_TOPIC,
+                                                 qos.STATUS)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.mode == 'lockstep' else None)
         # The per-step entities, which irst_ros.ros.executor.LoopExecutor spins directly.
@@ -239,6 +243,7 @@ class Plant(Node):
         return callback
 
     def _on_input(self, topic: str, value: float) -> None:
+        self._received[topic] += 1
         if topic in self._command_ns:
             self._command_ns[topic] = time.monotonic_ns()
         reason = check_input(value, self._cfg.max_input_magnitude)
@@ -251,6 +256,7 @@ class Plant(Node):
 
     def _on_disturbance(self, msg: JointState) -> None:
         topic = DISTURBANCE_INPUT
+        self._received[topic] += 1
         if self._cfg.mode == 'lockstep' and not self._finished and topic in self._gate.expected:
             if stamp_ns(msg) != self._t0_ns + self._step * self._cfg.period_ns:
                 self._gate.duplicates += 1  # an earlier state's answer, from the history
@@ -531,7 +537,25 @@ class Plant(Node):
         raise NodeFinished
 
     # -- health ---------------------------------------------------------------------------
+    def status(self) -> PlantStatus:
+        """The plant's counts now (what ``plant/status`` carries)."""
+        cfg, lat = self._cfg, self._latency
+        realtime = cfg.mode == 'realtime'
+        timed = {'answer_latency_median_s': lat.percentile(50),
+                 'answer_latency_p99_s': lat.percentile(99),
+                 'answer_latency_max_s': lat.max,
+                 'behind_wall_clock_s': 1e-9 * self._lag_ns} if realtime else {}
+        return PlantStatus(
+            step=self._step, stamp_ns=self._t0_ns + self._step * cfg.period_ns,
+            finished=self._finished, safety_stopped=bool(self._safety_stop),
+            late_cycles=self._late_total, answers_timed=lat.total if realtime else 0,
+            answers_missed=self._answers_missed, states_resent=self._resent,
+            command_losses=self._lost_events, axes_lost=sum(self._lost), **timed,
+            received=dict(self._received), refused=dict(self._refused))
+
     def _publish_diagnostics(self) -> None:
+        self._status_pub.publish(Float64MultiArray(layout=STATUS_LAYOUT,
+                                                   data=self.status().values()))
         cfg = self._cfg
         level, problems = diagnostics.OK, []
         refused = sum(self._refused.values())
@@ -604,6 +628,8 @@ class Plant(Node):
                                '; '.join(problems) or 'ok', values)))
         self._stats_reset()
 
+
+STATUS_LAYOUT = labelled_layout(('figure', PLANT_STATUS_FIELDS))
 
 node_factory = Plant
 """Makes this executable's node from rclpy node options (see irst_ros.container)."""
