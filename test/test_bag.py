@@ -281,14 +281,6 @@ def test_a_second_gimbals_bag_is_read_in_its_own_namespace(tmp_path, recorded_ru
     assert not any(name.startswith('/irst/') for name in names)
     assert bag_namespace(out / 'bag') == '/g2'
     env = ros_env(fresh_domain_id())
-    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(out / 'bag'),
-                           '--output', str(tmp_path / 'analysis')], cwd=REPO,
-                          capture_output=True, text=True, timeout=120, env=env)
-    assert done.returncode == 0, done.stderr
-    m = json.loads((tmp_path / 'analysis' / 'metrics.json').read_text())
-    assert m['verdict'] == 'unstable' and m['case.pitch'] == 'III'
-    assert m['pitch_envelope_rate'] == pytest.approx(m['predicted_rate.pitch'], rel=0.05)
-    assert m['law.pitch'] == 'velocity_feedback'
     csv = tmp_path / 'states.csv'
     done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'bag', 'export',
                            str(out / 'bag'), str(csv)], cwd=REPO, capture_output=True,
@@ -296,6 +288,61 @@ def test_a_second_gimbals_bag_is_read_in_its_own_namespace(tmp_path, recorded_ru
     assert done.returncode == 0 and 'of joint_states written' in done.stdout, done.stderr
     rows = np.loadtxt(csv, delimiter=',', skiprows=1)
     np.testing.assert_array_equal(rows[:, 1:7], np.load(out / 'run.npz')['x'])
+
+
+def _merge(bags: list[Path], path: Path) -> None:
+    """Every message of ``bags`` in one rosbag2 MCAP bag, written by rosbags (an
+    independent writer): what recording two gimbals side by side leaves."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    from irst_ros.bag import msgdefs
+    messages = sorted((t, topic, kind, data) for bag in bags
+                      for topic, kind, data, t in iter_raw(bag))
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {}
+        for _, topic, kind, _ in messages:
+            if topic not in connections:
+                known = kind in store.fielddefs
+                connections[topic] = writer.add_connection(
+                    topic, kind, typestore=store if known else None,
+                    msgdef=None if known else msgdefs.full_definition(kind),
+                    rihs01=None if known else msgdefs.type_hash(kind))
+        for t, topic, _, data in messages:
+            writer.write(connections[topic], t, data)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_bag_of_two_stacks_is_analyzed_and_exported_per_namespace(tmp_path, recorded_run):
+    """Two gimbals recorded into one bag (case II as /irst, case III as /g2, the runs
+    other tests share): each tool asks which stack, and with --namespace reads that one's
+    topics only."""
+    from irst_ros.scenario import Scenario
+    first = recorded_run('case2', 12.0)
+    second = recorded_run('case3', Scenario.load('case3').duration, '/g2')
+    both = tmp_path / 'both'
+    _merge([first / 'bag', second / 'bag'], both)
+    env = ros_env(fresh_domain_id())
+
+    def irst(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, '-m', 'irst_ros.cli', *args], cwd=REPO,
+                              capture_output=True, text=True, timeout=120, env=env)
+    asked = irst('analyze', str(both), '--output', str(tmp_path / 'unsaid'))
+    assert asked.returncode != 0 and 'Traceback' not in asked.stderr, asked.stderr
+    assert 'several stacks (/g2, /irst): say which with --namespace' in asked.stderr
+    done = irst('analyze', str(both), '--namespace', '/g2', '--output', str(tmp_path / 'g2'))
+    assert done.returncode == 0, done.stderr
+    m = json.loads((tmp_path / 'g2' / 'metrics.json').read_text())
+    assert m['verdict'] == 'unstable' and m['case.pitch'] == 'III'
+    assert m['pitch_envelope_rate'] == pytest.approx(m['predicted_rate.pitch'], rel=0.05)
+    assert m['law.pitch'] == 'velocity_feedback'
+    for ns, run in (('/irst', first), ('/g2', second)):
+        csv = tmp_path / f'{ns[1:]}.csv'
+        done = irst('bag', 'export', str(both), str(csv), '--namespace', ns)
+        assert done.returncode == 0, done.stderr
+        rows = np.loadtxt(csv, delimiter=',', skiprows=1)
+        np.testing.assert_array_equal(rows[:, 1:7], np.load(run / 'run.npz')['x'])
 
 
 def test_a_bag_names_its_stack_or_says_why_it_cannot(tmp_path):
