@@ -141,3 +141,46 @@ def test_importing_a_node_module_changes_no_environment():
                           env=env, timeout=60)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == '[]'
+
+
+def test_a_saturated_loop_still_answers_its_services(context):
+    """A hot timer that is always due (a realtime loop behind the wall clock) must not
+    starve a service of the same process: the slow path runs every entity ready in its
+    round, not only up to the first hot one."""
+    import threading
+    from std_srvs.srv import Trigger
+    loop = Node('loop', context=context)
+    ticks = []
+
+    def tick() -> None:   # 1 ms of work every 0.1 ms: always due
+        ticks.append(1)
+        end = time.perf_counter() + 1e-3
+        while time.perf_counter() < end:
+            pass
+    make_hot(loop, loop.create_timer(1e-4, tick))
+    loop.create_service(Trigger, 'poke', lambda req, res: setattr(res, 'success', True) or res)
+    executor = LoopExecutor(context=context)
+    executor.add_node(loop)
+    # The caller in its own context and thread, as another process would be.
+    other = Context()
+    rclpy.init(context=other, domain_id=context.get_domain_id())
+    caller = Node('caller', context=other)
+    client = caller.create_client(Trigger, '/poke')
+    from rclpy.executors import SingleThreadedExecutor
+    side = SingleThreadedExecutor(context=other)
+    side.add_node(caller)
+    thread = threading.Thread(target=side.spin, daemon=True)
+    thread.start()
+    try:
+        answers = []
+        spin_until(executor, lambda: client.service_is_ready(), 20, 'the service matched')
+        for _ in range(3):
+            future = client.call_async(Trigger.Request())
+            spin_until(executor, future.done, 5, 'an answer while the loop is saturated')
+            answers.append(future.result().success)
+        assert answers == [True] * 3 and len(ticks) > 100
+    finally:
+        side.shutdown()
+        rclpy.try_shutdown(context=other)
+        thread.join(timeout=5)
+        executor.shutdown()

@@ -166,10 +166,10 @@ def viewed(tmp_path_factory):
                       '--duration', '3.0', '--output', str(out))
     url = f'ws://127.0.0.1:{port}'
     reader = FoxgloveClient(url, timeout=60)
-    reader.until(lambda r: {'/irst/joint_states', '/tf', '/irst/robot_description'} <=
-                 {c['topic'] for c in r.channels.values()}, 30, 'the stack advertised')
-    for topic in ('/irst/joint_states', '/tf', '/irst/robot_description',
-                  '/irst/pitch/torque_cmd'):
+    streams = ('/irst/joint_states', '/tf', '/irst/robot_description', '/irst/pitch/torque_cmd')
+    reader.until(lambda r: set(streams) <= {c['topic'] for c in r.channels.values()}, 30,
+                 'the stack advertised')
+    for topic in streams:
         reader.subscribe(topic)
     vandal = FoxgloveClient(url)
     vandal.pump(0.2)
@@ -280,8 +280,14 @@ def test_garbage_and_a_dropped_client_are_answered_and_the_stack_runs_on(viewed)
     assert any('pitch_controller.kd' in s and 'refused' in s and 'type' in s.lower()
                for s in statuses), statuses
     assert any('/irst/nobody.kd' in s and 'no such parameter' in s for s in statuses), statuses
+    # The refused set is answered with the value it left, if the viewer had mirrored it
+    # yet (a refusal may come first on a loaded machine); and the controller never took
+    # it: the bag's /parameter_events hold no change of its kd.
     answer = vandal.answer('wrong-type')
-    assert answer is not None and answer['parameters'][0]['value'] == 6.0   # unchanged
+    assert answer is not None
+    assert [p['value'] for p in answer['parameters']] in ([], [6.0])
+    from irst_ros.analysis.loops import recorded_gain_changes
+    assert 'kd' not in recorded_gain_changes(viewed['out'] / 'bag').get('pitch_controller', {})
     assert 'done: 3001 states' in viewed['output']
 
 

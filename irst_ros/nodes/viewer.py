@@ -66,8 +66,10 @@ VIEWER_SPECS = [
               '(0: none)', 0.0, 1e4, read_only=True),
 ]
 
-SET_TIMEOUT_S = 3.0
-"""Longest a parameter set from Foxglove waits for the controller's answer."""
+SET_TIMEOUT_S = 10.0
+"""Longest a parameter set from Foxglove waits for the controller's answer (a gated set
+answers in milliseconds; 3 s proved too short once, for a realtime stack on a machine
+that a test suite also loaded)."""
 
 SET_RETRY_S = 0.5
 """A set not answered in this long is sent again (until SET_TIMEOUT_S), the first reply
