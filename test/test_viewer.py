@@ -423,7 +423,10 @@ def test_a_bag_plays_in_foxglove_with_pause_seek_and_rate(viewed):
         assert len(c.messages('/irst/joint_states')) == n
         c.playback(play=True, speed=20.0, request_id='fast')
         c.until(lambda r: any(p[0] == 3 for p in r.playback), 20, 'the end')   # Ended
-        assert c.messages('/irst/joint_states')[-1][0] == recorded[-1]
+        # The state is sent as the last messages are handed to the server, which sends
+        # each client's on their own queue: they may come just after it.
+        c.until(lambda r: c.messages('/irst/joint_states')[-1][0] == recorded[-1], 5,
+                'the last state')
         assert c.messages('/tf')
     finally:
         proc.send_signal(2)
