@@ -120,7 +120,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     domain = args.domain_id if args.domain_id is not None else pick_domain_id()
     overrides: dict[str, dict[str, Any]] = {}
     if args.duration is not None:
-        overrides['plant'] = {'stop_after': args.duration}
+        overrides[names.PLANT] = {'stop_after': args.duration}
     results = {}
     for j, name in enumerate(PAPER_SCENARIOS):
         scenario = Scenario.load(name)
@@ -128,7 +128,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
         # Domains of their own (see _run_all): each scenario a block of ten.
         results[name] = _run_all(scenario, out / 'runs' / name, 1 + (domain - 1 + 10 * j) % 100,
                                  'lockstep', (), overrides)
-    values = parameters_for([defaults_file()], names.fqn('plant'))
+    values = parameters_for([defaults_file()], names.fqn(names.PLANT))
     gimbal = GimbalParams.from_mapping({k: v for k, v in values.items()
                                         if k.startswith('gimbal.')})
     report = write_paper_report(out, results, gimbal, period_ns(values['rate_hz']) * 1e-9)
@@ -150,7 +150,7 @@ def cmd_up(args: argparse.Namespace) -> int:
             overrides.setdefault(label, {}).update(values)
     sample = _sample_of(args, scenario, overrides) if args.sample else None
     if args.duration is not None:
-        overrides.setdefault('plant', {})['stop_after'] = args.duration
+        overrides.setdefault(names.PLANT, {})['stop_after'] = args.duration
     stamp = time.strftime('%Y%m%d-%H%M%S')
     out = Path(args.output) if args.output else Path('runs') / f'{scenario.name}-{stamp}'
     if out.exists() and any(out.iterdir()):
@@ -180,8 +180,8 @@ def cmd_up(args: argparse.Namespace) -> int:
     from irst_ros.analysis.loops import margins_of, setup_from_scenario, write_loops_report
     from irst_ros.analysis.report import targets_of
     from irst_ros.config import defaults_file
-    plant = {**parameters_for([defaults_file(), scenario.path], names.fqn('plant')),
-             **overrides.get('*', {}), **overrides.get('plant', {})}
+    plant = {**parameters_for([defaults_file(), scenario.path], names.fqn(names.PLANT)),
+             **overrides.get('*', {}), **overrides.get(names.PLANT, {})}
     setup = setup_from_scenario(scenario, overrides=overrides)
     setpoints, steps = targets_of(setup.laws, plant['initial_position'],
                                   plant['initial_velocity'])
@@ -211,7 +211,7 @@ def cmd_up(args: argparse.Namespace) -> int:
     if friction is not None and len(results) == 1 and results[0].bag is not None:
         # Friction's share of the tracking error: the run as recorded, beside the same run
         # re-simulated by the core's stack loop with the friction set to 0.
-        share = _friction_share(results[0].bag, scenario, overrides)
+        share = _friction_share(results[0].bag, scenario, overrides, args.namespace)
     report = write_report(out, scenario, results, setpoint, loops=out / 'loops',
                           margins=margins_of(setup), setpoints=setpoints, step_targets=steps,
                           friction_topic=friction, friction_axes=friction_model.axes,
@@ -284,12 +284,12 @@ def _sample_of(args: argparse.Namespace, scenario: Any, overrides: dict[str, dic
                         f'{scenario.name}: run ./irst up {spec.scenario} --sample {args.sample}')
     if args.duration is not None:
         raise IrstError("--sample runs for its campaign's duration; leave out --duration")
-    if 'recorder' in args.leave_out:
+    if names.RECORDER in args.leave_out:
         raise IrstError('--sample compares the recorded run with the batch: keep the recorder')
     for label, changes in values.items():
         overrides[label] = {**changes, **overrides.get(label, {})}
     base = base_of(spec)
-    overrides.setdefault('plant', {})['stop_after'] = base.steps * base.setup.period
+    overrides.setdefault(names.PLANT, {})['stop_after'] = base.steps * base.setup.period
     print(f'  sample {index} of campaign {args.sample.rpartition(":")[0]}: ' + ', '.join(
         f'{k} = {v:.6g}' if isinstance(v, float) else f'{k} = {v}'
         for changes in values.values() for k, v in changes.items()
@@ -357,7 +357,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     print(f'irst view: ROS_DOMAIN_ID={os.environ["ROS_DOMAIN_ID"]}, namespace '
           f'{namespace}; Foxglove: ws://{args.host}:{args.port} (Ctrl-C to stop)',
           flush=True)
-    return run(Viewer, 'viewer', ros_args)
+    return run(Viewer, names.VIEWER, ros_args)
 
 
 def cmd_atlas(args: argparse.Namespace) -> int:
@@ -375,7 +375,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     if not args.duration > 0:
         raise IrstError(f'--duration must be positive, got {args.duration:g}')
     scenario = Scenario.load(args.scenario)
-    values = parameters_for([defaults_file(), scenario.path], names.fqn('plant'))
+    values = parameters_for([defaults_file(), scenario.path], names.fqn(names.PLANT))
     p = GimbalParams.from_mapping({k: v for k, v in values.items() if k.startswith('gimbal.')})
     k_v = np.linspace(args.k_v[0], args.k_v[1], int(args.k_v[2]))
     omega = np.linspace(args.omega[0], args.omega[1], int(args.omega[2]))
@@ -499,15 +499,15 @@ def cmd_bag_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _friction_share(bag: Path, scenario: Any, overrides: dict[str, dict[str, Any]]
-                    ) -> tuple[dict[str, float], dict[str, float]] | None:
+def _friction_share(bag: Path, scenario: Any, overrides: dict[str, dict[str, Any]],
+                    namespace: str | None) -> tuple[dict[str, float], dict[str, float]] | None:
     """analysis.campaign.friction_share, or None with a line saying why it is left out
     of the report (the run itself stands)."""
     from irst_ros.analysis.campaign import friction_share
     from irst_ros.bag.errors import BagError
     from irst_ros.errors import ConfigError, ParameterError
     try:
-        return friction_share(bag, str(scenario.path), overrides)
+        return friction_share(bag, str(scenario.path), overrides, namespace)
     except (ParameterError, ConfigError, BagError) as exc:
         print(f"  friction's share not computed: {exc}")
         return None
@@ -525,14 +525,15 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         from irst_ros.scenario import Scenario
         scenario = Scenario.load(args.scenario)
         overrides = _split_overrides(_parse_set(args.set))
-        plant = {**parameters_for([defaults_file(), scenario.path], names.fqn('plant')),
-                 **overrides.get('*', {}), **overrides.get('plant', {})}
+        plant = {**parameters_for([defaults_file(), scenario.path], names.fqn(names.PLANT)),
+                 **overrides.get('*', {}), **overrides.get(names.PLANT, {})}
         sensors = Sensors.from_values(plant)
         from irst_ros.core.friction import Friction
         if Friction.from_values(plant).enabled:   # and friction's share, its laws
-            share = _friction_share(Path(args.path), scenario, overrides)
+            share = _friction_share(Path(args.path), scenario, overrides, args.namespace)
         if sensors.enabled:
-            setup = setup_from_bag(Path(args.path), scenario, overrides=overrides)
+            setup = setup_from_bag(Path(args.path), scenario, overrides=overrides,
+                                   namespace=args.namespace)
             jitter = noise_jitter(setup.gimbal, setup.op, setup.laws, period=setup.period,
                                   noise_density=sensors.noise_density, model=setup.model,
                                   hardware=setup.hardware)
@@ -542,7 +543,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         from irst_ros.analysis.loops import setup_from_bag, write_loops_report
         from irst_ros.scenario import Scenario
         setup = setup_from_bag(Path(args.path), Scenario.load(args.scenario or 'scan'),
-                               overrides=_split_overrides(_parse_set(args.set)))
+                               overrides=_split_overrides(_parse_set(args.set)),
+                               namespace=args.namespace)
         loops = write_loops_report(setup, report.parent / 'loops')
         op = setup.op
         print(f'loops at the recorded operating point (pitch {op.theta:.3g} rad, roll '
@@ -556,12 +558,14 @@ def cmd_analyze(args: argparse.Namespace) -> int:
         overrides = _split_overrides(_parse_set(args.set))
         setup = setup_from_scenario(scenario, overrides=overrides)
         sweep = sweep_of(scenario, overrides)
-        limit = args.torque_limit if args.torque_limit is not None else float(
-            parameters_for([defaults_file(), scenario.path], names.fqn('plant'))['torque_limit'])
+        plant = parameters_for([defaults_file(), scenario.path], names.fqn(names.PLANT))
+        limit = (args.torque_limit if args.torque_limit is not None
+                 else float(plant['torque_limit']))
         band = tuple(args.band) if args.band else (sweep.band_hz if sweep else None)
         figures = write_frf_report(
             Path(args.path), report.parent, setup, limit, axis=args.axis, band_hz=band,
-            stepped=sweep.values if sweep is not None and sweep.kind == 'stepped' else None)
+            stepped=sweep.values if sweep is not None and sweep.kind == 'stepped' else None,
+            namespace=args.namespace)
         print(f'frequency response of {figures["axis"]}: {figures["coherent_points"]} of '
               f'{figures["points"]} frequencies coherent; PS within '
               f'{figures["ps_max_error_db"]:.3g} dB and {figures["ps_max_error_deg"]:.3g} deg '

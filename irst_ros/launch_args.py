@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from irst_ros.errors import ConfigError
-from irst_ros.names import NAMESPACE
+from irst_ros.names import DISTURBANCE, NAMESPACE, PLANT
 from irst_ros.scenario import (
     LAYOUTS, MODES, NODE_LABELS, Scenario, StackPlan, available, plan,
     sweep_overrides)
@@ -24,7 +24,7 @@ ARGUMENTS = (
     ('duration', '', "simulated seconds to run (default: the scenario's)"),
     ('run', '0', 'which run of a scenario that has several (fig2: 0, 1, 2)'),
     ('leave_out', '', f'comma-separated nodes not to start, among {", ".join(NODE_LABELS)}'),
-    ('disturbance', 'true', 'false leaves the disturbance node out'),
+    (DISTURBANCE, 'true', 'false leaves the disturbance node out'),
     ('record', 'true', 'record a bag (true | false)'),
     ('output', '', 'run directory for the bag and parameter files '
                    '(default runs/<scenario>-<time>)'),
@@ -58,12 +58,12 @@ def stack_from_arguments(args: dict[str, str]) -> tuple[StackPlan, Path]:
     except ConfigError as exc:
         raise ConfigError(f'{exc} (scenarios: {", ".join(available())})') from None
     leave_out = [n for n in args['leave_out'].split(',') if n.strip()]
-    if not _flag(args['disturbance'], 'disturbance') and 'disturbance' in scenario.nodes:
-        leave_out.append('disturbance')
+    if not _flag(args[DISTURBANCE], DISTURBANCE) and DISTURBANCE in scenario.nodes:
+        leave_out.append(DISTURBANCE)
     overrides: dict[str, dict[str, Any]] = {}
     if args['duration']:
         try:
-            overrides['plant'] = {'stop_after': float(args['duration'])}
+            overrides[PLANT] = {'stop_after': float(args['duration'])}
         except ValueError:
             raise ConfigError(f'duration:={args["duration"]!r} is not a number of '
                               f'seconds') from None

@@ -25,6 +25,7 @@ from launch_ros.actions import Node
 
 from irst_ros.launch_args import ARGUMENTS, stack_from_arguments
 from irst_ros.procs import container_arguments, ros_args
+from irst_ros.names import PLANT
 
 PACKAGE = 'irst_ros'
 
@@ -47,7 +48,7 @@ def _actions(context: LaunchContext) -> list[Any]:
                               params_files=stack.parameter_files(n, directory)))
                               for n in nodes]))
         actions.append(action)
-        plant = any(n.label == 'plant' for n in nodes)
+        plant = any(n.label == PLANT for n in nodes)
         actions.append(RegisterEventHandler(OnProcessExit(
             target_action=action, on_exit=_ender(label, plant))))
     return actions

@@ -25,7 +25,7 @@ from irst_ros.errors import IrstError
 from irst_ros.core.inputs import EIGENVALUES_TOPIC, STATUS_TOPIC
 from irst_ros.core.monitor_status import MonitorStatus
 from irst_ros.core.plant_status import PLANT_STATUS_TOPIC, PlantStatus
-from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn
+from irst_ros.names import MONITOR, NAMESPACE, PLANT, RECORDER, STATE_TOPIC, fqn
 from irst_ros.procs import NodeProcess, process_argv, ros_args, ros_env, start_node
 from irst_ros.scenario import Scenario, StackPlan, plan
 
@@ -265,10 +265,10 @@ class Supervisor:
     def stop(self, before_recorder: Callable[[], None] | None = None) -> None:
         """The plant first (nothing new is made), the recorder last (it keeps it all);
         ``before_recorder`` runs just before the recorder's process is stopped."""
-        order = sorted(self.procs, key=lambda p: 0 if 'plant' in self.holds[p.label] else
-                       2 if 'recorder' in self.holds[p.label] else 1)
+        order = sorted(self.procs, key=lambda p: 0 if PLANT in self.holds[p.label] else
+                       2 if RECORDER in self.holds[p.label] else 1)
         for proc in order:
-            if before_recorder is not None and 'recorder' in self.holds[proc.label]:
+            if before_recorder is not None and RECORDER in self.holds[proc.label]:
                 before_recorder()
                 before_recorder = None
             proc.stop()
@@ -316,14 +316,14 @@ def settle(supervisor: Supervisor, follower: Follower, bag: Path, stack: StackPl
     eigenvalues' reader (keep all, transient-local) has them all once it counted as
     many. The recorder's metadata (rewritten at every flush) says how many states its
     bag holds. The plant's status says it finished (it sends one as it does)."""
-    if supervisor.runs('plant'):
+    if supervisor.runs(PLANT):
         follower.spin_until(lambda: follower.plant.finished, PLANT_SETTLE_S)
     last = follower.last_stamp_ns()
-    if last is not None and supervisor.runs('stability_monitor'):
+    if last is not None and supervisor.runs(MONITOR):
         follower.spin_until(lambda: follower.status.stamp_ns >= last
                             and len(follower.eigen) >= follower.status.published,
                             MONITOR_SETTLE_S)
-    if supervisor.runs('recorder'):
+    if supervisor.runs(RECORDER):
         follower.spin_until(lambda: _recorded(bag, stack) >= len(follower.states),
                             RECORDER_SETTLE_S)
 

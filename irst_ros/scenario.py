@@ -22,7 +22,7 @@ from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.inputs import (
     DISTURBANCE_INPUT, MAX_REAL_TOPIC, RECORDER_READY, TORQUE_INPUTS)
 from irst_ros.core.sensors import MEASURED_TOPIC
-from irst_ros.core.state import AXES
+from irst_ros.core.state import ANGLE, AXES
 from irst_ros import names
 from irst_ros.errors import ConfigError, ParameterError
 from irst_ros.names import CONTROLLER_NAMES, NAMESPACE, controller_name
@@ -35,18 +35,20 @@ controllers, disturbance) in one process and the followers (monitor, recorder) i
 another; ``separate`` runs every node in its own; ``single`` runs them all in one. The
 nodes, names, parameters and topics are the same in every layout (ROS 2 composition)."""
 
-LOOP_NODES = ('plant', *CONTROLLER_NAMES, 'disturbance')
+LOOP_NODES = (names.PLANT, *CONTROLLER_NAMES, names.DISTURBANCE)
 """The nodes on the lockstep loop's critical path; the others follow it."""
 
-NODE_LABELS = ('plant', *CONTROLLER_NAMES, 'disturbance', 'stability_monitor', 'recorder')
+NODE_LABELS = (names.PLANT, *CONTROLLER_NAMES, names.DISTURBANCE, names.MONITOR, names.RECORDER)
 """Node labels a scenario may list; a label is also the node's name."""
 
-VIEWER = 'viewer'
+VIEWER = names.VIEWER
 """The Foxglove bridge's label, which a plan adds on request (``irst up --view``)."""
 
-EXE = {'plant': 'plant', 'disturbance': 'disturbance', 'stability_monitor': 'stability_monitor',
-       'recorder': 'recorder', VIEWER: 'viewer',
+EXE = {**{label: label for label in (names.PLANT, names.DISTURBANCE, names.MONITOR,
+                                    names.RECORDER, VIEWER)},
        **{name: 'controller' for name in CONTROLLER_NAMES}}
+"""Each node label's executable (:data:`irst_ros.entry.MODULES`): its own name, but for
+the controllers'."""
 
 
 def scenarios_dir() -> Path:
@@ -91,7 +93,7 @@ class Scenario:
         stack = parameters_for([path], '/stack')
         nodes = tuple(stack.get('nodes', ()))
         bad = [n for n in nodes if n not in NODE_LABELS]
-        if bad or 'plant' not in nodes:
+        if bad or names.PLANT not in nodes:
             raise ConfigError(f'{path}: stack.nodes must list plant and labels among '
                               f'{", ".join(NODE_LABELS)}; got {list(nodes)}')
         duration = stack.get('duration')
@@ -138,7 +140,7 @@ class StackPlan:
                       ('followers', tuple(n for n in self.nodes if n.label not in LOOP_NODES))]
         out = [(label if len(nodes) > 1 else nodes[0].label, nodes)
                for label, nodes in groups if nodes]
-        return sorted(out, key=lambda p: all(n.label != 'plant' for n in p[1]))
+        return sorted(out, key=lambda p: all(n.label != names.PLANT for n in p[1]))
 
     def parameter_files(self, node: NodeLaunch, work_dir: Path) -> list[Path]:
         """Return the node's parameter files in rcl's order: the defaults, the scenario,
@@ -177,8 +179,8 @@ def sweep_of(scenario: Scenario, overrides: dict[str, dict[str, Any]] | None = N
         If it enables more than one sweep: a frequency response needs one input.
     """
     from irst_ros.core.disturbance import COMPONENT_FIELDS, SWEEPS
-    values = {**parameters_for([defaults_file(), scenario.path], names.fqn('disturbance')),
-              **(overrides or {}).get('disturbance', {})}
+    values = {**parameters_for([defaults_file(), scenario.path], names.fqn(names.DISTURBANCE)),
+              **(overrides or {}).get(names.DISTURBANCE, {})}
     found = [(a, k) for a in AXES for k in SWEEPS if values.get(f'{a}.{k}.enabled')]
     if len(found) > 1:
         raise ConfigError(f'scenario {scenario.name} enables {len(found)} sweeps ('
@@ -208,7 +210,7 @@ def sweep_overrides(scenario: Scenario, axis: str) -> dict[str, dict[str, Any]]:
     moved: dict[str, Any] = {f'{sweep.axis}.{sweep.kind}.enabled': False}
     moved.update({f'{axis}.{sweep.kind}.{k}': v for k, v in sweep.values.items()})
     moved[f'{axis}.{sweep.kind}.enabled'] = True
-    return {'disturbance': moved}
+    return {names.DISTURBANCE: moved}
 
 
 def _friction_on(plant_values: dict[str, Any]) -> bool:
@@ -309,7 +311,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     if unknown:
         raise ConfigError(f'cannot leave out {", ".join(unknown)}: scenario {scenario.name} '
                           f'runs {", ".join(scenario.nodes)}')
-    if 'plant' in leave_out:
+    if names.PLANT in leave_out:
         raise ConfigError('the plant cannot be left out: it is the loop')
     if mode not in MODES:
         raise ConfigError(f'mode must be one of {", ".join(MODES)}, got {mode!r}')
@@ -318,7 +320,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     if not namespace.startswith('/'):
         raise ConfigError(f'namespace must be absolute (start with /), got {namespace!r}')
     labels = [n for n in scenario.nodes if n not in leave_out
-              and (n != 'recorder' or bag is not None)]
+              and (n != names.RECORDER or bag is not None)]
     if view_port is not None:
         if not 0 <= view_port <= 65535:
             raise ConfigError(f'the viewer port must be in 0..65535, got {view_port}')
@@ -326,17 +328,17 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     overrides = overrides or {}
     common = {'mode': mode, **overrides.get('*', {})}
     wait_for = [t for a, t in zip(AXES, TORQUE_INPUTS) if controller_name(a) in labels]
-    if 'disturbance' in labels:
+    if names.DISTURBANCE in labels:
         wait_for.append(DISTURBANCE_INPUT)
-    if 'stability_monitor' in labels and mode == 'lockstep' and sync_monitor:
+    if names.MONITOR in labels and mode == 'lockstep' and sync_monitor:
         wait_for.append(MAX_REAL_TOPIC)
     if mode == 'lockstep' and not wait_for:
         raise ConfigError('nothing would answer the plant: in lockstep at least one controller '
                           'or the disturbance node must run')
-    duration = float(overrides.get('plant', {}).get('stop_after', scenario.duration))
+    duration = float(overrides.get(names.PLANT, {}).get('stop_after', scenario.duration))
     plant_values = {**parameters_for([defaults_file(), scenario.path],
-                                     names.fqn('plant', namespace)),
-                    **overrides.get('*', {}), **overrides.get('plant', {})}
+                                     names.fqn(names.PLANT, namespace)),
+                    **overrides.get('*', {}), **overrides.get(names.PLANT, {})}
     _check_motor(scenario, namespace, labels, overrides, plant_values)
     try:
         reads_faulted = FaultSchedule(faults_from_values(plant_values), 1.0).reads_rate()
@@ -349,30 +351,30 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     # With the sensors on the laws read what they measure, on a moving base the inertial
     # axis angles and rates; every other reader, the truth.
     law_topic = MEASURED_TOPIC if sensors else INERTIAL_TOPIC if moving else None
-    law_readers = (len(controllers) + ('recorder' in labels)) if law_topic else 0
+    law_readers = (len(controllers) + (names.RECORDER in labels)) if law_topic else 0
     state_readers = len(labels) - 1 + observers - (len(controllers) if law_topic else 0)
     launches = []
     for label in labels:
         values = dict(common)
-        if label == 'plant':
+        if label == names.PLANT:
             # [''] stands for none: ROS parameter files cannot type an empty list.
             values.update({'stop_after': duration, 'lockstep.wait_for': wait_for or [''],
                            'lockstep.min_subscribers': state_readers,
                            'lockstep.min_law_subscribers': law_readers})
-            if 'recorder' in labels:
+            if names.RECORDER in labels:
                 # Discovery is per pair of endpoints: the recorder's command readers match
                 # the controllers' writers on their own time; it says when they have.
                 values['lockstep.wait_ready'] = [RECORDER_READY]
             if run and 'q2_deg' in run:
                 position = list(plant_values['initial_position'])
-                position[1] = math.radians(run['q2_deg'])
+                position[ANGLE['pitch']] = math.radians(run['q2_deg'])
                 values['initial_position'] = position
-        elif mode == 'lockstep' and label == 'recorder':
+        elif mode == 'lockstep' and label == names.RECORDER:
             # Log times in simulated time, as rosbag2 under use_sim_time would give, but
             # from the states' stamps: then nothing in the stack reads /clock, which
             # saves two deliveries a step. Replay makes /clock from the log times.
             values.update({'log_time': 'state', 'exclude': '^/clock$'})
-        if label == 'recorder':
+        if label == names.RECORDER:
             values['output'] = str(bag)
             values['expected_topics'] = (
                 ['joint_states=sensor_msgs/msg/JointState']
@@ -389,16 +391,16 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
         if label in controllers and law_topic:
             values['state_topic'] = law_topic
         hardware = _hardware_of(plant_values)
-        if hardware is not None and (label == 'stability_monitor' or label in controllers):
+        if hardware is not None and (label == names.MONITOR or label in controllers):
             # The loop the monitor and the gain gates analyse is the plant's, lags and all.
             values.update({'hardware.motor_bandwidth_hz': list(hardware.motor_bandwidth_hz),
                            'hardware.gyro_bandwidth_hz': list(hardware.gyro_bandwidth_hz),
                            'hardware.gyro_delay_periods': hardware.gyro_delay_periods})
-        if label == 'stability_monitor':
+        if label == names.MONITOR:
             values['controlled_axes'] = [a for a in AXES if controller_name(a) in labels] or ['']
             values['answer_every_state'] = sync_monitor and mode == 'lockstep'
         values.update(overrides.get(label, {}))
-        if label == 'plant':
+        if label == names.PLANT:
             duration = float(values['stop_after'])
         launches.append(NodeLaunch(label, EXE[label], values))
     return StackPlan(scenario, namespace, tuple(launches), duration, layout)

@@ -331,8 +331,13 @@ def test_a_bag_of_two_stacks_is_analyzed_and_exported_per_namespace(tmp_path, re
     asked = irst('analyze', str(both), '--output', str(tmp_path / 'unsaid'))
     assert asked.returncode != 0 and 'Traceback' not in asked.stderr, asked.stderr
     assert 'several stacks (/g2, /irst): say which with --namespace' in asked.stderr
-    done = irst('analyze', str(both), '--namespace', '/g2', '--output', str(tmp_path / 'g2'))
+    # with the loops at /g2's recorded operating point (its gains from the bag's
+    # /parameter_events, its states alone)
+    done = irst('analyze', str(both), '--namespace', '/g2', '--scenario', 'case3', '--loops',
+                '--output', str(tmp_path / 'g2'))
     assert done.returncode == 0, done.stderr
+    assert 'loops at the recorded operating point' in done.stdout
+    assert (tmp_path / 'g2' / 'loops').is_dir()
     m = json.loads((tmp_path / 'g2' / 'metrics.json').read_text())
     assert m['verdict'] == 'unstable' and m['case.pitch'] == 'III'
     assert m['pitch_envelope_rate'] == pytest.approx(m['predicted_rate.pitch'], rel=0.05)
@@ -343,6 +348,14 @@ def test_a_bag_of_two_stacks_is_analyzed_and_exported_per_namespace(tmp_path, re
         assert done.returncode == 0, done.stderr
         rows = np.loadtxt(csv, delimiter=',', skiprows=1)
         np.testing.assert_array_equal(rows[:, 1:7], np.load(run / 'run.npz')['x'])
+    # One /tf for both, and no frame of one named as the other's: /g2's are g2/...
+    from rosbags.typesys import Stores, get_typestore
+    from irst_ros.core.frames import BASE_FRAME, LINK_FRAMES
+    store = get_typestore(Stores.ROS2_JAZZY)
+    children = {t.child_frame_id for _, _, data, _ in iter_raw(both, {'/tf'})
+                for t in store.deserialize_cdr(data, 'tf2_msgs/msg/TFMessage').transforms}
+    frames = [BASE_FRAME, *LINK_FRAMES]
+    assert children == {*frames, *(f'g2/{f}' for f in frames)}
 
 
 def test_a_bag_names_its_stack_or_says_why_it_cannot(tmp_path):

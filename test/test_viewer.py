@@ -93,6 +93,29 @@ def test_the_urdf_parses_and_its_joints_inertias_and_limits_are_the_models(gimba
     assert all(j.limit is None for j in free.joints)
 
 
+def test_a_second_gimbals_frames_and_links_carry_its_name(gimbal):
+    """/g2's frames are g2/...: in its URDF (parsed by urdf_parser_py) and its
+    transforms alike, all under the one shared world, none named as the default
+    stack's."""
+    from urdf_parser_py.urdf import URDF
+    from irst_ros.names import frame_prefix
+    assert frame_prefix('/irst') == frame_prefix('/irst/') == frame_prefix('/') == ''
+    assert frame_prefix('/g2') == 'g2/' and frame_prefix('/ship/g2') == 'ship/g2/'
+    robot = URDF.from_xml_string(urdf(gimbal, torque_limits=[1, 1, 1], max_rate=1.0,
+                                      prefix='g2/').encode())
+    want = ['g2/base_link', *(f'g2/{f}' for f in LINK_FRAMES)]
+    assert sorted(link.name for link in robot.links) == sorted(['world', *want])
+    assert robot.get_root() == 'world'
+    joints = {j.name: j for j in robot.joints}
+    assert [joints[a].child for a in AXES] == want[1:]
+    assert [joints[a].parent for a in AXES] == want[:3]
+    tfs = frame_transforms([0.1, 0.2, 0.3], prefix='g2/')
+    assert [(t.parent, t.child) for t in tfs] == list(zip(['world', *want[:3]], want))
+    default = frame_transforms([0.1, 0.2, 0.3])
+    assert [t.rotation for t in tfs] == [t.rotation for t in default]
+    assert not {t.child for t in tfs} & {t.child for t in default}
+
+
 def test_the_frames_compose_to_the_cameras_attitude():
     """The chain of /tf rotations world -> roll_link is the camera's attitude of the
     dynamics' kinematics (irst_ros.core.base.camera_rotation), base motion included,

@@ -24,7 +24,7 @@ from irst_ros.core.inputs import EIGENVALUES_TOPIC, LAWS_TOPIC, MARGINS_TOPIC, S
 from irst_ros.core.control import Gains
 from irst_ros.core.monitor_status import LAW_FIELDS, MonitorStatus, laws_from_values
 from irst_ros.core.state import AXES
-from irst_ros.names import STATE_TOPIC, controller_name, fqn
+from irst_ros.names import PLANT, STATE_TOPIC, controller_name, fqn
 
 
 
@@ -207,7 +207,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
     """
     if torque_limit is None:
         from irst_ros.config import defaults_file, parameters_for
-        torque_limit = float(parameters_for([defaults_file()], fqn('plant'))['torque_limit'])
+        torque_limit = float(parameters_for([defaults_file()], fqn(PLANT))['torque_limit'])
     path = Path(path)
     out = Path(output) if output else path.parent / f'{path.name}_analysis'
     out.mkdir(parents=True, exist_ok=True)
@@ -240,7 +240,7 @@ def analyze(path: str | Path, output: str | Path | None = None,
         from irst_ros.core.motor import Motor
         # The limits a bag does not record: the defaults', unless given.
         limits = current_limit if current_limit is not None else Motor.from_values(
-            parameters_for([defaults_file()], fqn('plant'))).current_limit
+            parameters_for([defaults_file()], fqn(PLANT))).current_limit
         motor_lines, figures = motor_section(
             rec, {'t': rec['current_t'], 'effort': rec['current']}, limits)
         lines += motor_lines

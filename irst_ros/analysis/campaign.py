@@ -42,9 +42,9 @@ from irst_ros.core.campaign import (
 from irst_ros.core.control import TUNABLE
 from irst_ros.core.faults import Fault, FaultSchedule, faults_as_values
 from irst_ros.core.inputs import DISTURBANCE_INPUT
-from irst_ros.core.state import AXES
+from irst_ros.core.state import AXES, POSITION, VELOCITY
 from irst_ros.errors import ConfigError, ParameterError
-from irst_ros.names import CONTROLLER_NAMES, controller_name, fqn
+from irst_ros.names import CONTROLLER_NAMES, DISTURBANCE, PLANT, controller_name, fqn
 
 SPEC_FILE = 'campaign.json'
 """The campaign as it ran, in its output directory: what resume and ``--sample`` read."""
@@ -219,7 +219,7 @@ def base_of(spec: CampaignSpec) -> Base:
     from irst_ros.scenario import Scenario
     scenario = Scenario.load(spec.scenario)
     files = [defaults_file(), scenario.path]
-    plant = parameters_for(files, fqn('plant'))
+    plant = parameters_for(files, fqn(PLANT))
     if spec.faults:   # the campaign's faults replace the scenario's own
         plant.update(faults_as_values(spec.faults))
     try:
@@ -231,9 +231,9 @@ def base_of(spec: CampaignSpec) -> Base:
     duration = spec.duration if spec.duration is not None else scenario.duration
     steps = int(round(duration / cfg.dt))
     disturbance = None
-    if 'disturbance' in scenario.nodes:
+    if DISTURBANCE in scenario.nodes:
         from irst_ros.core.disturbance import DisturbanceConfig
-        dist = DisturbanceConfig.from_values(parameters_for(files, fqn('disturbance')))
+        dist = DisturbanceConfig.from_values(parameters_for(files, fqn(DISTURBANCE)))
         if dist.enabled:
             # State k's stamp is k periods (ns), evaluated as the node evaluates it.
             t = (np.arange(steps, dtype=np.int64) * period_ns(cfg.rate_hz)).astype(float) * 1e-9
@@ -285,15 +285,15 @@ def sample_overrides(spec: CampaignSpec, base: Base, values: Sequence[float],
             out.setdefault(label, {})[name] = float(v)
         elif s.name.rpartition('.')[0] in VECTOR_SPREADS:
             vector, _, axis = s.name.rpartition('.')
-            plant = out.setdefault('plant', {})
+            plant = out.setdefault(PLANT, {})
             plant.setdefault(vector, [float(x) for x in base.plant_values[vector]])
             plant[vector][AXES.index(axis)] = float(v)
         else:
             out.setdefault('*', {})[s.name] = float(v)
     if spec.faults:
-        out.setdefault('plant', {}).update(faults_as_values(spec.faults))
+        out.setdefault(PLANT, {}).update(faults_as_values(spec.faults))
     if base.plant_values.get('sensors.enabled') is True:
-        out.setdefault('plant', {})['sensors.seed'] = sensor_seed(spec.seed, index)
+        out.setdefault(PLANT, {})['sensors.seed'] = sensor_seed(spec.seed, index)
     return out
 
 
@@ -313,14 +313,14 @@ def sample_of(base: Base, overrides: Mapping[str, Mapping[str, Any]]) -> Sample:
     from irst_ros.core.plant_config import PlantConfig
     shared = dict(overrides.get('*', {}))
     plant = PlantConfig.from_values({**base.plant_values, **shared,
-                                     **overrides.get('plant', {})})
+                                     **overrides.get(PLANT, {})})
     law_limit = float(shared.get('torque_limit', base.law_limit))
     if not (math.isfinite(law_limit) and law_limit > 0.0):
         raise ParameterError(f'torque_limit must be > 0 N*m, drew {law_limit:.6g}')
     laws = tuple(law.with_values(**overrides[controller_name(a)])
                  if controller_name(a) in overrides else law
                  for a, law in zip(AXES, base.setup.laws))
-    q0, qd0 = base.x0[:3], base.x0[3:]
+    q0, qd0 = base.x0[POSITION], base.x0[VELOCITY]
     held = [law.setpoint if law.law == 'position_pd' else q0[i] for i, law in enumerate(laws)]
     omega = laws[0].rate_setpoint if laws[0].law == 'rate_pi' else qd0[0]
     return Sample(plant=plant, laws=laws, law_limit=law_limit,  # type: ignore[arg-type]
@@ -330,7 +330,7 @@ def sample_of(base: Base, overrides: Mapping[str, Mapping[str, Any]]) -> Sample:
 def _targets(laws: Sequence[Any], x0: Sequence[float]) -> tuple[dict[str, tuple[int, float]],
                                                                    tuple[float, float]]:
     from irst_ros.analysis.report import targets_of
-    setpoints, steps = targets_of(laws, x0[:3], x0[3:])
+    setpoints, steps = targets_of(laws, x0[POSITION], x0[VELOCITY])
     return steps, (setpoints.get('pitch', 0.0), setpoints.get('roll', 0.0))
 
 
@@ -776,12 +776,14 @@ def core_metrics(scenario: str, overrides: Mapping[str, Mapping[str, Any]],
     return _stack_run(base, sample_of(base, overrides))[0]
 
 
-def friction_share(bag: Path, scenario: str, overrides: Mapping[str, Mapping[str, Any]]
+def friction_share(bag: Path, scenario: str, overrides: Mapping[str, Mapping[str, Any]],
+                   namespace: str | None = None
                    ) -> tuple[dict[str, float], dict[str, float]]:
     """Friction's share of a run's tracking error: the figures of :data:`METRICS` of the
     run in ``bag`` (of ``scenario`` with ``overrides``), and those of the same run
     re-simulated by the core's stack loop with the friction set to 0 (and without the
-    faults that scale a friction, which then has none).
+    faults that scale a friction, which then has none). ``namespace``: the stack's in
+    the bag (default: the one it recorded).
 
     Raises
     ------
@@ -792,25 +794,27 @@ def friction_share(bag: Path, scenario: str, overrides: Mapping[str, Mapping[str
     from irst_ros.config import defaults_file, parameters_for
     from irst_ros.core.faults import faults_from_values
     from irst_ros.scenario import Scenario
-    t = read_joint_states(bag)['t']
+    t = read_joint_states(bag, namespace=namespace)['t']
     duration = float(t[-1] - t[0])
     spec = CampaignSpec(scenario=scenario, samples=1, seed=0, duration=duration, chunk=1,
                         spreads=())
-    plant = {**parameters_for([defaults_file(), Scenario.load(scenario).path], fqn('plant')),
-             **overrides.get('*', {}), **overrides.get('plant', {})}
+    plant = {**parameters_for([defaults_file(), Scenario.load(scenario).path], fqn(PLANT)),
+             **overrides.get('*', {}), **overrides.get(PLANT, {})}
     kept = [f for f in faults_from_values(plant) if f.kind != 'friction_increase']
-    frictionless = {**overrides, 'plant': {**overrides.get('plant', {}),
+    frictionless = {**overrides, PLANT: {**overrides.get(PLANT, {}),
                                            'friction.static': [0.0] * 3,
                                            'friction.coulomb': [0.0] * 3,
                                            **faults_as_values(kept)}}
-    return stack_metrics(bag, spec, overrides), core_metrics(scenario, frictionless, duration)
+    return (stack_metrics(bag, spec, overrides, namespace=namespace),
+            core_metrics(scenario, frictionless, duration))
 
 
-def stack_metrics(bag: Path, spec: CampaignSpec, overrides: Mapping[str, Mapping[str, Any]]
-                  ) -> dict[str, float]:
+def stack_metrics(bag: Path, spec: CampaignSpec, overrides: Mapping[str, Mapping[str, Any]],
+                  *, namespace: str | None = None) -> dict[str, float]:
     """The figures of :data:`METRICS` from a stack run's bag, as the campaign computes
     them: states from ``joint_states`` (``inertial/joint_states`` on a moving base), motor
-    torques as the effort less the disturbance."""
+    torques as the effort less the disturbance; of the stack in ``namespace`` (default:
+    the one the bag recorded)."""
     from dataclasses import replace
 
     from irst_ros.bag.reader import read_joint_states
@@ -818,11 +822,12 @@ def stack_metrics(bag: Path, spec: CampaignSpec, overrides: Mapping[str, Mapping
     from irst_ros.core.batch import LawBatch
     base = base_of(spec)
     sample = sample_of(base, overrides)
-    states = read_joint_states(bag)
+    states = read_joint_states(bag, namespace=namespace)
     t, effort = states['t'], states['effort']
-    x = read_joint_states(bag, INERTIAL_TOPIC)['x'] if base.moving else states['x']
+    x = (read_joint_states(bag, INERTIAL_TOPIC, namespace=namespace)['x'] if base.moving
+         else states['x'])
     if base.disturbance is not None:
-        d = read_joint_states(bag, DISTURBANCE_INPUT)
+        d = read_joint_states(bag, DISTURBANCE_INPUT, namespace=namespace)
         by_stamp = dict(zip(np.round(d['t'] * 1e9).astype(np.int64).tolist(), d['effort']))
         dist = np.array([by_stamp.get(int(round(s * 1e9)), np.zeros(3)) for s in t[:-1]])
     else:

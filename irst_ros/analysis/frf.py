@@ -115,14 +115,16 @@ def measure(rec: SweepRecord, setup: LoopSetup, torque_limit: float, *,
 
 def write_frf_report(bag: Path, out: Path, setup: LoopSetup, torque_limit: float, *,
                      axis: str | None = None, band_hz: tuple[float, float] | None = None,
-                     stepped: dict[str, float] | None = None) -> dict[str, Any]:
-    """Write ``frf.png``, ``frf.md`` and ``frf.json`` into ``out``; return the figures."""
+                     stepped: dict[str, float] | None = None,
+                     namespace: str | None = None) -> dict[str, Any]:
+    """Write ``frf.png``, ``frf.md`` and ``frf.json`` into ``out``; return the figures.
+    ``namespace``: the stack's in the bag (default: the one it recorded)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     names = {name for name, _, _ in info(bag).topics}
-    ns = bag_namespace(bag)
+    ns = namespace if namespace is not None else bag_namespace(bag)
     for topic in (fqn(STATE_TOPIC, ns), fqn(DISTURBANCE_INPUT, ns)):
         if topic not in names:
             raise BagError(f'{bag} has no {topic}: a frequency response needs the states and '

@@ -26,9 +26,9 @@ from irst_ros.core.loops import (
 from irst_ros.core.margins import MARGIN_FIELDS, AxisMargins, Margins, axis_margins
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.plant_config import period_ns
-from irst_ros.core.state import AXES
+from irst_ros.core.state import ANGLE, AXES, RATE
 from irst_ros.errors import ConfigError
-from irst_ros.names import CONTROLLER_NAMES, controller_name, fqn
+from irst_ros.names import CONTROLLER_NAMES, PLANT, controller_name, fqn
 
 
 @dataclass(frozen=True)
@@ -62,7 +62,7 @@ def setup_from_scenario(scenario: Any, *, overrides: dict[str, dict[str, Any]] |
         return {**parameters_for(files, fqn(label)), **overrides.get('*', {}),
                 **overrides.get(label, {})}
 
-    plant = values('plant')
+    plant = values(PLANT)
     gimbal = GimbalParams.from_mapping({k: v for k, v in plant.items()
                                         if k.startswith('gimbal.')})
     laws = tuple(Gains.from_mapping(values(controller_name(a)))
@@ -85,16 +85,19 @@ def setup_from_scenario(scenario: Any, *, overrides: dict[str, dict[str, Any]] |
                                             Sensors.from_values(plant)))
 
 
-def recorded_gain_changes(bag: Path) -> dict[str, dict[str, Any]]:
+def recorded_gain_changes(bag: Path, namespace: str | None = None
+                          ) -> dict[str, dict[str, Any]]:
     """Every controller parameter a bag's ``/parameter_events`` set, the last value of
     each: ``{'pitch_controller': {'k_v': 0.3}, ...}`` (as ``--set`` overrides), for the
-    controllers of the stack the bag recorded (:func:`~irst_ros.bag.reader.bag_namespace`)."""
+    controllers of the stack in ``namespace`` (default: the one the bag recorded,
+    :func:`~irst_ros.bag.reader.bag_namespace`)."""
     from rcl_interfaces.msg import ParameterEvent
     from rclpy.parameter import parameter_value_to_python
     from rclpy.serialization import deserialize_message
 
     from irst_ros.bag.reader import bag_namespace, iter_raw
-    mine = {fqn(label, bag_namespace(bag)): label for label in CONTROLLER_NAMES}
+    ns = namespace if namespace is not None else bag_namespace(bag)
+    mine = {fqn(label, ns): label for label in CONTROLLER_NAMES}
     out: dict[str, dict[str, Any]] = {}
     for _, _, data, _ in iter_raw(bag, {'/parameter_events'}):
         event = deserialize_message(data, ParameterEvent)
@@ -106,21 +109,24 @@ def recorded_gain_changes(bag: Path) -> dict[str, dict[str, Any]]:
 
 
 def setup_from_bag(bag: Path, scenario: Any, *,
-                   overrides: dict[str, dict[str, Any]] | None = None) -> LoopSetup:
+                   overrides: dict[str, dict[str, Any]] | None = None,
+                   namespace: str | None = None) -> LoopSetup:
     """The loops as a bag recorded them: the scenario's gimbal and laws, with every gain
     change the bag's ``/parameter_events`` hold applied, at the operating point of the
-    last quarter of its states (mean pitch, roll and azimuth rate)."""
+    last quarter of its states (mean pitch, roll and azimuth rate); of the stack in
+    ``namespace`` (default: the one the bag recorded)."""
     from dataclasses import replace
 
     from irst_ros.bag.reader import read_joint_states
     merged = {k: dict(v) for k, v in (overrides or {}).items()}
-    for label, values in recorded_gain_changes(bag).items():
+    for label, values in recorded_gain_changes(bag, namespace).items():
         merged.setdefault(label, {}).update(values)
     setup = setup_from_scenario(scenario, overrides=merged)
-    states = read_joint_states(bag)
+    states = read_joint_states(bag, namespace=namespace)
     late = states['x'][3 * len(states['t']) // 4:]
-    op = OperatingPoint(theta=float(late[:, 1].mean()), phi=float(late[:, 2].mean()),
-                        omega=float(late[:, 3].mean()))
+    op = OperatingPoint(theta=float(late[:, ANGLE['pitch']].mean()),
+                        phi=float(late[:, ANGLE['roll']].mean()),
+                        omega=float(late[:, RATE['azimuth']].mean()))
     return replace(setup, name=f'{Path(bag).name} ({scenario.name})', op=op)
 
 

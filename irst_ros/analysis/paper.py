@@ -14,6 +14,7 @@ from irst_ros.core.linearize import OperatingPoint, paper_eigenvalues
 from irst_ros.core.metrics import envelope_rate
 from irst_ros.core.params import GimbalParams
 from irst_ros.core.stability import analyse
+from irst_ros.core.state import ANGLE
 
 PAPER_SCENARIOS = ('fig2', 'case1', 'case2', 'case3')
 
@@ -24,8 +25,8 @@ def _plot(records: Sequence[tuple[str, dict[str, np.ndarray]]], title: str, path
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(2, 1, figsize=(6.5, 4.8), sharex=True)
     for label, rec in records:
-        axes[0].plot(rec['t'], np.degrees(rec['x'][:, 1]), label=label)
-        axes[1].plot(rec['t'], np.degrees(rec['x'][:, 2]), label=label)
+        axes[0].plot(rec['t'], np.degrees(rec['x'][:, ANGLE['pitch']]), label=label)
+        axes[1].plot(rec['t'], np.degrees(rec['x'][:, ANGLE['roll']]), label=label)
     axes[0].set_ylabel('q2 pitch (deg)')
     axes[1].set_ylabel('q3 roll (deg)')
     axes[1].set_xlabel('simulated time (s)')
@@ -70,8 +71,8 @@ def write_paper_report(out: Path, results: dict[str, list[Any]], p: GimbalParams
     if fig2:
         _plot(fig2, 'Figs 2-3: open loop, M_A = 10 N*m, no damping or stiffness',
               out / 'fig2_3.png')
-        swings = [float(np.ptp(rec['x'][:, 1])) for _, rec in fig2]
-        rolls = [float(np.ptp(rec['x'][:, 2])) for _, rec in fig2]
+        swings = [float(np.ptp(rec['x'][:, ANGLE['pitch']])) for _, rec in fig2]
+        rolls = [float(np.ptp(rec['x'][:, ANGLE['roll']])) for _, rec in fig2]
         lines += ['## Figures 2 and 3', '', '![figs 2-3](fig2_3.png)', '',
                   'The paper says that from q2(0) = 0 the pitch does not respond to M_A, and '
                   'that a larger initial pitch gives larger fluctuations of q2 and q3. '
@@ -89,7 +90,8 @@ def write_paper_report(out: Path, results: dict[str, list[Any]], p: GimbalParams
         _plot([('', rec)], f'Case {case} ({fig}): velocity feedback k = {f:g} c',
               out / f'{name}.png')
         t, x = rec['t'], rec['x']
-        pitch, roll = envelope_rate(t, x[:, 1]), envelope_rate(t, x[:, 2])
+        pitch, roll = (envelope_rate(t, x[:, ANGLE['pitch']]),
+                       envelope_rate(t, x[:, ANGLE['roll']]))
         pred_p = -(p.c2 - f * p.c2) / (2 * p.pitch_inertia) + 0.0   # + 0.0: no '-0'
         pred_r = -(p.c3 - f * p.c3) / (2 * p.I1C) + 0.0
         lines += [f'## Case {case} ({fig})', '', f'![case {case}]({name}.png)', '',

@@ -12,7 +12,7 @@ import numpy as np
 from irst_ros.core.metrics import (
     URAD, envelope_rate, los_spectrum, rms, settling_time, stick_slip)
 from irst_ros.core.monitor_status import MonitorStatus
-from irst_ros.core.state import AXES
+from irst_ros.core.state import ANGLE, AXES, RATE
 from irst_ros.errors import IrstError
 
 
@@ -36,21 +36,21 @@ def metrics(rec: dict[str, np.ndarray], rate_setpoint: float | None,
     late = t >= t[0] + 0.25 * (t[-1] - t[0])
     out: dict[str, float] = {
         'duration_s': float(t[-1] - t[0]), 'states': float(t.size),
-        'azimuth_rate_final': float(np.mean(x[-max(1, t.size // 10):, 3])),
+        'azimuth_rate_final': float(np.mean(x[-max(1, t.size // 10):, RATE['azimuth']])),
     }
-    for name, col in (('pitch', 1), ('roll', 2)):
+    for name, col in ((a, ANGLE[a]) for a in ('pitch', 'roll')):
         out[f'{name}_rms'] = rms(x[late, col])
         out[f'{name}_peak'] = float(np.abs(x[late, col]).max())
         out[f'{name}_envelope_rate'] = envelope_rate(t, x[:, col])
         error = x[late, col] - (setpoints or {}).get(name, 0.0)
         out[f'{name}_los_rms_urad'] = rms(error) / URAD
         out[f'{name}_los_peak_urad'] = float(np.abs(error).max()) / URAD
-    for i, axis in enumerate(('azimuth', 'pitch', 'roll')):
+    for i, axis in enumerate(AXES):
         out[f'{axis}_torque_rms'] = rms(effort[1:, i])
         out[f'{axis}_torque_peak'] = float(np.abs(effort[1:, i]).max())
     if rate_setpoint:
-        out['azimuth_rate_error_rms'] = rms(x[late, 3] - rate_setpoint)
-        out['azimuth_settling_1pct_s'] = settling_time(t, x[:, 3], rate_setpoint,
+        out['azimuth_rate_error_rms'] = rms(x[late, RATE['azimuth']] - rate_setpoint)
+        out['azimuth_settling_1pct_s'] = settling_time(t, x[:, RATE['azimuth']], rate_setpoint,
                                                        0.01 * abs(rate_setpoint))
     return out
 
@@ -62,11 +62,11 @@ def plot_run(rec: dict[str, np.ndarray], title: str, path: Path) -> Path:
     import matplotlib.pyplot as plt
     t, x = rec['t'], rec['x']
     fig, axes = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
-    axes[0].plot(t, np.degrees(x[:, 1]), color='tab:blue')
+    axes[0].plot(t, np.degrees(x[:, ANGLE['pitch']]), color='tab:blue')
     axes[0].set_ylabel('pitch q2 (deg)')
-    axes[1].plot(t, np.degrees(x[:, 2]), color='tab:red')
+    axes[1].plot(t, np.degrees(x[:, ANGLE['roll']]), color='tab:red')
     axes[1].set_ylabel('roll q3 (deg)')
-    axes[2].plot(t, x[:, 3], color='tab:green')
+    axes[2].plot(t, x[:, RATE['azimuth']], color='tab:green')
     axes[2].set_ylabel("azimuth q1' (rad/s)")
     axes[2].set_xlabel('simulated time (s)')
     for ax in axes:
@@ -128,7 +128,7 @@ def friction_metrics(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray]
     if friction is not None and friction['t'].size:
         torque = _aligned(rec, friction, 'effort')
     out: dict[str, dict[str, float]] = {}
-    for i, axis in enumerate(('azimuth', 'pitch', 'roll')):
+    for i, axis in enumerate(AXES):
         f_axis = None if torque is None else torque[late, i]
         if axes is not None:
             has = axis in axes
@@ -141,7 +141,7 @@ def friction_metrics(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray]
         figures = stick_slip(t[late][keep], x[late, 3 + i][keep],
                              None if f_axis is None else f_axis[keep])
         if axis == 'azimuth' and rate_setpoint:
-            error = x[late, 3] - rate_setpoint
+            error = x[late, RATE['azimuth']] - rate_setpoint
             figures['rate_error_rms'] = rms(error)
             figures['rate_error_peak'] = float(np.abs(error).max())
         out[axis] = figures
@@ -160,17 +160,17 @@ def plot_friction(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | 
     fig, axes = plt.subplots(rows, 1, figsize=(8, 3 + 2.5 * (rows - 1)), sharex=True,
                              squeeze=False)
     a_rate = axes[0, 0]
-    a_rate.plot(t, x[:, 3], color='tab:blue', lw=0.8, label='azimuth rate')
+    a_rate.plot(t, x[:, RATE['azimuth']], color='tab:blue', lw=0.8, label='azimuth rate')
     if rate_setpoint:
         a_rate.axhline(rate_setpoint, color='k', lw=0.8, ls='--', label='setpoint')
-    stuck = x[:, 3] == 0.0
+    stuck = x[:, RATE['azimuth']] == 0.0
     a_rate.fill_between(t, 0, 1, where=stuck, transform=a_rate.get_xaxis_transform(),
                         color='tab:red', alpha=0.15, lw=0, label='azimuth stuck')
     a_rate.set_ylabel('rate (rad/s)')
     a_rate.legend(fontsize=8, loc='upper right')
     if rows == 2:
         a_f = axes[1, 0]
-        for i, (axis, color) in enumerate(zip(('azimuth', 'pitch', 'roll'),
+        for i, (axis, color) in enumerate(zip(AXES,
                                               ('tab:blue', 'tab:green', 'tab:red'))):
             a_f.plot(friction['t'], friction['effort'][:, i], color=color, lw=0.8, label=axis)
         a_f.set_ylabel('friction torque (N m)')
@@ -259,7 +259,7 @@ def sensor_metrics(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     late = t >= t[0] + 0.25 * (t[-1] - t[0])
     seen = _aligned(rec, measured, 'x')
     out: dict[str, dict[str, float]] = {}
-    for i, axis in enumerate(('azimuth', 'pitch', 'roll')):
+    for i, axis in enumerate(AXES):
         rate_error = (seen[:, 3 + i] - x[:, 3 + i])[late]
         angle_error = (seen[:, i] - x[:, i])[late]
         rate_error, angle_error = rate_error[np.isfinite(rate_error)], \
@@ -297,7 +297,7 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     seen = _aligned(rec, measured, 'x')
     fs = 1.0 / float(np.median(np.diff(t)))
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    for i, (axis, color) in enumerate(zip(('azimuth', 'pitch', 'roll'),
+    for i, (axis, color) in enumerate(zip(AXES,
                                           ('tab:blue', 'tab:green', 'tab:red'))):
         error = (seen[:, 3 + i] - x[:, 3 + i])[late]
         error = error[np.isfinite(error)]
@@ -326,7 +326,7 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
               for a, v in figures.items()]
     if noise_jitter is not None:
         late = t >= t[0] + 0.25 * (t[-1] - t[0])
-        total = [rms(x[late, 1]), rms(x[late, 2])]
+        total = [rms(x[late, ANGLE['pitch']]), rms(x[late, ANGLE['roll']])]
         lines += ['', f'The gyro noise alone, through the linear loop (lags and delay '
                   f'included), accounts for {noise_jitter[0] / URAD:.4g} µrad RMS of pitch '
                   f'and {noise_jitter[1] / URAD:.4g} of roll; the line of sight moved '
@@ -349,7 +349,7 @@ def _base_series(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
     los, motion = _aligned(rec, inertial, 'x'), _aligned(rec, base, 'x')
     keep = late & np.all(np.isfinite(los), axis=1) & np.all(np.isfinite(motion), axis=1)
     sp = {'pitch': 0.0, 'roll': 0.0, **(setpoints or {})}
-    locked = np.column_stack([x[:, 0], np.full(t.size, sp['pitch']),
+    locked = np.column_stack([x[:, ANGLE['azimuth']], np.full(t.size, sp['pitch']),
                               np.full(t.size, sp['roll'])])
     return keep, los, motion, los_attitudes(motion[keep, :3], locked[keep]), sp
 
@@ -449,7 +449,7 @@ def motor_metrics(rec: dict[str, np.ndarray], currents: dict[str, np.ndarray],
     late = t >= t[0] + 0.25 * (t[-1] - t[0])
     i_all = _aligned(rec, currents, 'effort')
     out: dict[str, dict[str, float]] = {}
-    for k, axis in enumerate(('azimuth', 'pitch', 'roll')):
+    for k, axis in enumerate(AXES):
         i = i_all[late, k]
         i = i[np.isfinite(i)]
         limit = float(current_limit[k])
@@ -595,7 +595,7 @@ def targets_of(laws: Sequence[Any], initial_position: Sequence[float],
     """The pitch and roll angle setpoints (rad) the LOS error is measured from, and the
     steps the laws take at the start (a setpoint away from the initial state), as
     :func:`step_metrics` takes them."""
-    axes = ('azimuth', 'pitch', 'roll')
+    axes = AXES
     setpoints = {a: g.setpoint for a, g in zip(axes, laws) if g.law == 'position_pd'}
     steps: dict[str, tuple[int, float]] = {}
     for i, (a, g) in enumerate(zip(axes, laws)):

@@ -142,11 +142,13 @@ class FrameSampler:
     state's base motion has come too. Deterministic in simulated time.
     """
 
-    def __init__(self, period_ns: int, *, moving_base: bool) -> None:
+    def __init__(self, period_ns: int, *, moving_base: bool, prefix: str = '') -> None:
+        """``prefix``: of every frame name but world (:func:`irst_ros.names.frame_prefix`)."""
         if period_ns <= 0:
             raise ValueError(f'the frame period must be > 0 ns, got {period_ns}')
         self.period_ns = period_ns
         self.moving_base = moving_base
+        self.prefix = prefix
         self._next_ns = 0
         self._base: list[float] | None = None
         self._state: tuple[int | None, list[float]] = (None, [])
@@ -171,4 +173,5 @@ class FrameSampler:
         if stamp < self._next_ns:
             return None
         self._next_ns = stamp - stamp % self.period_ns + self.period_ns
-        return stamp, tf_message(stamp, frame_transforms(self._state[1], self._base))
+        return stamp, tf_message(stamp, frame_transforms(self._state[1], self._base,
+                                                         prefix=self.prefix))

@@ -21,6 +21,7 @@ from irst_ros.core.control import TUNABLE, law_output
 from irst_ros.core.eom import terms
 from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.errors import ParameterError
+from irst_ros.core.state import POSITION, VELOCITY
 
 Array = NDArray[np.float64]
 
@@ -129,7 +130,7 @@ class BatchPlant:
         k = terms(g, q2, q3, x[3], x[4], x[5], u[0], u[1], u[2], np.sin(q2), np.cos(q2),
                   *trig)
         out = np.empty((6, hi - lo))
-        out[0:3] = x[3:6]
+        out[POSITION] = x[VELOCITY]
         out[3], out[4], out[5] = k[17:20]   # a1, a2, a3 (eom.TERMS)
         return out
 
@@ -363,7 +364,7 @@ def velocity_feedback_run(gimbals: GimbalBatch, k_v: Array, x0: Array, *, rate_h
     steps = int(round(duration * rate_hz))
     kept_t, kept_x = [0.0], [x.copy()]
     for k in range(1, steps + 1):
-        u = np.clip(k_v * x[3:6], -torque_limit, torque_limit)
+        u = np.clip(k_v * x[VELOCITY], -torque_limit, torque_limit)
         x = plant.integrate_period(x, u, dt, substeps)
         if k % record_every == 0:
             kept_t.append(k * dt)
@@ -473,7 +474,7 @@ def closed_loop_run(gimbals: GimbalBatch, laws: Sequence[LawBatch], x0: Array, *
             new = plant.integrate_period(x, u, dt, substeps)
             tripped = ~np.all(np.isfinite(new), axis=0)
             if max_rate > 0.0:
-                tripped |= np.any(np.abs(new[3:6]) > max_rate, axis=0)
+                tripped |= np.any(np.abs(new[VELOCITY]) > max_rate, axis=0)
             if tripped.any():
                 fresh = tripped & np.isnan(diverged_at)
                 diverged_at[fresh] = (k + 1) * dt

@@ -23,7 +23,7 @@ from scipy.special import ndtr, ndtri
 
 from irst_ros.core.control import TUNABLE
 from irst_ros.core.params import GimbalParams
-from irst_ros.core.state import AXES
+from irst_ros.core.state import AXES, RATE
 from irst_ros.errors import ParameterError
 
 Array = NDArray[np.float64]
@@ -264,7 +264,7 @@ class LoopMetrics:
                 self._sq[row] += error * error
                 np.maximum(self._peak[row], np.abs(error), out=self._peak[row])
             if self.rate_setpoint is not None:
-                error = x[3] - self.rate_setpoint
+                error = x[RATE['azimuth']] - self.rate_setpoint
                 self._sq[2] += error * error
         for axis, (col, target) in self.steps_to.items():
             if self._start[axis] is None:

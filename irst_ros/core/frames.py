@@ -7,6 +7,11 @@ about base z by q1), ``pitch_link`` (yoke B, about A's y by q2), ``roll_link`` (
 C, about B's x, the optical axis, by q3). The joints are named as the axes
 (:data:`irst_ros.core.state.AXES`), so a ``joint_states`` message names them directly.
 
+A stack in another namespace than the default prefixes its frames but ``world`` with
+its name (:func:`irst_ros.names.frame_prefix`: ``g2/base_link`` for ``/g2``), in the
+transforms and the URDF alike, as robot_state_publisher's ``frame_prefix`` does; so two
+gimbals share one world in a 3D view and one ``/tf`` in a bag.
+
 The model's three axes meet at one point (eq 13 has no offsets); the URDF lifts the
 turret and the yoke by :data:`JOINT_ORIGINS` only so that the bodies do not overlap in
 a 3D view. Those offsets are in both the URDF and the transforms, from this one table.
@@ -77,21 +82,22 @@ def base_rotation(base_angles: Sequence[float]) -> tuple[float, float, float, fl
                     _about((1.0, 0.0, 0.0), roll))
 
 
-def frame_transforms(q: Sequence[float], base_angles: Sequence[float] | None = None
-                     ) -> list[FrameTransform]:
+def frame_transforms(q: Sequence[float], base_angles: Sequence[float] | None = None, *,
+                     prefix: str = '') -> list[FrameTransform]:
     """The transforms of every frame for joint angles ``q`` = [q1, q2, q3] (rad) and, on
     a moving base, ``base_angles`` [roll, pitch, yaw] (rad; None: the base is fixed).
 
-    Root first: world -> base_link -> azimuth_link -> pitch_link -> roll_link.
+    Root first: world -> base_link -> azimuth_link -> pitch_link -> roll_link, every
+    frame but world named with ``prefix`` first (see the module).
     """
     if len(q) < 3:
         raise ValueError(f'frame_transforms needs the three joint angles, got {len(q)}')
     base = (0.0, 0.0, 0.0, 1.0) if base_angles is None else base_rotation(base_angles)
-    out = [FrameTransform(WORLD_FRAME, BASE_FRAME, (0.0, 0.0, 0.0), base)]
-    parent = BASE_FRAME
+    out = [FrameTransform(WORLD_FRAME, prefix + BASE_FRAME, (0.0, 0.0, 0.0), base)]
+    parent = prefix + BASE_FRAME
     for child, axis, origin, angle in zip(LINK_FRAMES, JOINT_AXES, JOINT_ORIGINS, q):
-        out.append(FrameTransform(parent, child, origin, _about(axis, float(angle))))
-        parent = child
+        out.append(FrameTransform(parent, prefix + child, origin, _about(axis, float(angle))))
+        parent = prefix + child
     return out
 
 
@@ -134,7 +140,7 @@ def _xyz(v: Sequence[float]) -> str:
 
 
 def urdf(gimbal: GimbalParams, *, torque_limits: Sequence[float], max_rate: float,
-         name: str = 'irst_gimbal') -> str:
+         name: str = 'irst_gimbal', prefix: str = '') -> str:
     """The gimbal's URDF (XML text).
 
     Parameters
@@ -144,6 +150,7 @@ def urdf(gimbal: GimbalParams, *, torque_limits: Sequence[float], max_rate: floa
         joint's ``effort`` limit.
     max_rate : the plant's safety-stop rate (rad/s): each joint's ``velocity`` limit;
         0 (no stop) leaves the joints without a ``<limit>``.
+    prefix : put before every link name but world (the frames' prefix, see the module).
 
     Every joint is ``continuous``: the model has no angle stops.
     """
@@ -152,7 +159,7 @@ def urdf(gimbal: GimbalParams, *, torque_limits: Sequence[float], max_rate: floa
     lines = ['<?xml version="1.0"?>', f'<robot name={quoteattr(name)}>',
              f'  <link name="{WORLD_FRAME}"/>']
     for link, (shape, xyz, rpy, material, rgb) in _VISUALS.items():
-        lines += [f'  <link name="{link}">',
+        lines += [f'  <link name="{prefix}{link}">',
                   '    <visual>',
                   f'      <origin xyz="{_xyz(xyz)}" rpy="{_xyz(rpy)}"/>',
                   f'      <geometry>{shape}</geometry>',
@@ -167,19 +174,19 @@ def urdf(gimbal: GimbalParams, *, torque_limits: Sequence[float], max_rate: floa
                       '    </inertial>']
         lines.append('  </link>')
     lines += ['  <joint name="base" type="fixed">',
-              f'    <parent link="{WORLD_FRAME}"/>', f'    <child link="{BASE_FRAME}"/>',
+              f'    <parent link="{WORLD_FRAME}"/>', f'    <child link="{prefix}{BASE_FRAME}"/>',
               '  </joint>']
-    parent = BASE_FRAME
+    parent = prefix + BASE_FRAME
     for axis, child, direction, origin, limit in zip(AXES, LINK_FRAMES, JOINT_AXES,
                                                      JOINT_ORIGINS, torque_limits):
         lines += [f'  <joint name="{axis}" type="continuous">',
-                  f'    <parent link="{parent}"/>', f'    <child link="{child}"/>',
+                  f'    <parent link="{parent}"/>', f'    <child link="{prefix}{child}"/>',
                   f'    <origin xyz="{_xyz(origin)}" rpy="0 0 0"/>',
                   f'    <axis xyz="{_xyz(direction)}"/>']
         if max_rate > 0.0:
             lines.append(f'    <limit effort="{float(limit):.17g}" velocity="{max_rate:.17g}"/>')
         lines.append('  </joint>')
-        parent = child
+        parent = prefix + child
     lines.append('</robot>')
     return '\n'.join(lines) + '\n'
 

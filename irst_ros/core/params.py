@@ -118,8 +118,8 @@ class GimbalParams:
         """The design gimbal: the ``gimbal.*`` values of ``config/gimbal.yaml``, which every
         node starts from (read at the call, with PyYAML; this module imports without it)."""
         from irst_ros.config import defaults_file, parameters_for
-        from irst_ros.names import fqn
-        values = parameters_for([defaults_file()], fqn('plant'))
+        from irst_ros.names import PLANT, fqn
+        values = parameters_for([defaults_file()], fqn(PLANT))
         return cls.from_mapping({k: v for k, v in values.items() if k.startswith('gimbal.')})
 
     def with_values(self, **changes: float) -> GimbalParams:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from irst_ros.core.params import real
-from irst_ros.core.state import AXES
+from irst_ros.core.state import AXES, VELOCITY
 from irst_ros.errors import ParameterError
 
 SAFE_TORQUES = ('zero', 'brake')
@@ -66,7 +66,7 @@ def trip_reason(x: Sequence[float], max_rate: float) -> str | None:
     if not all(math.isfinite(v) for v in x):
         return 'the state is no longer finite (the integration diverged)'
     if max_rate > 0.0:
-        for axis, rate in zip(AXES, x[3:6]):
+        for axis, rate in zip(AXES, x[VELOCITY]):
             if abs(rate) > max_rate:
                 return f'{axis} rate {rate:.4g} rad/s exceeds safety.max_rate {max_rate:g} rad/s'
     return None

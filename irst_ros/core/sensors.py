@@ -27,7 +27,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from irst_ros.core.params import ParameterError, axis_vector, real
-from irst_ros.core.state import AXES
+from irst_ros.core.state import AXES, VELOCITY
 
 MEASURED_TOPIC = 'measured/joint_states'
 """The plant's topic of what the sensors read (sensor_msgs/JointState: position from the
@@ -140,7 +140,7 @@ class SensorModel:
     def read(self, x: Sequence[float]) -> tuple[list[float], list[float]]:
         """The encoder angles (rad) and gyro rates (rad/s) for true state ``x`` (6,);
         call once per control period, in order."""
-        rates = [float(v) for v in x[3:6]]
+        rates = [float(v) for v in x[VELOCITY]]
         if self._filtered is None:
             self._filtered = rates   # a gyro switched on at rest-or-rate reads that rate
         else:

@@ -26,6 +26,7 @@ from irst_ros.core.plant_config import PlantConfig, integrator_for
 from irst_ros.core.safety import trip_reason
 from irst_ros.core.sensors import SensorModel
 from irst_ros.core.servo import ServoPlant
+from irst_ros.core.state import POSITION, VELOCITY
 
 
 def run_stack_loop(cfg: PlantConfig, laws: Sequence[Gains], *, steps: int, law_limit: float,
@@ -70,11 +71,12 @@ def run_stack_loop(cfg: PlantConfig, laws: Sequence[Gains], *, steps: int, law_l
     for k in range(steps):
         seen = [*servo.los, *servo.los_rate] if cfg.base.enabled else x
         if measured:
-            angles, rates = sensors.read(seen) if sensors is not None else (seen[:3], seen[3:])
+            angles, rates = (sensors.read(seen) if sensors is not None
+                             else (seen[POSITION], seen[VELOCITY]))
             if schedule.reads_rate():
                 rates = schedule.at(k).read(rates)
         else:
-            angles, rates = seen[:3], seen[3:]
+            angles, rates = seen[POSITION], seen[VELOCITY]
         cmd = []
         for j in range(3):
             torque, state[j], _ = control_step(laws[j], state[j], angles[j], rates[j], dt,

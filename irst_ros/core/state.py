@@ -19,6 +19,11 @@ VELOCITY = slice(3, 6)
 
 AZIMUTH, PITCH, ROLL = 0, 1, 2
 
+ANGLE: dict[str, int] = {a: i for i, a in enumerate(AXES)}
+"""``x[ANGLE['pitch']]`` is q2 (rad): each axis' angle in the state."""
+RATE: dict[str, int] = {a: N_AXES + i for i, a in enumerate(AXES)}
+"""``x[RATE['azimuth']]`` is q1' (rad/s): each axis' rate in the state."""
+
 
 def axis_index(axis: str) -> int:
     """Return the state index of ``axis`` ('azimuth', 'pitch' or 'roll')."""

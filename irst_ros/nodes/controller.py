@@ -22,6 +22,7 @@ from irst_ros.core.control import (
 from irst_ros.core.inputs import StampFilter, check_joint_state
 from irst_ros.core.linearize import OperatingPointFilter
 from irst_ros.core.stability import gate
+from irst_ros.core.state import ANGLE, AXES
 from irst_ros.errors import ParameterError
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros import diagnostics, qos
@@ -42,7 +43,7 @@ class Controller(Node):
         self._op = OperatingPointFilter(1.0)  # replaced by the parameter's lag below
         self._guard = ParameterGuard(self, CONTROLLER_SPECS, self._build, self._configure)
         axis = self._cfg.axis
-        others = [a for a in ('azimuth', 'pitch', 'roll') if a != axis]
+        others = [a for a in AXES if a != axis]
         self._tracker = GainTracker(self, controllers_for(others))
         self._state = LawState()
         self._stamps = StampFilter()
@@ -75,7 +76,7 @@ class Controller(Node):
             tracker = self._tracker
             laws = (tracker.laws(own=(cfg.axis, cfg.gains), unknown=OPEN_LOOP) if tracker
                     else [cfg.gains if a == cfg.axis else OPEN_LOOP
-                          for a in ('azimuth', 'pitch', 'roll')])
+                          for a in AXES])
             reason = gate(cfg.gimbal, self._op.point, laws, cfg.period, cfg.model,
                           min_phase_margin_deg=cfg.min_phase_margin_deg,
                           min_gain_margin_db=cfg.min_gain_margin_db, hardware=cfg.hardware)
@@ -105,8 +106,9 @@ class Controller(Node):
             self._state = LawState()
         names = list(msg.name)
         i = names.index(cfg.axis)
-        if len(names) == 3 and names == ['azimuth', 'pitch', 'roll']:
-            self._op.update(msg.position[1], msg.position[2], msg.velocity[0], dt)
+        if len(names) == 3 and names == list(AXES):
+            self._op.update(msg.position[ANGLE['pitch']], msg.position[ANGLE['roll']],
+                            msg.velocity[ANGLE['azimuth']], dt)
         torque, self._state, saturated = control_step(
             cfg.gains, self._state, msg.position[i], msg.velocity[i], dt, cfg.damping,
             cfg.torque_limit)

@@ -26,7 +26,7 @@ from irst_ros.core.schema import ParamSpec
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
-from irst_ros.names import NAMESPACE, STATE_TOPIC
+from irst_ros.names import DISTURBANCE, NAMESPACE, STATE_TOPIC
 
 
 def disturbance_specs() -> list[ParamSpec]:
@@ -55,7 +55,7 @@ class Disturbance(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'disturbance'), namespace=NAMESPACE, **options)
+        super().__init__(options.pop('name', DISTURBANCE), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, disturbance_specs(), DisturbanceConfig.from_values,
                                      self._configure)
@@ -102,7 +102,7 @@ class Disturbance(Node):
 node_factory = Disturbance
 """Makes this executable's node from rclpy node options (see irst_ros.container)."""
 
-main = main_for(node_factory, 'disturbance',
+main = main_for(node_factory, DISTURBANCE,
                 specs=disturbance_specs(), summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -39,14 +39,14 @@ from irst_ros.core.inputs import (
 from irst_ros.core.plant_config import PLANT_SPECS, PlantConfig, integrator_for
 from irst_ros.core.plant_status import PLANT_STATUS_FIELDS, PLANT_STATUS_TOPIC, PlantStatus
 from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
-from irst_ros.core.state import AXES
+from irst_ros.core.state import AXES, POSITION, VELOCITY
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.any_durability import subscribe_any_durability
 from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import labelled_layout, stamp, stamp_ns
-from irst_ros.names import NAMESPACE, STATE_TOPIC
+from irst_ros.names import NAMESPACE, PLANT, STATE_TOPIC, frame_prefix
 
 FINISH_GRACE_S = 0.05
 """Wall time between the last step and exit: one more turn of the executor. The last
@@ -60,7 +60,7 @@ class Plant(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'plant'), namespace=NAMESPACE, **options)
+        super().__init__(options.pop('name', PLANT), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._friction_pub: Any = None   # created with friction on
         self._measured_pub: Any = None   # created with the sensors on
@@ -212,7 +212,8 @@ class Plant(Node):
         """Publish the URDF (irst_ros.core.frames) when it changes: inertias from the
         gimbal, each joint's effort limit the torque its motor can apply."""
         limits = [min(cfg.torque_limit, m) for m in cfg.motor.torque_limits]
-        text = urdf(cfg.gimbal, torque_limits=limits, max_rate=cfg.safety.max_rate)
+        text = urdf(cfg.gimbal, torque_limits=limits, max_rate=cfg.safety.max_rate,
+                    prefix=frame_prefix(self.get_namespace()))
         if text == self._description:
             return
         if self._description_pub is None:
@@ -462,7 +463,7 @@ class Plant(Node):
         msg = self._msg
         msg.header.stamp = now
         msg.position = self._x[0:3]
-        msg.velocity = self._x[3:6]
+        msg.velocity = self._x[VELOCITY]
         msg.effort = self._effort
         self._js_pub.publish(msg)
         cfg = self._cfg
@@ -476,7 +477,7 @@ class Plant(Node):
             if self._sensors is not None:
                 measured.position, measured.velocity = self._sensors.read(seen)
             else:   # ideal sensors, read for a gyro fault
-                measured.position, measured.velocity = list(seen[0:3]), list(seen[3:6])
+                measured.position, measured.velocity = list(seen[POSITION]), list(seen[VELOCITY])
             if self._faults.reads_rate():
                 measured.velocity = self._faults.at(self._step).read(measured.velocity)
             measured.effort = self._effort
@@ -634,7 +635,7 @@ STATUS_LAYOUT = labelled_layout(('figure', PLANT_STATUS_FIELDS))
 node_factory = Plant
 """Makes this executable's node from rclpy node options (see irst_ros.container)."""
 
-main = main_for(node_factory, 'plant',
+main = main_for(node_factory, PLANT,
                 specs=PLANT_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -39,7 +39,7 @@ from irst_ros.core.schema import ParamSpec
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import message_class
-from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn
+from irst_ros.names import NAMESPACE, RECORDER, STATE_TOPIC, fqn, frame_prefix
 
 RECORDER_SPECS = [
     ParamSpec('output', 'bag directory to create (it must not exist)', read_only=True,
@@ -165,7 +165,7 @@ class Recorder(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'recorder'), namespace=NAMESPACE, **options)
+        super().__init__(options.pop('name', RECORDER), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig.from_values,
                                      self._configure)
@@ -207,7 +207,8 @@ class Recorder(Node):
                                 offered_profiles([qos.COMMAND]))
         # The gimbal's frames, from the states (and the base motion, on a moving base).
         self._frames = (FrameSampler(round(1e9 / cfg.frames_hz),
-                                     moving_base=self._base_topic in self._expected)
+                                     moving_base=self._base_topic in self._expected,
+                                     prefix=frame_prefix(self.get_namespace()))
                         if cfg.frames_hz > 0 else None)
         if self._frames is not None:
             self._bag.add_topic(TF_TOPIC, TF_TYPE, offered_profiles([qos.FRAMES]))
@@ -356,7 +357,7 @@ class Recorder(Node):
 node_factory = Recorder
 """Makes this executable's node from rclpy node options (see irst_ros.container)."""
 
-main = main_for(node_factory, 'recorder',
+main = main_for(node_factory, RECORDER,
                 specs=RECORDER_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -26,7 +26,7 @@ from irst_ros.core.schema import ParamSpec
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import NodeFinished, main_for
 from irst_ros.ros.types import message_class, stamp
-from irst_ros.names import NAMESPACE
+from irst_ros.names import NAMESPACE, REPLAY
 
 REPLAY_SPECS = [
     ParamSpec('bag', 'bag directory to replay', read_only=True, kind='string'),
@@ -106,7 +106,7 @@ class Replay(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'replay'), namespace=NAMESPACE, **options)
+        super().__init__(options.pop('name', REPLAY), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, REPLAY_SPECS, ReplayConfig.from_values,
                                      self._configure)
@@ -202,7 +202,7 @@ class Replay(Node):
 node_factory = Replay
 """Makes this executable's node from rclpy node options (see irst_ros.container)."""
 
-main = main_for(node_factory, 'replay',
+main = main_for(node_factory, REPLAY,
                 specs=REPLAY_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -31,9 +31,10 @@ from irst_ros.core.linearize import OperatingPointFilter
 from irst_ros.core.margins import LOOP_KINDS, MARGIN_FIELDS, AxisMargins, axis_margins
 from irst_ros.core.metrics import envelope_rate
 from irst_ros.core.monitor_status import (
-    LAW_FIELDS, MONITOR_SPECS, STATUS_FIELDS, MonitorConfig, MonitorStatus, laws_values)
+    LAW_FIELDS, MONITOR_SPECS, RATE_AXES, STATUS_FIELDS, MonitorConfig, MonitorStatus,
+    laws_values)
 from irst_ros.core.stability import StabilityReport, analyse
-from irst_ros.core.state import AXES
+from irst_ros.core.state import ANGLE, AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_hot, set_batch_period
 from irst_ros.ros.gains import GainTracker, controllers_for
@@ -42,7 +43,7 @@ from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import labelled_layout, stamp_ns, state_time
 from irst_ros.core.inputs import (
     EIGENVALUES_TOPIC, LAWS_TOPIC, MARGINS_TOPIC, MAX_REAL_TOPIC, STATUS_TOPIC)
-from irst_ros.names import NAMESPACE, STATE_TOPIC
+from irst_ros.names import MONITOR, NAMESPACE, STATE_TOPIC
 
 MARGINS_LAYOUT = labelled_layout(('kind', LOOP_KINDS), ('axis', AXES),
                                  ('figure', MARGIN_FIELDS))
@@ -65,7 +66,7 @@ class StabilityMonitor(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'stability_monitor'), namespace=NAMESPACE, **options)
+        super().__init__(options.pop('name', MONITOR), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._dirty = True
         self._guard = ParameterGuard(self, MONITOR_SPECS, MonitorConfig.from_values,
@@ -76,7 +77,7 @@ class StabilityMonitor(Node):
         self._held: list[JointState] = []
         self._report: StabilityReport | None = None
         self._since = 0
-        self._history: deque[tuple[float, float, float]] = deque()
+        self._history: deque[tuple[float, ...]] = deque()   # (t, *RATE_AXES' angles)
         self._observed = {'pitch': float('nan'), 'roll': float('nan')}
         self._answered = 0
         self._recomputed = 0
@@ -139,8 +140,9 @@ class StabilityMonitor(Node):
             self._history.clear()
             self._filter = OperatingPointFilter(cfg.tau)
         t = stamp * 1e-9
-        op = self._filter.update(msg.position[1], msg.position[2], msg.velocity[0], dt)
-        self._history.append((t, msg.position[1], msg.position[2]))
+        op = self._filter.update(msg.position[ANGLE['pitch']], msg.position[ANGLE['roll']],
+                                 msg.velocity[ANGLE['azimuth']], dt)
+        self._history.append((t, *(msg.position[ANGLE[a]] for a in RATE_AXES)))
         self._answered += 1
         while self._history and self._history[0][0] < t - cfg.window:
             self._history.popleft()
@@ -195,7 +197,7 @@ class StabilityMonitor(Node):
         if len(self._history) < 10:
             return
         h = np.array(self._history)
-        for axis, col in (('pitch', 1), ('roll', 2)):
+        for col, axis in enumerate(RATE_AXES, start=1):
             # The raw angle: a window mean or a lagged operating point biases the peaks.
             self._observed[axis] = envelope_rate(h[:, 0], h[:, col])
 
@@ -255,7 +257,7 @@ def _complex_text(values: Any) -> str:
 node_factory = StabilityMonitor
 """Makes this executable's node from rclpy node options (see irst_ros.container)."""
 
-main = main_for(node_factory, 'stability_monitor',
+main = main_for(node_factory, MONITOR,
                 specs=MONITOR_SPECS, summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

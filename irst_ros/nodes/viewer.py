@@ -53,7 +53,7 @@ from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import message_class
 from irst_ros.view.channels import ChannelTable
-from irst_ros.names import CONTROLLER_NAMES, NAMESPACE, STATE_TOPIC, fqn
+from irst_ros.names import CONTROLLER_NAMES, NAMESPACE, STATE_TOPIC, VIEWER, fqn, frame_prefix
 
 VIEWER_SPECS = [
     ParamSpec('port', 'TCP port of the Foxglove WebSocket server (0: any free port)',
@@ -319,7 +319,7 @@ class Viewer(Node):
 
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
-        super().__init__(options.pop('name', 'viewer'), namespace=NAMESPACE, **options)
+        super().__init__(options.pop('name', VIEWER), namespace=NAMESPACE, **options)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, VIEWER_SPECS, ViewerConfig.from_values,
                                      self._configure)
@@ -390,7 +390,8 @@ class Viewer(Node):
             self._types[topic] = types[0]
             if topic == self._state_topic and self._tf is not None:
                 self._frames = FrameSampler(round(1e9 / self._cfg.frames_hz),
-                                            moving_base=self._base_topic in dict(graph))
+                                            moving_base=self._base_topic in dict(graph),
+                                            prefix=frame_prefix(self.get_namespace()))
         self._follow_clients()
 
     def _follow_clients(self) -> None:
@@ -500,7 +501,7 @@ class Viewer(Node):
 node_factory = Viewer
 """Makes this executable's node from rclpy node options (see irst_ros.container)."""
 
-main = main_for(node_factory, 'viewer', specs=VIEWER_SPECS,
+main = main_for(node_factory, VIEWER, specs=VIEWER_SPECS,
                 summary=__doc__.split(chr(10))[0])
 
 if __name__ == '__main__':

@@ -23,7 +23,7 @@ from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import info, iter_raw
 from irst_ros.core.base import BASE_TOPIC
 from irst_ros.core.frames import TF_TOPIC
-from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn
+from irst_ros.names import NAMESPACE, STATE_TOPIC, fqn, frame_prefix
 from irst_ros.view.channels import ChannelTable
 
 TICK_S = 0.005
@@ -58,7 +58,8 @@ class BagPlayer:
                        if topic in self.table.channels), key=lambda r: r[0])
         state = fqn(STATE_TOPIC, namespace)
         if TF_TOPIC not in self.table.channels and state in self.table.channels:
-            frames = self._frames(rows, state, fqn(BASE_TOPIC, namespace))
+            frames = self._frames(rows, state, fqn(BASE_TOPIC, namespace),
+                                  frame_prefix(namespace))
             self.table.add(TF_TOPIC, TF_TYPE)
             rows = sorted(rows + frames, key=lambda r: r[0])
         if not rows:
@@ -72,14 +73,14 @@ class BagPlayer:
         self.playing = False
 
     @staticmethod
-    def _frames(rows: list[tuple[int, str, bytes]], state: str, base: str
+    def _frames(rows: list[tuple[int, str, bytes]], state: str, base: str, prefix: str
                 ) -> list[tuple[int, str, bytes]]:
         """The frames of the states in ``rows`` (in log-time order), at the viewer's
-        default ``frames_hz``."""
+        default ``frames_hz``, named with ``prefix``."""
         from irst_ros.view import viewer_defaults
         moving = any(topic == base for _, topic, _ in rows)
         sampler = FrameSampler(round(1e9 / float(viewer_defaults()['frames_hz'])),
-                               moving_base=moving)
+                               moving_base=moving, prefix=prefix)
         out = []
         for t, topic, data in rows:
             if topic not in (state, base):
