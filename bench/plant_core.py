@@ -56,7 +56,7 @@ def run(quick: bool = False) -> list[Row]:
 
     # Accuracy on the same problem: 10 s of fig 2 against DOP853 at rtol 1e-13.
     duration = 10.0
-    ref = solve_ivp(lambda t, x: state_derivative(x, u, p), (0, duration), x0,
+    ref = solve_ivp(lambda t, x: state_derivative(p, x, u), (0, duration), x0,
                     method='DOP853', rtol=1e-13, atol=1e-15).y[:, -1]
     start = time.perf_counter()
     x = x0.copy()
@@ -66,7 +66,7 @@ def run(quick: bool = False) -> list[Row]:
     err_fast = float(np.abs(x[:3] - ref[:3]).max())
     for method, rtol in (('RK45', 1e-3), ('DOP853', 1e-10)):
         start = time.perf_counter()
-        sol = solve_ivp(lambda t, x: state_derivative(x, u, p), (0, duration), x0,
+        sol = solve_ivp(lambda t, x: state_derivative(p, x, u), (0, duration), x0,
                         method=method, rtol=rtol, atol=rtol * 1e-3)
         t_ivp = time.perf_counter() - start
         err = float(np.abs(sol.y[:3, -1] - ref[:3]).max())

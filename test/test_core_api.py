@@ -95,3 +95,13 @@ def test_the_readme_python_example_runs():
 def test_the_accelerations_are_where_the_fast_paths_read_them():
     from irst_ros.core.eom import TERMS
     assert TERMS[17:20] == ('a1', 'a2', 'a3')   # FastPlant and BatchPlant index them
+
+
+def test_the_gimbal_comes_first_everywhere_and_a_state_there_is_refused(gimbal):
+    """One argument order across the core: the gimbal, then what it is evaluated at."""
+    from irst_ros.core.dynamics import accelerations, state_derivative, total_energy
+    x, u = np.array([0.0, 0.3, -0.1, 1.0, 0.2, 0.0]), np.zeros(3)
+    assert state_derivative(gimbal, x, u).shape == (6,)
+    assert np.isfinite(total_energy(gimbal, x))
+    with pytest.raises(ParameterError, match='the gimbal comes first'):
+        accelerations(x, u, gimbal)   # the order before issue 17

@@ -87,12 +87,12 @@ def test_matches_symbolic_lagrangian(model, seed):
         q = rng.uniform(-np.pi, np.pi, 3)
         w = rng.uniform(-8.0, 8.0, 3)
         x = np.concatenate([q, w])
-        np.testing.assert_allclose(mass_matrix(q, p, model), M_sym(q, w, values),
+        np.testing.assert_allclose(mass_matrix(p, q, model), M_sym(q, w, values),
                                    rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(velocity_terms(x, p, model) + stiffness_terms(q, p),
+        np.testing.assert_allclose(velocity_terms(p, x, model) + stiffness_terms(p, q),
                                    np.array(rest_sym(q, w, values), dtype=float),
                                    rtol=1e-11, atol=1e-11)
-        assert total_energy(x, p, model) == pytest.approx(E_sym(q, w, values), rel=1e-12)
+        assert total_energy(p, x, model) == pytest.approx(E_sym(q, w, values), rel=1e-12)
 
 
 def test_paper_model_is_exact_for_a_symmetric_camera():
@@ -101,20 +101,20 @@ def test_paper_model_is_exact_for_a_symmetric_camera():
     for _ in range(20):
         x = rng.uniform(-3, 3, 6)
         u = rng.uniform(-5, 5, 3)
-        np.testing.assert_allclose(accelerations(x, u, p, 'paper'),
-                                   accelerations(x, u, p, 'exact'), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(accelerations(p, x, u, 'paper'),
+                                   accelerations(p, x, u, 'exact'), rtol=1e-12, atol=1e-12)
 
 
 def test_asymmetric_camera_differs_between_models():
     p = random_gimbal(np.random.default_rng(3), symmetric_camera=False)
     x = np.array([0.0, 0.3, 0.7, 2.0, 0.5, 0.1])
-    assert not np.allclose(accelerations(x, np.zeros(3), p, 'paper'),
-                           accelerations(x, np.zeros(3), p, 'exact'))
+    assert not np.allclose(accelerations(p, x, np.zeros(3), 'paper'),
+                           accelerations(p, x, np.zeros(3), 'exact'))
 
 
 def test_mass_matrix_has_the_derived_coupling_not_the_misprint(gimbal):
     # Erratum 1: -I1C sin q2 sits at M13 = M31; eq 14 misprints it at M32.
-    M = mass_matrix([0.0, 0.4, 0.0], gimbal)
+    M = mass_matrix(gimbal, [0.0, 0.4, 0.0])
     assert M[0, 2] == M[2, 0] == pytest.approx(-gimbal.I1C * np.sin(0.4))
     assert M[2, 1] == M[1, 2] == 0.0
     assert np.all(np.linalg.eigvalsh(M) > 0)
@@ -125,8 +125,8 @@ def test_accelerations_solve_the_equation_of_motion(gimbal):
     x = rng.uniform(-2, 2, (50, 6))
     u = rng.uniform(-10, 10, (50, 3))
     for model in ('paper', 'exact'):
-        a = accelerations(x, u, gimbal.with_values(I2C=0.25), model)
+        a = accelerations(gimbal.with_values(I2C=0.25), x, u, model)
         p = gimbal.with_values(I2C=0.25)
-        lhs = np.einsum('nij,nj->ni', mass_matrix(x[:, :3], p, model), a) \
-            + velocity_terms(x, p, model) + stiffness_terms(x[:, :3], p)
+        lhs = np.einsum('nij,nj->ni', mass_matrix(p, x[:, :3], model), a) \
+            + velocity_terms(p, x, model) + stiffness_terms(p, x[:, :3])
         np.testing.assert_allclose(lhs, u, rtol=1e-11, atol=1e-11)

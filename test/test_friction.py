@@ -59,10 +59,10 @@ def test_stuck_axes_hold_what_the_coupled_equation_asks(gimbal):
     x1 = plant.step(x0, u, DT, SUBSTEPS)
     assert plant.stuck == [True, False, True]
     assert x1[0] == x0[0] and x1[2] == x0[2] and x1[3] == 0.0 and x1[5] == 0.0
-    # Reference: b = M a_free-run, so b = M(q) accelerations(x, u) (no friction).
+    # Reference: b = M a_free-run, so b = M(q) accelerations(p, x, u) (no friction).
     x = np.array(x1)
-    m = mass_matrix(x[:3], gimbal)
-    b = m @ accelerations(x, np.array(u), gimbal)
+    m = mass_matrix(gimbal, x[:3])
+    b = m @ accelerations(gimbal, x, np.array(u))
     free, held = [1], [0, 2]
     a_free = np.linalg.solve(m[np.ix_(free, free)], b[free])
     hold = m[np.ix_(held, free)] @ a_free - b[held]
@@ -145,7 +145,7 @@ def test_energy_lost_equals_the_work_of_friction(gimbal):
     u = [0.25, 0.0, 0.1]
     x = run(plant, x0, lambda k, x: u, 4000)
     assert plant.events > 3 and plant.events_capped == 0
-    gained = total_energy(x[-1], p) - total_energy(np.array(x0), p)
+    gained = total_energy(p, x[-1]) - total_energy(p, np.array(x0))
     done = float(np.dot(u, x[-1, :3] - np.array(x0[:3])))
     assert plant.friction_work < -0.1
     assert gained == pytest.approx(done + plant.friction_work, abs=1e-9)

@@ -23,11 +23,11 @@ def test_energy_is_conserved_without_torque_or_damping(gimbal, model):
     p = gimbal.with_values(c1=0.0, c2=0.0, c3=0.0, I2C=0.26)
     fast = FastPlant(p, model)
     x = np.array([0.0, 0.3, -0.2, 2 * np.pi, 0.4, -0.6])
-    e0 = total_energy(x, p, model)
+    e0 = total_energy(p, x, model)
     worst = 0.0
     for _ in range(10_000):  # 10 s at 1 kHz
         x = fast.integrate_period(x, (0.0, 0.0, 0.0), DT, SUBSTEPS)
-        worst = max(worst, abs(total_energy(x, p, model) - e0) / e0)
+        worst = max(worst, abs(total_energy(p, x, model) - e0) / e0)
     assert worst < 1e-9
 
 
@@ -38,13 +38,13 @@ def test_energy_balance_with_torque_and_damping(gimbal, model):
     u = np.array([3.0, -0.8, 0.5])
 
     def augmented(t, z):
-        return np.concatenate([state_derivative(z[:6], u, p, model),
-                               [power_balance(z[:6], u, p)]])
+        return np.concatenate([state_derivative(p, z[:6], u, model),
+                               [power_balance(p, z[:6], u)]])
 
     z0 = np.array([0.0, 0.2, 0.1, 1.0, 0.0, 0.3, 0.0])
     sol = solve_ivp(augmented, (0.0, 5.0), z0, method='DOP853', rtol=1e-12, atol=1e-12)
     x_end, work = sol.y[:6, -1], sol.y[6, -1]
-    gained = total_energy(x_end, p, model) - total_energy(z0[:6], p, model)
+    gained = total_energy(p, x_end, model) - total_energy(p, z0[:6], model)
     assert gained == pytest.approx(work, rel=1e-9, abs=1e-10)
     # The plant's RK4 agrees with the reference on the same run.
     x = z0[:6].copy()
@@ -61,7 +61,7 @@ def test_fig2_matches_dop853_reference(gimbal, q2_deg):
     u = np.array([10.0, 0.0, 0.0])
     x0 = np.array([0.0, np.radians(q2_deg), 0.0, 0.0, 0.0, 0.0])
     t_eval = np.arange(0.0, 10.0 + 1e-9, 0.01)
-    ref = solve_ivp(lambda t, x: state_derivative(x, u, p), (0.0, 10.0), x0, method='DOP853',
+    ref = solve_ivp(lambda t, x: state_derivative(p, x, u), (0.0, 10.0), x0, method='DOP853',
                     rtol=1e-13, atol=1e-13, t_eval=t_eval)
     fast = FastPlant(p)
     x, worst = x0.copy(), 0.0
@@ -83,7 +83,7 @@ def test_fast_plant_equals_reference_dynamics(gimbal, model):
     for _ in range(50):
         x = rng.uniform(-3, 3, 6)
         u = rng.uniform(-20, 20, 3)
-        np.testing.assert_allclose(fast.derivative(x, u), state_derivative(x, u, p, model),
+        np.testing.assert_allclose(fast.derivative(x, u), state_derivative(p, x, u, model),
                                    rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(fast.integrate_period(x, u, DT, 3),
                                    integrate_period(x, u, DT, 3, p, model),

@@ -86,7 +86,7 @@ def test_base_terms_match_an_independent_lagrangian(gimbal, model):
         wb_ab = np.array(base_rate(q, w, e, de, dde, params), dtype=float)
         E = np.array(terms(p, *q, *w, *wb_ab))
         x = np.array([*q, *w])
-        ours = velocity_terms(x, p, model) + stiffness_terms(q, p) + E
+        ours = velocity_terms(p, x, model) + stiffness_terms(p, q) + E
         np.testing.assert_allclose(ours, expected, rtol=1e-10, atol=1e-10)
 
 

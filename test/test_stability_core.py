@@ -56,7 +56,7 @@ def _numerical_jacobian(p, op, laws, model):
     def f(xz):
         x, z = xz[:6], xz[6:]
         u = ubar + c.Kx @ (x - op.state) + c.Kz @ z
-        return np.concatenate([x[3:], accelerations(x, u, p, model), c.Zx @ (x - op.state)])
+        return np.concatenate([x[3:], accelerations(p, x, u, model), c.Zx @ (x - op.state)])
     assert np.abs(f(x0)[1:]).max() < 1e-12  # ubar makes it a steady spin (q1 is cyclic)
     J = np.zeros((x0.size, x0.size))
     for j in range(x0.size):

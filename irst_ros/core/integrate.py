@@ -76,7 +76,7 @@ def integrate_period(x: ArrayLike, u: ArrayLike, dt: float, substeps: int, p: An
     h = dt / int(substeps)
 
     def fun(xs: Array, us: Array) -> Array:
-        return state_derivative(xs, us, p, model)
+        return state_derivative(p, xs, us, model)
 
     for _ in range(int(substeps)):
         x = rk4_step(fun, x, u, h)

@@ -81,12 +81,12 @@ def plant_linearization(p: GimbalParams, op: OperatingPoint,
         Torque input matrix (rad/s^2 per N m).
     """
     check_model(model)
-    k = _inertial(op.theta, op.phi, p, model)
+    k = _inertial(p, op.theta, op.phi, model)
     G = np.array([[0.0, k.m11_2, k.m11_3], [0.0, k.m12_2, k.m12_3], [0.0, k.m13_2, 0.0]])
     dn_dqd = op.omega * (G - G.T) + np.diag(p.damping)
     dn_dq = -0.5 * op.omega ** 2 * _m11_hessian(p, model, op.theta, op.phi)
     dn_dq += np.diag([0.0, p.k2, p.k3])
-    m_inv = np.linalg.inv(mass_matrix([0.0, op.theta, op.phi], p, model))
+    m_inv = np.linalg.inv(mass_matrix(p, [0.0, op.theta, op.phi], model))
     A = np.zeros((6, 6))
     A[0:3, 3:6] = np.eye(3)
     A[3:6, 0:3] = -m_inv @ dn_dq
@@ -239,7 +239,7 @@ def equilibrium_torques(p: GimbalParams, op: OperatingPoint,
     """
     from irst_ros.core.dynamics import stiffness_terms, velocity_terms
     x = op.state
-    return velocity_terms(x, p, model) + stiffness_terms(x[:3], p)
+    return velocity_terms(p, x, model) + stiffness_terms(p, x[:3])
 
 
 def pitch_stiffness(p: GimbalParams, omega: float) -> float:
