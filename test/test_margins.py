@@ -248,8 +248,9 @@ def test_a_bag_s_recorded_gain_changes_are_in_its_loops(monkeypatch, tmp_path):
     x = np.zeros((1000, 6))
     x[:, 1] = np.where(t >= 0.75, 0.02, 0.5)   # only the last quarter counts
     monkeypatch.setattr(loops, 'recorded_gain_changes',
-                        lambda bag: {'pitch_controller': {'k_v': 0.3}})
-    monkeypatch.setattr(reader, 'read_joint_states', lambda bag: {'t': t, 'x': x})
+                        lambda bag, namespace=None: {'pitch_controller': {'k_v': 0.3}})
+    monkeypatch.setattr(reader, 'read_joint_states',
+                        lambda bag, namespace=None: {'t': t, 'x': x})
     setup = loops.setup_from_bag(tmp_path, Scenario.load('case2'))
     assert setup.op == OperatingPoint(theta=0.02, phi=0.0, omega=0.0)
     assert setup.laws[1].k_v == 0.3 and setup.laws[2].k_v == 0.05
