@@ -68,10 +68,31 @@ RUN_ELSEWHERE = ('fig2', 'friction', 'sensors', 'ship')
 the paper reproduction's runs)."""
 
 
-@pytest.mark.parametrize('name', [n for n in available() if n not in RUN_ELSEWHERE])
-def test_every_scenario_runs_headless_to_completion(tmp_path, name):
-    out = tmp_path / name
-    done = irst('up', name, '--duration', '1.0', '--output', str(out))
+HEADLESS = [n for n in available() if n not in RUN_ELSEWHERE]
+
+SIDE_BY_SIDE = 2
+"""Headless runs at once: a 1 s run is mostly start-up, shut-down and its report, so two
+at a time (each on its own domain, as `irst up` runs side by side never hear each other)
+take about half the wall time of one after the other on two cores."""
+
+
+@pytest.fixture(scope='module')
+def headless_runs(tmp_path_factory) -> dict[str, tuple[Path, subprocess.CompletedProcess]]:
+    """``irst up NAME --duration 1.0`` of every scenario of :data:`HEADLESS`, two at a
+    time: {name: (run directory, the finished process)}."""
+    from concurrent.futures import ThreadPoolExecutor
+    root = tmp_path_factory.mktemp('headless')
+
+    def up(name: str) -> tuple[Path, subprocess.CompletedProcess]:
+        out = root / name
+        return out, irst('up', name, '--duration', '1.0', '--output', str(out))
+    with ThreadPoolExecutor(SIDE_BY_SIDE) as pool:
+        return dict(zip(HEADLESS, pool.map(up, HEADLESS)))
+
+
+@pytest.mark.parametrize('name', HEADLESS)
+def test_every_scenario_runs_headless_to_completion(headless_runs, name):
+    out, done = headless_runs[name]
     check_recorded_run(out, done, name, 1001)
 
 
@@ -284,19 +305,27 @@ def test_container_arguments_are_checked():
 def test_a_lockstep_run_is_the_same_bit_for_bit_in_every_layout_and_under_load(tmp_path):
     """The same states, torques and serialized commands, message for message, in the
     three layouts, and in the default one again beside a process that burns a core."""
+    from concurrent.futures import ThreadPoolExecutor
     runs = {}
-    for layout in ('separate', 'composed', 'single', 'loaded'):
-        out = tmp_path / layout
-        # The last run shares the machine with a process that burns a core.
+    layouts = ('separate', 'composed', 'single', 'loaded')
+
+    def up(layout: str) -> subprocess.CompletedProcess:
+        # The loaded run shares the machine with a process that burns a core (and with
+        # the run beside it: two at a time, as the headless runs above).
         hog = (subprocess.Popen([sys.executable, '-c', 'while True: pass'])
                if layout == 'loaded' else None)
         try:
-            done = irst('up', 'scan', '--duration', '1.0', '--no-report', '--output', str(out),
+            return irst('up', 'scan', '--duration', '1.0', '--no-report', '--output',
+                        str(tmp_path / layout),
                         '--layout', 'composed' if layout == 'loaded' else layout, timeout=300)
         finally:
             if hog is not None:
                 hog.kill()
                 hog.wait()
+    with ThreadPoolExecutor(SIDE_BY_SIDE) as pool:
+        finished = dict(zip(layouts, pool.map(up, layouts)))
+    for layout, done in finished.items():
+        out = tmp_path / layout
         assert done.returncode == 0, done.stderr
         assert not (out / 'report.md').exists() and 'irst analyze' in done.stdout
         bag = read_joint_states(out / 'bag')
