@@ -362,9 +362,14 @@ def velocity_feedback_run(gimbals: GimbalBatch, k_v: Array, x0: Array, *, rate_h
     plant = BatchPlant(gimbals, model)
     dt = 1.0 / rate_hz
     steps = int(round(duration * rate_hz))
+    zero = np.zeros(n)
+    laws = [LawBatch(law='velocity_feedback', k_v=k_v[j],
+                     **{name: zero for name in TUNABLE if name != 'k_v'}) for j in range(3)]
     kept_t, kept_x = [0.0], [x.copy()]
     for k in range(1, steps + 1):
-        u = np.clip(k_v * x[VELOCITY], -torque_limit, torque_limit)
+        raw = np.stack([law_output(law, x[j], x[3 + j], 0.0, 0.0)[0]   # the law, once
+                        for j, law in enumerate(laws)])
+        u = np.clip(raw, -torque_limit, torque_limit)
         x = plant.integrate_period(x, u, dt, substeps)
         if k % record_every == 0:
             kept_t.append(k * dt)
