@@ -384,6 +384,22 @@ def test_a_bag_names_its_stack_or_says_why_it_cannot(tmp_path):
         bag_namespace(none)
 
 
+def test_a_stacks_saturation_share_counts_its_own_commands_only(tmp_path):
+    """In a bag of two stacks, /g2's pitch share ignores /irst's saturated pitch."""
+    from irst_ros.analysis.bag_report import read_bag
+    path = tmp_path / 'two'
+    with BagWriter(path) as bag:
+        for ns, torque in (('/irst', 5.0), ('/g2', 0.5)):
+            bag.add_topic(f'{ns}/joint_states', 'sensor_msgs/msg/JointState')
+            bag.add_topic(f'{ns}/pitch/torque_cmd', 'std_msgs/msg/Float64')
+            for k in range(10):
+                bag.write(f'{ns}/joint_states', serialize_message(joint_state(k)), k)
+                bag.write(f'{ns}/pitch/torque_cmd', serialize_message(Float64(data=torque)), k)
+    for ns, share in (('/irst', 1.0), ('/g2', 0.0)):
+        _, loop = read_bag(path, torque_limit=5.0, namespace=ns)
+        assert loop.figures['saturation_share.pitch'] == share, ns
+
+
 def test_analyze_a_corrupt_bag_gives_one_line(tmp_path):
     path = tmp_path / 'bag'
     write_bag(path, n=50)

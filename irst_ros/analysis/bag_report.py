@@ -20,7 +20,8 @@ from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
 from irst_ros.core.motor import CURRENT_TOPIC
 from irst_ros.core.sensors import MEASURED_TOPIC
-from irst_ros.core.inputs import EIGENVALUES_TOPIC, LAWS_TOPIC, MARGINS_TOPIC, STATUS_TOPIC
+from irst_ros.core.inputs import (
+    EIGENVALUES_TOPIC, LAWS_TOPIC, MARGINS_TOPIC, STATUS_TOPIC, torque_topic)
 from irst_ros.core.control import Gains
 from irst_ros.core.monitor_status import LAW_FIELDS, MonitorStatus, laws_from_values
 from irst_ros.core.state import AXES
@@ -65,6 +66,7 @@ def read_bag(path: Path, torque_limit: float, namespace: str | None = None
     ours = {name: fqn(name, ns) for name in (
         STATE_TOPIC, INERTIAL_TOPIC, BASE_TOPIC, CURRENT_TOPIC, MEASURED_TOPIC, FRICTION_TOPIC,
         EIGENVALUES_TOPIC, MARGINS_TOPIC, STATUS_TOPIC, LAWS_TOPIC)}
+    torques = {fqn(torque_topic(a), ns): a for a in AXES}   # this stack's commands only
     total = bag.message_count
     tick = {'next': 0}
     t, x, effort, eig, eig_index = [], [], [], [], []
@@ -120,8 +122,8 @@ def read_bag(path: Path, torque_limit: float, namespace: str | None = None
                     laws = laws_from_values(values)
             except ValueError as exc:   # a bag of another version, or garbage
                 unread[topic] = str(exc)
-        elif topic.endswith('/torque_cmd'):
-            commands.setdefault(topic, []).append(deserialize_message(data, Float64).data)
+        elif topic in torques:
+            commands.setdefault(torques[topic], []).append(deserialize_message(data, Float64).data)
         elif topic == '/parameter_events':
             event = deserialize_message(data, ParameterEvent)
             if event.node == fqn(controller_name('azimuth'), ns):
@@ -159,8 +161,7 @@ def read_bag(path: Path, torque_limit: float, namespace: str | None = None
         azimuth = {'law': laws['azimuth'].law, 'rate_setpoint': laws['azimuth'].rate_setpoint}
     if azimuth.get('law') == 'rate_pi' and 'rate_setpoint' in azimuth:
         monitor['azimuth_rate_setpoint'] = float(azimuth['rate_setpoint'])
-    for topic, values in commands.items():
-        axis = topic.split('/')[-2]
+    for axis, values in commands.items():
         monitor[f'saturation_share.{axis}'] = float(np.mean(np.abs(values) >= torque_limit))
     return rec, BagLoop(status, laws, monitor)
 

@@ -7,8 +7,14 @@ from typing import Iterable, Sequence
 
 from irst_ros.core.state import AXES
 
-TORQUE_INPUTS: tuple[str, ...] = tuple(f'{a}/torque_cmd' for a in AXES)
-"""The controllers' std_msgs/Float64 topics, one per axis (N m)."""
+def torque_topic(axis: str) -> str:
+    """The std_msgs/Float64 topic (N m) of ``axis``' controller, relative to the stack
+    namespace: ``pitch/torque_cmd``."""
+    return f'{axis}/torque_cmd'
+
+
+TORQUE_INPUTS: tuple[str, ...] = tuple(torque_topic(a) for a in AXES)
+"""The controllers' std_msgs/Float64 topics, one per axis (N m), in :data:`AXES` order."""
 
 DISTURBANCE_INPUT = 'disturbance'
 """The disturbance topic: sensor_msgs/JointState whose ``effort`` holds the torque (N m)

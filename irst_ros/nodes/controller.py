@@ -19,7 +19,7 @@ from typing import Any
 
 from irst_ros.core.control import (
     CONTROLLER_SPECS, OPEN_LOOP, TUNABLE, ControllerConfig, LawState, control_step)
-from irst_ros.core.inputs import StampFilter, check_joint_state
+from irst_ros.core.inputs import StampFilter, check_joint_state, torque_topic
 from irst_ros.core.linearize import OperatingPointFilter
 from irst_ros.core.stability import gate
 from irst_ros.core.state import ANGLE, AXES
@@ -54,7 +54,7 @@ class Controller(Node):
         self._saturated = 0
         self._window = 0
         self._cmd = Float64()
-        self._pub = self.create_publisher(Float64, f'{axis}/torque_cmd', qos.COMMAND)
+        self._pub = self.create_publisher(Float64, torque_topic(axis), qos.COMMAND)
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         make_hot(self, self.create_subscription(

@@ -384,14 +384,14 @@ class Plant(Node):
             last = [self._command_ns[t] if t in self._gate.expected else None
                     for t in self._command_ns]
             lost = stale_axes(last, time.monotonic_ns(), cfg.safety.command_timeout)
-            for axis, was, now in zip(AXES, self._lost, lost):
+            for topic, was, now in zip(TORQUE_INPUTS, self._lost, lost):
                 if now and not was:
                     self._lost_events += 1
                     self.get_logger().error(
-                        f'{axis}/torque_cmd lost (none for {cfg.safety.command_timeout:g} s): '
+                        f'{topic} lost (none for {cfg.safety.command_timeout:g} s): '
                         f'applying the {cfg.safety.torque} safe torque')
                 elif was and not now:
-                    self.get_logger().info(f'{axis}/torque_cmd is back: its commands apply')
+                    self.get_logger().info(f'{topic} is back: its commands apply')
             self._lost = lost
         else:
             lost = [False, False, False]
@@ -576,7 +576,7 @@ class Plant(Node):
             level = diagnostics.WARN
             problems.append(f'waiting {waited:.1f} s for {", ".join(missing)}')
             self.get_logger().warning(problems[-1], throttle_duration_sec=5.0)
-        lost = [f'{a}/torque_cmd' for a, gone in zip(AXES, self._lost) if gone]
+        lost = [topic for topic, gone in zip(TORQUE_INPUTS, self._lost) if gone]
         if lost:
             level = diagnostics.ERROR
             problems.insert(0, f'lost {", ".join(lost)}: {cfg.safety.torque} safe torque')
