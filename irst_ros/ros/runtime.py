@@ -1,7 +1,7 @@
 """Running one node as a process: Jazzy start-up and shutdown, one-line errors, --help.
 
 Shutdown is clean under any signal pattern: the first SIGINT or SIGTERM ends the spin
-(rclpy's handler shuts the context down, or a KeyboardInterrupt arrives); from then on
+(a KeyboardInterrupt in the main thread; rclpy's own handler is not installed); from then on
 both are ignored while the node flushes what it published and is destroyed, so a
 second signal (``ros2 launch`` forwards Ctrl-C to a process group that the terminal
 already signalled) cannot interrupt the clean-up with a traceback. The flush is
@@ -23,6 +23,7 @@ from rclpy.exceptions import (
 from rclpy.executors import ExternalShutdownException
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from irst_ros.config import defaults_file, parameters_for
@@ -98,7 +99,12 @@ def _end(nodes: list[Node]) -> None:
 def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str] | None,
               nodes: list[Node]) -> int:
     try:
-        rclpy.init(args=args)
+        # No rclpy signal handler: it shuts the context down from its own thread while
+        # this one may be inside rcl (a wait, a take, a publish), a race that ended a
+        # process by SIGSEGV at Ctrl-C. Python's handler raises KeyboardInterrupt here,
+        # in the main thread, between two calls; the executor's waits last at most its
+        # slow period (0.1 s), so a signal is taken within that.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
         # A parameter file rcl cannot parse: its message names the file and the line.
         print(f'{name}: {str(exc).split(", at /")[0]}', file=sys.stderr)
