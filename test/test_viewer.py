@@ -305,12 +305,13 @@ def test_garbage_and_a_dropped_client_are_answered_and_the_stack_runs_on(viewed)
     assert any('/irst/nobody.kd' in s and 'no such parameter' in s for s in statuses), statuses
     # The refused set is answered with the value it left, if the viewer had mirrored it
     # yet (a refusal may come first on a loaded machine); and the controller never took
-    # it: the bag's /parameter_events hold no change of its kd.
+    # it: its kd in the bag's /parameter_events is the 6.0 it declared, if it is there.
     answer = vandal.answer('wrong-type')
     assert answer is not None
     assert [p['value'] for p in answer['parameters']] in ([], [6.0])
     from irst_ros.analysis.loops import recorded_gain_changes
-    assert 'kd' not in recorded_gain_changes(viewed['out'] / 'bag').get('pitch_controller', {})
+    pitch = recorded_gain_changes(viewed['out'] / 'bag').get('pitch_controller', {})
+    assert pitch.get('kd', 6.0) == 6.0
     assert 'done: 3001 states' in viewed['output']
 
 
