@@ -126,6 +126,15 @@ def plant_statuses(h: Harness) -> list:
     return statuses
 
 
+def last_refusal(diags: list, node: str = '/irst/pitch_controller') -> str:
+    """The newest tuning refusal ``node``'s diagnostics tell people of ('' before any):
+    a tuning topic has no reply, so that is where its refusal's reason is told."""
+    for s in reversed(diags):
+        if s.name == node:
+            return {k.key: k.value for k in s.values}.get('last_refusal', '')
+    return ''
+
+
 def start_stack(h: Harness, scenario_name: str, **plan_kwargs: Any):
     """Start every node of a scenario's plan in ``h``; return (scenario, plant process)."""
     from irst_ros.scenario import Scenario, plan

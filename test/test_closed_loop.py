@@ -20,8 +20,8 @@ from irst_ros.ros import qos
 from irst_ros.scenario import Scenario
 
 from conftest import default_gimbal
-from rosutil import (as_arrays, plant_statuses, record_states, run_stack, start_stack,
-                     wait_for_the_end)
+from rosutil import (as_arrays, last_refusal, plant_statuses, record_states, run_stack,
+                     start_stack, wait_for_the_end)
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -204,14 +204,9 @@ def test_gain_changes_take_effect_on_the_next_step_by_both_routes(harness):
     assert not refused.results[0].successful
     tune.publish(Float64(data=1e5))
 
-    def topic_reason() -> str | None:
-        for s in reversed(diags):
-            kv = {k.key: k.value for k in s.values}
-            if s.name == '/irst/pitch_controller' and kv.get('tuning_refused') == '1':
-                return kv['last_refusal']
-        return None
-    harness.spin_until(lambda: topic_reason() is not None, 30, 'the refusal in diagnostics')
-    assert topic_reason() == refused.results[0].reason
+    # A topic has no reply: the refusal's reason is told to people, in the diagnostics.
+    harness.spin_until(lambda: last_refusal(diags), 30, 'the refusal in diagnostics')
+    assert last_refusal(diags) == refused.results[0].reason
     n2 = len(states)
     harness.spin_until(lambda: len(states) > n2 + 100, 30, 'the loop to go on')
     assert uses_gain(len(states) - 1, 0.35)
@@ -222,19 +217,8 @@ def test_gain_changes_take_effect_on_the_next_step_by_both_routes(harness):
     assert harness.call(setter, SetParameters.Request(parameters=[closed])).results[0].successful
     tune.publish(Float64(data=0.25))
 
-    def closed_reason() -> bool:
-        return any(s.name == '/irst/pitch_controller' and {k.key: k.value for k in s.values}
-                   .get('tuning_refused') == '2' for s in diags)
-    harness.spin_until(closed_reason, 30, 'the closed topic to refuse')
-    assert 'tuning topics are closed' in topic_reason_at(diags, '2')
+    harness.spin_until(lambda: 'tuning topics are closed' in last_refusal(diags), 30,
+                       'the closed topic to refuse')
     n3 = len(states)
     harness.spin_until(lambda: len(states) > n3 + 50, 30, 'more states')
     assert uses_gain(len(states) - 1, 0.35)
-
-
-def topic_reason_at(diags: list, count: str) -> str:
-    for s in reversed(diags):
-        kv = {k.key: k.value for k in s.values}
-        if s.name == '/irst/pitch_controller' and kv.get('tuning_refused') == count:
-            return kv['last_refusal']
-    return ''

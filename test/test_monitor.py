@@ -15,7 +15,7 @@ from irst_ros.ros.types import stamp_ns
 from irst_ros.ros import qos
 
 from conftest import default_gimbal
-from rosutil import record_states, start_stack
+from rosutil import last_refusal, record_states, start_stack
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -114,14 +114,9 @@ def test_gated_tuning_refuses_unstable_gains_by_both_routes(harness):
     tune = harness.node.create_publisher(Float64, 'pitch/tune/k_v', qos.TUNING)
     tune.publish(Float64(data=0.6))
 
-    def topic_reason():
-        for s in reversed(diags):
-            kv = {k.key: k.value for k in s.values}
-            if s.name == '/irst/pitch_controller' and kv.get('tuning_refused') == '1':
-                return kv['last_refusal']
-    harness.spin_until(lambda: topic_reason() is not None, 30, 'the topic refusal')
+    harness.spin_until(lambda: last_refusal(diags), 30, 'the topic refusal')
     # The same refusal; only the live operating point it names has moved on.
-    assert topic_reason().split(' at pitch')[0] == reason.split(' at pitch')[0]
+    assert last_refusal(diags).split(' at pitch')[0] == reason.split(' at pitch')[0]
     # A robustness floor refuses a stable gain that leaves too little margin: k_v = 0.3
     # leaves pitch 20 log10(0.4 / 0.3) = 2.5 dB; 0.25 leaves 4.1 dB.
     assert harness.call(setter, SetParameters.Request(
