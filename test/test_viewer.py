@@ -181,8 +181,9 @@ def test_frames_come_at_their_simulated_rate_and_wait_for_the_base_of_their_stat
 def viewed(tmp_path_factory):
     """``irst up scan --mode lockstep --view`` for 3 simulated s, with three clients: a
     reader, a vandal (garbage text, an unknown binary opcode, a subscription to no
-    channel, parameters of the wrong type and of no node) and one that subscribes to
-    everything and drops its connection without a close."""
+    channel, a parameter of no node) and one that subscribes to everything and drops its
+    connection without a close. (A parameter of the wrong type needs the controller's
+    answer, which a 3 s run may end before: the tuning test sends it.)"""
     out = tmp_path_factory.mktemp('viewed') / 'run'
     port = free_port()
     proc = start_irst('up', 'scan', '--mode', 'lockstep', '--view', str(port), '--no-report',
@@ -199,7 +200,6 @@ def viewed(tmp_path_factory):
     vandal.send('{"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 999999}]}')
     vandal.send('not json at all {')
     vandal.send(b'\x63\x00\x01')
-    vandal.set_parameters({'/irst/pitch_controller.kd': 'six'}, 'wrong-type')
     vandal.set_parameters({'/irst/nobody.kd': 1.0}, 'no-node')
     dropper = FoxgloveClient(url)
     dropper.pump(0.2)
@@ -208,10 +208,9 @@ def viewed(tmp_path_factory):
     dropper.pump(0.3)
     dropper.ws.socket.shutdown(socket.SHUT_RDWR)   # gone, without a closing handshake
     dropper.ws.socket.close()
-    # Both parameter refusals come back while the stack runs (a set is retried until the
-    # controller has matched the viewer's reply reader).
+    # The viewer refuses the parameter of no node at once, while the stack runs.
     def refused() -> bool:
-        return len([s for s in vandal.received.statuses if 'kd' in s['message']]) >= 2
+        return any('nobody.kd' in s['message'] for s in vandal.received.statuses)
     end = time.monotonic() + 30
     while not refused() and time.monotonic() < end:
         reader.pump(0.05)
@@ -300,18 +299,9 @@ def test_a_client_gets_the_gimbal_description(viewed):
 def test_garbage_and_a_dropped_client_are_answered_and_the_stack_runs_on(viewed):
     vandal = viewed['vandal']
     statuses = [s['message'] for s in vandal.received.statuses]
-    assert any('pitch_controller.kd' in s and 'refused' in s and 'type' in s.lower()
-               for s in statuses), statuses
+    assert any('Unknown channel ID' in s for s in statuses), statuses
+    assert sum('Invalid message' in s for s in statuses) >= 2, statuses
     assert any('/irst/nobody.kd' in s and 'no such parameter' in s for s in statuses), statuses
-    # The refused set is answered with the value it left, if the viewer had mirrored it
-    # yet (a refusal may come first on a loaded machine); and the controller never took
-    # it: its kd in the bag's /parameter_events is the 6.0 it declared, if it is there.
-    answer = vandal.answer('wrong-type')
-    assert answer is not None
-    assert [p['value'] for p in answer['parameters']] in ([], [6.0])
-    from irst_ros.analysis.loops import recorded_gain_changes
-    pitch = recorded_gain_changes(viewed['out'] / 'bag').get('pitch_controller', {})
-    assert pitch.get('kd', 6.0) == 6.0
     assert 'done: 3001 states' in viewed['output']
 
 
@@ -357,6 +347,13 @@ def test_tuning_from_foxglove_goes_through_the_gate_and_follows_changes_elsewher
             c.pump(0.2)
             return any(p['name'] == kd for a in r.parameters for p in a['parameters'])
         c.until(listed, 30, 'the controllers mirrored')
+        # A value of the wrong type: the controller refuses it, and the answer gives the
+        # value it left.
+        c.set_parameters({kd: 'six'}, 'wrong-type')
+        c.until(lambda r: c.answer('wrong-type') is not None, 15, 'the wrong type answered')
+        assert [p['value'] for p in c.answer('wrong-type')['parameters']] == [6.0]
+        wrong = [s['message'] for s in c.received.statuses if kd in s['message']]
+        assert wrong and 'refused' in wrong[-1] and 'type' in wrong[-1].lower(), wrong
         c.until(lambda r: c.messages('/irst/stability/max_real'), 20, 'eigenvalues')
         before = TYPES.deserialize_cdr(c.messages('/irst/stability/max_real')[-1][1],
                                        'std_msgs/msg/Float64').data
