@@ -406,6 +406,8 @@ def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
             '/irst/stability/max_real': 'std_msgs/msg/Float64',
             '/irst/stability/eigenvalues': 'std_msgs/msg/Float64MultiArray',
             '/irst/stability/margins': 'std_msgs/msg/Float64MultiArray',
+            '/irst/stability/status': 'std_msgs/msg/Float64MultiArray',
+            '/irst/plant/status': 'std_msgs/msg/Float64MultiArray',
             '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
             '/clock': 'rosgraph_msgs/msg/Clock',
             '/irst/robot_description': 'std_msgs/msg/String',   # transient-local, said once
@@ -420,6 +422,8 @@ def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
             assert echo.returncode == 0 and echo.stdout.strip(), (topic, echo.stderr)
         # a default echo adapts to the latched description's durability: it gets the URDF
         assert 'irst_gimbal' in echoes[list(topics).index('/irst/robot_description')].stdout
+        # the plant's typed status names its own numbers in the layout
+        assert 'figure(step,stamp_ns,' in echoes[list(topics).index('/irst/plant/status')].stdout
         # hz alone: beside ten starting echoes it printed nothing in 8 s once
         hz = ros2.run('timeout -s INT 6 ros2 topic hz /irst/pitch/torque_cmd', timeout=30)
         assert 'average rate' in hz.stdout, hz.stdout + hz.stderr

@@ -19,7 +19,8 @@ from irst_ros.core.control import LAWS, Gains
 from irst_ros.core.loops import LoopHardware
 from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.core.plant_config import period_ns
-from irst_ros.core.schema import HARDWARE_SPECS, SHARED_SPECS, ParamSpec, check_values
+from irst_ros.core.schema import (
+    HARDWARE_SPECS, SHARED_SPECS, ParamSpec, check_values, named_figures)
 from irst_ros.core.stability import VERDICTS
 from irst_ros.core.state import AXES
 from irst_ros.errors import ParameterError
@@ -118,10 +119,7 @@ class MonitorStatus:
     @classmethod
     def from_values(cls, values: Sequence[float]) -> MonitorStatus:
         """Inverse of :meth:`values`; raises ValueError naming what does not fit."""
-        if len(values) != len(STATUS_FIELDS):
-            raise ValueError(f'a monitor status has {len(STATUS_FIELDS)} figures '
-                             f'({", ".join(STATUS_FIELDS[:3])}, ...), got {len(values)}')
-        named = dict(zip(STATUS_FIELDS, (float(v) for v in values)))
+        named = named_figures(STATUS_FIELDS, values, 'a monitor status')
         verdict = _item(VERDICTS, named.pop('verdict'), 'verdict')
         cases = [_item(CASES, named.pop(f'case.{a}'), f'case.{a}') for a in AXES]
         real = [named.pop(f'paper_eq33.real.{i}') for i in range(PAPER_EIGENVALUES)]

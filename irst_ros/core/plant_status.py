@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Mapping, Sequence
 
 from irst_ros.core.inputs import ALL_INPUTS
+from irst_ros.core.schema import named_figures
 
 PLANT_STATUS_TOPIC = 'plant/status'
 """The plant's std_msgs/Float64MultiArray of :data:`PLANT_STATUS_FIELDS`."""
@@ -81,10 +82,7 @@ class PlantStatus:
     @classmethod
     def from_values(cls, values: Sequence[float]) -> PlantStatus:
         """Inverse of :meth:`values`; raises ValueError naming what does not fit."""
-        if len(values) != len(PLANT_STATUS_FIELDS):
-            raise ValueError(f'a plant status has {len(PLANT_STATUS_FIELDS)} figures '
-                             f'({", ".join(PLANT_STATUS_FIELDS[:3])}, ...), got {len(values)}')
-        named = dict(zip(PLANT_STATUS_FIELDS, (float(v) for v in values)))
+        named = named_figures(PLANT_STATUS_FIELDS, values, 'a plant status')
         for k in (*COUNT_FIELDS, *(f for f in PLANT_STATUS_FIELDS if '.' in f)):
             if not math.isfinite(named[k]) or named[k] != int(named[k]):
                 raise ValueError(f'plant status field {k} must be a whole number, '

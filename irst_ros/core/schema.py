@@ -132,3 +132,13 @@ HARDWARE_SPECS = [
               'analysis (control periods)', 0, 1000, kind='integer'),
 ]
 """The plant's linear hardware, for the nodes that analyse the loop (monitor, gate)."""
+
+
+def named_figures(names: Sequence[str], values: Sequence[float], what: str
+                  ) -> dict[str, float]:
+    """A message's numbers by the names of its layout (``names``, in order), as floats;
+    ValueError naming ``what`` and its layout when the count does not fit."""
+    if len(values) != len(names):
+        raise ValueError(f'{what} has {len(names)} figures ({", ".join(names[:3])}, ...), '
+                         f'got {len(values)}')
+    return dict(zip(names, (float(v) for v in values)))
