@@ -18,7 +18,7 @@ from irst_ros import names
 from irst_ros.errors import IrstError
 import numpy as np
 
-from irst_ros.procs import pick_domain_id
+from irst_ros.procs import nth_domain_id, pick_domain_id
 from irst_ros.core.state import AXES
 from irst_ros.scenario import LAYOUTS
 
@@ -93,11 +93,8 @@ def _run_all(scenario: Any, out: Path, domain: int, mode: str, leave_out: tuple[
         if label:
             print(f'run {i + 1}/{len(scenario.runs)}: {label}')
         directory = out / f'run{i + 1}' if len(scenario.runs) > 1 else out
-        # A domain of its own per run: the stopped run's readers linger in DDS discovery
-        # until their lease expires, and the next plant would count them as connected.
-        run_domain = 1 + (domain - 1 + i) % 100
-        results.append(run_scenario(scenario, directory, domain_id=run_domain, mode=mode,
-                                    leave_out=leave_out, overrides=overrides, run=run,
+        results.append(run_scenario(scenario, directory, domain_id=nth_domain_id(domain, i),
+                                    mode=mode, leave_out=leave_out, overrides=overrides, run=run,
                                     layout=layout, view_port=view_port, namespace=namespace))
         r = results[-1]
         print(f'  done: {r.steps} states, {r.sim_s:.3f} s simulated in {r.wall_s:.1f} s '
@@ -125,8 +122,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
     for j, name in enumerate(PAPER_SCENARIOS):
         scenario = Scenario.load(name)
         print(f'{name}: {scenario.description}')
-        # Domains of their own (see _run_all): each scenario a block of ten.
-        results[name] = _run_all(scenario, out / 'runs' / name, 1 + (domain - 1 + 10 * j) % 100,
+        # Domains of their own (see nth_domain_id): each scenario a block of ten.
+        results[name] = _run_all(scenario, out / 'runs' / name, nth_domain_id(domain, 10 * j),
                                  'lockstep', (), overrides)
     values = parameters_for([defaults_file()], names.fqn(names.PLANT))
     gimbal = GimbalParams.from_mapping({k: v for k, v in values.items()
@@ -609,7 +606,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help='do not start this node (e.g. disturbance); repeatable')
     up.add_argument('--output', default=None,
                     help='run directory (default runs/<scenario>-<time>)')
-    up.add_argument('--domain-id', type=int, default=None, help='ROS_DOMAIN_ID (default: random)')
+    up.add_argument('--domain-id', type=int, default=None,
+                    help="ROS_DOMAIN_ID (default: the environment's ROS_DOMAIN_ID if set, "
+                         'else a random one)')
     up.add_argument('--namespace', default=names.NAMESPACE,
                     help=f"the stack's namespace (default {names.NAMESPACE}), as a second "
                          'gimbal beside the first would have it')

@@ -19,6 +19,7 @@ from typing import Any, Sequence
 
 from irst_ros.config import dds_environment, defaults_file, write_overrides
 from irst_ros.entry import MODULES as _MODULES
+from irst_ros.errors import IrstError
 from irst_ros.names import NAMESPACE
 
 NODE_MODULES = {exe: m for exe, m in _MODULES.items() if exe != 'container'}
@@ -39,8 +40,28 @@ def ros_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str
 
 
 def pick_domain_id() -> int:
-    """Return a domain id in 1..100 unlikely to be used by another run on this machine."""
+    """Return the domain id of a run not told one: ``ROS_DOMAIN_ID`` when the environment
+    sets it (as any ROS 2 tool would), else one in 1..100 unlikely to be used by another
+    run on this machine."""
+    given = os.environ.get('ROS_DOMAIN_ID', '').strip()
+    if given:
+        try:
+            domain = int(given)
+        except ValueError:
+            raise IrstError(f'ROS_DOMAIN_ID={given!r} is not a whole number; set it to one '
+                            'in 0..101, or unset it for a random domain') from None
+        if not 0 <= domain <= 101:
+            raise IrstError(f'ROS_DOMAIN_ID={domain} is outside 0..101 (what Fast DDS can '
+                            'map to ports here); set one inside it, or unset it')
+        return domain
     return random.Random(os.getpid() ^ time.time_ns()).randint(1, 100)
+
+
+def nth_domain_id(domain: int, n: int) -> int:
+    """The domain of the ``n``-th of several runs that start from ``domain`` (n = 0 is
+    ``domain`` itself): each run its own, since a stopped run's readers linger in DDS
+    discovery until their lease expires and the next plant would count them."""
+    return domain if n == 0 else 1 + (domain - 1 + n) % 100
 
 
 def ros_args(*, name: str, namespace: str, params_files: Sequence[str | Path],

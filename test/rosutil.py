@@ -26,9 +26,18 @@ def executables() -> list[str]:
     return sorted([*MODULES, 'irst'])
 
 
+DOMAIN_BLOCK = 20
+"""Domains a test may start from in one worker of the suite. A run of several stacks
+(``irst paper``, a scenario's runs) goes on from there by ``nth_domain_id``, up to 29
+domains further on, so each pytest-xdist worker keeps within a block of 50 of its own."""
+
+
 def fresh_domain_id() -> int:
-    """A domain id for one test: distinct within this session, spread across sessions."""
-    return 1 + (os.getpid() * 7 + next(_domains)) % 100
+    """A domain id for one test: distinct within this session, spread across sessions,
+    and never one another xdist worker of this suite can reach (worker k: 50 k + 1 on)."""
+    worker = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')
+    block = int(worker.removeprefix('gw')) % 2 if worker.startswith('gw') else 0
+    return 1 + 50 * block + (os.getpid() * 7 + next(_domains)) % DOMAIN_BLOCK
 
 
 class Harness:

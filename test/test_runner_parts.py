@@ -105,3 +105,20 @@ def test_settle_first_waits_for_the_plants_last_status():
     follower = FakeFollower([running, finished, done], eigen=0, last=1000)
     settle(sup, follower, Path('no_bag'), sup.stack)   # type: ignore[arg-type]
     assert follower.plant is finished and follower.status is done and follower.spins == 3
+
+
+def test_a_run_goes_on_the_environments_domain_else_a_random_one(monkeypatch):
+    from irst_ros.errors import IrstError
+    from irst_ros.procs import nth_domain_id, pick_domain_id
+    monkeypatch.setenv('ROS_DOMAIN_ID', '42')
+    assert pick_domain_id() == 42
+    monkeypatch.setenv('ROS_DOMAIN_ID', '0')
+    assert pick_domain_id() == 0 and nth_domain_id(0, 0) == 0
+    for bad, match in (('seven', 'not a whole number'), ('250', 'outside 0..101')):
+        monkeypatch.setenv('ROS_DOMAIN_ID', bad)
+        with pytest.raises(IrstError, match=match):
+            pick_domain_id()
+    monkeypatch.delenv('ROS_DOMAIN_ID')
+    assert all(1 <= pick_domain_id() <= 100 for _ in range(50))
+    # A scenario's later runs go on the next domains, wrapping inside 1..100.
+    assert [nth_domain_id(99, n) for n in range(4)] == [99, 100, 1, 2]

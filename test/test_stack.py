@@ -23,10 +23,13 @@ REPO = Path(__file__).resolve().parent.parent
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 
-def irst(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
+def irst(*args: str, timeout: float = 300.0, domain: int | None = None
+         ) -> subprocess.CompletedProcess:
+    """``irst ARGS``, its ROS_DOMAIN_ID in the environment (``domain``, or a fresh one)."""
     return subprocess.run([sys.executable, '-m', 'irst_ros.cli', *args], cwd=REPO,
-                          env=ros_env(fresh_domain_id()), capture_output=True, text=True,
-                          timeout=timeout, stdin=subprocess.DEVNULL)
+                          env=ros_env(fresh_domain_id() if domain is None else domain),
+                          capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
 
 
 def start_irst(*args: str) -> subprocess.Popen:
@@ -83,17 +86,20 @@ def headless_runs(tmp_path_factory) -> dict[str, tuple[Path, subprocess.Complete
     from concurrent.futures import ThreadPoolExecutor
     root = tmp_path_factory.mktemp('headless')
 
-    def up(name: str) -> tuple[Path, subprocess.CompletedProcess]:
-        out = root / name
-        return out, irst('up', name, '--duration', '1.0', '--output', str(out))
+    def up(name: str) -> tuple[Path, subprocess.CompletedProcess, int]:
+        out, domain = root / name, fresh_domain_id()
+        return out, irst('up', name, '--duration', '1.0', '--output', str(out),
+                         domain=domain), domain
     with ThreadPoolExecutor(SIDE_BY_SIDE) as pool:
         return dict(zip(HEADLESS, pool.map(up, HEADLESS)))
 
 
 @pytest.mark.parametrize('name', HEADLESS)
 def test_every_scenario_runs_headless_to_completion(headless_runs, name):
-    out, done = headless_runs[name]
+    out, done, domain = headless_runs[name]
     check_recorded_run(out, done, name, 1001)
+    # On the environment's ROS_DOMAIN_ID, as any ROS 2 tool would be.
+    assert f'ROS_DOMAIN_ID={domain} ' in done.stdout, done.stdout
 
 
 def test_every_scenario_has_an_end_to_end_test():
