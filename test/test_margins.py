@@ -272,6 +272,27 @@ def test_the_six_loops_from_the_input_sensitivity_equal_each_loop_built_alone(gi
                         alone.values(), rel=1e-6, abs=1e-9, nan_ok=True), (op, kind, axis)
 
 
+def test_a_stack_of_loops_decomposes_as_each_loop_alone(gimbal):
+    """The continuous and the sampled closed loop go through one eigendecomposition
+    when they have one size; the modal form of each must be its own."""
+    from irst_ros.core.loops import modal_residues
+    rng = np.random.default_rng(7)
+    A, B, C = rng.normal(size=(2, 5, 5)), rng.normal(size=(2, 5, 3)), rng.normal(size=(2, 3, 5))
+    lam, residue = modal_residues(A, B, C)
+    assert lam.shape == (2, 5) and residue.shape == (2, 3, 3, 5)
+    for k in range(2):
+        lam_k, residue_k = modal_residues(A[k], B[k], C[k])
+        order, order_k = np.argsort(lam[k], kind='stable'), np.argsort(lam_k, kind='stable')
+        np.testing.assert_allclose(lam[k][order], lam_k[order_k], rtol=1e-12)
+        np.testing.assert_allclose(residue[k][..., order], residue_k[..., order_k],
+                                   rtol=1e-9, atol=1e-12)
+        # ... and it is the transfer function: C (sI - A)^-1 B at one s.
+        s = 0.3 + 2.0j
+        direct = C[k] @ np.linalg.solve(s * np.eye(5) - A[k], B[k])
+        np.testing.assert_allclose((residue[k] / (s - lam[k])).sum(axis=-1), direct,
+                                   rtol=1e-9)
+
+
 def test_the_hardware_lags_enter_the_loop_as_the_product_they_are(gimbal):
     """Decoupled pitch under velocity feedback: a motor lag multiplies the continuous L
     by 1/(1 + s/w_m), a gyro lag by 1/(1 + s/w_g); sampled, the gyro's own filter and

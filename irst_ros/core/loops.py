@@ -79,7 +79,7 @@ class StateSpace:
 
 
 MODAL_CONDITION = 1e8
-"""Largest condition number of A's eigenvectors for which the modal form is used."""
+"""Largest condition number (1-norm) of A's eigenvectors for which the modal form is used."""
 
 
 def modal_residues(A: Array, B: Array, C: Array) -> tuple[NDArray[np.complex128],
@@ -88,13 +88,23 @@ def modal_residues(A: Array, B: Array, C: Array) -> tuple[NDArray[np.complex128]
 
     Returns ``(lam, residue)``, shapes (n,) and (p, m, n), or None when A's
     eigenvectors are too close to dependent (condition above :data:`MODAL_CONDITION`)
-    for the sum to be accurate: then solve per frequency instead.
+    for the sum to be accurate: then solve per frequency instead. Stacks of systems
+    of one size (A (k, n, n), B (k, n, m), C (k, p, n)) go in one call, giving shapes
+    (k, n) and (k, p, m, n), or None if any of them is too close to dependent.
     """
     lam, V = np.linalg.eig(A)
-    if not np.linalg.cond(V) < MODAL_CONDITION:
+    try:
+        inverse = np.linalg.inv(V)
+    except np.linalg.LinAlgError:   # eigenvectors exactly dependent
         return None
-    cv, vb = C @ V, np.linalg.solve(V, B)                    # (p, n), (n, m)
-    return lam, cv[:, None, :] * vb.T[None, :, :]
+    # The 1-norm condition number, from the inverse the residues need anyway (an SVD for
+    # the 2-norm one cost as much again as the decomposition).
+    condition = (np.abs(V).sum(axis=-2).max(axis=-1)
+                 * np.abs(inverse).sum(axis=-2).max(axis=-1))
+    if not np.all(condition < MODAL_CONDITION):
+        return None
+    cv, vb = C @ V, inverse @ B                              # (p, n), (n, m)
+    return lam, cv[..., :, None, :] * np.swapaxes(vb, -1, -2)[..., None, :, :]
 
 
 def _coupling_removed(A: Array, B: Array) -> tuple[Array, Array]:
@@ -176,6 +186,7 @@ class Plant:
         self.A, self.B = _frozen(A), _frozen(B)
         self.hardware = hardware
         self._held: dict[float, tuple[Array, Array, Array, tuple[str, ...]]] = {}
+        self._delayed: dict[tuple[float, int], tuple[Array, Array, Array, tuple[str, ...]]] = {}
         if not hardware.enabled:
             self.Ac, self.Bc, self.Cc = self.A, self.B, _frozen(np.eye(N_STATE))
             self.names: tuple[str, ...] = tuple(STATE_NAMES)
@@ -260,6 +271,37 @@ class Plant:
         return out
 
 
+    def delayed(self, period: float, delay_periods: int
+                ) -> tuple[Array, Array, Array, tuple[str, ...]]:
+        """(Phi, Gamma, C, state names) of :meth:`held` with ``delay_periods`` whole
+        periods of computation delay after it: every axis' torque takes effect that
+        many periods after the state it was computed from. Cached: a gain change needs
+        only the laws redone."""
+        key = (period, delay_periods)
+        if key in self._delayed:
+            return self._delayed[key]
+        # x[k+1] = Phi x[k] + Gamma r_d[k]; r_1[k+1] = u[k], r_j+1[k+1] = r_j[k].
+        phi, gamma, reads, held_names = self.held(period)
+        d = int(delay_periods)
+        n_p = phi.shape[0]
+        n = n_p + N_AXES * d
+        PF, PG = np.zeros((n, n)), np.zeros((n, N_AXES))
+        PF[:n_p, :n_p] = phi
+        if d == 0:
+            PG[:n_p] = gamma
+        else:
+            PF[:n_p, n - N_AXES:] = gamma
+            PG[n_p:n_p + N_AXES] = np.eye(N_AXES)
+            for j in range(1, d):
+                rows = n_p + N_AXES * j
+                PF[rows:rows + N_AXES, rows - N_AXES:rows] = np.eye(N_AXES)
+        reads = np.hstack([reads, np.zeros((N_STATE, n - n_p))])
+        names = tuple(held_names) + tuple(f'delay{j + 1}_{a}' for j in range(d) for a in AXES)
+        out = (_frozen(PF), _frozen(PG), _frozen(reads), names)
+        self._delayed[key] = out
+        return out
+
+
 def _frozen(a: Array) -> Array:
     a.flags.writeable = False
     return a
@@ -303,42 +345,30 @@ def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened:
     nz = len(c.integrating)
     d = int(delay_periods)
     if period is None:
-        PF, PG, reads, names = plant.Ac, plant.Bc, plant.Cc, list(plant.names)
+        PF, PG, reads, held = plant.Ac, plant.Bc, plant.Cc, plant.names
     else:
-        # x[k+1] = Phi x[k] + Gamma r_d[k]; r_1[k+1] = u[k], r_j+1[k+1] = r_j[k]: every
-        # axis' torque takes effect d periods after the state it was computed from.
-        phi, gamma, reads, held_names = plant.held(period)
-        n_p = phi.shape[0]
-        n = n_p + N_AXES * d
-        PF, PG = np.zeros((n, n)), np.zeros((n, N_AXES))
-        PF[:n_p, :n_p] = phi
-        if d == 0:
-            PG[:n_p] = gamma
-        else:
-            PF[:n_p, n - N_AXES:] = gamma
-            PG[n_p:n_p + N_AXES] = np.eye(N_AXES)
-            for j in range(1, d):
-                rows = n_p + N_AXES * j
-                PF[rows:rows + N_AXES, rows - N_AXES:rows] = np.eye(N_AXES)
-        reads = np.hstack([reads, np.zeros((N_STATE, n - n_p))])
-        names = list(held_names) + [f'delay{j + 1}_{a}' for j in range(d) for a in AXES]
+        PF, PG, reads, held = plant.delayed(period, d)
+    names = list(held)
     n = PF.shape[0]
     # The laws read y = C x: the state itself, or what lagged or delayed gyros give.
     Kx = c.Kx @ reads
     Zx = c.Zx @ reads
-    closed = np.eye(N_AXES)
-    for i in opened:
-        closed[i, i] = 0.0
-    cut = np.eye(N_AXES)[:, list(opened)]             # (3, m): where w enters
-    top = np.hstack([PF + PG @ closed @ Kx, PG @ closed @ c.Kz])
-    if period is None:
-        bottom = np.hstack([Zx, np.zeros((nz, nz))])
-    else:
-        bottom = np.hstack([period * Zx, np.eye(nz)])
-    F = np.vstack([top, bottom])
-    G = np.vstack([PG @ cut, np.zeros((nz, len(opened)))])
+    cut = list(opened)
+    closed_in = PG.copy()
+    closed_in[:, cut] = 0.0                            # the torque inputs still closed
+    # x' (or x[k+1]) = (PF + PG_closed Kx) x + PG_closed Kz z + PG_cut w; the integrators
+    # z' = Zx x, or z[k+1] = z[k] + period Zx x[k].
+    F = np.zeros((n + nz, n + nz))
+    F[:n, :n] = PF + closed_in @ Kx
+    F[:n, n:] = closed_in @ c.Kz
+    F[n:, :n] = Zx if period is None else period * Zx
+    if period is not None:
+        F[n:, n:] = np.eye(nz)
+    G = np.zeros((n + nz, len(cut)))
+    G[:n] = PG[:, cut]
     names += [f'z_{a}' for a in c.integrating]
-    H = -np.hstack([Kx, c.Kz])[list(opened)]          # L = -G_wy
+    H = np.empty((len(cut), n + nz))                    # L = -G_wy
+    H[:, :n], H[:, n:] = -Kx[cut], -c.Kz[cut]
     if measured:  # the quantity each opened axis' law regulates, instead of its torque
         H = np.zeros((len(opened), F.shape[0]))
         for row, i in enumerate(opened):
@@ -346,7 +376,7 @@ def _open_at(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], opened:
     D = np.zeros((len(opened), len(opened)))
     # q1 is cyclic: unless a law reads it, it is a pole at 0 (or 1) that no input
     # reaches the output through; drop it, as the closed-loop analysis does.
-    if not np.any(H[:, 0]) and not np.any(F[1:, 0]) and not np.any(Kx[:, 0]):
+    if not H[:, 0].any() and not F[1:, 0].any() and not Kx[:, 0].any():
         F, G, H, names = F[1:, 1:], G[1:], H[:, 1:], names[1:]
     return StateSpace(F, G, H, D, period, tuple(names))
 

@@ -115,48 +115,84 @@ MARGIN_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Margins))
 """Names of the figures of one loop, in topic order."""
 
 
+_Kind = tuple[float | None, NDArray[np.complex128], NDArray[np.complex128],
+              NDArray[np.complex128]]
+"""One kind of loop for :class:`_Loops`: (dt, lam (n,), residue (rows, n), offset (rows,))."""
+
+
 class _Loops:
-    """The return ratios L_r of several loops (rows r) at any frequency, from one modal
-    form shared by all of them: ``v_r(s) = offset_r + sum_n residue[r, n] / (s - lam_n)``,
+    """The return ratios L_r of several loops (rows r) at any frequency, each row from a
+    modal form ``v_r(s) = offset_r + sum_n residue[r, n] / (s - lam_r[n])`` of its own
+    kind (continuous, s = j omega; or sampled every ``dt_r`` s, s = e^{j omega dt_r}),
     and ``L_r = v_r`` or, for ``inverse``, ``L_r = 1 / v_r - 1`` (``v`` a sensitivity).
 
     One call evaluates any mix of rows and frequencies, so the grid, each refinement
-    round and the final crossings of every loop cost one numpy evaluation each.
+    round and the final crossings of every loop of both kinds cost one numpy
+    evaluation each.
     """
 
-    def __init__(self, dt: float | None, lam: NDArray[np.complex128],
-                 residue: NDArray[np.complex128], offset: NDArray[np.complex128],
-                 inverse: bool) -> None:
-        self.dt, self.lam, self.residue, self.offset, self.inverse = \
-            dt, lam, residue, offset, inverse
-        self.rows = residue.shape[0]
+    def __init__(self, kinds: Sequence[_Kind], inverse: bool) -> None:
+        """``kinds``: per kind ``(dt, lam (n,), residue (rows, n), offset (rows,))``."""
+        self.inverse, self.kinds = inverse, list(kinds)
+        self.rows = sum(residue.shape[0] for _, _, residue, _ in kinds)
+        width = max(lam.size for _, lam, _, _ in kinds)
+        # Per row: its kind's modes, padded to one width with modes of residue 0 at 2 (never
+        # on the imaginary axis nor the unit circle: they add exactly nothing).
+        self.lam = np.full((self.rows, width), 2.0 + 0.0j)
+        self.residue = np.zeros((self.rows, width), dtype=complex)
+        self.offset = np.empty(self.rows, dtype=complex)
+        self.dt = np.zeros(self.rows)                          # 0: continuous, s = j omega
+        first = 0
+        for dt, lam, residue, offset in kinds:
+            at = slice(first, first + residue.shape[0])
+            self.lam[at, :lam.size], self.residue[at, :lam.size] = lam, residue
+            self.offset[at], self.dt[at] = offset, dt or 0.0
+            first = at.stop
+        self.sampled = any(dt is not None for dt, _, _, _ in kinds)
 
-    def _s(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
-        return 1j * omega if self.dt is None else np.exp(1j * omega * self.dt)
-
-    def _from(self, v: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    def _from(self, v: NDArray[np.complex128]
+              ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+        """(L, S = 1 / (1 + L)) from the modal sums ``v``."""
         if not self.inverse:
-            return v
+            return _with_sensitivity(v)
         with np.errstate(divide='ignore', invalid='ignore'):
-            return 1.0 / v - 1.0
+            return 1.0 / v - 1.0, v
 
-    def grid(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
-        """L of every row on ``omega`` (rad/s, shape (k,)): shape (rows, k)."""
+    def grid(self, grids: Sequence[NDArray[np.float64]]
+             ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+        """(L, S) of every row on its kind's grid (``grids[kind]``, rad/s, shape (k,)):
+        shapes (rows, k). Rows of one kind share one resolvent."""
+        out = []
         with np.errstate(divide='ignore', invalid='ignore'):
-            resolvent = 1.0 / (self._s(omega)[:, None] - self.lam[None, :])   # (k, n)
-            return self._from(self.residue @ resolvent.T + self.offset[:, None])
+            for (dt, lam, residue, offset), omega in zip(self.kinds, grids):
+                resolvent = 1.0 / (_points(omega, dt)[:, None] - lam[None, :])    # (k, n)
+                out.append(residue @ resolvent.T + offset[:, None])
+        return self._from(np.concatenate(out) if len(out) > 1 else out[0])
 
-    def __call__(self, omega: NDArray[np.float64],
-                 rows: NDArray[np.intp]) -> NDArray[np.complex128]:
-        """L of row ``rows[m]`` at ``omega[m, j]`` (rad/s); omega (m,) or (m, z), rows (m,)."""
+    def __call__(self, omega: NDArray[np.float64], rows: NDArray[np.intp]
+                 ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+        """(L, S) of row ``rows[m]`` at ``omega[m, j]`` (rad/s); omega (m,) or (m, z),
+        rows (m,)."""
         with np.errstate(divide='ignore', invalid='ignore'):
-            resolvent = 1.0 / (self._s(omega)[..., None] - self.lam)      # (m[, z], n)
-            residue = self.residue[rows]
+            s = 1j * omega
+            if self.sampled:
+                dt = self.dt[rows] if omega.ndim == 1 else self.dt[rows][:, None]
+                s = np.where(dt > 0.0, np.exp(s * dt), s)
+            lam, residue = self.lam[rows], self.residue[rows]
             if omega.ndim == 2:
+                resolvent = 1.0 / (s[:, :, None] - lam[:, None, :])             # (m, z, n)
                 v = (resolvent @ residue[:, :, None])[:, :, 0] + self.offset[rows][:, None]
             else:
-                v = np.einsum('mn,mn->m', resolvent, residue) + self.offset[rows]
-            return self._from(v)
+                v = np.einsum('mn,mn->m', 1.0 / (s[:, None] - lam), residue) \
+                    + self.offset[rows]
+        return self._from(v)
+
+
+def _points(omega: NDArray[np.float64], dt: float | None) -> NDArray[np.complex128]:
+    """s = j omega (dt None) or z = e^{j omega dt} on ``omega`` (rad/s, shape (k,))."""
+    if omega is _grid(dt):          # every gain change evaluates the default grid again
+        return _grid_points(dt)
+    return 1j * omega if dt is None else np.exp(1j * omega * dt)
 
 
 class _Solved:
@@ -179,16 +215,24 @@ class _Solved:
                 out[j] = np.nan
         return out
 
-    def grid(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
-        return np.stack([loop.siso_response(omega) for loop in self.loops])
+    def grid(self, grids: Sequence[NDArray[np.float64]]
+             ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+        """(L, S) of every loop on the one grid ``grids[0]`` (rad/s): shapes (rows, k)."""
+        return _with_sensitivity(np.stack([loop.siso_response(grids[0]) for loop in self.loops]))
 
-    def __call__(self, omega: NDArray[np.float64],
-                 rows: NDArray[np.intp]) -> NDArray[np.complex128]:
+    def __call__(self, omega: NDArray[np.float64], rows: NDArray[np.intp]
+                 ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
         out = np.empty(omega.shape, dtype=complex)
         for r in np.unique(rows):
             at = rows == r
             out[at] = self._one(self.loops[r], omega[at].reshape(-1)).reshape(omega[at].shape)
-        return out
+        return _with_sensitivity(out)
+
+
+def _with_sensitivity(L: NDArray[np.complex128]
+                      ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return L, 1.0 / (1.0 + L)
 
 
 def _loops_of(loop: StateSpace) -> _Loops | _Solved:
@@ -200,32 +244,44 @@ def _loops_of(loop: StateSpace) -> _Loops | _Solved:
     if modal is None:
         return _Solved([loop])
     lam, residue = modal
-    return _Loops(loop.dt, lam, residue[0], loop.D[0].astype(complex), inverse=False)
+    return _Loops([(loop.dt, lam, residue[0], loop.D[0].astype(complex))], inverse=False)
 
 
 def _stable(mu: NDArray[np.complex128], dt: float | None) -> bool:
     return bool(np.all(mu.real < 0.0)) if dt is None else bool(np.all(np.abs(mu) < 1.0))
 
 
-def _input_sensitivity(rr: StateSpace) -> tuple[_Loops | None, bool]:
-    """Every axis' return ratio from one eigendecomposition of the closed loop, and
-    whether that closed loop is stable.
+def _input_sensitivity(loops: Sequence[StateSpace]) -> list[tuple[_Kind | None, bool]]:
+    """Every axis' return ratio from one eigendecomposition of the closed loop (as the
+    sensitivities' modal form, for :class:`_Loops` with ``inverse``), and whether that
+    closed loop is stable: per MIMO return ratio of ``loops``.
 
     With the MIMO return ratio G (all torque inputs opened; state-space F, G_in, H),
     the loop of axis i opened alone, the others closed, has 1 + L_i = 1 / S_ii, where
     S = (I + G)^-1 = I - H (zI - F_cl)^-1 G_in is the input sensitivity and
     F_cl = F - G_in H the closed loop. The six loops of :func:`axis_margins` then cost
-    two eigendecompositions instead of six loop builds and six. None (with the
-    stability) when F_cl is defective.
+    two eigendecompositions instead of six loop builds and six, and one call when the
+    two closed loops have the same size. The kind is None when F_cl is defective.
     """
-    closed = rr.A - rr.B @ rr.C
-    modal = modal_residues(closed, rr.B, rr.C)
-    if modal is None:
-        return None, _stable(np.linalg.eigvals(closed), rr.dt)
-    lam, residue = modal
+    if len(loops) > 1 and len({rr.A.shape for rr in loops}) == 1:
+        A, B, C = (np.stack(m) for m in zip(*((rr.A, rr.B, rr.C) for rr in loops)))
+        modal = modal_residues(A - B @ C, B, C)
+        if modal is not None:
+            return [_sensitivity_kind(rr.dt, lam, residue)
+                    for rr, lam, residue in zip(loops, *modal)]
+    out = []
+    for rr in loops:
+        closed = rr.A - rr.B @ rr.C
+        modal = modal_residues(closed, rr.B, rr.C)
+        out.append((None, _stable(np.linalg.eigvals(closed), rr.dt)) if modal is None
+                   else _sensitivity_kind(rr.dt, *modal))
+    return out
+
+
+def _sensitivity_kind(dt: float | None, lam: NDArray[np.complex128],
+                      residue: NDArray[np.complex128]) -> tuple[_Kind, bool]:
     diagonal = np.einsum('iin->in', residue)                   # (3, n): S_ii's residues
-    return _Loops(rr.dt, lam, -diagonal, np.ones(diagonal.shape[0], dtype=complex),
-                  inverse=True), _stable(lam, rr.dt)
+    return (dt, lam, -diagonal, np.ones(diagonal.shape[0], dtype=complex)), _stable(lam, dt)
 
 
 MAX_LOOP_GAIN = 1e6
@@ -271,49 +327,49 @@ def loop_margins(loop: StateSpace, omega: NDArray[np.float64] | None = None) -> 
     refined; by default :data:`GRID_POINTS` points of :func:`frequency_grid`.
     """
     omega = _grid(loop.dt) if omega is None else np.asarray(omega, dtype=float)
-    return _margins_of(_loops_of(loop), omega, loop.dt, _closed_loop_stable(loop))[0]
+    return _margins_of(_loops_of(loop), [omega], [loop.dt], [_closed_loop_stable(loop)])[0]
 
 
-def _margins_of(L: _Loops | _Solved, omega: NDArray[np.float64], dt: float | None,
-                stable: bool) -> list[Margins]:
-    """The figures of every row of ``L`` (loops with sample period ``dt``, None:
-    continuous, whose closed loop is ``stable``), all rows located on the grid
-    ``omega`` (rad/s) and refined together: one evaluation of L per round."""
+def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
+                dts: Sequence[float | None], stable: Sequence[bool]) -> list[Margins]:
+    """The figures of every row r of ``L`` (a loop sampled every ``dts[r]`` s, None:
+    continuous, whose closed loop is ``stable[r]``), located on its kind's grid
+    (``grids[kind]``, rad/s, shape (k,)) and refined with all the others: one
+    evaluation of L per round, whatever the rows' kinds."""
     n_rows = L.rows
-    values = L.grid(omega)                                             # (rows, k)
-    S = 1.0 / (1.0 + values)
+    omega = np.concatenate([np.broadcast_to(g, (n_rows // len(grids), g.size)) for g in grids])
+    n_grid = omega.shape[1]
+    values, S = L.grid(grids)                                          # (rows, k) each
     # Brackets of the roots of Im L (phase crossovers) and of |L| - 1 (gain crossovers)
-    # on the grid, then windows around the grid maxima of the three peaks.
+    # on the grid, then windows around the grid maxima of the three peaks (of every row:
+    # an unstable row's are dropped at the end).
     f_grid = np.concatenate([values.imag, np.abs(values) - 1.0])      # (2 rows, k)
     branch, k = np.nonzero(np.signbit(f_grid[:, :-1]) != np.signbit(f_grid[:, 1:]))
     n_roots = branch.size
     is_gain = (branch >= n_rows)[:, None]
-    row = branch % n_rows
-    lo, hi = omega[k], omega[k + 1]
-    centre = np.zeros(0)
-    if stable:
-        peaks = np.abs(S[None, :, :] - _PEAK_CENTRES[:, None, None])   # (3, rows, k)
-        best = peaks.max(axis=2)
-        at_max = peaks.argmax(axis=2).reshape(-1)
-        centre = np.repeat(_PEAK_CENTRES, n_rows)
-        row = np.concatenate([row, np.arange(len(_PEAK_CENTRES) * n_rows) % n_rows])
-        lo = np.concatenate([lo, omega[np.maximum(at_max - 1, 0)]])
-        hi = np.concatenate([hi, omega[np.minimum(at_max + 1, omega.size - 1)]])
-    f_lo = f_hi = lo[:0]
+    peaks = np.abs(S[None, :, :] - _PEAK_CENTRES[:, None, None])       # (3, rows, k)
+    best = peaks.max(axis=2)
+    at_max = peaks.argmax(axis=2).reshape(-1)
+    centre = np.repeat(_PEAK_CENTRES, n_rows)
+    peak_row = np.arange(len(_PEAK_CENTRES) * n_rows) % n_rows
+    row = np.concatenate([branch % n_rows, peak_row])
+    lo = np.concatenate([omega[row[:n_roots], k], omega[peak_row, np.maximum(at_max - 1, 0)]])
+    hi = np.concatenate([omega[row[:n_roots], k + 1],
+                         omega[peak_row, np.minimum(at_max + 1, n_grid - 1)]])
     at = np.arange(row.size)
     back = np.where(at < n_roots, 0, 1)  # a bracket starts at its sign change, a window before
-    for _ in range(ZOOM_ROUNDS if row.size else 0):
+    for _ in range(ZOOM_ROUNDS):
         w = _zoom(lo, np.maximum(hi, lo * (1 + 1e-12)))
-        z = L(w, row)
+        z, s_z = L(w, row)
         # Crossings: the first sign change in each bracket.
         f = np.where(is_gain, np.abs(z[:n_roots]) - 1.0, z[:n_roots].imag)
         j = np.argmax(np.signbit(f[:, :-1]) != np.signbit(f[:, 1:]), axis=1)
         f_lo, f_hi = f[at[:n_roots], j], f[at[:n_roots], j + 1]
-        if stable:  # peaks: the largest value in each window
-            v = np.abs(1.0 / (1.0 + z[n_roots:]) - centre[:, None])
-            jp = np.argmax(v, axis=1)
-            best = np.fmax(best, v[at[:jp.size], jp].reshape(best.shape))
-            j = np.concatenate([j, jp])
+        # Peaks: the largest value in each window.
+        v = np.abs(s_z[n_roots:] - centre[:, None])
+        jp = np.argmax(v, axis=1)
+        best = np.fmax(best, v[at[:jp.size], jp].reshape(best.shape))
+        j = np.concatenate([j, jp])
         lo = w[at, np.maximum(j - back, 0)]
         hi = w[at, np.minimum(j + 1, ZOOM_POINTS - 1)]
     # Linear interpolation in the last bracket: relative error of order
@@ -321,22 +377,27 @@ def _margins_of(L: _Loops | _Solved, omega: NDArray[np.float64], dt: float | Non
     roots = lo[:n_roots] + (hi[:n_roots] - lo[:n_roots]) * f_lo / (f_lo - f_hi)
     # L is real at 0 rad/s (and at the Nyquist frequency of a sampled loop) wherever it
     # is finite: a phase crossover there too.
-    ends = [0.0] if dt is None else [0.0, math.pi / dt]
-    z_all = L(np.concatenate([roots, np.repeat(ends, n_rows)]),
-              np.concatenate([row[:n_roots], np.arange(len(ends) * n_rows) % n_rows]))
-    bandwidth = [float(omega[above[-1]]) if above.size else 0.0 for above in
-                 (np.nonzero(np.abs(v * s) >= 1.0 / math.sqrt(2.0))[0] for v, s in zip(values, S))]
+    ends = [[0.0] if dt is None else [0.0, math.pi / dt] for dt in dts]
+    end_w = [w_end for e in ends for w_end in e]
+    end_row = [r for r, e in enumerate(ends) for _ in e]
+    z_all, _ = L(np.concatenate([roots, end_w]),
+                 np.concatenate([row[:n_roots], np.array(end_row, dtype=np.intp)]))
+    half_power = np.abs(values * S) >= 1.0 / math.sqrt(2.0)            # |T| on the grid
+    above = np.where(half_power.any(axis=1),
+                     n_grid - 1 - np.argmax(half_power[:, ::-1], axis=1), -1)
     # The rest works on a few crossings per loop: Python scalars are faster than numpy.
     roots_w, z_list = roots.tolist(), z_all.tolist()
     gain_rows, root_rows = is_gain[:, 0].tolist(), row[:n_roots].tolist()
+    best_list, above_list = best.T.tolist(), above.tolist()
+    z_ends = iter(z_list[n_roots:])
     out = []
     for r in range(n_rows):
         phase_x, gain_x = [], []
         for w_r, z_r, gain, rr in zip(roots_w, z_list, gain_rows, root_rows):
             if rr == r:
                 (gain_x if gain else phase_x).append((w_r, z_r))
-        for e, w_end in enumerate(ends):
-            z_r = z_list[n_roots + e * n_rows + r]
+        for w_end in ends[r]:
+            z_r = next(z_ends)
             if cmath.isfinite(z_r) and abs(z_r.imag) <= 1e-9 * max(abs(z_r), 1e-300):
                 phase_x.append((w_end, z_r))
         # A "crossover" where |L| > MAX_LOOP_GAIN is rounding in an integrator's range,
@@ -354,8 +415,8 @@ def _margins_of(L: _Loops | _Solved, omega: NDArray[np.float64], dt: float | Non
             delay_margin = min(delays) if delays else math.inf
         else:
             phase_margin, gain_crossover, delay_margin = math.inf, math.nan, math.inf
-        if stable:
-            ms, mt, half = (float(b) for b in best[:, r])
+        if stable[r]:
+            ms, mt, half = best_list[r]
             # Skew 0: alpha = 1 / max |S - 1/2|; gains (2 +- alpha)/(2 -+ alpha), phase
             # +- 2 atan(alpha / 2).
             alpha = 1.0 / half
@@ -368,10 +429,10 @@ def _margins_of(L: _Loops | _Solved, omega: NDArray[np.float64], dt: float | Non
             gain_margin_db=gain_margin, phase_margin_deg=phase_margin,
             delay_margin_s=delay_margin,
             phase_crossover_rad_s=phase_crossover, gain_crossover_rad_s=gain_crossover,
-            bandwidth_rad_s=bandwidth[r],
+            bandwidth_rad_s=float(omega[r, above_list[r]]) if above_list[r] >= 0 else 0.0,
             peak_sensitivity=ms, peak_complementary=mt,
             disk_gain_margin_db=disk_gm, disk_phase_margin_deg=disk_pm,
-            closed_loop_stable=stable))
+            closed_loop_stable=bool(stable[r])))
     return out
 
 
@@ -381,6 +442,15 @@ def _grid(period: float | None) -> NDArray[np.float64]:
     omega = frequency_grid(period=period, points=GRID_POINTS)
     omega.flags.writeable = False
     return omega
+
+
+@functools.lru_cache(maxsize=8)
+def _grid_points(period: float | None) -> NDArray[np.complex128]:
+    """:func:`_points` of the default grid, read-only."""
+    omega = _grid(period)
+    points = 1j * omega if period is None else np.exp(1j * omega * period)
+    points.flags.writeable = False
+    return points
 
 
 @dataclass(frozen=True)
@@ -422,16 +492,24 @@ def axis_margins(p: GimbalParams, op: OperatingPoint, laws: Sequence[Gains], *,
     ``hardware``: the motors' and gyros' lags and the gyros' delay in the loops.
     """
     plant = linear_plant(p, op, model=model, coupled=coupled, hardware=hardware)  # shared
-    kinds = []
-    for period_of, delay in ((None, 0), (period, delay_periods)):
-        loops, stable = _input_sensitivity(_open_at(p, op, laws, range(3), model, period_of,
-                                                    delay, coupled, plant))
-        if loops is None:  # a defective closed loop: each loop built on its own
-            loops = _Solved([broken_loop(
-                p, op, laws, a, model=model, period=period_of, delay_periods=delay,
-                coupled=coupled, plant=plant) for a in AXES])
-        omega = _grid(period_of)
-        kinds.append(dict(zip(AXES, _margins_of(loops, omega, period_of, stable))))
+    views = ((None, 0), (period, delay_periods))
+    solved = _input_sensitivity([_open_at(p, op, laws, range(3), model, period_of, delay,
+                                          coupled, plant) for period_of, delay in views])
+    grids = [_grid(period_of) for period_of, _ in views]
+    dts = [period_of for period_of, _ in views for _ in AXES]
+    stable = [ok for _, ok in solved for _ in AXES]
+    if all(kind is not None for kind, _ in solved):
+        # Both kinds in one pass: the six loops cost one evaluation per round.
+        figures = _margins_of(_Loops([kind for kind, _ in solved], inverse=True), grids,
+                              dts, stable)
+    else:  # a defective closed loop: its kind's loops built on their own
+        figures = []
+        for (period_of, delay), (kind, _), grid, at in zip(views, solved, grids, (0, 3)):
+            loops = _Loops([kind], inverse=True) if kind is not None else _Solved([
+                broken_loop(p, op, laws, a, model=model, period=period_of,
+                            delay_periods=delay, coupled=coupled, plant=plant) for a in AXES])
+            figures += _margins_of(loops, [grid], dts[at:at + 3], stable[at:at + 3])
+    kinds = [dict(zip(AXES, figures[:3])), dict(zip(AXES, figures[3:]))]
     return AxisMargins(op, period, delay_periods, kinds[0], kinds[1])
 
 

@@ -170,7 +170,7 @@ class StabilityMonitor(Node):
         assert laws is not None
         cfg = self._cfg
         report = analyse(cfg.gimbal, op, laws, cfg.period, cfg.model, cfg.hardware)
-        # The margins cost about 2.4 eigenvalue analyses (BENCHMARKS.md): at once after a
+        # The margins cost about 1.2 eigenvalue analyses (BENCHMARKS.md): at once after a
         # gain change, else at most every margins.period while the scan spins up.
         if self._margins_due or t - self._margins_t >= cfg.margins_period or t < self._margins_t:
             self._margins_due, self._margins_t = False, t
