@@ -41,6 +41,7 @@
     min_gain_margin_db: 0.0     # gate floor, in magnitude (dB; 0 is off)
     operating_point:
       time_constant: 2.0    # s: lag of the operating point the monitor and gate use
+    on_law_error: stop      # the law raised: stop (the node ends) | skip (the axis goes unanswered; the plan's choice in realtime)
     hardware:               # the plant's linear hardware in the monitor's and gate's loops (the plan sets it)
       motor_bandwidth_hz: [0.0, 0.0, 0.0]   # Hz
       gyro_bandwidth_hz: [0.0, 0.0, 0.0]    # Hz

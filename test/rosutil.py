@@ -159,10 +159,12 @@ def start_stack(h: Harness, scenario_name: str, **plan_kwargs: Any):
     return scenario, plant
 
 
-def start_layout(h: Harness, scenario_name: str, layout: str, **plan_kwargs: Any
-                 ) -> dict[str, NodeProcess]:
+def start_layout(h: Harness, scenario_name: str, layout: str,
+                 argv_of: Callable[[str, list[str]], list[str]] | None = None,
+                 **plan_kwargs: Any) -> dict[str, NodeProcess]:
     """Start a scenario's plan in ``layout`` as ``irst up`` does (the runner's own
     commands: a container per process of several nodes); return {process label: process}.
+    ``argv_of(label, argv)``: the command a process is started with instead of ``argv``.
     """
     from irst_ros.runner import commands
     from irst_ros.scenario import Scenario, plan
@@ -171,6 +173,7 @@ def start_layout(h: Harness, scenario_name: str, layout: str, **plan_kwargs: Any
     stack = plan(Scenario.load(scenario_name), layout=layout, **plan_kwargs)
     out = {}
     for label, argv in commands(stack, h.tmp_path):
+        argv = argv_of(label, argv) if argv_of else argv
         out[label] = start_node(label, argv, h.env, h.tmp_path / f'{label}.log')
         h.procs.append(out[label])
     return out

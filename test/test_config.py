@@ -98,3 +98,19 @@ def test_set_takes_a_whole_number_for_a_double_parameter():
                                        'pitch_controller.kp=1e3', 'plant.mode=lockstep']))
     assert got['plant'] == {'sensors.noise_density': [1e-5, 2e-5, 0.0], 'mode': 'lockstep'}
     assert got['pitch_controller']['kp'] == 1000.0
+
+
+def test_a_raising_law_is_skipped_in_realtime_and_stops_a_lockstep_run():
+    """``on_law_error``: the plan's choice per mode, and a bad value named with the
+    choices."""
+    from irst_ros.core.control import ControllerConfig
+    from irst_ros.scenario import Scenario, plan
+    for mode, action in (('realtime', 'skip'), ('lockstep', 'stop')):
+        stack = plan(Scenario.load('case2'), mode=mode)
+        actions = {n.label: n.overrides.get('on_law_error') for n in stack.nodes}
+        assert {actions[f'{a}_controller'] for a in ('azimuth', 'pitch', 'roll')} == {action}
+        assert actions['plant'] is None
+    values = {**default_values('/irst/pitch_controller'), 'axis': 'pitch'}
+    assert ControllerConfig.from_values(values).on_law_error == 'stop'   # the default
+    with pytest.raises(ParameterError, match='on_law_error must be one of stop, skip'):
+        ControllerConfig.from_values({**values, 'on_law_error': 'ignore'})

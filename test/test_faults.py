@@ -259,6 +259,81 @@ def test_composed_a_controller_killed_with_its_process_stops_a_lockstep_loop_cle
     assert procs['stability_monitor'].poll() is None, 'the monitor died with the loop'
 
 
+SABOTAGED_LAW = """
+import sys
+import irst_ros.nodes.controller as controller
+from irst_ros.core.control import control_step
+def sabotaged(gains, *args):
+    if gains.k_v == 0.123:   # a gain the test sets: from then on the law raises
+        raise ZeroDivisionError('a gain that raises inside the law')
+    return control_step(gains, *args)
+controller.control_step = sabotaged
+from irst_ros.entry import main_of
+main_of(sys.argv[1])(sys.argv[2:])
+"""
+"""The loop process's own command, with a law that raises at one gain (k_v = 0.123)."""
+
+
+@pytest.mark.parametrize('mode', ['realtime', 'lockstep'])
+def test_composed_a_law_that_raises_loses_its_axis_in_realtime_and_stops_lockstep(harness,
+                                                                                   mode):
+    """composed: pitch's law raises inside the loop process (the plant, every controller
+    and the disturbance). In realtime (``on_law_error: skip``, the plan's choice) the
+    controller logs and counts it and answers no more; the plant brakes pitch after
+    safety.command_timeout; the process, azimuth and roll run on; a gain that works
+    brings pitch back. In lockstep (``stop``) the loop process ends at once, the error in
+    its log, rather than wait forever; the followers live on."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 50)
+    statuses = plant_statuses(harness)
+    states = record_states(harness)
+
+    def sabotaged(label: str, argv: list[str]) -> list[str]:
+        assert argv[1:3] == ['-m', 'irst_ros.entry'], argv
+        return [argv[0], '-c', SABOTAGED_LAW, *argv[3:]] if label == 'loop' else argv
+    procs = start_layout(harness, 'case2', 'composed', argv_of=sabotaged, mode=mode,
+                         leave_out=('recorder',),
+                         overrides={'plant': {'stop_after': 60.0, **SAFETY}})
+    assert set(procs) == {'loop', 'stability_monitor'}
+    setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
+
+    def set_k_v(value: float) -> None:
+        result = harness.call(setter, SetParameters.Request(parameters=[
+            Parameter('k_v', value=value).to_parameter_msg()])).results[0]
+        assert result.successful, result.reason
+    harness.spin_until(lambda: len(states) > 500, 60, '0.5 s of the run')
+    set_k_v(0.123)
+    if mode == 'lockstep':
+        harness.spin_until(lambda: procs['loop'].poll() is not None, 30,
+                           'the loop process to stop')
+        assert procs['loop'].poll() != 0
+        assert 'ZeroDivisionError: a gain that raises inside the law' in procs['loop'].output()
+        assert procs['stability_monitor'].poll() is None, 'the monitor died with the loop'
+        return
+    harness.spin_until(lambda: statuses and statuses[-1].axes_lost == 1, 30,
+                       'plant/status to report pitch lost')
+    harness.spin_until(lambda: any('the law raised' in e and 'ZeroDivisionError' in e
+                                   for e in _errors(diags, '/pitch_controller')), 30,
+                       "the controller's error, in words")
+    lost_from = len(states)
+    harness.spin_for(1.0)
+    assert procs['loop'].poll() is None, 'the loop process died with the law'
+    # pitch gets the brake (-2 q'), its own law's torque no more; azimuth and roll still
+    # get theirs: the plant counts one axis lost.
+    braked = [k for k in range(lost_from + 1, len(states))
+              if states[k].effort[1] == pytest.approx(-2.0 * states[k - 1].velocity[1],
+                                                      rel=1e-9, abs=1e-12)]
+    assert len(braked) > 0.8 * (len(states) - lost_from - 1), (len(braked), len(states))
+    assert statuses[-1].axes_lost == 1 and not statuses[-1].finished
+    set_k_v(0.25)   # a gain whose law works: pitch answers again
+    harness.spin_until(lambda: statuses and statuses[-1].axes_lost == 0, 30,
+                       'plant/status to report pitch back')
+    assert statuses[-1].command_losses == 1
+
+
 def test_a_signal_inside_rclpy_take_ends_the_executor_not_in_a_traceback():
     """pybind11 reports a KeyboardInterrupt raised inside take's argument conversion as
     RuntimeError('Unable to convert call argument ...'), possibly before the context is

@@ -214,8 +214,17 @@ CONTROLLER_SPECS = [
               "axis' sampled loop less gain margin (dB, in magnitude; 0 is off)", 0.0, 100.0),
     ParamSpec('operating_point.time_constant',
               'lag (s) of the operating point the stability gate predicts at', 1e-3, 1e3),
+    ParamSpec('on_law_error', 'when the law raises (a bug): stop (the node ends, and the '
+              'run with it) or skip (the state goes unanswered and the plant loses the axis)',
+              kind='string'),
 ]
 """A controller's parameters: the one statement of their types and ranges."""
+
+LAW_ERROR_ACTIONS = ('stop', 'skip')
+"""What a controller does when its law raises: ``stop`` raises on (its process ends; a
+lockstep run stops with the node named), ``skip`` leaves that state unanswered and runs
+on (in realtime the plant then brakes the axis, and the nodes sharing the process are
+untouched). The plan sets ``skip`` in realtime, ``stop`` in lockstep."""
 
 
 @dataclass(frozen=True)
@@ -234,6 +243,8 @@ class ControllerConfig:
     min_phase_margin_deg: float = 0.0
     min_gain_margin_db: float = 0.0
     state_topic: str = 'joint_states'
+    on_law_error: str = 'stop'
+    """One of :data:`LAW_ERROR_ACTIONS`."""
     hardware: Any = None
     """The plant's linear hardware (a LoopHardware) the gate analyses the loop with."""
 
@@ -262,6 +273,10 @@ class ControllerConfig:
                 f'state_topic must be joint_states (the true state), {MEASURED_TOPIC} (what '
                 f'the sensors read) or {INERTIAL_TOPIC} (inertial axis angles and rates, on '
                 f'a moving base), got {state_topic!r}')
+        on_law_error = values['on_law_error']
+        if on_law_error not in LAW_ERROR_ACTIONS:
+            raise ParameterError(f'on_law_error must be one of {", ".join(LAW_ERROR_ACTIONS)}, '
+                                 f'got {on_law_error!r}')
         return cls(axis=axis, gains=Gains.from_mapping(values), gimbal=gimbal,
                    model=check_model(values['model']),
                    damping=gimbal.damping[axis_index(axis)], torque_limit=limit,
@@ -271,4 +286,4 @@ class ControllerConfig:
                    min_phase_margin_deg=real('min_phase_margin_deg',
                                              values['min_phase_margin_deg']),
                    min_gain_margin_db=real('min_gain_margin_db', values['min_gain_margin_db']),
-                   state_topic=state_topic, hardware=hardware)
+                   state_topic=state_topic, on_law_error=on_law_error, hardware=hardware)

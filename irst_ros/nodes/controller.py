@@ -49,6 +49,8 @@ class Controller(Node):
         self._stamps = StampFilter()
         self._answered = 0
         self._bad_states = 0
+        self._law_errors = 0
+        self._last_law_error = ''
         self._tuning_refused = 0
         self._last_refusal = ''
         self._saturated = 0
@@ -109,9 +111,23 @@ class Controller(Node):
         if len(names) == 3 and names == list(AXES):
             self._op.update(msg.position[ANGLE['pitch']], msg.position[ANGLE['roll']],
                             msg.velocity[ANGLE['azimuth']], dt)
-        torque, self._state, saturated = control_step(
-            cfg.gains, self._state, msg.position[i], msg.velocity[i], dt, cfg.damping,
-            cfg.torque_limit)
+        try:
+            torque, state, saturated = control_step(
+                cfg.gains, self._state, msg.position[i], msg.velocity[i], dt, cfg.damping,
+                cfg.torque_limit)
+        except Exception as exc:
+            if cfg.on_law_error == 'stop':
+                raise
+            # skip: unanswered, the axis is lost to the plant, which brakes it after
+            # safety.command_timeout; the nodes sharing this process run on.
+            self._law_errors += 1
+            self._last_law_error = f'{type(exc).__name__}: {exc}'
+            self.get_logger().error(
+                f'the {cfg.gains.law} law raised on the state of t = {stamp * 1e-9:.3f} s; '
+                f'not answered ({self._law_errors} so far): {self._last_law_error}',
+                throttle_duration_sec=1.0)
+            return
+        self._state = state
         self._cmd.data = torque
         self._pub.publish(self._cmd)
         self._answered += 1
@@ -141,6 +157,9 @@ class Controller(Node):
     def _publish_diagnostics(self) -> None:
         cfg, g = self._cfg, self._cfg.gains
         problems = []
+        if self._law_errors:
+            problems.append(f'{self._law_errors} states not answered: the law raised '
+                            f'({self._last_law_error})')
         if self._bad_states:
             problems.append(f'{self._bad_states} bad states ignored')
         if self._tuning_refused:
@@ -148,11 +167,13 @@ class Controller(Node):
         share = self._saturated / max(self._window, 1)
         if share > 0:
             problems.append(f'saturated {100 * share:.0f}% of the last second')
-        level = diagnostics.WARN if problems else diagnostics.OK
+        level = (diagnostics.ERROR if self._law_errors else
+                 diagnostics.WARN if problems else diagnostics.OK)
         values = {'axis': cfg.axis, 'law': g.law, 'k_v': g.k_v, 'kp': g.kp, 'ki': g.ki,
                   'kd': g.kd, 'setpoint': g.setpoint, 'rate_setpoint': g.rate_setpoint,
                   'feedforward': g.feedforward, 'integral': self._state.integral,
                   'answered': self._answered, 'bad_states': self._bad_states,
+                  'law_errors': self._law_errors, 'last_law_error': self._last_law_error,
                   'tuning_refused': self._tuning_refused, 'last_refusal': self._last_refusal,
                   'saturation_share': share, 'tuning_enabled': cfg.tuning_enabled}
         self._diag_pub.publish(diagnostics.array(
