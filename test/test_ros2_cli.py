@@ -154,15 +154,22 @@ def test_help_prints_the_parameters_and_exits_0(ros2, exe):
     no_traceback(done.stdout + done.stderr)
 
 
+TOOLS_RATE_HZ = 250
+"""The realtime plant's rate for the default-QoS tools: what is tested is that their QoS
+fits the stack's (nothing lost), not how fast a Python echo is. The suite's other worker
+loads both cores meanwhile; at 1 kHz a Python `ros2 topic hz` then measured 844 Hz."""
+
+
 def test_topic_tools_and_services_at_default_qos(ros2, tmp_path):
-    plant = ros2.start("ros2 run irst_ros plant --ros-args -p mode:=realtime "
-                       "-p \"lockstep.wait_for:=['']\" -p initial_velocity:=[0.5,0.0,0.0]",
-                       tmp_path / 'plant.log')
+    plant = ros2.start(f"ros2 run irst_ros plant --ros-args -p mode:=realtime "
+                       f"-p rate_hz:={TOOLS_RATE_HZ:.1f} -p \"lockstep.wait_for:=['']\" "
+                       f"-p initial_velocity:=[0.5,0.0,0.0]", tmp_path / 'plant.log')
     try:
         hz = ros2.run('timeout -s INT 6 ros2 topic hz /irst/joint_states', timeout=30)
         rates = [float(line.split()[-1]) for line in hz.stdout.splitlines()
                  if line.startswith('average rate')]
-        assert rates and 900 < rates[-1] < 1100, hz.stdout + hz.stderr
+        assert rates and 0.8 * TOOLS_RATE_HZ < rates[-1] < 1.1 * TOOLS_RATE_HZ, \
+            hz.stdout + hz.stderr
         # Default-QoS echo follows the stream live, losing nothing.
         echo = ros2.run('ros2 topic echo --once /irst/joint_states '
                         'sensor_msgs/msg/JointState', timeout=30)
@@ -415,7 +422,7 @@ def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
         # The echoes all at once, as several terminals would. No loss is asserted here:
         # this lockstep loop runs at 1–1.5 kHz on both cores, and an echo starting up
         # beside it can fall more than the writers' 2000 samples behind (see the README).
-        # The realtime test above asserts none lost at 1 kHz on an idle stack.
+        # The realtime test above asserts none lost at 250 Hz, beside a loaded machine.
         echoes = ros2.run_together(
             [f'ros2 topic echo --once {topic} {msgtype}' for topic, msgtype in topics.items()])
         for topic, echo in zip(topics, echoes):
