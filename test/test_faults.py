@@ -29,6 +29,12 @@ from rosutil import (as_arrays, plant_statuses, record_states, start_layout, sta
 SAFETY = {'safety.command_timeout': 0.25, 'safety.torque': 'brake', 'safety.brake_gain': 2.0,
           'safety.max_rate': 100.0}
 
+LOSS_SAFETY = {**SAFETY, 'safety.command_timeout': 1.0}
+"""For the lost-controller tests: a timeout no stall of the commands' source outlasts
+while the suite's other worker loads both cores (at 0.25 s the harness's 100 Hz
+publisher was once starved long enough to count a second loss), so the plant loses
+exactly the axis the test takes away."""
+
 
 def test_safety_core():
     cfg = SafetyConfig.from_values(SAFETY)
@@ -56,7 +62,7 @@ def test_realtime_plant_brakes_a_lost_controller_and_recovers(harness):
                                      lambda m: diags.extend(m.status), 50)
     statuses = plant_statuses(harness)
     harness.start('plant', {'mode': 'realtime', 'lockstep.wait_for': ['pitch/torque_cmd'],
-                            'initial_velocity': [0.0, 1.0, 0.0], **SAFETY})
+                            'initial_velocity': [0.0, 1.0, 0.0], **LOSS_SAFETY})
     states = record_states(harness)
     pub = harness.node.create_publisher(Float64, 'pitch/torque_cmd', qos.COMMAND)
     timer = harness.node.create_timer(0.01, lambda: pub.publish(Float64(data=0.5)))
@@ -70,6 +76,8 @@ def test_realtime_plant_brakes_a_lost_controller_and_recovers(harness):
     # ... and the diagnostics say it to people, as an error.
     harness.spin_until(lambda: any('lost pitch/torque_cmd' in e for e in
                                    _errors(diags, '/plant')), 30, 'the loss in words')
+    lost_at = len(states)
+    harness.spin_until(lambda: len(states) > lost_at + 200, 30, 'braked states')
     braked = [k for k in range(lost_from + 1, len(states))
               if states[k].effort[1] == pytest.approx(-2.0 * states[k - 1].velocity[1],
                                                       rel=1e-9, abs=1e-12)]
@@ -296,7 +304,7 @@ def test_composed_a_law_that_raises_loses_its_axis_in_realtime_and_stops_lockste
         return [argv[0], '-c', SABOTAGED_LAW, *argv[3:]] if label == 'loop' else argv
     procs = start_layout(harness, 'case2', 'composed', argv_of=sabotaged, mode=mode,
                          leave_out=('recorder',),
-                         overrides={'plant': {'stop_after': 60.0, **SAFETY}})
+                         overrides={'plant': {'stop_after': 60.0, **LOSS_SAFETY}})
     assert set(procs) == {'loop', 'stability_monitor'}
     setter = harness.node.create_client(SetParameters, '/irst/pitch_controller/set_parameters')
 
