@@ -65,3 +65,9 @@ def test_installed_plant_runs_from_the_install_alone(install, tmp_path):
                            'substeps:=0'], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=60)
     assert done.returncode == 2 and 'substeps' in done.stderr, done.stdout + done.stderr
+    # A whole number for a double (as ROS reads -p rate_hz:=250): the line says the fix.
+    done = subprocess.run([str(install / 'lib/irst_ros/plant'), '--ros-args', '-p',
+                           'rate_hz:=250'], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2 and 'write it with a decimal point (250.0)' in done.stderr \
+        and len(done.stderr.strip().splitlines()) == 1, done.stdout + done.stderr

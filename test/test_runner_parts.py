@@ -122,3 +122,22 @@ def test_a_run_goes_on_the_environments_domain_else_a_random_one(monkeypatch):
     assert all(1 <= pick_domain_id() <= 100 for _ in range(50))
     # A scenario's later runs go on the next domains, wrapping inside 1..100.
     assert [nth_domain_id(99, n) for n in range(4)] == [99, 100, 1, 2]
+
+
+def test_a_refused_parameter_type_says_how_to_write_it():
+    from rclpy.exceptions import InvalidParameterTypeException
+    from rclpy.parameter import Parameter
+
+    from irst_ros.errors import IrstError
+    from irst_ros.ros.runtime import startup_message
+
+    def refused(value, expected):
+        return startup_message(InvalidParameterTypeException(
+            Parameter('rate_hz', value=value), expected))
+    assert refused(250, Parameter.Type.DOUBLE).endswith('write it with a decimal point (250.0)')
+    assert refused('fast', Parameter.Type.DOUBLE).endswith(
+        'give it as a double (--help lists every parameter and its type)')
+    assert refused(1.5, Parameter.Type.STRING_ARRAY).endswith('give it as a string array '
+                                                              '(--help lists every parameter '
+                                                              'and its type)')
+    assert startup_message(IrstError('as it was')) == 'as it was'

@@ -11,6 +11,7 @@ bounded (:data:`FLUSH_S`), within launch's SIGTERM-to-SIGKILL grace.
 from __future__ import annotations
 
 import importlib
+import re
 import signal
 import sys
 import time
@@ -39,6 +40,21 @@ STARTUP_ERRORS = (IrstError, InvalidParameterValueException, InvalidParameterTyp
 
 EXIT_CONFIG = 2
 RCLError = _rclpy.RCLError
+
+
+def startup_message(exc: Exception) -> str:
+    """The line a refused start-up prints: the error, and for rclpy's refusal of a value's
+    type (``-p rate_hz:=250`` is an integer to ROS) how to write it."""
+    text = str(exc)
+    if isinstance(exc, InvalidParameterTypeException):
+        found = re.search(r"to '(.*)' of type '(\w+)', expecting type '(?:Type\.)?(\w+)'",
+                          text)
+        if found and found[2] == 'INTEGER' and found[3] == 'DOUBLE':
+            return f'{text}; write it with a decimal point ({found[1]}.0)'
+        if found:
+            return (f'{text}; give it as a {found[3].lower().replace("_", " ")} (--help lists '
+                    'every parameter and its type)')
+    return text
 
 
 class NodeFinished(Exception):
@@ -114,7 +130,7 @@ def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str
             nodes.append(factory())
     except STARTUP_ERRORS as exc:
         _ignore_signals()
-        print(f'{name}: {exc}', file=sys.stderr)
+        print(f'{name}: {startup_message(exc)}', file=sys.stderr)
         _end(nodes)
         return EXIT_CONFIG
     except (KeyboardInterrupt, ExternalShutdownException):
