@@ -270,7 +270,6 @@ class Plant:
         self._held[period] = out
         return out
 
-
     def delayed(self, period: float, delay_periods: int
                 ) -> tuple[Array, Array, Array, tuple[str, ...]]:
         """(Phi, Gamma, C, state names) of :meth:`held` with ``delay_periods`` whole

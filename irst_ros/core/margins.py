@@ -134,7 +134,8 @@ class _Loops:
     def __init__(self, kinds: Sequence[_Kind], inverse: bool) -> None:
         """``kinds``: per kind ``(dt, lam (n,), residue (rows, n), offset (rows,))``."""
         self.inverse, self.kinds = inverse, list(kinds)
-        self.rows = sum(residue.shape[0] for _, _, residue, _ in kinds)
+        self.kind_rows = [residue.shape[0] for _, _, residue, _ in kinds]
+        self.rows = sum(self.kind_rows)
         width = max(lam.size for _, lam, _, _ in kinds)
         # Per row: its kind's modes, padded to one width with modes of residue 0 at 2 (never
         # on the imaginary axis nor the unit circle: they add exactly nothing).
@@ -205,6 +206,7 @@ class _Solved:
                 raise ValueError(f'margins need a SISO loop, got {loop.C.shape[0]} outputs x '
                                  f'{loop.B.shape[1]} inputs')
         self.loops, self.rows = list(loops), len(loops)
+        self.kind_rows = [self.rows]   # one kind, one grid
 
     def _one(self, loop: StateSpace, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
         out = np.empty(omega.size, dtype=complex)
@@ -337,7 +339,8 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     (``grids[kind]``, rad/s, shape (k,)) and refined with all the others: one
     evaluation of L per round, whatever the rows' kinds."""
     n_rows = L.rows
-    omega = np.concatenate([np.broadcast_to(g, (n_rows // len(grids), g.size)) for g in grids])
+    omega = np.concatenate([np.broadcast_to(g, (rows, g.size))
+                            for g, rows in zip(grids, L.kind_rows, strict=True)])
     n_grid = omega.shape[1]
     values, S = L.grid(grids)                                          # (rows, k) each
     # Brackets of the roots of Im L (phase crossovers) and of |L| - 1 (gain crossovers)
