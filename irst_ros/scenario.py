@@ -394,7 +394,6 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             # A raising law: in realtime its axis is lost and braked while the rest runs
             # on; in lockstep the run stops at once, naming the node (it would only wait).
             values['on_law_error'] = 'skip' if mode == 'realtime' else 'stop'
-
         hardware = _hardware_of(plant_values)
         if hardware is not None and (label == names.MONITOR or label in controllers):
             # The loop the monitor and the gain gates analyse is the plant's, lags and all.

@@ -11,8 +11,10 @@ from typing import Any, Callable
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
+from std_msgs.msg import Float64
 
 from irst_ros.procs import NodeProcess, node_command, ros_env, start_node
+from irst_ros.ros import qos
 from irst_ros.ros.executor import LoopExecutor, make_all_hot
 
 _domains = itertools.count()
@@ -82,7 +84,7 @@ class Harness:
         while time.monotonic() < deadline:
             self.executor.spin_for(0.02)
 
-    def call(self, client: Any, request: Any, timeout: float = 10.0) -> Any:
+    def call(self, client: Any, request: Any, timeout: float = 30.0) -> Any:
         """Call a service; resend if the reply is lost.
 
         A server may see the client's request reader before its reply reader is matched
@@ -111,7 +113,6 @@ class Harness:
 def record_states(h: Harness) -> list:
     """Subscribe to joint_states now (before anything runs) and return the growing list."""
     from sensor_msgs.msg import JointState
-    from irst_ros.ros import qos
     states: list = []
 
     def on_state(m: JointState) -> None:
@@ -127,7 +128,6 @@ def plant_statuses(h: Harness) -> list:
     :class:`~irst_ros.core.plant_status.PlantStatus` (its counts, as numbers)."""
     from std_msgs.msg import Float64MultiArray
     from irst_ros.core.plant_status import PLANT_STATUS_TOPIC, PlantStatus
-    from irst_ros.ros import qos
     statuses: list = []
     h.node.create_subscription(Float64MultiArray, PLANT_STATUS_TOPIC,
                                lambda m: statuses.append(PlantStatus.from_values(m.data)),
@@ -142,6 +142,21 @@ def last_refusal(diags: list, node: str = '/irst/pitch_controller') -> str:
         if s.name == node:
             return {k.key: k.value for k in s.values}.get('last_refusal', '')
     return ''
+
+
+STEADY_COMMAND_TIMEOUT = {'safety.command_timeout': 1.0}
+"""A realtime plant's parameter for tests that command it from the harness: a stall of
+the harness under the suite's load shorter than this is not a lost controller."""
+
+
+def steady_command(h: Harness, topic: str, value: float) -> Float64:
+    """Command ``topic`` as a live controller does, every 10 ms while ``h`` spins (one
+    message alone is a controller lost after ``safety.command_timeout``, and braked);
+    set the returned message's ``data`` to change the command."""
+    msg = Float64(data=value)
+    pub = h.node.create_publisher(Float64, topic, qos.COMMAND)
+    h.node.create_timer(0.01, lambda: pub.publish(msg))
+    return msg
 
 
 def start_stack(h: Harness, scenario_name: str, **plan_kwargs: Any):

@@ -174,11 +174,16 @@ def test_a_saturated_loop_still_answers_its_services(context):
     try:
         answers = []
         spin_until(executor, lambda: client.service_is_ready(), 20, 'the service matched')
+        spin_until(executor, lambda: len(ticks) > 100, 20, 'the loop saturated')
         for _ in range(3):
+            before = len(ticks)
             future = client.call_async(Trigger.Request())
             spin_until(executor, future.done, 5, 'an answer while the loop is saturated')
             answers.append(future.result().success)
-        assert answers == [True] * 3 and len(ticks) > 100
+            # The hot timer ran while the answer came: the loop stayed saturated. (A count
+            # of ticks over the whole test depended on how fast the answers came.)
+            assert len(ticks) > before
+        assert answers == [True] * 3
     finally:
         side.shutdown()
         rclpy.try_shutdown(context=other)

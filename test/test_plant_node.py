@@ -19,7 +19,8 @@ from irst_ros.procs import node_command
 from irst_ros.ros import qos
 
 from conftest import default_gimbal, default_values
-from rosutil import Harness, plant_statuses, record_states
+from rosutil import (STEADY_COMMAND_TIMEOUT, Harness, plant_statuses, record_states,
+                     steady_command)
 
 pytestmark = pytest.mark.ros
 
@@ -232,13 +233,12 @@ def test_bad_startup_config_stops_with_one_line(tmp_path, override, names):
 
 
 def test_realtime_steps_on_the_wall_clock_with_newest_inputs(harness):
-    harness.start('plant', {'mode': 'realtime'})
+    harness.start('plant', {'mode': 'realtime', **STEADY_COMMAND_TIMEOUT})
     states: list[JointState] = []
     harness.node.create_subscription(JointState, 'joint_states', states.append,
                                      qos.STATE_RECORDING)
-    pub = harness.node.create_publisher(Float64, 'azimuth/torque_cmd', qos.COMMAND)
     harness.spin_until(lambda: len(states) > 50, 30, 'realtime states')
-    pub.publish(Float64(data=25.0))  # above the 20 N*m limit: saturates
+    steady_command(harness, 'azimuth/torque_cmd', 25.0)  # above the 20 N*m limit: saturates
     harness.spin_until(lambda: states[-1].velocity[0] > 0.05, 30, 'the turret to spin up')
     assert states[-1].effort[0] == pytest.approx(20.0)
     # Simulated time advances in exact 1 ms steps; realtime does not wait for readers,
@@ -329,15 +329,14 @@ def test_a_stuck_axis_holds_below_breakaway_and_the_friction_topic_says_with_wha
     at exactly 0 rad, and ``friction`` carries the holding torque; above it, roll moves.
     A breakaway below the Coulomb torque, set live, is refused and changes nothing."""
     harness.start('plant', {'mode': 'realtime', 'friction.coulomb': [0.0, 0.0, 0.1],
-                            'friction.static': [0.0, 0.0, 0.15]})
+                            'friction.static': [0.0, 0.0, 0.15], **STEADY_COMMAND_TIMEOUT})
     states: list[JointState] = []
     friction: list[JointState] = []
     harness.node.create_subscription(JointState, 'joint_states', states.append,
                                      qos.STATE_RECORDING)
     harness.node.create_subscription(JointState, 'friction', friction.append,
                                      qos.ANSWER_RECORDING)
-    pub = harness.node.create_publisher(Float64, 'roll/torque_cmd', qos.COMMAND)
-    pub.publish(Float64(data=0.14))
+    command = steady_command(harness, 'roll/torque_cmd', 0.14)
     harness.spin_until(lambda: friction and friction[-1].effort[2] == pytest.approx(-0.14),
                        30, 'the holding torque')
     n = len(states)
@@ -349,7 +348,7 @@ def test_a_stuck_axis_holds_below_breakaway_and_the_friction_topic_says_with_wha
     result = harness.call(setter, SetParameters.Request(parameters=[bad]))
     assert not result.results[0].successful
     assert 'friction.static of roll' in result.results[0].reason
-    pub.publish(Float64(data=0.16))
+    command.data = 0.16
     harness.spin_until(lambda: states[-1].velocity[2] > 0.0, 30, 'roll to break away')
 
 
@@ -358,15 +357,15 @@ def test_the_motor_clips_in_current_and_the_plant_publishes_the_currents(harness
     torque joint_states reports is K_t i; the 100 Hz current loop gets there."""
     harness.start('plant', {'mode': 'realtime', 'motor.torque_constant': [2.0, 1.0, 1.0],
                             'motor.current_limit': [1.5, 0.0, 0.0],
-                            'motor.bandwidth_hz': [100.0, 100.0, 100.0]})
+                            'motor.bandwidth_hz': [100.0, 100.0, 100.0],
+                            **STEADY_COMMAND_TIMEOUT})
     states: list[JointState] = []
     currents: list[JointState] = []
     harness.node.create_subscription(JointState, 'joint_states', states.append,
                                      qos.STATE_RECORDING)
     harness.node.create_subscription(JointState, 'motor/current', currents.append,
                                      qos.ANSWER_RECORDING)
-    pub = harness.node.create_publisher(Float64, 'azimuth/torque_cmd', qos.COMMAND)
-    pub.publish(Float64(data=10.0))
+    steady_command(harness, 'azimuth/torque_cmd', 10.0)
     harness.spin_until(lambda: currents and currents[-1].effort[0] > 1.5 - 1e-9, 30,
                        'the current to reach its limit')
     assert max(m.effort[0] for m in currents) <= 1.5

@@ -227,6 +227,28 @@ def test_controller_named_by_its_axis_and_param_tools(ros2, tmp_path):
     no_traceback((tmp_path / 'controller.log').read_text())
 
 
+def test_irst_up_goes_on_the_shells_domain_where_the_ros2_tools_see_it(ros2, tmp_path):
+    """A user who exported ROS_DOMAIN_ID runs ``irst up`` and looks at it with ros2: the
+    stack is on that domain, and a realtime run's controllers skip a raising law (the
+    plan's on_law_error), as ``ros2 param get`` shows."""
+    out = tmp_path / 'run'
+    proc = ros2.start(f'ros2 run irst_ros irst up scan --mode realtime --duration 600 '
+                      f'--no-report --output {out}', tmp_path / 'up.log')
+    try:
+        listed = ros2.until('ros2 node list', lambda d: '/irst/pitch_controller' in d.stdout,
+                            timeout=60)
+        assert {'/irst/plant', '/irst/pitch_controller'} <= set(listed.stdout.split()), \
+            listed.stdout + listed.stderr
+        got = ros2.run('ros2 param get /irst/pitch_controller on_law_error')
+        assert 'String value is: skip' in got.stdout, got.stdout + got.stderr
+    finally:
+        rc = interrupt(proc)
+    log = (tmp_path / 'up.log').read_text()
+    assert f'ROS_DOMAIN_ID={ros2.env["ROS_DOMAIN_ID"]} ' in log, log[-4000:]
+    assert rc == 130, log[-4000:]
+    no_traceback(log)
+
+
 def _launched(launch_pid: int) -> dict[str, tuple[str, dict]]:
     """The node processes under ``ros2 launch``: {fqn: (executable, parameters)}."""
     import psutil

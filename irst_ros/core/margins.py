@@ -193,6 +193,10 @@ def _points(omega: NDArray[np.float64], dt: float | None) -> NDArray[np.complex1
     """s = j omega (dt None) or z = e^{j omega dt} on ``omega`` (rad/s, shape (k,))."""
     if omega is _grid(dt):          # every gain change evaluates the default grid again
         return _grid_points(dt)
+    return _s_or_z(omega, dt)
+
+
+def _s_or_z(omega: NDArray[np.float64], dt: float | None) -> NDArray[np.complex128]:
     return 1j * omega if dt is None else np.exp(1j * omega * dt)
 
 
@@ -450,8 +454,7 @@ def _grid(period: float | None) -> NDArray[np.float64]:
 @functools.lru_cache(maxsize=8)
 def _grid_points(period: float | None) -> NDArray[np.complex128]:
     """:func:`_points` of the default grid, read-only."""
-    omega = _grid(period)
-    points = 1j * omega if period is None else np.exp(1j * omega * period)
+    points = _s_or_z(_grid(period), period)
     points.flags.writeable = False
     return points
 
