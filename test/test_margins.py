@@ -51,7 +51,7 @@ def test_velocity_feedback_gain_margin_is_c_over_k(gimbal, f):
         assert (c.phase_margin_deg == math.inf) is (f < 1.0)
         assert c.closed_loop_stable is (f < 1.0)
         if f < 1.0:
-            assert c.peak_sensitivity == pytest.approx(1 / (1 - f), rel=1e-5)
+            assert c.peak_sensitivity == pytest.approx(1 / (1 - f), rel=1e-9)
         else:
             assert math.isnan(c.peak_sensitivity)
         # Sampled at 1 kHz, the margin moves by less than 0.05 dB.
@@ -190,6 +190,44 @@ def test_the_coupling_at_spin_changes_pitch_and_roll_but_not_at_rest(gimbal):
         G = return_ratio(gimbal, op, laws).frequency_response(w)
         off = np.abs(G[:, 1, 2]).max() + np.abs(G[:, 2, 1]).max()
         assert bool(off > 1e-3) is coupled
+
+
+@pytest.mark.parametrize('zeta', [0.2, 0.4, 0.6])
+def test_a_second_order_loop_has_its_textbook_margins_to_full_precision(zeta):
+    """L = wn^2 / (s (s + 2 zeta wn)), T the standard second-order system: closed forms for
+    the crossover, PM, Mt and the -3 dB bandwidth. They hold to 1e-9, not to the grid's
+    1.7 % spacing: the crossings and peaks are refined on the exact response."""
+    from irst_ros.core.loops import StateSpace
+    wn = 10.0
+    loop = StateSpace(np.array([[0.0, 1.0], [0.0, -2 * zeta * wn]]), np.array([[0.0], [1.0]]),
+                      np.array([[wn ** 2, 0.0]]), np.zeros((1, 1)), None, ('x', 'v'))
+    m = loop_margins(loop)
+    root = math.sqrt(1 + 4 * zeta ** 4) - 2 * zeta ** 2
+    assert m.gain_crossover_rad_s == pytest.approx(wn * math.sqrt(root), rel=1e-9)
+    assert m.phase_margin_deg == pytest.approx(
+        math.degrees(math.atan(2 * zeta / math.sqrt(root))), abs=1e-7)
+    assert m.peak_complementary == pytest.approx(1 / (2 * zeta * math.sqrt(1 - zeta ** 2)),
+                                                 rel=1e-9)
+    assert m.bandwidth_rad_s == pytest.approx(
+        wn * math.sqrt(1 - 2 * zeta ** 2 + math.sqrt(4 * zeta ** 4 - 4 * zeta ** 2 + 2)),
+        rel=1e-9)
+    assert m.gain_margin_db == math.inf and m.closed_loop_stable
+
+
+def test_a_loop_without_a_modal_form_is_solved_per_frequency_to_the_same_precision():
+    """L = 4 / (s + 1)^2 from a Jordan block (no eigenvector basis: the modal sum cannot be
+    used): |L| = 1 at sqrt 3 rad/s with PM 60 deg, T = 4 / (s^2 + 2 s + 5) peaks at 1
+    (at sqrt 3) and falls through -3 dB at sqrt 7 rad/s."""
+    from irst_ros.core.loops import StateSpace, modal_residues
+    A, B = np.array([[-1.0, 1.0], [0.0, -1.0]]), np.array([[0.0], [1.0]])
+    C = np.array([[4.0, 0.0]])
+    assert modal_residues(A, B, C) is None
+    m = loop_margins(StateSpace(A, B, C, np.zeros((1, 1)), None, ('x', 'v')))
+    assert m.gain_crossover_rad_s == pytest.approx(math.sqrt(3), rel=1e-9)
+    assert m.phase_margin_deg == pytest.approx(60.0, abs=1e-7)
+    assert m.bandwidth_rad_s == pytest.approx(math.sqrt(7), rel=1e-9)
+    assert m.peak_complementary == pytest.approx(1.0, rel=1e-9)
+    assert m.gain_margin_db == math.inf and m.closed_loop_stable
 
 
 def test_margins_round_trip_through_the_topic_layout(gimbal):

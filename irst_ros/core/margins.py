@@ -29,7 +29,7 @@ import cmath
 import functools
 import math
 from dataclasses import astuple, dataclass, fields
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,7 +68,8 @@ class Margins:
     phase_crossover_rad_s, gain_crossover_rad_s : float
         Where the gain and the phase margin are read; nan where there is none.
     bandwidth_rad_s : float
-        Highest grid frequency at which |T| >= 1/sqrt(2); 0 if |T| never reaches it.
+        Where |T| last falls through 1/sqrt(2) (-3 dB); 0 if |T| never reaches it on the
+        grid, the grid's top if it is still above there.
     peak_sensitivity : float
         Ms = max |S|; 1/Ms is the smallest distance of L to -1.
     peak_complementary : float
@@ -122,13 +123,13 @@ _Kind = tuple[float | None, NDArray[np.complex128], NDArray[np.complex128],
 
 class _Loops:
     """The return ratios L_r of several loops (rows r) at any frequency, each row from a
-    modal form ``v_r(s) = offset_r + sum_n residue[r, n] / (s - lam_r[n])`` of its own
-    kind (continuous, s = j omega; or sampled every ``dt_r`` s, s = e^{j omega dt_r}),
+    modal form ``v_r(x) = offset_r + sum_n residue[r, n] / (x - lam_r[n])`` of its own
+    kind (continuous, x = j omega; or sampled every ``dt_r`` s, x = e^{j omega dt_r}),
     and ``L_r = v_r`` or, for ``inverse``, ``L_r = 1 / v_r - 1`` (``v`` a sensitivity).
 
-    One call evaluates any mix of rows and frequencies, so the grid, each refinement
-    round and the final crossings of every loop of both kinds cost one numpy
-    evaluation each.
+    :meth:`grid` gives every row's sensitivity on its kind's grid in one evaluation;
+    :meth:`at` gives any mix of rows and frequencies with the first two derivatives,
+    so each Newton step of every loop of both kinds is one evaluation too.
     """
 
     def __init__(self, kinds: Sequence[_Kind], inverse: bool) -> None:
@@ -142,7 +143,7 @@ class _Loops:
         self.lam = np.full((self.rows, width), 2.0 + 0.0j)
         self.residue = np.zeros((self.rows, width), dtype=complex)
         self.offset = np.empty(self.rows, dtype=complex)
-        self.dt = np.zeros(self.rows)                          # 0: continuous, s = j omega
+        self.dt = np.zeros(self.rows)                          # 0: continuous, x = j omega
         first = 0
         for dt, lam, residue, offset in kinds:
             at = slice(first, first + residue.shape[0])
@@ -151,46 +152,68 @@ class _Loops:
             first = at.stop
         self.sampled = any(dt is not None for dt, _, _, _ in kinds)
 
-    def _from(self, v: NDArray[np.complex128]
-              ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-        """(L, S = 1 / (1 + L)) from the modal sums ``v``."""
-        if not self.inverse:
-            return _with_sensitivity(v)
-        with np.errstate(divide='ignore', invalid='ignore'):
-            return 1.0 / v - 1.0, v
-
-    def grid(self, grids: Sequence[NDArray[np.float64]]
-             ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-        """(L, S) of every row on its kind's grid (``grids[kind]``, rad/s, shape (k,)):
-        shapes (rows, k). Rows of one kind share one resolvent."""
+    def grid(self, grids: Sequence[NDArray[np.float64]]) -> NDArray[np.complex128]:
+        """The sensitivity S = 1 / (1 + L) of every row on its kind's grid (``grids[kind]``,
+        rad/s, shape (k,)): shape (rows, k). Rows of one kind share one resolvent."""
         out = []
         with np.errstate(divide='ignore', invalid='ignore'):
             for (dt, lam, residue, offset), omega in zip(self.kinds, grids):
                 resolvent = 1.0 / (_points(omega, dt)[:, None] - lam[None, :])    # (k, n)
                 out.append(residue @ resolvent.T + offset[:, None])
-        return self._from(np.concatenate(out) if len(out) > 1 else out[0])
+            v = np.concatenate(out) if len(out) > 1 else out[0]
+            return v if self.inverse else 1.0 / (1.0 + v)
 
-    def __call__(self, omega: NDArray[np.float64], rows: NDArray[np.intp]
-                 ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-        """(L, S) of row ``rows[m]`` at ``omega[m, j]`` (rad/s); omega (m,) or (m, z),
-        rows (m,)."""
+    def at(self, rows: NDArray[np.intp]) -> Callable[[NDArray[np.float64]], _Response]:
+        """The response of rows ``rows`` (shape (m,)) as a function of one frequency per
+        row (rad/s, shape (m,)): see :data:`_Response`. The rows' modes are gathered
+        once, for every call."""
+        lam, residue, offset = self.lam[rows], self.residue[rows][:, :, None], self.offset[rows]
+        dt = self.dt[rows]
+        continuous = dt == 0.0
+        j_dt = 1j * dt
+
+        def response(omega: NDArray[np.float64]) -> _Response:
+            with np.errstate(divide='ignore', invalid='ignore'):
+                s = 1j * omega
+                if self.sampled:    # x = e^{j omega dt}: its k-th derivative is (j dt)^k x
+                    z = np.exp(s * dt)
+                    x, dx = np.where(continuous, s, z), np.where(continuous, 1j, j_dt * z)
+                    ddx, dddx = j_dt * j_dt * z, j_dt * j_dt * j_dt * z
+                else:               # x = j omega
+                    x, dx, ddx, dddx = s, 1j, 0.0, 0.0
+                resolvent = 1.0 / (x[:, None] - lam)                            # (m, n)
+                square = resolvent * resolvent
+                # sums[p] = sum_n residue / (x - lam)^(p+1) = (-1)^p d^p v/dx^p / p!
+                sums = (np.stack((resolvent, square, square * resolvent, square * square),
+                                 axis=1) @ residue)[:, :, 0].T                  # (4, m)
+                v_x, v_xx, v_xxx = -sums[1], 2.0 * sums[2], -6.0 * sums[3]
+                return _response(np.stack((
+                    sums[0] + offset, v_x * dx, v_xx * dx * dx + v_x * ddx,
+                    v_xxx * dx * dx * dx + 3.0 * v_xx * dx * ddx + v_x * dddx)), self.inverse)
+        return response
+
+
+_Response = tuple[NDArray[np.complex128], NDArray[np.complex128]]
+"""(L, (S, dS/d omega, d^2 S/d omega^2, d^3 S/d omega^3)): shapes (m,) and (4, m), the
+derivatives per rad/s to the power of their order."""
+
+
+def _response(v: NDArray[np.complex128], inverse: bool) -> _Response:
+    """:data:`_Response` from v and its first three derivatives (shape (4, m)), v being S
+    (``inverse``) or L."""
+    if inverse:
         with np.errstate(divide='ignore', invalid='ignore'):
-            s = 1j * omega
-            if self.sampled:
-                dt = self.dt[rows] if omega.ndim == 1 else self.dt[rows][:, None]
-                s = np.where(dt > 0.0, np.exp(s * dt), s)
-            lam, residue = self.lam[rows], self.residue[rows]
-            if omega.ndim == 2:
-                resolvent = 1.0 / (s[:, :, None] - lam[:, None, :])             # (m, z, n)
-                v = (resolvent @ residue[:, :, None])[:, :, 0] + self.offset[rows][:, None]
-            else:
-                v = np.einsum('mn,mn->m', 1.0 / (s[:, None] - lam), residue) \
-                    + self.offset[rows]
-        return self._from(v)
+            return 1.0 / v[0] - 1.0, v
+    with np.errstate(divide='ignore', invalid='ignore'):
+        S = 1.0 / (1.0 + v[0])            # S = 1/u, u = 1 + L
+        S2 = S * S
+        u1, u2, u3 = v[1], v[2], v[3]
+        return v[0], np.stack((S, -u1 * S2, (2.0 * u1 * u1 * S - u2) * S2,
+                               (6.0 * (u1 * u2 - u1 * u1 * u1 * S) * S - u3) * S2))
 
 
 def _points(omega: NDArray[np.float64], dt: float | None) -> NDArray[np.complex128]:
-    """s = j omega (dt None) or z = e^{j omega dt} on ``omega`` (rad/s, shape (k,))."""
+    """x = j omega (dt None) or z = e^{j omega dt} on ``omega`` (rad/s, shape (k,))."""
     if omega is _grid(dt):          # every gain change evaluates the default grid again
         return _grid_points(dt)
     return _s_or_z(omega, dt)
@@ -201,7 +224,7 @@ def _s_or_z(omega: NDArray[np.float64], dt: float | None) -> NDArray[np.complex1
 
 
 class _Solved:
-    """The same interface for loops whose A is defective: a linear solve per frequency
+    """The same interface for loops whose A is defective: linear solves per frequency
     (slower, exact where the modal sum is not)."""
 
     def __init__(self, loops: Sequence[StateSpace]) -> None:
@@ -212,33 +235,36 @@ class _Solved:
         self.loops, self.rows = list(loops), len(loops)
         self.kind_rows = [self.rows]   # one kind, one grid
 
-    def _one(self, loop: StateSpace, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
-        out = np.empty(omega.size, dtype=complex)
-        for j, w in enumerate(omega):
-            try:
-                out[j] = loop.siso_response(np.array([w]))[0]
-            except np.linalg.LinAlgError:   # a pole there (an integrator at 0 rad/s)
-                out[j] = np.nan
-        return out
+    def grid(self, grids: Sequence[NDArray[np.float64]]) -> NDArray[np.complex128]:
+        """S of every loop on the one grid ``grids[0]`` (rad/s): shape (rows, k)."""
+        with np.errstate(divide='ignore', invalid='ignore'):
+            return 1.0 / (1.0 + np.stack([loop.siso_response(grids[0]) for loop in self.loops]))
 
-    def grid(self, grids: Sequence[NDArray[np.float64]]
-             ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-        """(L, S) of every loop on the one grid ``grids[0]`` (rad/s): shapes (rows, k)."""
-        return _with_sensitivity(np.stack([loop.siso_response(grids[0]) for loop in self.loops]))
-
-    def __call__(self, omega: NDArray[np.float64], rows: NDArray[np.intp]
-                 ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-        out = np.empty(omega.shape, dtype=complex)
-        for r in np.unique(rows):
-            at = rows == r
-            out[at] = self._one(self.loops[r], omega[at].reshape(-1)).reshape(omega[at].shape)
-        return _with_sensitivity(out)
-
-
-def _with_sensitivity(L: NDArray[np.complex128]
-                      ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-    with np.errstate(divide='ignore', invalid='ignore'):
-        return L, 1.0 / (1.0 + L)
+    def at(self, rows: NDArray[np.intp]) -> Callable[[NDArray[np.float64]], _Response]:
+        """As :meth:`_Loops.at`."""
+        def response(omega: NDArray[np.float64]) -> _Response:
+            v = np.full((4, omega.size), np.nan + 0.0j)
+            for j, (r, w) in enumerate(zip(rows.tolist(), omega.tolist())):
+                loop = self.loops[r]
+                if loop.dt is None:
+                    x, dx, ddx, dddx = 1j * w, 1j, 0.0, 0.0
+                else:
+                    x = cmath.exp(1j * w * loop.dt)
+                    dx, ddx, dddx = (1j * loop.dt * x, (1j * loop.dt) ** 2 * x,
+                                     (1j * loop.dt) ** 3 * x)
+                resolvent = x * np.eye(loop.A.shape[0]) - loop.A
+                try:   # d^p v/dx^p = (-1)^p p! C R^(p+1) B, R = (xI - A)^-1
+                    powers = [np.linalg.solve(resolvent, loop.B)]
+                    for _ in range(3):
+                        powers.append(np.linalg.solve(resolvent, powers[-1]))
+                except np.linalg.LinAlgError:   # a pole there (an integrator at 0 rad/s)
+                    continue
+                c_r = [(loop.C @ power)[0, 0] for power in powers]
+                v_x, v_xx, v_xxx = -c_r[1], 2.0 * c_r[2], -6.0 * c_r[3]
+                v[:, j] = (c_r[0] + loop.D[0, 0], v_x * dx, v_xx * dx * dx + v_x * ddx,
+                           v_xxx * dx * dx * dx + 3.0 * v_xx * dx * ddx + v_x * dddx)
+            return _response(v, inverse=False)
+        return response
 
 
 def _loops_of(loop: StateSpace) -> _Loops | _Solved:
@@ -293,23 +319,84 @@ def _sensitivity_kind(dt: float | None, lam: NDArray[np.complex128],
 MAX_LOOP_GAIN = 1e6
 """Phase crossovers where |L| exceeds this are ignored (rounding, not margins)."""
 
-ZOOM_POINTS = 24
-"""Points of each refinement round between two grid neighbours (two rounds)."""
+NEWTON_STEPS = 6
+"""At most this many evaluations refine the crossings and peaks found on the grid; one
+suffices on the gimbal's loops, two near a lightly damped mode."""
 
-ZOOM_ROUNDS = 2
-"""Refinement rounds around each crossing and peak found on the grid."""
+ROOT_TOLERANCE = 1e-10
+"""A crossing is done when the error term of Halley's method, |(f''/2f')^2 - f'''/6f'|
+step^3, puts the frequency its next step reaches within this (relative) of the root.
+That step is then taken on S's Taylor series instead of by another evaluation."""
 
-_ZOOM = np.linspace(0.0, 1.0, ZOOM_POINTS)
+PEAK_TOLERANCE = 1e-10
+"""A peak is done when |S - c|^2 at the frequency its next Newton step reaches is within
+this (relative) of the maximum, by Newton's error term |f''/2f'| step^2."""
 
-
-def _zoom(lo: NDArray[np.float64], hi: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Log-spaced points spanning each [lo, hi] (rad/s), shape (len(lo), ZOOM_POINTS)."""
-    return lo[:, None] * (hi / lo)[:, None] ** _ZOOM[None, :]
-
+_PHASE, _GAIN, _BAND, _PEAK, _END = range(5)
+"""What :func:`_refine` solves for, per target: Im S = 0 (a phase crossover, Im L = 0),
+Re S = 1/2 (a gain crossover, |L| = 1), |1 - S|^2 = 1/2 (the bandwidth, |T| = 1/sqrt 2),
+d|S - c|^2/d omega = 0 (a peak), or nothing (an end of the band: evaluated only)."""
 
 _PEAK_CENTRES = np.array([0.0, 1.0, 0.5])
 """The peaks are of |S - c|: Ms (c = 0), Mt (|T| = |1 - S|, c = 1) and the skew-0 disk
 margin's 1 / alpha (c = 1/2)."""
+
+
+def _refine(response: Callable[[NDArray[np.float64]], _Response],
+            omega: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
+            target: NDArray[np.intp], centre: NDArray[np.float64], rising: NDArray[np.bool_]
+            ) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.complex128]]:
+    """Newton's method on every target m at once, from ``omega[m]`` (rad/s), kept inside
+    its bracket [lo, hi] (rad/s) by bisecting where a step would leave it.
+
+    ``target[m]`` says what is solved for (:data:`_PHASE` ...) on ``response``'s row m;
+    its function's sign at ``lo`` is positive where ``rising`` (a peak's slope is taken
+    as positive below it); ``centre[m]`` is the c of a peak's |S - c| (1 for the
+    bandwidth's |1 - S|). Returns the frequencies (rad/s) and L and S there, shape (m,).
+    """
+    is_end, is_peak = target == _END, target == _PEAK
+    # Every target's function is f = Re(a (S - c)) + alpha |S - c|^2 + beta d|S - c|^2/2d omega
+    # + gamma, with constants per target (so a step costs a few elementwise operations):
+    # Im S (a = -j), Re S - 1/2 (a = 1, c = 1/2), |1 - S|^2 - 1/2 (alpha = 1, c = 1,
+    # gamma = -1/2), a peak's slope (beta = 1), or 0 (an end).
+    a = np.select((target == _PHASE, target == _GAIN), (-1j, 1.0), 0.0)
+    alpha, beta = (target == _BAND).astype(float), is_peak.astype(float)
+    gamma = -0.5 * alpha
+    for step_no in range(NEWTON_STEPS):
+        Lw, (S, S1, S2, S3) = response(omega)
+        q = S - centre
+        q_bar = q.conjugate()
+        size = (q * q_bar).real                                    # |S - c|^2
+        slope = (q_bar * S1).real                                  # and its derivatives, halved
+        curvature = (S1 * S1.conjugate()).real + (q_bar * S2).real
+        bend = 3.0 * (S1.conjugate() * S2).real + (q_bar * S3).real
+        f = (a * q).real + alpha * size + beta * slope + gamma
+        df = (a * S1).real + 2.0 * alpha * slope + beta * curvature
+        ddf = (a * S2).real + 2.0 * alpha * curvature + beta * bend
+        above = np.signbit(f) != rising                            # the target lies above omega
+        lo, hi = np.where(above, omega, lo), np.where(above, hi, omega)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            newton, bow = f / df, ddf / (2.0 * df)
+            # Crossings take Halley's step (S's third derivative is at hand), peaks Newton's;
+            # each with the leading term of its error after the step.
+            halley = newton / (1.0 - newton * bow)
+            dddf = (a * S3).real + 2.0 * alpha * bend
+            step = np.where(is_end, 0.0, np.where(is_peak, newton, halley))
+            error = np.where(is_peak, np.abs(bow) * step * step,
+                             np.abs(bow * bow - dddf / (6.0 * df)) * np.abs(step) ** 3)
+        newton = omega - step
+        inside = (newton >= lo) & (newton <= hi)
+        done = is_end | inside & np.where(
+            is_peak, (df < 0.0) & (np.abs(df) * error * error <= PEAK_TOLERANCE * size),
+            error <= ROOT_TOLERANCE * omega)
+        if step_no == NEWTON_STEPS - 1 or np.all(done):
+            d = np.where(done, -step, 0.0)
+            S_d = S + d * (S1 + 0.5 * d * (S2 + d / 3.0 * S3))
+            with np.errstate(divide='ignore', invalid='ignore'):
+                return omega + d, np.where(d == 0.0, Lw, 1.0 / S_d - 1.0), S_d
+        # A target that is done takes its (tiny) step wherever it leads.
+        omega = np.where(done | inside, newton, 0.5 * (lo + hi))
+    raise AssertionError('unreachable')
 
 
 def _nearest(margins: list[tuple[float, float]]) -> tuple[float, float]:
@@ -340,81 +427,103 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
                 dts: Sequence[float | None], stable: Sequence[bool]) -> list[Margins]:
     """The figures of every row r of ``L`` (a loop sampled every ``dts[r]`` s, None:
     continuous, whose closed loop is ``stable[r]``), located on its kind's grid
-    (``grids[kind]``, rad/s, shape (k,)) and refined with all the others: one
-    evaluation of L per round, whatever the rows' kinds."""
+    (``grids[kind]``, rad/s, shape (k,)) and refined by :func:`_refine` with all the
+    others: one evaluation per step, whatever the rows' kinds (one step on the gimbal's
+    loops)."""
     n_rows = L.rows
     omega = np.concatenate([np.broadcast_to(g, (rows, g.size))
                             for g, rows in zip(grids, L.kind_rows, strict=True)])
     n_grid = omega.shape[1]
-    values, S = L.grid(grids)                                          # (rows, k) each
-    # Brackets of the roots of Im L (phase crossovers) and of |L| - 1 (gain crossovers)
-    # on the grid, then windows around the grid maxima of the three peaks (of every row:
-    # an unstable row's are dropped at the end).
-    f_grid = np.concatenate([values.imag, np.abs(values) - 1.0])      # (2 rows, k)
-    branch, k = np.nonzero(np.signbit(f_grid[:, :-1]) != np.signbit(f_grid[:, 1:]))
+    S = L.grid(grids)                                                  # (rows, k)
+    re, im = S.real, S.imag
+    size = re * re + im * im
+    # |S - c|^2 on the grid for the three peaks (of every row: an unstable row's are
+    # dropped at the end), and where each is largest.
+    peaks = np.stack((size, size - 2.0 * re + 1.0, size - re + 0.25))  # (3, rows, k)
+    at_max = peaks.argmax(axis=2)
+    best = np.take_along_axis(peaks, at_max[:, :, None], axis=2)[:, :, 0]
+    # Brackets of the roots of Im S (phase crossovers: Im L = 0) and of Re S - 1/2 (gain
+    # crossovers: |L| = 1) on the grid, and of the last fall of |T|^2 = |1 - S|^2 through
+    # 1/2 (the bandwidth).
+    f_grid = np.concatenate((im, re - 0.5))                             # (2 rows, k)
+    negative = np.signbit(f_grid)
+    branch, k = np.nonzero(negative[:, :-1] != negative[:, 1:])
     n_roots = branch.size
-    is_gain = (branch >= n_rows)[:, None]
-    peaks = np.abs(S[None, :, :] - _PEAK_CENTRES[:, None, None])       # (3, rows, k)
-    best = peaks.max(axis=2)
-    at_max = peaks.argmax(axis=2).reshape(-1)
-    centre = np.repeat(_PEAK_CENTRES, n_rows)
-    peak_row = np.arange(len(_PEAK_CENTRES) * n_rows) % n_rows
-    row = np.concatenate([branch % n_rows, peak_row])
-    lo = np.concatenate([omega[row[:n_roots], k], omega[peak_row, np.maximum(at_max - 1, 0)]])
-    hi = np.concatenate([omega[row[:n_roots], k + 1],
-                         omega[peak_row, np.minimum(at_max + 1, n_grid - 1)]])
-    at = np.arange(row.size)
-    back = np.where(at < n_roots, 0, 1)  # a bracket starts at its sign change, a window before
-    for _ in range(ZOOM_ROUNDS):
-        w = _zoom(lo, np.maximum(hi, lo * (1 + 1e-12)))
-        z, s_z = L(w, row)
-        # Crossings: the first sign change in each bracket.
-        f = np.where(is_gain, np.abs(z[:n_roots]) - 1.0, z[:n_roots].imag)
-        j = np.argmax(np.signbit(f[:, :-1]) != np.signbit(f[:, 1:]), axis=1)
-        f_lo, f_hi = f[at[:n_roots], j], f[at[:n_roots], j + 1]
-        # Peaks: the largest value in each window.
-        v = np.abs(s_z[n_roots:] - centre[:, None])
-        jp = np.argmax(v, axis=1)
-        best = np.fmax(best, v[at[:jp.size], jp].reshape(best.shape))
-        j = np.concatenate([j, jp])
-        lo = w[at, np.maximum(j - back, 0)]
-        hi = w[at, np.minimum(j + 1, ZOOM_POINTS - 1)]
-    # Linear interpolation in the last bracket: relative error of order
-    # (grid step / ZOOM_POINTS^2)^2.
-    roots = lo[:n_roots] + (hi[:n_roots] - lo[:n_roots]) * f_lo / (f_lo - f_hi)
+    root_row = branch % n_rows
+    half_power = peaks[1] >= 0.5
+    above = n_grid - 1 - np.argmax(half_power[:, ::-1], axis=1)   # the last |T|^2 >= 1/2
+    falls = half_power.any(axis=1) & (above < n_grid - 1)
+    band_row = np.flatnonzero(falls)
+    n_band = band_row.size
+    f_lo = np.concatenate((f_grid[branch, k], peaks[1][band_row, above[band_row]] - 0.5))
+    f_hi = np.concatenate((f_grid[branch, k + 1], peaks[1][band_row, above[band_row] + 1] - 0.5))
+    lo_k = np.concatenate((k, above[band_row]))
+    bracket_row = np.concatenate((root_row, band_row))
+    lo = omega[bracket_row, lo_k]
+    hi = omega[bracket_row, lo_k + 1]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        start = lo + (hi - lo) * f_lo / (f_lo - f_hi)                   # the secant's root
+    start = np.where((start > lo) & (start < hi), start, 0.5 * (lo + hi))
+    # Windows [omega_k-1, omega_k+1] around each peak's grid maximum, from the vertex of
+    # the parabola through the three points; a maximum at an end of the grid (|S| rising
+    # to 1 at its top) is taken as it is.
+    peak_row = np.tile(np.arange(n_rows), len(_PEAK_CENTRES))
+    k_max = at_max.reshape(-1)
+    interior = (k_max > 0) & (k_max < n_grid - 1)
+    below, top = np.maximum(k_max - 1, 0), np.minimum(k_max + 1, n_grid - 1)
+    y = peaks.reshape(-1, n_grid)                                       # (3 rows, k)
+    y_lo, y_mid, y_hi = (y[np.arange(k_max.size), at] for at in (below, k_max, top))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        vertex = np.clip(0.5 * (y_lo - y_hi) / (y_lo - 2.0 * y_mid + y_hi), -0.5, 0.5)
+    vertex = np.where(np.isfinite(vertex), vertex, 0.0)
+    w_mid = omega[peak_row, k_max]
+    w_peak = w_mid * (np.where(vertex > 0.0, omega[peak_row, top], omega[peak_row, below])
+                      / w_mid) ** np.abs(vertex)
     # L is real at 0 rad/s (and at the Nyquist frequency of a sampled loop) wherever it
-    # is finite: a phase crossover there too.
+    # is finite: a phase crossover there too, evaluated only.
     ends = [[0.0] if dt is None else [0.0, math.pi / dt] for dt in dts]
-    end_w = [w_end for e in ends for w_end in e]
-    end_row = [r for r, e in enumerate(ends) for _ in e]
-    z_all, _ = L(np.concatenate([roots, end_w]),
-                 np.concatenate([row[:n_roots], np.array(end_row, dtype=np.intp)]))
-    half_power = np.abs(values * S) >= 1.0 / math.sqrt(2.0)            # |T| on the grid
-    above = np.where(half_power.any(axis=1),
-                     n_grid - 1 - np.argmax(half_power[:, ::-1], axis=1), -1)
+    end_w = np.array([w_end for e in ends for w_end in e])
+    end_row = np.array([r for r, e in enumerate(ends) for _ in e], dtype=np.intp)
+    n_peaks = peak_row.size
+    w, Lw, Sw = _refine(
+        L.at(np.concatenate((bracket_row, peak_row, end_row))),
+        omega=np.concatenate((start, w_peak, end_w)),
+        lo=np.concatenate((lo, omega[peak_row, below], end_w)),
+        hi=np.concatenate((hi, omega[peak_row, top], end_w)),
+        target=np.concatenate((np.where(branch < n_rows, _PHASE, _GAIN),
+                               np.full(n_band, _BAND), np.where(interior, _PEAK, _END),
+                               np.full(end_w.size, _END))),
+        centre=np.concatenate((np.where(branch < n_rows, 0.0, 0.5), np.ones(n_band),
+                               np.repeat(_PEAK_CENTRES, n_rows), np.zeros(end_w.size))),
+        rising=np.concatenate((~np.signbit(f_lo), np.ones(n_peaks + end_w.size, dtype=bool))))
+    at_peak = slice(n_roots + n_band, n_roots + n_band + n_peaks)
+    refined = np.abs(Sw[at_peak] - np.repeat(_PEAK_CENTRES, n_rows)) ** 2
+    best = np.sqrt(np.fmax(best, refined.reshape(best.shape)))          # (3, rows)
+    bandwidth = np.where(half_power.any(axis=1), omega[:, -1], 0.0)
+    bandwidth[band_row] = w[n_roots:n_roots + n_band]
     # The rest works on a few crossings per loop: Python scalars are faster than numpy.
-    roots_w, z_list = roots.tolist(), z_all.tolist()
-    gain_rows, root_rows = is_gain[:, 0].tolist(), row[:n_roots].tolist()
-    best_list, above_list = best.T.tolist(), above.tolist()
-    z_ends = iter(z_list[n_roots:])
+    roots_w, L_list = w[:n_roots].tolist(), Lw.tolist()
+    gain_rows, root_rows = (branch >= n_rows).tolist(), root_row.tolist()
+    best_list, bandwidth_list = best.T.tolist(), bandwidth.tolist()
+    L_ends = iter(L_list[n_roots + n_band + n_peaks:])
     out = []
     for r in range(n_rows):
         phase_x, gain_x = [], []
-        for w_r, z_r, gain, rr in zip(roots_w, z_list, gain_rows, root_rows):
+        for w_r, L_r, gain, rr in zip(roots_w, L_list, gain_rows, root_rows):
             if rr == r:
-                (gain_x if gain else phase_x).append((w_r, z_r))
+                (gain_x if gain else phase_x).append((w_r, L_r))
         for w_end in ends[r]:
-            z_r = next(z_ends)
-            if cmath.isfinite(z_r) and abs(z_r.imag) <= 1e-9 * max(abs(z_r), 1e-300):
-                phase_x.append((w_end, z_r))
+            L_r = next(L_ends)
+            if cmath.isfinite(L_r) and abs(L_r.imag) <= 1e-9 * max(abs(L_r), 1e-300):
+                phase_x.append((w_end, L_r))
         # A "crossover" where |L| > MAX_LOOP_GAIN is rounding in an integrator's range,
         # not a margin anyone can use (below -120 dB).
-        gms = [(-20.0 * math.log10(abs(z_r)), w_r) for w_r, z_r in phase_x
-               if z_r.real < 0.0 and 0.0 < abs(z_r) < MAX_LOOP_GAIN]
+        gms = [(-20.0 * math.log10(abs(L_r)), w_r) for w_r, L_r in phase_x
+               if L_r.real < 0.0 and 0.0 < abs(L_r) < MAX_LOOP_GAIN]
         gain_margin, phase_crossover = _nearest(gms) if gms else (math.inf, math.nan)
         pms = []
-        for w_r, z_r in gain_x:
-            pm = (180.0 + math.degrees(cmath.phase(z_r)) + 180.0) % 360.0 - 180.0
+        for w_r, L_r in gain_x:
+            pm = (180.0 + math.degrees(cmath.phase(L_r)) + 180.0) % 360.0 - 180.0
             pms.append((180.0 if pm == -180.0 else pm, w_r))
         if pms:
             phase_margin, gain_crossover = _nearest(pms)
@@ -436,7 +545,7 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
             gain_margin_db=gain_margin, phase_margin_deg=phase_margin,
             delay_margin_s=delay_margin,
             phase_crossover_rad_s=phase_crossover, gain_crossover_rad_s=gain_crossover,
-            bandwidth_rad_s=float(omega[r, above_list[r]]) if above_list[r] >= 0 else 0.0,
+            bandwidth_rad_s=bandwidth_list[r],
             peak_sensitivity=ms, peak_complementary=mt,
             disk_gain_margin_db=disk_gm, disk_phase_margin_deg=disk_pm,
             closed_loop_stable=bool(stable[r])))
