@@ -15,9 +15,19 @@ driver and the four echoes in one process (one executor), the recorder and monit
 followers in another, the runner's in a third.
 
 All are floors that the full stack's lockstep rate is compared with
-(``bench/lockstep.py``).
+(``bench/lockstep.py``). Three options add, one at a time, what the stack sends beyond
+them, so each can be priced in the same run:
+
+- ``--clock``: the driver also publishes ``/clock`` (rosgraph_msgs/Clock) with every
+  state, as the lockstep plant does;
+- ``--twin``: the driver takes each answer on two readers, a transient-local one and a
+  volatile one, as the plant took its inputs until its volatile twins were made only
+  when a volatile writer appears (``irst_ros.ros.any_durability``);
+- ``--stamped``: the last echo answers with a sensor_msgs/JointState (one effort per
+  axis, stamped), as the disturbance node does, not a Float64.
 
     python bench/lockstep_bare.py --steps 3000 [--executor default|loop] [--topology stack]
+        [--clock] [--twin] [--stamped]
 """
 
 from __future__ import annotations
@@ -72,41 +82,55 @@ def _step_of(msg) -> int:  # type: ignore[no-untyped-def]
     return msg.header.stamp.nanosec if hasattr(msg, 'header') else int(msg.data)
 
 
-def echo(index: int, kind: str, topology: str) -> None:
+def echo(index: int, kind: str, topology: str, stamped: bool = False) -> None:
     import rclpy
     rclpy.init()
-    _spin_until_stopped([echo_node(index, topology)], kind)
+    _spin_until_stopped([echo_node(index, topology, stamped=stamped)], kind)
 
 
-def echo_node(index: int, topology: str, context=None):  # type: ignore[no-untyped-def]
-    """A node that answers each state with a Float64 of its step."""
-    from rclpy.node import Node
+def _answer_type(stamped: bool):  # type: ignore[no-untyped-def]
+    from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
+    return JointState if stamped else Float64
+
+
+def echo_node(index: int, topology: str, context=None,  # type: ignore[no-untyped-def]
+              stamped: bool = False):
+    """A node that answers each state with a Float64 of its step (``stamped``: a
+    JointState stamped with it, three efforts, as the disturbance node answers)."""
+    from rclpy.node import Node
 
     from irst_ros.ros.executor import make_hot
 
     node = Node(f'echo{index}', context=context)
-    pub = node.create_publisher(Float64, f'pong{index}', _qos().COMMAND)
-    out = Float64()
+    pub = node.create_publisher(_answer_type(stamped), f'pong{index}', _qos().COMMAND)
+    out = _answer_type(stamped)()
+    if stamped:
+        out.name = ['azimuth', 'pitch', 'roll']
 
     def answer(msg) -> None:  # type: ignore[no-untyped-def]
-        out.data = float(_step_of(msg))
+        if stamped:
+            out.header.stamp = msg.header.stamp
+            out.effort = [0.1, 0.2, 0.3]
+        else:
+            out.data = float(_step_of(msg))
         pub.publish(out)
     make_hot(node, node.create_subscription(_state_type(topology), 'ping', answer,
                                             _qos().STATE_SUBSCRIPTION))
     return node
 
 
-def follow(roles: str, kind: str, topology: str) -> None:
+def follow(roles: str, kind: str, topology: str, stamped: bool = False) -> None:
     """Followers (``recorder,monitor``: several in this process) until terminated."""
     import rclpy
     rclpy.init()
-    _spin_until_stopped([follower_node(role, topology) for role in roles.split(',')], kind)
+    _spin_until_stopped([follower_node(role, topology, stamped)
+                         for role in roles.split(',')], kind)
 
 
-def follower_node(role: str, topology: str):  # type: ignore[no-untyped-def]
+def follower_node(role: str, topology: str,  # type: ignore[no-untyped-def]
+                  stamped: bool = False):
     from rclpy.node import Node
-    from std_msgs.msg import Float64
 
     from irst_ros.ros.executor import make_hot, set_batch_period
 
@@ -115,26 +139,30 @@ def follower_node(role: str, topology: str):  # type: ignore[no-untyped-def]
     subs = [node.create_subscription(_state_type(topology), 'ping', lambda data: None,
                                      _qos().STATE_RECORDING, raw=True)]
     if role == 'recorder':
-        subs += [node.create_subscription(Float64, f'pong{i}', lambda data: None,
-                                          _qos().ANSWER_RECORDING, raw=True)
-                 for i in range(echoes)]
+        subs += [node.create_subscription(
+            _answer_type(stamped and i == echoes - 1), f'pong{i}', lambda data: None,
+            _qos().ANSWER_RECORDING, raw=True) for i in range(echoes)]
     make_hot(node, *subs)
     set_batch_period(node, FOLLOWER_BATCH_S)
     return node
 
 
-def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> float:
-    """Run ``steps`` lockstep steps; return steps per second of wall time."""
+def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
+          clock: bool = False, twin: bool = False, stamped: bool = False) -> float:
+    """Run ``steps`` lockstep steps; return steps per second of wall time. ``clock``,
+    ``twin``, ``stamped``: the module's options."""
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
-    from std_msgs.msg import Float64
+    from rosgraph_msgs.msg import Clock
 
+    from irst_ros.ros.any_durability import subscribe_any_durability
     from irst_ros.ros.executor import make_hot
 
     echoes, followers = TOPOLOGIES[topology]
+    stamped = stamped and topology != 'bare'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    common = ['--executor', kind, '--topology', topology]
+    common = ['--executor', kind, '--topology', topology, *(['--stamped'] if stamped else [])]
     in_process = topology == 'composed'   # the echoes share the driver's process
     procs = [] if in_process else [
         subprocess.Popen([sys.executable, __file__, '--echo', str(i), *common], env=env)
@@ -145,9 +173,12 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> floa
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     node = Node('driver', context=context)
-    helpers = [echo_node(i, topology, context) for i in range(echoes)] if in_process else []
+    helpers = [echo_node(i, topology, context, stamped=stamped and i == echoes - 1)
+               for i in range(echoes)] if in_process else []
     state_type = _state_type(topology)
     pub = node.create_publisher(state_type, 'ping', _qos().STATE)
+    clock_pub = node.create_publisher(Clock, '/clock', _qos().CLOCK) if clock else None
+    tick = Clock()
     state = {'k': 0, 'got': set(), 't0': 0.0, 't1': 0.0}
     msg = state_type()
     if topology != 'bare':
@@ -159,14 +190,17 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> floa
             msg.position = msg.velocity = msg.effort = [0.1, 0.2, 0.3]
         else:
             msg.data = float(state['k'])
+        if clock_pub is not None:
+            tick.clock.nanosec = state['k']
+            clock_pub.publish(tick)
         pub.publish(msg)
 
     class Done(Exception):
         pass
 
     def on_pong(i: int):  # type: ignore[no-untyped-def]
-        def callback(m: Float64) -> None:
-            if int(m.data) != state['k']:
+        def callback(m) -> None:  # type: ignore[no-untyped-def]
+            if _step_of(m) != state['k']:
                 return
             state['got'].add(i)
             if len(state['got']) == echoes:
@@ -177,8 +211,16 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare') -> floa
                     raise Done
                 send()
         return callback
-    pongs = [node.create_subscription(Float64, f'pong{i}', on_pong(i), _qos().STATE)
-             for i in range(echoes)]
+    answer = [_answer_type(stamped and i == echoes - 1) for i in range(echoes)]
+    if twin:   # as the plant took its inputs until its twins were made on demand
+        pongs = [sub for i in range(echoes) for sub in (
+            subscribe_any_durability(node, answer[i], f'pong{i}', on_pong(i),
+                                     _qos().COMMAND_SUBSCRIPTION),
+            node.create_subscription(answer[i], f'pong{i}', lambda m: None,
+                                     _qos().STATE_SUBSCRIPTION))]
+    else:
+        pongs = [node.create_subscription(answer[i], f'pong{i}', on_pong(i), _qos().STATE)
+                 for i in range(echoes)]
     make_hot(node, *pongs)
 
     def start() -> None:
@@ -214,18 +256,25 @@ def main() -> None:
     parser.add_argument('--steps', type=int, default=3000)
     parser.add_argument('--executor', choices=('default', 'loop'), default='default')
     parser.add_argument('--topology', choices=sorted(TOPOLOGIES), default='bare')
+    parser.add_argument('--clock', action='store_true', help='publish /clock with each state')
+    parser.add_argument('--twin', action='store_true',
+                        help='take each answer on a transient-local reader and its volatile twin')
+    parser.add_argument('--stamped', action='store_true',
+                        help='the last echo answers with a stamped JointState')
     parser.add_argument('--echo', type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument('--follow', default=None, help=argparse.SUPPRESS)  # roles, a,b
     parser.add_argument('--domain-id', type=int, default=None)
     args = parser.parse_args()
     if args.echo is not None:
-        echo(args.echo, args.executor, args.topology)
+        echo(args.echo, args.executor, args.topology, args.stamped)
         return
     if args.follow is not None:
-        follow(args.follow, args.executor, args.topology)
+        follow(args.follow, args.executor, args.topology, args.stamped)
         return
     domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
-    print(f'{drive(args.steps, args.executor, domain, args.topology):.0f} steps/s')
+    rate = drive(args.steps, args.executor, domain, args.topology, clock=args.clock,
+                 twin=args.twin, stamped=args.stamped)
+    print(f'{rate:.0f} steps/s')
 
 
 if __name__ == '__main__':

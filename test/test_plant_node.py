@@ -249,6 +249,29 @@ def test_realtime_steps_on_the_wall_clock_with_newest_inputs(harness):
     assert np.mean(steps == 1_000_000) > 0.5
 
 
+def test_transient_local_writers_share_one_reader_and_a_volatile_one_gets_its_own(harness):
+    """The stack's transient-local writers are taken on one reader per input (a second
+    reader would take each of their samples twice); the first volatile writer, as
+    ``ros2 topic pub`` offers at its defaults, makes the plant a volatile twin, which
+    then takes its commands."""
+    from rclpy.qos import QoSProfile
+    harness.start('plant', {'mode': 'realtime', **STEADY_COMMAND_TIMEOUT})
+    states: list[JointState] = []
+    harness.node.create_subscription(JointState, 'joint_states', states.append,
+                                     qos.STATE_RECORDING)
+    topic = 'azimuth/torque_cmd'
+    harness.spin_until(lambda: len(states) > 50, 30, 'realtime states')
+    steady_command(harness, topic, 5.0)                       # transient-local, as a controller
+    harness.spin_until(lambda: states[-1].effort[0] == 5.0, 30, 'the command applied')
+    assert harness.node.count_subscribers(topic) == 1
+    volatile = harness.node.create_publisher(Float64, topic, QoSProfile(depth=10))
+    harness.node.create_timer(0.01, lambda: volatile.publish(Float64(data=7.0)))
+    harness.spin_until(lambda: harness.node.count_subscribers(topic) == 2, 30,
+                       "the plant's volatile twin")
+    harness.spin_until(lambda: any(m.effort[0] == 7.0 for m in states[-200:]), 30,
+                       "the volatile writer's command applied")
+
+
 def test_reset_returns_to_the_initial_state(harness):
     harness.start('plant', {'mode': 'realtime', 'initial_velocity': [3.0, 0.0, 0.0]})
     states: list[JointState] = []

@@ -112,16 +112,19 @@ class Plant(Node):
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.mode == 'lockstep' else None)
         # The per-step entities, which irst_ros.ros.executor.LoopExecutor spins directly.
-        # Every input also takes volatile writers (ros2 topic pub at its defaults).
+        # Every input also takes volatile writers (ros2 topic pub at its defaults), on a
+        # reader made when the first one appears, which joins the fast path then.
+        def hot(sub: Any) -> None:
+            make_hot(self, sub)
         for topic in TORQUE_INPUTS:
-            make_hot(self, *subscribe_any_durability(
-                self, Float64, topic, self._input_callback(topic), qos.COMMAND_SUBSCRIPTION))
-        make_hot(self, *subscribe_any_durability(
-            self, JointState, DISTURBANCE_INPUT, self._on_disturbance, qos.COMMAND_SUBSCRIPTION))
+            hot(subscribe_any_durability(self, Float64, topic, self._input_callback(topic),
+                                         qos.COMMAND_SUBSCRIPTION, on_twin=hot))
+        hot(subscribe_any_durability(self, JointState, DISTURBANCE_INPUT, self._on_disturbance,
+                                     qos.COMMAND_SUBSCRIPTION, on_twin=hot))
         for topic in SYNC_TOPICS:
             if topic in cfg.wait_for:
-                make_hot(self, *subscribe_any_durability(
-                    self, Float64, topic, self._sync_callback(topic), qos.COMMAND_SUBSCRIPTION))
+                hot(subscribe_any_durability(self, Float64, topic, self._sync_callback(topic),
+                                             qos.COMMAND_SUBSCRIPTION, on_twin=hot))
         self.create_service(Trigger, '~/reset', self._on_reset)
         # Simulation control, in the spirit of ROS simulation_interfaces.
         self._paused = bool(self.get_parameter('start_paused').value)

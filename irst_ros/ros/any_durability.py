@@ -4,11 +4,15 @@ The stack's own writers are transient-local, and so must the plant's input reade
 a controller restarted mid-run answers the state the plant waits on, and that answer
 may leave before the plant's reader has matched the new writer; only a transient-local
 reader is sent it then. But ``ros2 topic pub`` offers volatile at its default QoS, which
-a transient-local reader refuses. So each input has two readers on the same topic: the
-transient-local one, and a volatile twin that also matches volatile writers. A sample
-of a transient-local writer reaches both; the sample's identity (the writer's source
-timestamp and publication sequence number) lets only the first copy through, whichever
-reader delivers it first.
+a transient-local reader refuses. So an input gets a second reader on the same topic, a
+volatile twin that matches volatile writers, as soon as one asks to match (the
+transient-local reader's requested-incompatible-QoS event). Until then the twin does not
+exist: a stack of transient-local writers is taken on one reader, since a twin would
+take every one of their samples a second time (measured: 10–22 % of the composed
+layout's no-logic floor, ``bench/lockstep_bare.py --twin``). Once the twin exists, a
+sample of a transient-local writer reaches both readers; the sample's identity (the
+writer's source timestamp and publication sequence number) lets only the first copy
+through, whichever reader delivers it first.
 """
 
 from __future__ import annotations
@@ -26,12 +30,16 @@ SEEN = 256
 
 
 def subscribe_any_durability(node: Node, msg_type: Any, topic: str,
-                             callback: Callable[[Any], None],
-                             profile: QoSProfile) -> list[Subscription]:
+                             callback: Callable[[Any], None], profile: QoSProfile, *,
+                             on_twin: Callable[[Subscription], None] | None = None
+                             ) -> Subscription:
     """Subscribe ``callback`` to ``topic`` for writers of any durability; each sample is
-    handed over once. Returns both subscriptions (for the executor's hot list)."""
+    handed over once. Returns the transient-local subscription; ``on_twin`` is handed
+    the volatile twin when the first volatile writer makes one (to put it on the
+    executor's hot list, say)."""
     seen: set[tuple[int, int]] = set()
     order: deque[tuple[int, int]] = deque()
+    twin: list[Subscription] = []
 
     def once(msg: Any, info: dict[str, Any]) -> None:
         key = (info['source_timestamp'], info['publication_sequence_number'])
@@ -46,8 +54,18 @@ def subscribe_any_durability(node: Node, msg_type: Any, topic: str,
     volatile = QoSProfile(history=profile.history, depth=profile.depth,
                           reliability=profile.reliability,
                           durability=DurabilityPolicy.VOLATILE)
-    # A volatile writer is refused by the transient-local reader and served by its twin:
-    # no warning for that.
-    quiet = SubscriptionEventCallbacks(incompatible_qos=lambda _event: None)
-    return [node.create_subscription(msg_type, topic, once, profile, event_callbacks=quiet),
-            node.create_subscription(msg_type, topic, once, volatile)]
+
+    def volatile_writer(_event: Any) -> None:
+        # The transient-local reader refused a volatile writer: from now on its twin
+        # takes such writers (and, the twin being volatile, every other writer too).
+        if twin:
+            return
+        twin.append(node.create_subscription(msg_type, topic, once, volatile))
+        node.get_logger().info(f'{topic}: a volatile writer (ros2 topic pub at its '
+                               'defaults?) is taken by a volatile reader from now on')
+        if on_twin is not None:
+            on_twin(twin[0])
+
+    return node.create_subscription(
+        msg_type, topic, once, profile,
+        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=volatile_writer))
