@@ -22,7 +22,7 @@ from typing import Any, Callable
 
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.qos import DurabilityPolicy, QoSPolicyKind, QoSProfile, qos_policy_name_from_kind
 from rclpy.subscription import Subscription
 
 SEEN = 256
@@ -55,9 +55,16 @@ def subscribe_any_durability(node: Node, msg_type: Any, topic: str,
                           reliability=profile.reliability,
                           durability=DurabilityPolicy.VOLATILE)
 
-    def volatile_writer(_event: Any) -> None:
-        # The transient-local reader refused a volatile writer: from now on its twin
-        # takes such writers (and, the twin being volatile, every other writer too).
+    def incompatible(event: Any) -> None:
+        # The transient-local reader refused a writer. A volatile one is taken by the
+        # twin from now on (and, the twin being volatile, every other writer too); any
+        # other mismatch (a best-effort writer, say) the twin would refuse as well.
+        if event.last_policy_kind != QoSPolicyKind.DURABILITY:
+            node.get_logger().warning(
+                f'{topic}: a writer offering incompatible QoS '
+                f'({qos_policy_name_from_kind(event.last_policy_kind)}) is not heard; '
+                'publish reliable (ros2 topic pub does at its defaults)')
+            return
         if twin:
             return
         twin.append(node.create_subscription(msg_type, topic, once, volatile))
@@ -68,4 +75,4 @@ def subscribe_any_durability(node: Node, msg_type: Any, topic: str,
 
     return node.create_subscription(
         msg_type, topic, once, profile,
-        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=volatile_writer))
+        event_callbacks=SubscriptionEventCallbacks(incompatible_qos=incompatible))
