@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -372,4 +373,41 @@ def test_a_signal_inside_rclpy_take_ends_the_executor_not_in_a_traceback():
             executor._drain(sub_raising('something else'))
         executor.shutdown()
     finally:
+        rclpy.shutdown(context=context)
+
+
+@pytest.mark.parametrize('message, ends', [
+    ("Unable to convert call argument '0' to Python object", True), ('something else', False)])
+def test_a_signal_inside_a_take_on_rclpys_general_path_ends_the_executor_too(message, ends):
+    """The same on rclpy's general path, which takes what is not on the fast path (seen
+    once in 20 Ctrl-C's to a launch: a subscription off the fast path taken as the
+    signal came); any other RuntimeError still propagates."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
+
+    from irst_ros.ros.executor import LoopExecutor
+    from rosutil import fresh_domain_id
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=fresh_domain_id())
+    node = Node('general_path', context=context)
+    try:
+        executor = LoopExecutor(context=context)
+        executor.add_node(node)
+        node.create_subscription(Float64, 'cold', lambda msg: None, 10)  # not hot
+        pub = node.create_publisher(Float64, 'cold', 10)
+
+        def take(sub):
+            raise RuntimeError(message)
+        executor._take_subscription = take
+        deadline = time.monotonic() + 30
+        with pytest.raises(ExternalShutdownException if ends else RuntimeError):
+            while time.monotonic() < deadline:
+                pub.publish(Float64(data=1.0))
+                executor.spin_for(0.2)
+            pytest.fail('the cold subscription was never taken')
+        executor.shutdown()
+    finally:
+        node.destroy_node()
         rclpy.shutdown(context=context)

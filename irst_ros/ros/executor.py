@@ -180,10 +180,25 @@ class LoopExecutor(SingleThreadedExecutor):
         for _ in range(50):
             handler, entity, _node = self.wait_for_ready_callbacks(timeout_sec=0)
             handler()
-            if handler.exception() is not None:
-                raise handler.exception()
+            error = handler.exception()
+            if error is not None:
+                if isinstance(error, RuntimeError) and self._ended_by_signal(error):
+                    raise ExternalShutdownException() from None
+                raise error
             if id(entity) in hot:
                 return
+
+    def _ended_by_signal(self, error: RuntimeError) -> bool:
+        """Whether a take's RuntimeError is a signal ending the process, not a fault.
+
+        A signal that arrives inside rclpy's take surfaces as pybind11's "Unable to
+        convert call argument": the KeyboardInterrupt raised by the signal handler in
+        the middle of the argument's conversion. It can come before the context knows
+        it is shutting down (seen under ros2 launch's SIGINT, on the fast path and on
+        rclpy's general path alike): either way it is the end, not an error.
+        """
+        return (not self._context.ok() or self._is_shutdown
+                or 'Unable to convert call argument' in str(error))
 
     def spin(self) -> None:
         self.spin_for(float('inf'))
@@ -257,13 +272,7 @@ class LoopExecutor(SingleThreadedExecutor):
             try:
                 taken = take(msg_type, raw)
             except RuntimeError as exc:
-                # A signal that arrives inside rclpy's take surfaces as pybind11's
-                # "Unable to convert call argument": the KeyboardInterrupt raised by the
-                # signal handler in the middle of the argument's conversion. It can come
-                # before the context knows it is shutting down (seen under ros2 launch's
-                # SIGINT): either way it is the end, not an error.
-                if (not self._context.ok() or self._is_shutdown
-                        or 'Unable to convert call argument' in str(exc)):
+                if self._ended_by_signal(exc):
                     raise ExternalShutdownException() from None
                 raise
             if taken is None:
