@@ -729,6 +729,9 @@ def _on_sigterm(signum: int, frame: Any) -> None:
 def main(argv: Sequence[str] | None = None) -> None:
     """Entry point of the ``irst`` command."""
     import signal
+
+    from irst_ros.config import use_dds_defaults
+    use_dds_defaults()   # before rclpy loads the middleware: the runner takes part too
     args = build_parser().parse_args(argv)
     # By default SIGTERM (timeout, systemd, a CI runner) ends Python at once and
     # orphans the node processes; as an exception it unwinds like Ctrl-C.

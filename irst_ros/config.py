@@ -11,9 +11,10 @@ overrides as a generated file instead (:func:`write_overrides`).
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, MutableMapping
 
 import yaml
 
@@ -51,6 +52,15 @@ def dds_environment() -> dict[str, str]:
         return {DDS_PROFILES_VARIABLE: str(config_dir() / DDS_PROFILES_FILE)}
     except ConfigError:
         return {}
+
+
+def use_dds_defaults(environ: MutableMapping[str, str] = os.environ) -> None:
+    """Give ``environ`` (this process's, by default) the stack's Fast DDS defaults unless
+    it names a profiles file of its own. Every process that takes part in a stack calls
+    it before rclpy loads the middleware: the nodes, the ``irst`` command (its runner
+    reads joint_states, and the plant waits for it) and the tests' own process."""
+    for var, value in dds_environment().items():
+        environ.setdefault(var, value)
 
 
 def config_dir() -> Path:

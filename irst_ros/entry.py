@@ -47,9 +47,8 @@ def main_of(exe: str) -> Callable[[list[str] | None], None]:
             os.environ.setdefault(var, '1')
         # The stack's Fast DDS defaults, before rclpy loads the middleware (a user's own
         # profiles file wins).
-        from irst_ros.config import dds_environment
-        for var, value in dds_environment().items():
-            os.environ.setdefault(var, value)
+        from irst_ros.config import use_dds_defaults
+        use_dds_defaults()
         importlib.import_module(MODULES[exe]).main(args)
     return main
 

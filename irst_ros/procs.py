@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
-from irst_ros.config import dds_environment, defaults_file, write_overrides
+from irst_ros.config import defaults_file, use_dds_defaults, write_overrides
 from irst_ros.entry import MODULES as _MODULES
 from irst_ros.errors import IrstError
 from irst_ros.names import NAMESPACE
@@ -33,8 +33,7 @@ def ros_env(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    for var, value in dds_environment().items():
-        env.setdefault(var, value)
+    use_dds_defaults(env)
     env['PYTHONUNBUFFERED'] = '1'
     return env
 

@@ -9,8 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from irst_ros.config import defaults_file, parameters_for
+from irst_ros.config import defaults_file, parameters_for, use_dds_defaults
 from irst_ros.core.params import GimbalParams
+
+# The test process takes part in the stacks it starts (Harness nodes): the stack's
+# Fast DDS defaults, as every stack process has them.
+use_dds_defaults()
 
 
 def default_values(fqn: str = '/irst/plant') -> dict:

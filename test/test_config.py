@@ -114,3 +114,49 @@ def test_a_raising_law_is_skipped_in_realtime_and_stops_a_lockstep_run():
     assert ControllerConfig.from_values(values).on_law_error == 'stop'   # the default
     with pytest.raises(ParameterError, match='on_law_error must be one of stop, skip'):
         ControllerConfig.from_values({**values, 'on_law_error': 'ignore'})
+
+
+def test_every_process_of_a_stack_gets_the_stacks_dds_profiles_unless_it_has_its_own():
+    """The nodes, the irst command (its runner reads joint_states) and the tests' process
+    load config/fastdds.xml; a user's own profiles file wins. The file parses and says
+    what it promises: writers' heartbeat 100 ms, participants announce every 0.25 s."""
+    import os
+    import xml.etree.ElementTree as ET
+
+    from irst_ros.config import DDS_PROFILES_VARIABLE, config_dir, use_dds_defaults
+    env: dict[str, str] = {}
+    use_dds_defaults(env)
+    assert env == {DDS_PROFILES_VARIABLE: str(config_dir() / 'fastdds.xml')}
+    mine = {DDS_PROFILES_VARIABLE: '/home/me/profiles.xml'}
+    use_dds_defaults(mine)
+    assert mine == {DDS_PROFILES_VARIABLE: '/home/me/profiles.xml'}
+    assert os.environ[DDS_PROFILES_VARIABLE]   # conftest gave this process the defaults
+    ns = {'d': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    root = ET.parse(config_dir() / 'fastdds.xml').getroot()
+
+    def seconds(path: str) -> float:
+        node = root.find(path, ns)
+        assert node is not None, path
+        return int(node.find('d:sec', ns).text) + 1e-9 * int(node.find('d:nanosec', ns).text)
+    assert seconds('.//d:data_writer/d:times/d:heartbeatPeriod') == 0.1
+    assert seconds('.//d:participant//d:discovery_config/d:leaseAnnouncement') == 0.25
+
+
+def test_the_irst_command_takes_the_stacks_dds_profiles_before_it_does_anything(monkeypatch):
+    import argparse
+    import os
+
+    from irst_ros import cli
+    from irst_ros.config import DDS_PROFILES_VARIABLE
+    monkeypatch.delenv(DDS_PROFILES_VARIABLE, raising=False)
+    seen = []
+
+    class Parser:
+        def parse_args(self, argv):
+            return argparse.Namespace(func=lambda args: seen.append(
+                os.environ.get(DDS_PROFILES_VARIABLE)) or 0)
+    monkeypatch.setattr(cli, 'build_parser', Parser)
+    monkeypatch.setattr('signal.signal', lambda *args: None)   # keep pytest's handlers
+    with pytest.raises(SystemExit) as done:
+        cli.main([])
+    assert done.value.code == 0 and seen and seen[0].endswith('fastdds.xml')
