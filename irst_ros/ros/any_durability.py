@@ -12,7 +12,8 @@ take every one of their samples a second time (measured: 10–22 % of the compos
 layout's no-logic floor, ``bench/lockstep_bare.py --twin``). Once the twin exists, a
 sample of a transient-local writer reaches both readers; the sample's identity (the
 writer's source timestamp and publication sequence number) lets only the first copy
-through, whichever reader delivers it first.
+through, whichever reader delivers it first. Until then the transient-local reader hands
+its samples straight to the callback, without taking their identities.
 """
 
 from __future__ import annotations
@@ -67,12 +68,17 @@ def subscribe_any_durability(node: Node, msg_type: Any, topic: str,
             return
         if twin:
             return
+        # From now on a transient-local writer's samples come twice: both readers keep
+        # to the first copy (the twin only gets samples written after it matched, which
+        # the transient-local reader takes after this switch).
+        latched.callback = once
         twin.append(node.create_subscription(msg_type, topic, once, volatile))
         node.get_logger().info(f'{topic}: a volatile writer (ros2 topic pub at its '
                                'defaults?) is taken by a volatile reader from now on')
         if on_twin is not None:
             on_twin(twin[0])
 
-    return node.create_subscription(
-        msg_type, topic, once, profile,
+    latched = node.create_subscription(
+        msg_type, topic, callback, profile,
         event_callbacks=SubscriptionEventCallbacks(incompatible_qos=incompatible))
+    return latched
