@@ -346,13 +346,15 @@ def _refine(response: Callable[[NDArray[np.float64]], _Response],
             omega: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64],
             target: NDArray[np.intp], centre: NDArray[np.float64], rising: NDArray[np.bool_]
             ) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.complex128]]:
-    """Newton's method on every target m at once, from ``omega[m]`` (rad/s), kept inside
-    its bracket [lo, hi] (rad/s) by bisecting where a step would leave it.
+    """Halley's method on every crossing and Newton's on every peak, all targets m at
+    once, from ``omega[m]`` (rad/s), each kept inside its bracket [lo, hi] (rad/s) by
+    bisecting where a step would leave it.
 
     ``target[m]`` says what is solved for (:data:`_PHASE` ...) on ``response``'s row m;
     its function's sign at ``lo`` is positive where ``rising`` (a peak's slope is taken
-    as positive below it); ``centre[m]`` is the c of a peak's |S - c| (1 for the
-    bandwidth's |1 - S|). Returns the frequencies (rad/s) and L and S there, shape (m,).
+    as positive below it); ``centre[m]`` is the c below (a peak's |S - c|; 1/2 for a
+    gain crossover, 1 for the bandwidth). Returns the frequencies (rad/s) and L and S
+    there, shape (m,).
     """
     is_end, is_peak = target == _END, target == _PEAK
     # Every target's function is f = Re(a (S - c)) + alpha |S - c|^2 + beta d|S - c|^2/2d omega
