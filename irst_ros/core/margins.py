@@ -337,6 +337,13 @@ _PHASE, _GAIN, _BAND, _PEAK, _END = range(5)
 Re S = 1/2 (a gain crossover, |L| = 1), |1 - S|^2 = 1/2 (the bandwidth, |T| = 1/sqrt 2),
 d|S - c|^2/d omega = 0 (a peak), or nothing (an end of the band: evaluated only)."""
 
+_TARGET_A = np.array([-1j, 1.0, 0.0, 0.0, 0.0])
+_TARGET_TERMS = np.array([[0.0, 0.0, 1.0, 0.0, 0.0],     # alpha
+                          [0.0, 0.0, 0.0, 1.0, 0.0],     # beta
+                          [0.0, 0.0, -0.5, 0.0, 0.0]])   # gamma
+"""Per target kind (columns in :data:`_PHASE` ... order), the constants of
+:func:`_refine`'s f = Re(a (S - c)) + alpha |S - c|^2 + beta d|S - c|^2/2d omega + gamma."""
+
 _PEAK_CENTRES = np.array([0.0, 1.0, 0.5])
 """The peaks are of |S - c|: Ms (c = 0), Mt (|T| = |1 - S|, c = 1) and the skew-0 disk
 margin's 1 / alpha (c = 1/2)."""
@@ -361,9 +368,7 @@ def _refine(response: Callable[[NDArray[np.float64]], _Response],
     # + gamma, with constants per target (so a step costs a few elementwise operations):
     # Im S (a = -j), Re S - 1/2 (a = 1, c = 1/2), |1 - S|^2 - 1/2 (alpha = 1, c = 1,
     # gamma = -1/2), a peak's slope (beta = 1), or 0 (an end).
-    a = np.select((target == _PHASE, target == _GAIN), (-1j, 1.0), 0.0)
-    alpha, beta = (target == _BAND).astype(float), is_peak.astype(float)
-    gamma = -0.5 * alpha
+    a, (alpha, beta, gamma) = _TARGET_A[target], _TARGET_TERMS[:, target]
     for step_no in range(NEWTON_STEPS):
         Lw, (S, S1, S2, S3) = response(omega)
         q = S - centre
@@ -442,8 +447,7 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     # |S - c|^2 on the grid for the three peaks (of every row: an unstable row's are
     # dropped at the end), and where each is largest.
     peaks = np.stack((size, size - 2.0 * re + 1.0, size - re + 0.25))  # (3, rows, k)
-    at_max = peaks.argmax(axis=2)
-    best = np.take_along_axis(peaks, at_max[:, :, None], axis=2)[:, :, 0]
+    at_max, best = peaks.argmax(axis=2), peaks.max(axis=2)
     # Brackets of the roots of Im S (phase crossovers: Im L = 0) and of Re S - 1/2 (gain
     # crossovers: |L| = 1) on the grid, and of the last fall of |T|^2 = |1 - S|^2 through
     # 1/2 (the bandwidth).
@@ -469,7 +473,7 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     # Windows [omega_k-1, omega_k+1] around each peak's grid maximum, from the vertex of
     # the parabola through the three points; a maximum at an end of the grid (|S| rising
     # to 1 at its top) is taken as it is.
-    peak_row = np.tile(np.arange(n_rows), len(_PEAK_CENTRES))
+    peak_row = np.arange(len(_PEAK_CENTRES) * n_rows) % n_rows
     k_max = at_max.reshape(-1)
     interior = (k_max > 0) & (k_max < n_grid - 1)
     below, top = np.maximum(k_max - 1, 0), np.minimum(k_max + 1, n_grid - 1)
