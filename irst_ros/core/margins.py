@@ -158,8 +158,8 @@ class _Loops:
         out = []
         with np.errstate(divide='ignore', invalid='ignore'):
             for (dt, lam, residue, offset), omega in zip(self.kinds, grids):
-                resolvent = 1.0 / (_points(omega, dt)[:, None] - lam[None, :])    # (k, n)
-                out.append(residue @ resolvent.T + offset[:, None])
+                resolvent = 1.0 / (_points(omega, dt)[None, :] - lam[:, None])    # (n, k)
+                out.append(residue @ resolvent + offset[:, None])
             v = np.concatenate(out) if len(out) > 1 else out[0]
             return v if self.inverse else 1.0 / (1.0 + v)
 
@@ -438,8 +438,9 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     others: one evaluation per step, whatever the rows' kinds (one step on the gimbal's
     loops)."""
     n_rows = L.rows
-    omega = np.concatenate([np.broadcast_to(g, (rows, g.size))
-                            for g, rows in zip(grids, L.kind_rows, strict=True)])
+    # omega[grid_of[r], k]: the k-th grid frequency of row r (the kinds' grids, stacked).
+    omega = np.stack(grids) if len(grids) > 1 else grids[0][None, :]
+    grid_of = np.repeat(np.arange(len(grids)), L.kind_rows)
     n_grid = omega.shape[1]
     S = L.grid(grids)                                                  # (rows, k)
     re, im = S.real, S.imag
@@ -465,8 +466,8 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     f_hi = np.concatenate((f_grid[branch, k + 1], peaks[1][band_row, above[band_row] + 1] - 0.5))
     lo_k = np.concatenate((k, above[band_row]))
     bracket_row = np.concatenate((root_row, band_row))
-    lo = omega[bracket_row, lo_k]
-    hi = omega[bracket_row, lo_k + 1]
+    lo = omega[grid_of[bracket_row], lo_k]
+    hi = omega[grid_of[bracket_row], lo_k + 1]
     with np.errstate(divide='ignore', invalid='ignore'):
         start = lo + (hi - lo) * f_lo / (f_lo - f_hi)                   # the secant's root
     start = np.where((start > lo) & (start < hi), start, 0.5 * (lo + hi))
@@ -482,9 +483,9 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     with np.errstate(divide='ignore', invalid='ignore'):
         vertex = np.clip(0.5 * (y_lo - y_hi) / (y_lo - 2.0 * y_mid + y_hi), -0.5, 0.5)
     vertex = np.where(np.isfinite(vertex), vertex, 0.0)
-    w_mid = omega[peak_row, k_max]
-    w_peak = w_mid * (np.where(vertex > 0.0, omega[peak_row, top], omega[peak_row, below])
-                      / w_mid) ** np.abs(vertex)
+    peak_grid = grid_of[peak_row]
+    w_mid, w_below, w_top = (omega[peak_grid, at] for at in (k_max, below, top))
+    w_peak = w_mid * (np.where(vertex > 0.0, w_top, w_below) / w_mid) ** np.abs(vertex)
     # L is real at 0 rad/s (and at the Nyquist frequency of a sampled loop) wherever it
     # is finite: a phase crossover there too, evaluated only.
     ends = [[0.0] if dt is None else [0.0, math.pi / dt] for dt in dts]
@@ -494,8 +495,8 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     w, Lw, Sw = _refine(
         L.at(np.concatenate((bracket_row, peak_row, end_row))),
         omega=np.concatenate((start, w_peak, end_w)),
-        lo=np.concatenate((lo, omega[peak_row, below], end_w)),
-        hi=np.concatenate((hi, omega[peak_row, top], end_w)),
+        lo=np.concatenate((lo, w_below, end_w)),
+        hi=np.concatenate((hi, w_top, end_w)),
         target=np.concatenate((np.where(branch < n_rows, _PHASE, _GAIN),
                                np.full(n_band, _BAND), np.where(interior, _PEAK, _END),
                                np.full(end_w.size, _END))),
@@ -505,7 +506,7 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     at_peak = slice(n_roots + n_band, n_roots + n_band + n_peaks)
     refined = np.abs(Sw[at_peak] - np.repeat(_PEAK_CENTRES, n_rows)) ** 2
     best = np.sqrt(np.fmax(best, refined.reshape(best.shape)))          # (3, rows)
-    bandwidth = np.where(half_power.any(axis=1), omega[:, -1], 0.0)
+    bandwidth = np.where(half_power.any(axis=1), omega[grid_of, -1], 0.0)
     bandwidth[band_row] = w[n_roots:n_roots + n_band]
     # The rest works on a few crossings per loop: Python scalars are faster than numpy.
     roots_w, L_list = w[:n_roots].tolist(), Lw.tolist()
