@@ -253,9 +253,10 @@ def test_transient_local_writers_share_one_reader_and_a_volatile_one_gets_its_ow
     """The stack's transient-local writers are taken on one reader per input (a second
     reader would take each of their samples twice); the first volatile writer, as
     ``ros2 topic pub`` offers at its defaults, makes the plant a volatile twin, which
-    then takes its commands."""
-    from rclpy.qos import QoSProfile
-    harness.start('plant', {'mode': 'realtime', **STEADY_COMMAND_TIMEOUT})
+    then takes its commands. A writer it cannot hear at all (best effort) is named in its
+    log."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    plant = harness.start('plant', {'mode': 'realtime', **STEADY_COMMAND_TIMEOUT})
     states: list[JointState] = []
     harness.node.create_subscription(JointState, 'joint_states', states.append,
                                      qos.STATE_RECORDING)
@@ -264,6 +265,11 @@ def test_transient_local_writers_share_one_reader_and_a_volatile_one_gets_its_ow
     steady_command(harness, topic, 5.0)                       # transient-local, as a controller
     harness.spin_until(lambda: states[-1].effort[0] == 5.0, 30, 'the command applied')
     assert harness.node.count_subscribers(topic) == 1
+    harness.node.create_publisher(Float64, topic, QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    harness.spin_until(lambda: 'incompatible QoS' in plant.output(), 30,
+                       'the plant naming the best-effort writer it cannot hear')
+    assert 'is not heard' in plant.output() and harness.node.count_subscribers(topic) == 1
     volatile = harness.node.create_publisher(Float64, topic, QoSProfile(depth=10))
     harness.node.create_timer(0.01, lambda: volatile.publish(Float64(data=7.0)))
     harness.spin_until(lambda: harness.node.count_subscribers(topic) == 2, 30,

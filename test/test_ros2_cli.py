@@ -182,11 +182,17 @@ def test_topic_tools_and_services_at_default_qos(ros2, tmp_path):
         diag = ros2.run('ros2 topic echo --once /diagnostics '
                         'diagnostic_msgs/msg/DiagnosticArray', timeout=30)
         assert '/irst/plant' in diag.stdout, diag.stdout + diag.stderr
-        # Default-QoS pub (volatile): the plant applies it.
-        pub = ros2.run('ros2 topic pub --times 30 -r 20 /irst/roll/torque_cmd '
-                       'std_msgs/msg/Float64 "{data: 5.0}"', timeout=30)
-        assert pub.returncode == 0, pub.stderr
-        # (the effort of each state is the torque applied over the step before it)
+        # Default-QoS pub (volatile): the plant makes a volatile reader for it and applies
+        # it (the effort of each state is the torque applied over the step before it).
+        pub = ros2.start('ros2 topic pub -r 20 /irst/roll/torque_cmd '
+                         'std_msgs/msg/Float64 "{data: 5.0}"', tmp_path / 'pub.log')
+        try:
+            effort = ros2.until('ros2 topic echo --once /irst/joint_states '
+                                'sensor_msgs/msg/JointState --field effort',
+                                lambda d: _floats(d.stdout)[-1:] == [5.0])
+            assert _floats(effort.stdout)[-1:] == [5.0], effort.stdout + effort.stderr
+        finally:
+            interrupt(pub)   # the tool's own exit status on Ctrl-C is not ours to check
         log = (tmp_path / 'plant.log').read_text()
         assert 'incompatible' not in log.lower(), log
         for srv, typ, req, want in [
@@ -201,6 +207,12 @@ def test_topic_tools_and_services_at_default_qos(ros2, tmp_path):
         rc = interrupt(plant)
     assert rc == 0, (tmp_path / 'plant.log').read_text()
     no_traceback((tmp_path / 'plant.log').read_text())
+
+
+def _floats(text: str) -> list[float]:
+    """The numbers ``ros2 topic echo --field`` printed, in order."""
+    import re
+    return [float(x) for x in re.findall(r'-?\d+\.\d+(?:e[-+]?\d+)?', text)]
 
 
 def test_controller_named_by_its_axis_and_param_tools(ros2, tmp_path):
