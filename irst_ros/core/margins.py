@@ -128,8 +128,8 @@ class _Loops:
     and ``L_r = v_r`` or, for ``inverse``, ``L_r = 1 / v_r - 1`` (``v`` a sensitivity).
 
     :meth:`grid` gives every row's sensitivity on its kind's grid in one evaluation;
-    :meth:`at` gives any mix of rows and frequencies with the first two derivatives,
-    so each Newton step of every loop of both kinds is one evaluation too.
+    :meth:`at` gives any mix of rows and frequencies with the first three derivatives,
+    so each step of :func:`_refine` on every loop of both kinds is one evaluation too.
     """
 
     def __init__(self, kinds: Sequence[_Kind], inverse: bool) -> None:
@@ -342,7 +342,9 @@ _TARGET_TERMS = np.array([[0.0, 0.0, 1.0, 0.0, 0.0],     # alpha
                           [0.0, 0.0, 0.0, 1.0, 0.0],     # beta
                           [0.0, 0.0, -0.5, 0.0, 0.0]])   # gamma
 """Per target kind (columns in :data:`_PHASE` ... order), the constants of
-:func:`_refine`'s f = Re(a (S - c)) + alpha |S - c|^2 + beta d|S - c|^2/2d omega + gamma."""
+:func:`_refine`'s f = Re(a (S - c)) + alpha |S - c|^2 + beta d|S - c|^2/2d omega + gamma:
+Im S (a = -j), Re S - 1/2 (a = 1, c = 1/2), |1 - S|^2 - 1/2 (alpha = 1, c = 1, gamma =
+-1/2), a peak's slope (beta = 1), or 0 (an end)."""
 
 _PEAK_CENTRES = np.array([0.0, 1.0, 0.5])
 """The peaks are of |S - c|: Ms (c = 0), Mt (|T| = |1 - S|, c = 1) and the skew-0 disk
@@ -364,10 +366,8 @@ def _refine(response: Callable[[NDArray[np.float64]], _Response],
     there, shape (m,).
     """
     is_end, is_peak = target == _END, target == _PEAK
-    # Every target's function is f = Re(a (S - c)) + alpha |S - c|^2 + beta d|S - c|^2/2d omega
-    # + gamma, with constants per target (so a step costs a few elementwise operations):
-    # Im S (a = -j), Re S - 1/2 (a = 1, c = 1/2), |1 - S|^2 - 1/2 (alpha = 1, c = 1,
-    # gamma = -1/2), a peak's slope (beta = 1), or 0 (an end).
+    # Each target's function from its kind's constants (:data:`_TARGET_TERMS`), so a step
+    # costs a few elementwise operations whatever the mix of kinds.
     a, (alpha, beta, gamma) = _TARGET_A[target], _TARGET_TERMS[:, target]
     for step_no in range(NEWTON_STEPS):
         Lw, (S, S1, S2, S3) = response(omega)
@@ -391,8 +391,8 @@ def _refine(response: Callable[[NDArray[np.float64]], _Response],
             step = np.where(is_end, 0.0, np.where(is_peak, newton, halley))
             error = np.where(is_peak, np.abs(bow) * step * step,
                              np.abs(bow * bow - dddf / (6.0 * df)) * np.abs(step) ** 3)
-        newton = omega - step
-        inside = (newton >= lo) & (newton <= hi)
+        landing = omega - step
+        inside = (landing >= lo) & (landing <= hi)
         done = is_end | inside & np.where(
             is_peak, (df < 0.0) & (np.abs(df) * error * error <= PEAK_TOLERANCE * size),
             error <= ROOT_TOLERANCE * omega)
@@ -402,7 +402,7 @@ def _refine(response: Callable[[NDArray[np.float64]], _Response],
             with np.errstate(divide='ignore', invalid='ignore'):
                 return omega + d, np.where(d == 0.0, Lw, 1.0 / S_d - 1.0), S_d
         # A target that is done takes its (tiny) step wherever it leads.
-        omega = np.where(done | inside, newton, 0.5 * (lo + hi))
+        omega = np.where(done | inside, landing, 0.5 * (lo + hi))
     raise AssertionError('unreachable')
 
 
@@ -438,7 +438,8 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     others: one evaluation per step, whatever the rows' kinds (one step on the gimbal's
     loops)."""
     n_rows = L.rows
-    # omega[grid_of[r], k]: the k-th grid frequency of row r (the kinds' grids, stacked).
+    # omega[grid_of[r], k]: the k-th grid frequency of row r (the kinds' grids, stacked:
+    # they have one length, GRID_POINTS, as axis_margins makes them).
     omega = np.stack(grids) if len(grids) > 1 else grids[0][None, :]
     grid_of = np.repeat(np.arange(len(grids)), L.kind_rows)
     n_grid = omega.shape[1]
@@ -458,8 +459,9 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     n_roots = branch.size
     root_row = branch % n_rows
     half_power = peaks[1] >= 0.5
+    reaches = half_power.any(axis=1)
     above = n_grid - 1 - np.argmax(half_power[:, ::-1], axis=1)   # the last |T|^2 >= 1/2
-    falls = half_power.any(axis=1) & (above < n_grid - 1)
+    falls = reaches & (above < n_grid - 1)
     band_row = np.flatnonzero(falls)
     n_band = band_row.size
     f_lo = np.concatenate((f_grid[branch, k], peaks[1][band_row, above[band_row]] - 0.5))
@@ -475,6 +477,7 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
     # the parabola through the three points; a maximum at an end of the grid (|S| rising
     # to 1 at its top) is taken as it is.
     peak_row = np.arange(len(_PEAK_CENTRES) * n_rows) % n_rows
+    peak_centre = np.repeat(_PEAK_CENTRES, n_rows)
     k_max = at_max.reshape(-1)
     interior = (k_max > 0) & (k_max < n_grid - 1)
     below, top = np.maximum(k_max - 1, 0), np.minimum(k_max + 1, n_grid - 1)
@@ -501,12 +504,12 @@ def _margins_of(L: _Loops | _Solved, grids: Sequence[NDArray[np.float64]],
                                np.full(n_band, _BAND), np.where(interior, _PEAK, _END),
                                np.full(end_w.size, _END))),
         centre=np.concatenate((np.where(branch < n_rows, 0.0, 0.5), np.ones(n_band),
-                               np.repeat(_PEAK_CENTRES, n_rows), np.zeros(end_w.size))),
+                               peak_centre, np.zeros(end_w.size))),
         rising=np.concatenate((~np.signbit(f_lo), np.ones(n_peaks + end_w.size, dtype=bool))))
     at_peak = slice(n_roots + n_band, n_roots + n_band + n_peaks)
-    refined = np.abs(Sw[at_peak] - np.repeat(_PEAK_CENTRES, n_rows)) ** 2
+    refined = np.abs(Sw[at_peak] - peak_centre) ** 2
     best = np.sqrt(np.fmax(best, refined.reshape(best.shape)))          # (3, rows)
-    bandwidth = np.where(half_power.any(axis=1), omega[grid_of, -1], 0.0)
+    bandwidth = np.where(reaches, omega[grid_of, -1], 0.0)
     bandwidth[band_row] = w[n_roots:n_roots + n_band]
     # The rest works on a few crossings per loop: Python scalars are faster than numpy.
     roots_w, L_list = w[:n_roots].tolist(), Lw.tolist()
