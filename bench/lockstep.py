@@ -12,10 +12,10 @@ from common import ROOT, Row
 NAME = 'lockstep'
 
 
-def _bare(executor: str, steps: int, topology: str = 'bare') -> float:
+def _bare(executor: str, steps: int, topology: str = 'bare', *options: str) -> float:
     out = subprocess.run([sys.executable, str(ROOT / 'bench' / 'lockstep_bare.py'),
                           '--steps', str(steps), '--executor', executor,
-                          '--topology', topology],
+                          '--topology', topology, *options],
                          capture_output=True, text=True, timeout=600, check=True)
     return float(out.stdout.split()[0])
 
@@ -40,6 +40,8 @@ def run(quick: bool = False) -> list[Row]:
     bare_loop = _bare('loop', steps)
     topology = _bare('loop', steps, 'stack')
     composed_floor = _bare('loop', steps, 'composed')
+    # The same with what the stack sends beyond it: /clock and the stamped disturbance.
+    own_floor = _bare('loop', steps, 'composed', '--clock', '--stamped')
     duration = 3.0 if quick else 10.0
     separate = stack('scan', duration, layout='separate').loop
     loop = stack('scan', duration).loop
@@ -60,6 +62,12 @@ def run(quick: bool = False) -> list[Row]:
         Row(NAME, 'full stack, composed, against its no-logic floor', loop['steps_per_s'],
             'steps/s', 'the composed floor, same run', composed_floor, '>= 0.8 of the floor',
             loop['steps_per_s'] >= 0.8 * composed_floor),
+        Row(NAME, "the composed floor with the stack's own messages (/clock with every state, "
+            'the disturbance a stamped JointState)', own_floor, 'steps/s',
+            'the composed floor, same run', composed_floor),
+        Row(NAME, 'full stack, composed, against the floor of its own messages',
+            loop['steps_per_s'], 'steps/s', 'that floor, same run', own_floor,
+            note='what is left is the logic and the node adapters'),
         Row(NAME, 'full stack, single layout (one process)', single['steps_per_s'], 'steps/s',
             'separate layout, same run', separate['steps_per_s'],
             note=f'CPU: {cpu(single)}'),

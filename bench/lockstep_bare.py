@@ -21,8 +21,10 @@ them, so each can be priced in the same run:
 - ``--clock``: the driver also publishes ``/clock`` (rosgraph_msgs/Clock) with every
   state, as the lockstep plant does;
 - ``--twin``: the driver takes each answer on two readers, a transient-local one and a
-  volatile one, as the plant took its inputs until its volatile twins were made only
-  when a volatile writer appears (``irst_ros.ros.any_durability``);
+  volatile one, as the plant took its inputs until 2026-12-22, when its volatile twins
+  came to be made only once a volatile writer appears (``irst_ros.ros.any_durability``;
+  BENCHMARKS.md's figures for it were taken with the plant's code of then, which
+  dropped the second copy by its identity where this drops it unread);
 - ``--stamped``: the last echo answers with a sensor_msgs/JointState (one effort per
   axis, stamped), as the disturbance node does, not a Float64.
 
