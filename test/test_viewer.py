@@ -12,6 +12,7 @@ import math
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -319,6 +320,43 @@ def test_the_run_with_a_viewer_attached_is_the_run_without_bit_for_bit(viewed, t
 
 
 # -- tuning from Foxglove ---------------------------------------------------------------
+def test_a_gain_heard_of_by_its_event_before_the_graph_lists_it_can_be_set(tmp_path):
+    """The mirror may learn a controller's value from /parameter_events before its
+    discovery lists the node (the CI run of 72d6dd2 refused such a set as "no such
+    parameter"); the set must still reach the controller's service."""
+    import foxglove
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from irst_ros.nodes.viewer import ParameterMirror
+    from rosutil import Harness
+    h = Harness(tmp_path)
+    controller = Node('pitch_controller', namespace='/irst', context=h.context)
+    controller.declare_parameter('kd', 6.0)
+    spinner = SingleThreadedExecutor(context=h.context)
+    spinner.add_node(controller)
+    thread = threading.Thread(target=spinner.spin, daemon=True)
+    thread.start()
+    mirror = ParameterMirror(h.context, '/irst', 'viewer_tuning')
+    try:
+        deadline = time.monotonic() + 30
+        value = 6.0
+        while not mirror.get(['/irst/pitch_controller.kd']):   # never discover(): events only
+            assert time.monotonic() < deadline, 'no parameter event reached the mirror'
+            value += 1.0
+            controller.set_parameters([rclpy.parameter.Parameter('kd', value=value)])
+            time.sleep(0.1)
+        names, refusals = mirror.set([foxglove.Parameter('/irst/pitch_controller.kd',
+                                                         value=2.5)])
+        assert refusals == [] and names == ['/irst/pitch_controller.kd']
+        assert controller.get_parameter('kd').value == 2.5
+    finally:
+        mirror.close()
+        spinner.shutdown(timeout_sec=1.0)
+        controller.destroy_node()
+        h.close()
+
+
 def test_tuning_from_foxglove_goes_through_the_gate_and_follows_changes_elsewhere(tmp_path):
     """``irst view`` beside a realtime ``irst up``: a gain set in Foxglove is the
     controller's ROS parameter, an unstable one is refused with the gate's reason, a

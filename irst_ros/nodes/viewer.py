@@ -156,7 +156,13 @@ class ParameterMirror:
         self._nodes = {fqn(n, namespace) for n in CONTROLLER_NAMES}
         self._values: dict[str, tuple[int, Any]] = {}
         self._lock = threading.Lock()
-        self._clients: dict[str, tuple[Any, Any, Any]] = {}
+        # Every controller's clients from the start: its values may arrive by
+        # /parameter_events before the graph lists it, and a set must find its client.
+        self._clients = {node: (
+            self._node.create_client(ListParameters, f'{node}/list_parameters'),
+            self._node.create_client(GetParameters, f'{node}/get_parameters'),
+            self._node.create_client(SetParameters, f'{node}/set_parameters'))
+            for node in sorted(self._nodes)}
         self._asked: dict[str, float] = {}   # when each controller was last asked (monotonic s)
         self._known: set[str] = set()        # the controllers whose parameters came
         self.on_change: Any = None   # called with the changed names
@@ -185,11 +191,6 @@ class ParameterMirror:
         yet: DDS discovery is per pair of endpoints)."""
         now = time.monotonic()
         for node in sorted(self._nodes & present):
-            if node not in self._clients:
-                self._clients[node] = (
-                    self._node.create_client(ListParameters, f'{node}/list_parameters'),
-                    self._node.create_client(GetParameters, f'{node}/get_parameters'),
-                    self._node.create_client(SetParameters, f'{node}/set_parameters'))
             lister = self._clients[node][0]
             if (node in self._known or now - self._asked.get(node, -ASK_AGAIN_S) < ASK_AGAIN_S
                     or not lister.service_is_ready()):
