@@ -186,6 +186,54 @@ def test_a_lockstep_run_records_every_state_once(tmp_path):
 
 @pytest.mark.ros
 @pytest.mark.slow
+@pytest.mark.parametrize('split', ['max_bag_size=60000', 'max_bag_duration=0.5'])
+def test_a_live_recorder_splits_its_bag_and_every_reader_follows_the_files(tmp_path, split):
+    """The recorder node's ``max_bag_size`` / ``max_bag_duration`` in a lockstep run:
+    several files, each as rosbag2 opens it, in time order, together every state once."""
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+    out = tmp_path / 'run'
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
+                           '2.0', '--no-report', '--set', f'recorder.{split}', '--output',
+                           str(out)], cwd=REPO, capture_output=True, text=True, timeout=300,
+                          env=ros_env(fresh_domain_id()))
+    assert done.returncode == 0, done.stdout + done.stderr
+    bag = out / 'bag'
+    meta = check_metadata_yaml((bag / 'metadata.yaml').read_text())
+    files = meta['files']
+    assert len(files) >= 3, files
+    assert meta['relative_file_paths'] == [f['path'] for f in files]
+    assert sorted(p.name for p in bag.glob('*.mcap')) == sorted(meta['relative_file_paths'])
+    last_end = -1
+    for entry in files:
+        check_mcap(str(bag / entry['path']))
+        with open(bag / entry['path'], 'rb') as stream:
+            times = [m.log_time for _, _, m in make_reader(stream).iter_messages()]
+        assert len(times) == entry['message_count'] > 0, entry
+        start = entry['starting_time']['nanoseconds_since_epoch']
+        assert (start, start + entry['duration']['nanoseconds']) == (min(times), max(times))
+        assert min(times) >= last_end, 'the files overlap in time'
+        last_end = max(times)
+        if split.startswith('max_bag_duration'):
+            assert max(times) - min(times) < 500_000_000, entry
+    assert sum(f['message_count'] for f in files) == meta['message_count']
+    states = read_joint_states(bag)
+    assert len(states['t']) == 2001
+    assert np.all(np.round(np.diff(states['t']) * 1e9) == 1_000_000)
+    with np.load(out / 'run.npz') as seen:
+        np.testing.assert_array_equal(states['x'], seen['x'])
+    with Reader(bag) as reader:
+        assert reader.message_count == meta['message_count']
+        assert sum(1 for c, _, _ in reader.messages() if c.topic == JS) == 2001
+    report = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'analyze', str(bag),
+                             '--output', str(tmp_path / 'report')], cwd=REPO,
+                            capture_output=True, text=True, timeout=300)
+    assert report.returncode == 0, report.stdout + report.stderr
+    assert (tmp_path / 'report' / 'report.md').is_file()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
 def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
     out = tmp_path / 'run'
     proc = subprocess.Popen([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
