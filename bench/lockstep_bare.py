@@ -15,21 +15,16 @@ driver and the four echoes in one process (one executor), the recorder and monit
 followers in another, the runner's in a third.
 
 All are floors that the full stack's lockstep rate is compared with
-(``bench/lockstep.py``). Three options add, one at a time, what the stack sends beyond
+(``bench/lockstep.py``). Two options add, one at a time, what the stack sends beyond
 them, so each can be priced in the same run:
 
 - ``--clock``: the driver also publishes ``/clock`` (rosgraph_msgs/Clock) with every
   state, as the lockstep plant does;
-- ``--twin``: the driver takes each answer on two readers, a transient-local one and a
-  volatile one, as the plant took its inputs until 2026-12-22, when its volatile twins
-  came to be made only once a volatile writer appears (``irst_ros.ros.any_durability``;
-  BENCHMARKS.md's figures for it were taken with the plant's code of then, which
-  dropped the second copy by its identity where this drops it unread);
 - ``--stamped``: the last echo answers with a sensor_msgs/JointState (one effort per
   axis, stamped), as the disturbance node does, not a Float64.
 
     python bench/lockstep_bare.py --steps 3000 [--executor default|loop] [--topology stack]
-        [--clock] [--twin] [--stamped]
+        [--clock] [--stamped]
 """
 
 from __future__ import annotations
@@ -143,22 +138,21 @@ def follower_node(role: str, topology: str,  # type: ignore[no-untyped-def]
     if role == 'recorder':
         subs += [node.create_subscription(
             _answer_type(stamped and i == echoes - 1), f'pong{i}', lambda data: None,
-            _qos().ANSWER_RECORDING, raw=True) for i in range(echoes)]
+            _qos().STATE_RECORDING, raw=True) for i in range(echoes)]
     make_hot(node, *subs)
     set_batch_period(node, FOLLOWER_BATCH_S)
     return node
 
 
 def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
-          clock: bool = False, twin: bool = False, stamped: bool = False) -> float:
+          clock: bool = False, stamped: bool = False) -> float:
     """Run ``steps`` lockstep steps; return steps per second of wall time. ``clock``,
-    ``twin``, ``stamped``: the module's options."""
+    ``stamped``: the module's options."""
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
 
-    from irst_ros.ros.any_durability import subscribe_any_durability
     from irst_ros.ros.executor import make_hot
 
     echoes, followers = TOPOLOGIES[topology]
@@ -214,15 +208,8 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
                 send()
         return callback
     answer = [_answer_type(stamped and i == echoes - 1) for i in range(echoes)]
-    if twin:   # as the plant took its inputs until its twins were made on demand
-        pongs = [sub for i in range(echoes) for sub in (
-            subscribe_any_durability(node, answer[i], f'pong{i}', on_pong(i),
-                                     _qos().COMMAND_SUBSCRIPTION),
-            node.create_subscription(answer[i], f'pong{i}', lambda m: None,
-                                     _qos().STATE_SUBSCRIPTION))]
-    else:
-        pongs = [node.create_subscription(answer[i], f'pong{i}', on_pong(i), _qos().STATE)
-                 for i in range(echoes)]
+    pongs = [node.create_subscription(answer[i], f'pong{i}', on_pong(i),
+                                      _qos().COMMAND_SUBSCRIPTION) for i in range(echoes)]
     make_hot(node, *pongs)
 
     def start() -> None:
@@ -259,8 +246,6 @@ def main() -> None:
     parser.add_argument('--executor', choices=('default', 'loop'), default='default')
     parser.add_argument('--topology', choices=sorted(TOPOLOGIES), default='bare')
     parser.add_argument('--clock', action='store_true', help='publish /clock with each state')
-    parser.add_argument('--twin', action='store_true',
-                        help='take each answer on a transient-local reader and its volatile twin')
     parser.add_argument('--stamped', action='store_true',
                         help='the last echo answers with a stamped JointState')
     parser.add_argument('--echo', type=int, default=None, help=argparse.SUPPRESS)
@@ -275,7 +260,7 @@ def main() -> None:
         return
     domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
     rate = drive(args.steps, args.executor, domain, args.topology, clock=args.clock,
-                 twin=args.twin, stamped=args.stamped)
+                 stamped=args.stamped)
     print(f'{rate:.0f} steps/s')
 
 

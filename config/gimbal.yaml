@@ -22,6 +22,7 @@
     mode: lockstep          # lockstep | realtime
     rate_hz: 1000.0         # control and publish rate (Hz)
     torque_limit: 20.0      # motor torque limit of each axis (N*m)
+    answer_readers: 1       # controllers, disturbance: hold answers until this many readers match (the plan counts them)
     # Controller defaults for any axis (open loop); scenario files give per-axis laws
     # in sections /**/<axis>_controller. They sit here because rcl has no partial
     # wildcard such as /**/*_controller; nodes that do not declare them ignore them.
@@ -62,6 +63,7 @@
       retransmit_after: 0.25  # wall s waiting for an answer before the state is sent again
       min_subscribers: 0    # hold state 0 until this many joint_states readers match
       min_law_subscribers: 0  # and this many readers of what the laws read (sensors or a moving base)
+      min_output_subscribers: 0  # and this many readers of each other stream (current, friction, base)
       start_delay: 0.5      # wall s after they match, so each reader has matched back too
       wait_ready: ['']      # topics that must say ready before state 0 (the plan: recorder/ready)
     friction:               # bearing and seal friction beyond the viscous c (all 0: none)

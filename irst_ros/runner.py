@@ -152,7 +152,7 @@ class Follower:
         make_hot(node, node.create_subscription(JointState, STATE_TOPIC, self._on_state,
                                                 qos.STATE_RECORDING, raw=True),
                  node.create_subscription(Float64MultiArray, EIGENVALUES_TOPIC,
-                                          self._on_eigenvalues, qos.ANSWER_RECORDING))
+                                          self._on_eigenvalues, qos.ANALYSIS_RECORDING))
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
         node.create_subscription(Float64MultiArray, STATUS_TOPIC, self._on_status,
                                  qos.STATUS)

@@ -19,6 +19,7 @@ from irst_ros.config import (
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.faults import FaultSchedule, faults_from_values
 from irst_ros.core.friction import FRICTION_TOPIC
+from irst_ros.core.motor import CURRENT_TOPIC
 from irst_ros.core.inputs import (
     DISTURBANCE_INPUT, MAX_REAL_TOPIC, RECORDER_READY, TORQUE_INPUTS)
 from irst_ros.core.sensors import MEASURED_TOPIC
@@ -222,6 +223,16 @@ def _friction_on(plant_values: dict[str, Any]) -> bool:
         return False
 
 
+def _motor_on(plant_values: dict[str, Any]) -> bool:
+    """Whether the plant will publish ``motor/current`` (bad values are the plant's to
+    refuse; here they are no motor)."""
+    from irst_ros.core.motor import Motor
+    try:
+        return Motor.from_values(plant_values).enabled
+    except (KeyError, TypeError, ValueError, ParameterError):
+        return False
+
+
 def _check_motor(scenario: Scenario, namespace: str, labels: Sequence[str],
                  overrides: dict[str, dict[str, Any]], plant_values: dict[str, Any]) -> None:
     """Refuse a current limit below the steady torque a law needs: the viscous torque of
@@ -353,6 +364,10 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     law_topic = MEASURED_TOPIC if sensors else INERTIAL_TOPIC if moving else None
     law_readers = (len(controllers) + (names.RECORDER in labels)) if law_topic else 0
     state_readers = len(labels) - 1 + observers - (len(controllers) if law_topic else 0)
+    recorded = names.RECORDER in labels
+    # Who must have matched an answer's writer before its first answer leaves (the answers
+    # are volatile: irst_ros.ros.answers): the plant, and the recorder.
+    answer_readers = 1 + recorded
     launches = []
     for label in labels:
         values = dict(common)
@@ -360,7 +375,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             # [''] stands for none: ROS parameter files cannot type an empty list.
             values.update({'stop_after': duration, 'lockstep.wait_for': wait_for or [''],
                            'lockstep.min_subscribers': state_readers,
-                           'lockstep.min_law_subscribers': law_readers})
+                           'lockstep.min_law_subscribers': law_readers,
+                           'lockstep.min_output_subscribers': int(recorded)})
             if names.RECORDER in labels:
                 # Discovery is per pair of endpoints: the recorder's command readers match
                 # the controllers' writers on their own time; it says when they have.
@@ -383,6 +399,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                    if DISTURBANCE_INPUT in wait_for else [])
                 + ([f'{FRICTION_TOPIC}=sensor_msgs/msg/JointState']
                    if _friction_on(plant_values) else [])
+                + ([f'{CURRENT_TOPIC}=sensor_msgs/msg/JointState']
+                   if _motor_on(plant_values) else [])
                 + ([f'{MEASURED_TOPIC}=sensor_msgs/msg/JointState'] if sensors else [])
                 + ([f'{t}=sensor_msgs/msg/JointState' for t in (INERTIAL_TOPIC, BASE_TOPIC)]
                    if moving else []))
@@ -390,6 +408,8 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
             values['port'] = view_port
         if label in controllers and law_topic:
             values['state_topic'] = law_topic
+        if label in controllers or label == names.DISTURBANCE:
+            values['answer_readers'] = answer_readers
         if label in controllers:
             # A raising law: in realtime its axis is lost and braked while the rest runs
             # on; in lockstep the run stops at once, naming the node (it would only wait).

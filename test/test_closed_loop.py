@@ -94,7 +94,7 @@ def test_scan_holds_1_hz_and_stabilizes_the_line_of_sight(harness):
         JointState, 'disturbance',
         lambda m: answers.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                                   dict(zip(m.name, m.effort)))),
-        qos.ANSWER_RECORDING)
+        qos.STATE_RECORDING)
     # Paused at state 0 until this harness's disturbance reader has matched the
     # disturbance node's writer too, not only the plant's (DDS discovery is per pair of
     # endpoints): then it sees every answer.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from irst_ros.config import node_pattern_matches, parameters_for, read_parameter_file
@@ -114,6 +116,23 @@ def test_a_raising_law_is_skipped_in_realtime_and_stops_a_lockstep_run():
     assert ControllerConfig.from_values(values).on_law_error == 'stop'   # the default
     with pytest.raises(ParameterError, match='on_law_error must be one of stop, skip'):
         ControllerConfig.from_values({**values, 'on_law_error': 'ignore'})
+
+
+def test_the_plan_counts_the_readers_each_answer_and_stream_must_have_before_it_leaves():
+    """Volatile answers: each answering node holds its answers until the plant and, in a
+    recorded run, the recorder have matched its writer; the plant holds state 0 until
+    its other streams (friction here) have the recorder too, which expects them."""
+    from irst_ros.scenario import Scenario, plan
+    for bag, readers in ((None, 1), (Path('unused'), 2)):
+        stack = plan(Scenario.load('friction'), bag=bag)
+        got = {n.label: n.overrides for n in stack.nodes}
+        answering = [label for label in got if label.endswith('_controller')
+                     or label == 'disturbance']
+        assert answering and {got[label]['answer_readers'] for label in answering} == {readers}
+        assert got['plant']['lockstep.min_output_subscribers'] == readers - 1
+        assert all('answer_readers' not in got[label] for label in got
+                   if label not in answering)
+    assert 'friction=sensor_msgs/msg/JointState' in got['recorder']['expected_topics']
 
 
 def test_every_process_of_a_stack_gets_the_stacks_dds_profiles_unless_it_has_its_own():

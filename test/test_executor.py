@@ -76,11 +76,11 @@ def test_hot_and_cold_entities_run_in_registration_order(context):
     pub_a = node.create_publisher(Float64, 'a', qos.COMMAND)
     pub_b = node.create_publisher(Float64, 'b', qos.COMMAND)
     sub_a = node.create_subscription(Float64, 'a', lambda m: seen.append('a'),
-                                     qos.ANSWER_RECORDING)
+                                     qos.STATE_RECORDING)
     # With message info: the path that reads Subscription._callback_type.
     sub_b = node.create_subscription(
         Float64, 'b', lambda m, info: seen.append(f'b{info["publication_sequence_number"]}'),
-        qos.ANSWER_RECORDING)
+        qos.STATE_RECORDING)
     cold: list[float] = []
     node.create_subscription(Float64, 'c', lambda m: cold.append(m.data), 10)
     pub_c = node.create_publisher(Float64, 'c', 10)

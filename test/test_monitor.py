@@ -34,10 +34,10 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     eigen: list = []
     harness.node.create_subscription(Float64MultiArray, 'stability/eigenvalues',
                                      lambda m: eigen.append(np.array(m.data)),
-                                     qos.ANSWER_RECORDING)
+                                     qos.ANALYSIS_RECORDING)
     margins: list = []
     harness.node.create_subscription(Float64MultiArray, 'stability/margins',
-                                     margins.append, qos.ANSWER_RECORDING)
+                                     margins.append, qos.ANALYSIS_RECORDING)
     status: list = []
     harness.node.create_subscription(Float64MultiArray, 'stability/status', status.append,
                                      qos.STATUS)

@@ -249,20 +249,18 @@ def test_realtime_steps_on_the_wall_clock_with_newest_inputs(harness):
     assert np.mean(steps == 1_000_000) > 0.5
 
 
-def test_transient_local_writers_share_one_reader_and_a_volatile_one_gets_its_own(harness):
-    """The stack's transient-local writers are taken on one reader per input (a second
-    reader would take each of their samples twice); the first volatile writer, as
-    ``ros2 topic pub`` offers at its defaults, makes the plant a volatile twin, which
-    then takes its commands. A writer it cannot hear at all (best effort) is named in its
-    log."""
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+def test_one_reader_per_input_hears_writers_of_either_durability(harness):
+    """One volatile reader per input: it takes the stack's own (volatile) answers, a
+    transient-local writer's, and ``ros2 topic pub``'s at its defaults. A writer it
+    cannot hear at all (best effort) is named in its log."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     plant = harness.start('plant', {'mode': 'realtime', **STEADY_COMMAND_TIMEOUT})
     states: list[JointState] = []
     harness.node.create_subscription(JointState, 'joint_states', states.append,
                                      qos.STATE_RECORDING)
     topic = 'azimuth/torque_cmd'
     harness.spin_until(lambda: len(states) > 50, 30, 'realtime states')
-    steady_command(harness, topic, 5.0)                       # transient-local, as a controller
+    steady_command(harness, topic, 5.0)                       # as a controller
     harness.spin_until(lambda: states[-1].effort[0] == 5.0, 30, 'the command applied')
     assert harness.node.count_subscribers(topic) == 1
     harness.node.create_publisher(Float64, topic, QoSProfile(
@@ -270,12 +268,16 @@ def test_transient_local_writers_share_one_reader_and_a_volatile_one_gets_its_ow
     harness.spin_until(lambda: 'incompatible QoS' in plant.output(), 30,
                        'the plant naming the best-effort writer it cannot hear')
     assert 'is not heard' in plant.output() and harness.node.count_subscribers(topic) == 1
-    volatile = harness.node.create_publisher(Float64, topic, QoSProfile(depth=10))
-    harness.node.create_timer(0.01, lambda: volatile.publish(Float64(data=7.0)))
-    harness.spin_until(lambda: harness.node.count_subscribers(topic) == 2, 30,
-                       "the plant's volatile twin")
-    harness.spin_until(lambda: any(m.effort[0] == 7.0 for m in states[-200:]), 30,
-                       "the volatile writer's command applied")
+    for value, durability in ((7.0, DurabilityPolicy.VOLATILE),
+                              (-3.0, DurabilityPolicy.TRANSIENT_LOCAL)):
+        writer = harness.node.create_publisher(Float64, topic, QoSProfile(
+            depth=10, durability=durability))
+        timer = harness.node.create_timer(0.01, lambda w=writer, v=value: w.publish(
+            Float64(data=v)))
+        harness.spin_until(lambda v=value: any(m.effort[0] == v for m in states[-200:]), 30,
+                           f"the {durability.name.lower()} writer's command applied")
+        timer.cancel()
+        assert harness.node.count_subscribers(topic) == 1
 
 
 def test_reset_returns_to_the_initial_state(harness):
@@ -364,7 +366,7 @@ def test_a_stuck_axis_holds_below_breakaway_and_the_friction_topic_says_with_wha
     harness.node.create_subscription(JointState, 'joint_states', states.append,
                                      qos.STATE_RECORDING)
     harness.node.create_subscription(JointState, 'friction', friction.append,
-                                     qos.ANSWER_RECORDING)
+                                     qos.STATE_RECORDING)
     command = steady_command(harness, 'roll/torque_cmd', 0.14)
     harness.spin_until(lambda: friction and friction[-1].effort[2] == pytest.approx(-0.14),
                        30, 'the holding torque')
@@ -393,7 +395,7 @@ def test_the_motor_clips_in_current_and_the_plant_publishes_the_currents(harness
     harness.node.create_subscription(JointState, 'joint_states', states.append,
                                      qos.STATE_RECORDING)
     harness.node.create_subscription(JointState, 'motor/current', currents.append,
-                                     qos.ANSWER_RECORDING)
+                                     qos.STATE_RECORDING)
     steady_command(harness, 'azimuth/torque_cmd', 10.0)
     harness.spin_until(lambda: currents and currents[-1].effort[0] > 1.5 - 1e-9, 30,
                        'the current to reach its limit')
@@ -416,7 +418,7 @@ def test_on_a_moving_base_the_sensors_read_the_line_of_sight(harness):
     for topic, store in (('inertial/joint_states', inertial), ('measured/joint_states', measured)):
         harness.node.create_subscription(
             JointState, topic, lambda m, store=store: store.__setitem__(
-                m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m), qos.ANSWER_RECORDING)
+                m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, m), qos.STATE_RECORDING)
     harness.spin_until(lambda: len(set(inertial) & set(measured)) > 200, 30,
                        'inertial and measured states')
     step = 2 * math.pi / counts

@@ -429,6 +429,31 @@ def test_ctrl_c_to_a_launchs_process_group_stops_every_node_cleanly(ros2, tmp_pa
     check_metadata_yaml((out / 'bag' / 'metadata.yaml').read_text())
 
 
+def test_a_default_echo_of_every_stream_of_a_realtime_stack_loses_nothing(ros2, tmp_path):
+    """The streams at the loop's rate (the states and every answer) are volatile, so a
+    default ``ros2 topic echo`` joins them live. (When the answers were transient-local,
+    Fast DDS reported 3 to 9 lost samples to each such echo of a 1 kHz realtime stack.)"""
+    out = tmp_path / 'run'
+    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:=scan mode:=realtime '
+                      f'duration:=600 record:=false output:={out}', tmp_path / 'launch.log')
+    try:
+        streams = {'/irst/joint_states': 'sensor_msgs/msg/JointState',
+                   '/irst/disturbance': 'sensor_msgs/msg/JointState',
+                   **{f'/irst/{a}/torque_cmd': 'std_msgs/msg/Float64'
+                      for a in ('azimuth', 'pitch', 'roll')}}
+        ros2.until('ros2 topic list', lambda d: all(t in d.stdout for t in streams),
+                   timeout=60)
+        for topic, msgtype in streams.items():
+            echo = ros2.run(f'ros2 topic echo --once {topic} {msgtype}', timeout=60)
+            assert echo.returncode == 0 and echo.stdout.strip(), (topic, echo.stderr)
+            assert 'lost' not in echo.stdout + echo.stderr, (topic, echo.stdout)
+    finally:
+        rc = interrupt(proc)
+    log = (tmp_path / 'launch.log').read_text()
+    assert rc == 0, log[-3000:]
+    no_traceback(log)
+
+
 def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
     """ros2 topic echo/hz at their defaults on every topic of a launched scan, and pub of
     a disturbance and a tuning value, as a user would poke at a running stack."""
@@ -456,7 +481,7 @@ def test_every_topic_of_a_running_stack_with_default_qos_tools(ros2, tmp_path):
         # The echoes all at once, as several terminals would. No loss is asserted here:
         # this lockstep loop runs at 1–1.5 kHz on both cores, and an echo starting up
         # beside it can fall more than the writers' 2000 samples behind (see the README).
-        # The realtime test above asserts none lost at 250 Hz, beside a loaded machine.
+        # The realtime tests above assert none lost, beside a loaded machine.
         echoes = ros2.run_together(
             [f'ros2 topic echo --once {topic} {msgtype}' for topic, msgtype in topics.items()])
         for topic, echo in zip(topics, echoes):

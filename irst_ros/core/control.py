@@ -25,7 +25,8 @@ from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
 from irst_ros.core.params import GimbalParams, check_model, real
-from irst_ros.core.schema import HARDWARE_SPECS, SHARED_SPECS, ParamSpec, check_values
+from irst_ros.core.schema import (
+    ANSWER_READERS, HARDWARE_SPECS, SHARED_SPECS, ParamSpec, check_values)
 from irst_ros.core.state import AXES, axis_index
 from irst_ros.errors import ParameterError, is_real
 
@@ -189,6 +190,7 @@ TUNABLE = ('k_v', 'kp', 'ki', 'kd', 'setpoint', 'rate_setpoint', 'feedforward')
 CONTROLLER_SPECS = [
     *SHARED_SPECS,
     *HARDWARE_SPECS,
+    ANSWER_READERS,
     ParamSpec('axis', 'axis this controller drives: azimuth, pitch or roll', read_only=True,
               kind='string'),
     ParamSpec('law', 'control law: velocity_feedback, rate_pi or position_pd', kind='string'),

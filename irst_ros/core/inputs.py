@@ -155,7 +155,7 @@ class LockstepGate:
 
     The first message on each expected topic after a step is opened is that
     step's input; further ones before the step closes are counted as duplicates
-    and dropped (with transient-local answers they can only be stale).
+    and dropped (a stale answer, or a copy sent again).
     """
 
     def __init__(self, expected: Iterable[str]) -> None:

@@ -64,6 +64,9 @@ PLANT_SPECS = [
     ParamSpec('lockstep.min_law_subscribers', 'with sensors or a moving base, also hold '
               'state 0 until this many readers of what the laws read (measured/joint_states '
               'or inertial/joint_states) are matched', 0, 1000, read_only=True, kind='integer'),
+    ParamSpec('lockstep.min_output_subscribers', "also hold state 0 until each of the plant's "
+              'other streams (motor current, friction, base motion) has this many readers '
+              'matched (a recorder)', 0, 1000, read_only=True, kind='integer'),
     ParamSpec('motor.torque_constant', 'motor torque per amp of each axis (N*m/A, > 0)',
               kind='double_array'),
     ParamSpec('motor.current_limit', 'amplifier current limit of each axis (A; 0: none)',
@@ -160,6 +163,7 @@ class PlantConfig:
     friction: Friction = Friction()
     sensors: Sensors = Sensors()
     min_law_subscribers: int = 0
+    min_output_subscribers: int = 0
     base: BaseMotion = BaseMotion()
     motor: Motor = Motor()
     faults: tuple[Fault, ...] = ()
@@ -203,6 +207,7 @@ class PlantConfig:
                                  'realtime mode')
         min_subscribers = int(values['lockstep.min_subscribers'])
         min_law = int(values['lockstep.min_law_subscribers'])
+        min_output = int(values['lockstep.min_output_subscribers'])
         rate_hz = float(values['rate_hz'])
         period = period_ns(rate_hz)
         sensors = Sensors.from_values(values)
@@ -229,7 +234,8 @@ class PlantConfig:
             start_delay=float(values['lockstep.start_delay']),
             safety=SafetyConfig.from_values(values),
             friction=friction,
-            sensors=sensors, min_law_subscribers=min_law, base=base, motor=motor,
+            sensors=sensors, min_law_subscribers=min_law, min_output_subscribers=min_output,
+            base=base, motor=motor,
             faults=faults, wait_ready=tuple(t for t in wait_ready if t))
 
 

@@ -122,6 +122,12 @@ SHARED_SPECS = [
 ]
 """Parameters every node of the stack reads from the ``/**`` section of the defaults."""
 
+ANSWER_READERS = ParamSpec(
+    'answer_readers', 'hold the answers until this many of their readers have matched (the '
+    'plant, and a recorder: the stack plan counts them; 0: never hold)', 0, 1000,
+    read_only=True, kind='integer')
+"""An answering node's (controller, disturbance) start-up hold: see irst_ros.ros.answers."""
+
 HARDWARE_SPECS = [
     ParamSpec('hardware.motor_bandwidth_hz', "the plant's current-loop bandwidth of each "
               'axis in the loop analysis (Hz; 0: none; the plan sets it)', kind='double_array'),

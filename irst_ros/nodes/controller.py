@@ -27,6 +27,7 @@ from irst_ros.errors import ParameterError
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_hot
+from irst_ros.ros.answers import HeldPublisher
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
@@ -56,7 +57,8 @@ class Controller(Node):
         self._saturated = 0
         self._window = 0
         self._cmd = Float64()
-        self._pub = self.create_publisher(Float64, torque_topic(axis), qos.COMMAND)
+        self._pub = HeldPublisher(self, Float64, torque_topic(axis), qos.COMMAND,
+                                  readers=int(self.get_parameter('answer_readers').value))
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         make_hot(self, self.create_subscription(

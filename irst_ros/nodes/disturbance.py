@@ -22,7 +22,8 @@ from irst_ros.core.inputs import DISTURBANCE_INPUT, StampFilter
 from irst_ros.core.state import AXES
 from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_hot
-from irst_ros.core.schema import ParamSpec
+from irst_ros.core.schema import ANSWER_READERS, ParamSpec
+from irst_ros.ros.answers import HeldPublisher
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
 from irst_ros.ros.types import stamp_ns, state_time
@@ -31,7 +32,8 @@ from irst_ros.names import DISTURBANCE, NAMESPACE, STATE_TOPIC
 
 def disturbance_specs() -> list[ParamSpec]:
     """Return the node's parameter specs, built from the core's component table."""
-    specs = [ParamSpec('enabled', 'publish the disturbances (false: publish 0 N*m)',
+    specs = [ANSWER_READERS,
+             ParamSpec('enabled', 'publish the disturbances (false: publish 0 N*m)',
                        kind='bool'),
              ParamSpec('rate_hz', 'control rate (Hz), for the nominal period', 1.0, 1.0e5,
                        read_only=True)]
@@ -62,7 +64,8 @@ class Disturbance(Node):
         self._nominal = 1.0 / float(self.get_parameter('rate_hz').value)
         self._stamps = StampFilter()
         self._answered = 0
-        self._pub = self.create_publisher(JointState, DISTURBANCE_INPUT, qos.COMMAND)
+        self._pub = HeldPublisher(self, JointState, DISTURBANCE_INPUT, qos.COMMAND,
+                                  readers=int(self.get_parameter('answer_readers').value))
         self._out = JointState(name=list(AXES))
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)

@@ -41,7 +41,7 @@ from irst_ros.core.plant_status import PLANT_STATUS_FIELDS, PLANT_STATUS_TOPIC, 
 from irst_ros.core.safety import safe_torque, stale_axes, trip_reason
 from irst_ros.core.state import AXES, POSITION, VELOCITY
 from irst_ros.ros import diagnostics, qos
-from irst_ros.ros.any_durability import subscribe_any_durability
+from irst_ros.ros.answers import refused_writers
 from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import NodeFinished, main_for
@@ -112,19 +112,20 @@ class Plant(Node):
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', qos.CLOCK)
                            if cfg.mode == 'lockstep' else None)
         # The per-step entities, which irst_ros.ros.executor.LoopExecutor spins directly.
-        # Every input also takes volatile writers (ros2 topic pub at its defaults), on a
-        # reader made when the first one appears, which joins the fast path then.
-        def hot(sub: Any) -> None:
-            make_hot(self, sub)
+        # Volatile readers: they match writers of either durability (ros2 topic pub at
+        # its defaults too); a writer of another reliability is named in a warning.
         for topic in TORQUE_INPUTS:
-            hot(subscribe_any_durability(self, Float64, topic, self._input_callback(topic),
-                                         qos.COMMAND_SUBSCRIPTION, on_twin=hot))
-        hot(subscribe_any_durability(self, JointState, DISTURBANCE_INPUT, self._on_disturbance,
-                                     qos.COMMAND_SUBSCRIPTION, on_twin=hot))
+            make_hot(self, self.create_subscription(
+                Float64, topic, self._input_callback(topic), qos.COMMAND_SUBSCRIPTION,
+                event_callbacks=refused_writers(self, topic)))
+        make_hot(self, self.create_subscription(
+            JointState, DISTURBANCE_INPUT, self._on_disturbance, qos.COMMAND_SUBSCRIPTION,
+            event_callbacks=refused_writers(self, DISTURBANCE_INPUT)))
         for topic in SYNC_TOPICS:
             if topic in cfg.wait_for:
-                hot(subscribe_any_durability(self, Float64, topic, self._sync_callback(topic),
-                                             qos.COMMAND_SUBSCRIPTION, on_twin=hot))
+                make_hot(self, self.create_subscription(
+                    Float64, topic, self._sync_callback(topic), qos.SYNC_SUBSCRIPTION,
+                    event_callbacks=refused_writers(self, topic)))
         self.create_service(Trigger, '~/reset', self._on_reset)
         # Simulation control, in the spirit of ROS simulation_interfaces.
         self._paused = bool(self.get_parameter('start_paused').value)
@@ -159,6 +160,7 @@ class Plant(Node):
         law_readers = law_pub.get_subscription_count() if law_pub is not None else 0
         if (self._js_pub.get_subscription_count() < self._cfg.min_subscribers
                 or law_readers < self._cfg.min_law_subscribers
+                or self._unread_outputs()
                 or len(self._ready) < len(self._cfg.wait_ready)):
             self._matched_at = None
             return
@@ -168,6 +170,14 @@ class Plant(Node):
         if (now - self._matched_at).nanoseconds * 1e-9 >= self._cfg.start_delay:
             self._start_timer.cancel()
             self._start()
+
+    def _unread_outputs(self) -> list[str]:
+        """The plant's other streams (motor current, friction, base motion) that have fewer
+        readers than ``lockstep.min_output_subscribers``: they are volatile, so state 0
+        waits for them."""
+        return [p.topic_name for p in (self._current_pub, self._friction_pub, self._base_pub)
+                if p is not None
+                and p.get_subscription_count() < self._cfg.min_output_subscribers]
 
     def _start(self) -> None:
         if self._cfg.mode == 'realtime':
@@ -572,6 +582,7 @@ class Plant(Node):
             short = cfg.min_subscribers - self._js_pub.get_subscription_count()
             # Every reader matched: only the start delay is left, which is no problem.
             missing = [f'{short} more joint_states readers'] if short > 0 else []
+            missing += [f'a reader of {topic}' for topic in self._unread_outputs()]
         if self._paused:
             missing = []  # nothing is awaited while the plant stands
             problems.insert(0, f'paused at t = {self._step * cfg.dt:.6g} s')

@@ -192,19 +192,14 @@ class Recorder(Node):
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         self._base_topic = fqn(BASE_TOPIC, ns)
-        # The stack's own state and answers: their publishers' QoS is known (qos.STATE,
-        # qos.COMMAND), so the channel and metadata.yaml can say it before any publisher
-        # exists.
+        # The stack's own streams, states and answers: their publishers' QoS is known (the
+        # states' profile, qos.STATE = qos.COMMAND), so the channel and metadata.yaml can
+        # say it before any publisher exists.
         self._expected = set()
         for name, msgtype in cfg.expected:
             topic = fqn(name, ns)
             self._expected.add(topic)
-            if topic == self._state_topic:
-                self._subscribe(topic, msgtype, qos.STATE_RECORDING,
-                                offered_profiles([qos.STATE]))
-            else:
-                self._subscribe(topic, msgtype, qos.ANSWER_RECORDING,
-                                offered_profiles([qos.COMMAND]))
+            self._subscribe(topic, msgtype, qos.STATE_RECORDING, offered_profiles([qos.STATE]))
         # The gimbal's frames, from the states (and the base motion, on a moving base).
         self._frames = (FrameSampler(round(1e9 / cfg.frames_hz),
                                      moving_base=self._base_topic in self._expected,

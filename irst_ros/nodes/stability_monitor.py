@@ -82,15 +82,15 @@ class StabilityMonitor(Node):
         self._answered = 0
         self._recomputed = 0
         self._published = 0   # stability/eigenvalues messages
-        self._max_real_pub = self.create_publisher(Float64, MAX_REAL_TOPIC, qos.COMMAND)
+        self._max_real_pub = self.create_publisher(Float64, MAX_REAL_TOPIC, qos.ANALYSIS)
         self._eig_pub = self.create_publisher(Float64MultiArray, EIGENVALUES_TOPIC,
-                                              qos.COMMAND)
+                                              qos.ANALYSIS)
         self._margins: AxisMargins | None = None
         self._margins_due = True   # a gain change, or margins.period of simulated time
         self._margins_t = -math.inf
         self._margins_failed = 0
         self._margins_pub = self.create_publisher(Float64MultiArray, MARGINS_TOPIC,
-                                                  qos.COMMAND)
+                                                  qos.ANALYSIS)
         self._status_pub = self.create_publisher(Float64MultiArray, STATUS_TOPIC, qos.STATUS)
         self._laws_pub = self.create_publisher(Float64MultiArray, LAWS_TOPIC, qos.STATUS)
         self._diag_pub = self.create_publisher(

@@ -1,22 +1,35 @@
 """QoS profiles of the stack, named for their use (the one place they are defined).
 
-``joint_states`` is reliable and volatile, as ROS tools expect of a stream: a default
-``ros2 topic echo`` (or Foxglove, PlotJuggler) follows it live. Its writer keeps the
-last :data:`STATE_HISTORY` samples: a reliable KEEP_LAST writer drops a sample that a
-slow reader has not acknowledged once its history is full, so with a short history a
-recorder or test reader that falls briefly behind loses messages. With 100 samples, a
-recorder lost 99 states in a row in one suite run: the virtual machines here stall one
-core for 100 ms and more at times (the realtime benchmark's floor). Being volatile, that
-history is never replayed to a late joiner: a node that starts (or restarts) late gets
-the state the lockstep plant waits on because the plant sends it again when its answer
-is overdue (``lockstep.retransmit_after``); every reader drops a repeated stamp, and
-a node answers a stamp at most once.
+Every stream at the loop's rate is reliable and volatile, as ROS tools expect of a
+stream: ``joint_states`` (and what the sensors measure, the inertial view), the answers
+(``torque_cmd``, ``disturbance``) and the plant's other per-step outputs (motor
+``current``, ``friction``, the ``base`` motion). A default ``ros2 topic echo`` (or
+Foxglove, PlotJuggler) follows each live. (A transient-local writer of a 1 kHz stream
+makes Fast DDS report lost samples to every transient-local reader that joins it late,
+whatever the writer's history, 1 to 2000 samples measured; a default echo is such a
+reader.)
 
-Answers (``torque_cmd``, ``disturbance``, ``stability/*``) are reliable and
-transient-local: an answer that leaves before the plant's reader has matched a new
-writer (discovery is per pair of endpoints) is still delivered. The plant's readers
-also take volatile writers (:mod:`irst_ros.ros.any_durability`), so ``ros2 topic pub``
-at its defaults reaches them.
+Their writers keep the last :data:`STATE_HISTORY` samples: a reliable KEEP_LAST writer
+drops a sample that a slow reader has not acknowledged once its history is full, so
+with a short history a recorder or test reader that falls briefly behind loses
+messages. With 100 samples, a recorder lost 99 states in a row in one suite run: the
+virtual machines here stall one core for 100 ms and more at times (the realtime
+benchmark's floor).
+
+Being volatile, nothing is replayed to a late joiner, and a sample written before its
+writer has matched a reader (discovery is per pair of endpoints) never reaches that
+reader. So the lockstep loop never depends on a late match: the plant holds state 0
+until every reader of its streams has matched (``lockstep.min_subscribers`` and the
+like), and an answering node holds its answers until as many readers as the stack gives
+it have matched (``answer_readers``: the plant, and the recorder;
+:mod:`irst_ros.ros.answers`). A node that starts (or restarts) late gets the state the
+lockstep plant waits on because the plant sends it again when its answer is overdue
+(``lockstep.retransmit_after``); every reader drops a repeated stamp, and a node answers
+a stamp at most once.
+
+The monitor's figures (``stability/*``) come at its own, lower rate and are
+transient-local: a reader that joins late (the plant waiting on ``max_real``, a runner,
+a recorder) is sent the newest.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -38,16 +51,26 @@ STATE_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                 durability=DurabilityPolicy.VOLATILE)
 """Readers of ``joint_states`` that answer it (controllers, disturbance): the newest."""
 
-COMMAND = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
-                     reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""``torque_cmd``, ``disturbance``, the monitor's publishers and the plant's ``friction``:
-one sample per state."""
+COMMAND = STATE
+"""``torque_cmd``, ``disturbance`` and the plant's other per-step streams (``current``,
+``friction``, ``base``, ``measured/`` and ``inertial/joint_states``): one sample per
+state, the states' profile."""
+
+ANALYSIS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""The monitor's ``stability/max_real``, ``eigenvalues`` and ``margins``."""
 
 COMMAND_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                                   reliability=ReliabilityPolicy.RELIABLE,
-                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""The plant's readers of its inputs; depth > 1 so duplicates can be counted."""
+                                  durability=DurabilityPolicy.VOLATILE)
+"""The plant's readers of its inputs; depth > 1 so duplicates can be counted. Volatile:
+they match writers of either durability (``ros2 topic pub`` at its defaults too)."""
+
+SYNC_SUBSCRIPTION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                               reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""The lockstep plant's reader of ``stability/max_real`` when it waits for the monitor."""
 
 TUNING = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                     reliability=ReliabilityPolicy.RELIABLE,
@@ -68,14 +91,15 @@ DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 STATE_RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
-"""Readers that must see every state (recorder, tests, the monitor's observer): the
-DDS layer queues without bound while Python catches up, so nothing is overwritten."""
+"""Readers that must see every sample of a stream, states and answers (recorder, tests,
+the monitor's observer): the DDS layer queues without bound while Python catches up, so
+nothing is overwritten."""
 
-ANSWER_RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
-                              reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Readers that must see every answer (recorder, runner, tests): as STATE_RECORDING, and
-sent what a writer they matched late still holds."""
+ANALYSIS_RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                                reliability=ReliabilityPolicy.RELIABLE,
+                                durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Readers that must see every figure of the monitor (recorder, runner, tests): as
+STATE_RECORDING, and sent what a writer they matched late still holds."""
 
 STATUS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                     reliability=ReliabilityPolicy.RELIABLE,
