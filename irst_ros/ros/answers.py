@@ -43,14 +43,11 @@ class HeldPublisher:
         self._readers = readers
         self._held: deque[bytes] = deque(maxlen=max(profile.depth, 1))
         self._open = readers <= 0
-        self._timer = None
-        self._since = None
-        if not self._open:
-            steady = Clock(clock_type=ClockType.STEADY_TIME)
-            self._steady = steady
-            self._since = steady.now()
-            self._warned = 0.0
-            self._timer = node.create_timer(HOLD_POLL_S, self._release, clock=steady)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._since = self._steady.now()
+        self._warned = 0.0       # s of holding when it last warned
+        self._timer = None if self._open else node.create_timer(
+            HOLD_POLL_S, self._release, clock=self._steady)
 
     @property
     def held(self) -> int:
