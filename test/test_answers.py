@@ -90,3 +90,65 @@ def test_answers_wait_for_every_reader_the_plan_counts(participants):
     plain = HeldPublisher(writer_node, Float64, 'azimuth/torque_cmd', qos.COMMAND, readers=0)
     plain.publish(Float64(data=1.0))
     assert plain.held == 0
+
+
+def test_an_answer_a_late_reader_missed_is_sent_again_when_its_state_comes_again(
+        participants):
+    """A reader outside the count (an echo started first) fills it; the plant's reader
+    matches after the answer left. When the state comes again the answer goes again,
+    once; and no more after the start-up's YOUNG_ANSWERS."""
+    from irst_ros.ros.answers import YOUNG_ANSWERS
+    (writer_node, _), (reader_node, _) = participants
+    held = HeldPublisher(writer_node, Float64, 'pitch/torque_cmd', qos.COMMAND, readers=1)
+    echo: list[float] = []
+    reader_node.create_subscription(Float64, 'pitch/torque_cmd', lambda m: echo.append(m.data),
+                                    qos.STATE_RECORDING)
+    held.publish(Float64(data=1.5))
+    spin_until(participants, lambda: echo == [1.5], 30, 'the answer, to the echo')
+    assert not held.resend_if_joined()          # nobody new: nothing sent again
+    plant: list[float] = []
+    reader_node.create_subscription(Float64, 'pitch/torque_cmd',
+                                    lambda m: plant.append(m.data), qos.STATE_RECORDING)
+    spin_until(participants, lambda: held.publisher.get_subscription_count() == 2, 30,
+               "the plant's reader matched")
+    assert plant == [] and held.resend_if_joined()
+    spin_until(participants, lambda: plant == [1.5], 30, 'the answer sent again')
+    assert not held.resend_if_joined()          # once
+    for k in range(YOUNG_ANSWERS):
+        held.publish(Float64(data=float(k)))
+    reader_node.create_subscription(Float64, 'pitch/torque_cmd', lambda m: None,
+                                    qos.STATE_RECORDING)
+    spin_until(participants, lambda: held.publisher.get_subscription_count() == 3, 30,
+               'a third reader matched')
+    assert not held.resend_if_joined()          # past the start-up: never again
+
+
+def test_a_controller_sends_its_answer_again_to_a_reader_that_matched_late(harness):
+    """A controller process, an echo of its topic already there (it fills
+    answer_readers = 1): the state it answered comes again once a second reader (the
+    plant's, say) has matched, and that reader gets the answer, once."""
+    from sensor_msgs.msg import JointState
+    echo: list[float] = []
+    echo_sub = harness.node.create_subscription(
+        Float64, 'pitch/torque_cmd', lambda m: echo.append(m.data), qos.STATE_RECORDING)
+    states = harness.node.create_publisher(JointState, 'joint_states', qos.STATE)
+    harness.start('controller', {'axis': 'pitch', 'k_v': 0.2, 'answer_readers': 1},
+                  name='pitch_controller')
+    harness.spin_until(lambda: echo_sub.get_publisher_count() == 1
+                       and states.get_subscription_count() == 1, 60, 'the controller')
+    state = JointState(name=['azimuth', 'pitch', 'roll'], position=[0.0, 0.01, 0.0],
+                       velocity=[0.0, 0.5, 0.0], effort=[0.0, 0.0, 0.0])
+    state.header.stamp.sec = 1
+    states.publish(state)
+    harness.spin_until(lambda: len(echo) == 1, 30, 'the answer, to the echo')
+    assert abs(echo[0]) == pytest.approx(0.2 * 0.5)   # k_v q'
+    late: list[float] = []
+    late_sub = harness.node.create_subscription(
+        Float64, 'pitch/torque_cmd', lambda m: late.append(m.data), qos.STATE_RECORDING)
+    harness.spin_until(lambda: late_sub.get_publisher_count() == 1, 30, 'the late reader')
+    resend = harness.node.create_timer(0.1, lambda: states.publish(state))  # as the plant
+    harness.spin_until(lambda: late, 30, 'the answer sent again')
+    resend.cancel()
+    deadline = time.monotonic() + 0.5
+    harness.spin_until(lambda: time.monotonic() > deadline, 5, 'half a second')
+    assert late == echo[:1] and len(late) == 1

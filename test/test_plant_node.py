@@ -17,6 +17,7 @@ from irst_ros.core.fast import FastPlant
 from irst_ros.core.inputs import applied_torque
 from irst_ros.procs import node_command
 from irst_ros.ros import qos
+from irst_ros.ros.answers import HeldPublisher
 
 from conftest import default_gimbal, default_values
 from rosutil import (STEADY_COMMAND_TIMEOUT, Harness, plant_statuses, record_states,
@@ -40,7 +41,10 @@ class Responder:
                  corrupt: dict[int, tuple[int, float]] | None = None, also=None):
         self.states: list[JointState] = []
         self._also = also  # called with (k, state k) after the torques are sent
-        self._pubs = [h.node.create_publisher(Float64, t, qos.COMMAND) for t in TORQUES]
+        # Held until the plant's reader has matched, as a controller's: the answers are
+        # volatile, and one lost before the match would leave the lockstep plant waiting.
+        self._pubs = [HeldPublisher(h.node, Float64, t, qos.COMMAND, readers=1)
+                      for t in TORQUES]
         self._torque = torque
         self._corrupt = corrupt or {}
         self._last_stamp = None
@@ -131,7 +135,7 @@ def test_lockstep_applies_the_stamped_disturbance_of_the_current_state_only(harn
     statuses = plant_statuses(harness)
     harness.start('plant', {'lockstep.wait_for': [*TORQUES, 'disturbance'],
                             'initial_position': X0[:3]})
-    pub = harness.node.create_publisher(JointState, 'disturbance', qos.COMMAND)
+    pub = HeldPublisher(harness.node, JointState, 'disturbance', qos.COMMAND, readers=1)
     last = [0.0, 0.0, 0.0]
 
     def disturb(k: int, state: JointState) -> None:

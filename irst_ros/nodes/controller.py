@@ -49,6 +49,7 @@ class Controller(Node):
         self._state = LawState()
         self._stamps = StampFilter()
         self._answered = 0
+        self._answered_stamp: int | None = None   # of the last state answered (ns)
         self._bad_states = 0
         self._law_errors = 0
         self._last_law_error = ''
@@ -104,6 +105,10 @@ class Controller(Node):
         stamp = stamp_ns(msg)
         kind, dt = self._stamps.classify(stamp, cfg.period)
         if kind == StampFilter.DUPLICATE:
+            # Sent again: the plant misses an answer; ours, if a reader matched since it
+            # left (irst_ros.ros.answers). Not when the law raised on it: none was sent.
+            if stamp == self._answered_stamp:
+                self._pub.resend_if_joined()
             return
         if kind == StampFilter.RESTART:
             self.get_logger().info('simulated time went back: the plant restarted; law reset')
@@ -133,6 +138,7 @@ class Controller(Node):
         self._cmd.data = torque
         self._pub.publish(self._cmd)
         self._answered += 1
+        self._answered_stamp = stamp
         self._window += 1
         self._saturated += saturated
 

@@ -82,6 +82,8 @@ class Disturbance(Node):
         stamp = stamp_ns(msg)
         kind, _ = self._stamps.classify(stamp, self._nominal)
         if kind == StampFilter.DUPLICATE:
+            # Sent again: the plant misses an answer; ours, if a reader matched since.
+            self._pub.resend_if_joined()
             return
         if self._ahead is None:
             self._ahead = Lookahead(self._cfg.axes, round(self._nominal * 1e9))

@@ -9,6 +9,16 @@ serialized and in order, until its writer has matched ``readers`` readers (the s
 plan gives the number: the plant, and the recorder when there is one), then sends the
 held answers and publishes straight through from then on. Once open it stays open: a
 reader that leaves later changes nothing.
+
+The count cannot say which readers matched: one outside the plan's count (an echo of
+the topic started before the stack) can fill it while the plant's reader has not
+matched yet, and the first answers then miss the plant, which sends the state again.
+So for its first :data:`YOUNG_ANSWERS` answers the node notes how many readers its
+writer had when each left, and when the state it answered comes again
+(:meth:`HeldPublisher.resend_if_joined`) it sends that answer once more if a reader has
+matched since: only then can one have missed it. (A copy the plant did have would reach
+it as a second answer to the same state, dropped, unless another input was missing at
+that moment too.)
 """
 
 from __future__ import annotations
@@ -27,6 +37,10 @@ HOLD_POLL_S = 0.005
 
 HOLD_WARN_S = 5.0
 """Wall seconds of holding after which the node warns, every as many, naming the count."""
+
+YOUNG_ANSWERS = 100
+"""Answers for which the node notes its writer's readers (about 6 us each): the start-up,
+when readers are still matching."""
 
 
 class HeldPublisher:
@@ -48,6 +62,9 @@ class HeldPublisher:
         self._warned = 0.0       # s of holding when it last warned
         self._timer = None if self._open else node.create_timer(
             HOLD_POLL_S, self._release, clock=self._steady)
+        self._sent = 0                  # answers sent, up to YOUNG_ANSWERS
+        self._last: bytes | None = None   # the last of those, serialized
+        self._readers_at_last = 0       # the writer's matched readers when it left
 
     @property
     def held(self) -> int:
@@ -58,9 +75,29 @@ class HeldPublisher:
         """Publish ``msg`` (the node may reuse it at once), or hold a copy of it."""
         if self._open:
             self.publisher.publish(msg)
+            if self._sent < YOUNG_ANSWERS:
+                self._note(serialize_message(msg))
             return
         self._held.append(serialize_message(msg))
         self._release()
+
+    def resend_if_joined(self) -> bool:
+        """Send the last answer again if a reader has matched since it left (and it was
+        one of the first :data:`YOUNG_ANSWERS`); return whether it was sent. For a node
+        that sees the state it last answered come again."""
+        if self._last is None:
+            return False
+        now = self.publisher.get_subscription_count()
+        if now <= self._readers_at_last:
+            return False
+        self._readers_at_last = now
+        self.publisher.publish(self._last)
+        return True
+
+    def _note(self, sample: bytes) -> None:
+        self._sent += 1
+        self._last = sample if self._sent < YOUNG_ANSWERS else None
+        self._readers_at_last = self.publisher.get_subscription_count()
 
     def _release(self) -> None:
         if self._open:
@@ -81,7 +118,9 @@ class HeldPublisher:
             self._node.destroy_timer(self._timer)
             self._timer = None
         while self._held:
-            self.publisher.publish(self._held.popleft())
+            sample = self._held.popleft()
+            self.publisher.publish(sample)
+            self._note(sample)
 
 
 def refused_writers(node: Node, topic: str) -> SubscriptionEventCallbacks:
