@@ -19,7 +19,7 @@ from irst_ros.config import (
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.faults import FaultSchedule, faults_from_values
 from irst_ros.core.friction import FRICTION_TOPIC
-from irst_ros.core.motor import CURRENT_TOPIC
+from irst_ros.core.motor import CURRENT_TOPIC, Motor
 from irst_ros.core.inputs import (
     DISTURBANCE_INPUT, MAX_REAL_TOPIC, RECORDER_READY, TORQUE_INPUTS)
 from irst_ros.core.sensors import MEASURED_TOPIC
@@ -226,7 +226,6 @@ def _friction_on(plant_values: dict[str, Any]) -> bool:
 def _motor_on(plant_values: dict[str, Any]) -> bool:
     """Whether the plant will publish ``motor/current`` (bad values are the plant's to
     refuse; here they are no motor)."""
-    from irst_ros.core.motor import Motor
     try:
         return Motor.from_values(plant_values).enabled
     except (KeyError, TypeError, ValueError, ParameterError):
@@ -238,7 +237,6 @@ def _check_motor(scenario: Scenario, namespace: str, labels: Sequence[str],
     """Refuse a current limit below the steady torque a law needs: the viscous torque of
     a held rate (c x rate_setpoint), the spring torque of a held angle (k x setpoint),
     plus any feed-forward. Bad motor values are the plant's to refuse."""
-    from irst_ros.core.motor import Motor
     try:
         limits = Motor.from_values(plant_values).torque_limits
     except (KeyError, ValueError):
@@ -270,7 +268,6 @@ def _hardware_of(plant_values: dict[str, Any]) -> Any:
     """The plant's linear hardware (a LoopHardware) for the monitor's margins, or None
     when its values are not valid (the plant refuses them with a reason)."""
     from irst_ros.core.loops import loop_hardware
-    from irst_ros.core.motor import Motor
     from irst_ros.core.sensors import Sensors
     try:
         return loop_hardware(Motor.from_values(plant_values), Sensors.from_values(plant_values))
@@ -362,9 +359,9 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
     # With the sensors on the laws read what they measure, on a moving base the inertial
     # axis angles and rates; every other reader, the truth.
     law_topic = MEASURED_TOPIC if sensors else INERTIAL_TOPIC if moving else None
-    law_readers = (len(controllers) + (names.RECORDER in labels)) if law_topic else 0
-    state_readers = len(labels) - 1 + observers - (len(controllers) if law_topic else 0)
     recorded = names.RECORDER in labels
+    law_readers = (len(controllers) + recorded) if law_topic else 0
+    state_readers = len(labels) - 1 + observers - (len(controllers) if law_topic else 0)
     # Who must have matched an answer's writer before its first answer leaves (the answers
     # are volatile: irst_ros.ros.answers): the plant, and the recorder.
     answer_readers = 1 + recorded
@@ -377,7 +374,7 @@ def plan(scenario: Scenario, *, mode: str = 'lockstep', leave_out: Sequence[str]
                            'lockstep.min_subscribers': state_readers,
                            'lockstep.min_law_subscribers': law_readers,
                            'lockstep.min_output_subscribers': int(recorded)})
-            if names.RECORDER in labels:
+            if recorded:
                 # Discovery is per pair of endpoints: the recorder's command readers match
                 # the controllers' writers on their own time; it says when they have.
                 values['lockstep.wait_ready'] = [RECORDER_READY]

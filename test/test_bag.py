@@ -234,6 +234,25 @@ def test_a_live_recorder_splits_its_bag_and_every_reader_follows_the_files(tmp_p
 
 @pytest.mark.ros
 @pytest.mark.slow
+def test_a_recorded_run_with_the_motor_model_holds_every_states_current(tmp_path):
+    """The plant's volatile streams other than the states: state 0 waits until the
+    recorder, which expects motor/current, has matched it, so the bag holds the current
+    of every state, none missing or repeated."""
+    out = tmp_path / 'run'
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',
+                           '1.0', '--no-report', '--set',
+                           'plant.motor.current_limit=[5.0,5.0,5.0]', '--output', str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=300,
+                          env=ros_env(fresh_domain_id()))
+    assert done.returncode == 0, done.stdout + done.stderr
+    states = read_joint_states(out / 'bag')
+    currents = read_joint_states(out / 'bag', '/irst/motor/current')
+    assert len(states['t']) == 1001
+    np.testing.assert_array_equal(currents['t'], states['t'])
+
+
+@pytest.mark.ros
+@pytest.mark.slow
 def test_after_kill_9_the_recovered_bag_holds_all_but_the_last_second(tmp_path):
     out = tmp_path / 'run'
     proc = subprocess.Popen([sys.executable, '-m', 'irst_ros.cli', 'up', 'case2', '--duration',

@@ -182,8 +182,8 @@ def test_topic_tools_and_services_at_default_qos(ros2, tmp_path):
         diag = ros2.run('ros2 topic echo --once /diagnostics '
                         'diagnostic_msgs/msg/DiagnosticArray', timeout=30)
         assert '/irst/plant' in diag.stdout, diag.stdout + diag.stderr
-        # Default-QoS pub (volatile): the plant makes a volatile reader for it and applies
-        # it (the effort of each state is the torque applied over the step before it).
+        # Default-QoS pub (volatile): the plant's volatile reader takes it and applies it
+        # (the effort of each state is the torque applied over the step before it).
         pub = ros2.start('ros2 topic pub -r 20 /irst/roll/torque_cmd '
                          'std_msgs/msg/Float64 "{data: 5.0}"', tmp_path / 'pub.log')
         try:

@@ -33,7 +33,10 @@ from rclpy.qos import QoSProfile, qos_policy_name_from_kind
 from rclpy.serialization import serialize_message
 
 HOLD_POLL_S = 0.005
-"""Wall seconds between looks at the writer's matched readers while answers are held."""
+"""Wall seconds between looks at the writer's matched readers while answers are held (a
+timer of the node's: under :class:`irst_ros.ros.executor.LoopExecutor`, which runs a
+node's timers that are not on its fast path every ``slow_period``, 0.1 s, the release
+comes within that; once, at start-up)."""
 
 HOLD_WARN_S = 5.0
 """Wall seconds of holding after which the node warns, every as many, naming the count."""
