@@ -71,10 +71,15 @@ def test_round_trip_with_rosbags_and_mcap(tmp_path, compression):
 
 
 def test_splitting_by_size_gives_files_every_reader_follows(tmp_path):
+    """Files of about ``max_size`` whatever the chunk size asked and however fast the
+    messages come (no flush here: the file grows only as chunks close)."""
     from rosbags.rosbag2 import Reader
     path = tmp_path / 'bag'
-    write_bag(path, n=3000, max_size=20_000, chunk_size=4096)
-    assert len(info(path).files) > 1
+    write_bag(path, n=3000, max_size=20_000, flush_period=1e9)
+    files = sorted(path.glob('*.mcap'), key=lambda p: int(p.stem.split('_')[-1]))
+    assert len(info(path).files) == len(files) > 3
+    for file in files[:-1]:   # past max_size by at most a chunk and the summary
+        assert 20_000 <= file.stat().st_size <= 20_000 * 1.25 + 4096, file
     with Reader(path) as reader:
         assert sum(1 for c, _, _ in reader.messages() if c.topic == JS) == 3000
     assert len(read_joint_states(path)['t']) == 3000
@@ -184,6 +189,14 @@ def test_a_lockstep_run_records_every_state_once(tmp_path):
     np.testing.assert_array_equal(np.array(torques[:-1]), bag['effort'][offset + 1:, 1])
 
 
+def data_section_bytes(path: Path) -> int:
+    """Where an MCAP file's summary starts (its footer says): the bytes before it."""
+    import struct
+    tail = path.read_bytes()[-37:-8]   # the footer record, before the closing magic
+    assert tail[0] == 0x02, f'{path} has no footer'
+    return struct.unpack_from('<Q', tail, 9)[0]
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.parametrize('split', ['max_bag_size=60000', 'max_bag_duration=0.5'])
@@ -202,6 +215,13 @@ def test_a_live_recorder_splits_its_bag_and_every_reader_follows_the_files(tmp_p
     meta = check_metadata_yaml((bag / 'metadata.yaml').read_text())
     files = meta['files']
     assert len(files) >= 3, files
+    if split.startswith('max_bag_size'):
+        # Each but the last split once its data passed the size asked, within a chunk (a
+        # quarter of it), then closed with the rosbag2 metadata record (the YAML of
+        # metadata.yaml, about) before its summary.
+        closing = len((bag / 'metadata.yaml').read_bytes())
+        sizes = [data_section_bytes(bag / f['path']) for f in files[:-1]]
+        assert all(60_000 <= n <= 75_000 + closing for n in sizes), (sizes, closing)
     assert meta['relative_file_paths'] == [f['path'] for f in files]
     assert sorted(p.name for p in bag.glob('*.mcap')) == sorted(meta['relative_file_paths'])
     last_end = -1

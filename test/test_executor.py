@@ -189,3 +189,80 @@ def test_a_saturated_loop_still_answers_its_services(context):
         rclpy.try_shutdown(context=other)
         thread.join(timeout=5)
         executor.shutdown()
+
+
+SIGNALLED_NODE = '''
+import os, signal, sys
+from rclpy.node import Node
+from irst_ros.ros.executor import make_hot
+from irst_ros.ros.runtime import run_many
+
+class Busy(Node):
+    """A callback that signals its own process, then goes on working (Python code, where
+    a signal handler runs): a Ctrl-C at the worst moment."""
+    def __init__(self):
+        super().__init__('busy')
+        self.steps = 0
+        timer = self.create_timer(0.01, self.work)
+        if sys.argv[1] == 'hot':
+            make_hot(self, timer)
+    def work(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        print('signalled', flush=True)
+        for self.steps in range(1, int(sys.argv[2]) + 1):
+            pass
+    def destroy_node(self):
+        print(f'steps={self.steps}', flush=True)
+        super().destroy_node()
+
+sys.exit(run_many([Busy], 'busy'))
+'''
+
+
+def run_signalled(path: str, steps: float, *, repeat_s: float = 0.0,
+                  timeout: float = 60.0) -> tuple[int, str]:
+    """Run SIGNALLED_NODE on ``path`` ('hot' or 'cold') with a callback of ``steps`` steps;
+    with ``repeat_s``, send SIGINT again every that many seconds after it says it
+    signalled itself. Return its exit code and output."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from irst_ros.procs import ros_env
+    proc = subprocess.Popen([sys.executable, '-c', SIGNALLED_NODE, path, str(int(steps))],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=ros_env(fresh_domain_id(), dict(os.environ)))
+    try:
+        assert proc.stdout is not None
+        first = proc.stdout.readline()
+        assert first.strip() == 'signalled', first + proc.stdout.read()
+        end = time.monotonic() + timeout
+        while repeat_s and proc.poll() is None and time.monotonic() < end:
+            try:
+                proc.wait(timeout=repeat_s)
+            except subprocess.TimeoutExpired:
+                proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=timeout)
+        return proc.returncode, first + rest
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+@pytest.mark.parametrize('path', ['hot', 'cold'])
+def test_ctrl_c_never_cuts_a_callback_in_half(path):
+    """The callback running when SIGINT comes completes, then the process ends cleanly:
+    a recorder interrupted inside an MCAP record once left a bag it could not read."""
+    code, out = run_signalled(path, 2e6)
+    assert code == 0, out
+    assert 'steps=2000000' in out, out
+
+
+def test_a_callback_that_never_returns_yields_to_a_later_signal():
+    from irst_ros.ros.runtime import STUCK_S
+    start = time.monotonic()
+    code, out = run_signalled('hot', 1e15, repeat_s=STUCK_S / 2)
+    assert code == 0, out
+    assert 'steps=' in out and 'steps=1000000000000000' not in out, out
+    assert time.monotonic() - start > STUCK_S

@@ -34,6 +34,8 @@ from irst_ros.bag.qos import profiles_yaml
 COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                'none': CompressionType.NONE}
 METADATA_VERSION = 9
+MIN_CHUNK = 1024
+"""Smallest MCAP chunk, in bytes, a size limit makes."""
 ROS_DISTRO = 'jazzy'
 
 
@@ -64,7 +66,11 @@ class BagWriter:
     ----------
     path : directory to create
     compression : 'zstd', 'lz4' or 'none' (MCAP chunk compression)
-    max_size : split to a new MCAP file past this many bytes (0: never)
+    max_size : split to a new MCAP file past this many bytes (0: never); a file ends
+        within a quarter of it past it, plus its summary
+    chunk_size : uncompressed bytes of an MCAP chunk (with ``max_size``, at most a
+        quarter of it: the file grows a chunk at a time, so that bounds the overshoot
+        whatever the wall time between flushes)
     max_duration : split past this many seconds of message time (0: never)
     flush_period : wall seconds between flushes to disk
     """
@@ -86,7 +92,8 @@ class BagWriter:
         self.max_size = int(max_size)
         self.max_duration_ns = int(max_duration * 1e9)
         self.flush_period = flush_period
-        self.chunk_size = chunk_size
+        self.chunk_size = (min(chunk_size, max(self.max_size // 4, MIN_CHUNK)) if self.max_size
+                           else chunk_size)
         self.topics: dict[str, TopicInfo] = {}
         self._files: list[_File] = []
         self._stream: IO[bytes] | None = None

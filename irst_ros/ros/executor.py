@@ -19,6 +19,10 @@ messages come so fast that they would fill a sixteenth of its writer's history
 has not acknowledged, so a flood must be taken as it comes. In a process shared with a
 node that does not batch (a loop node), nobody sleeps.
 
+:meth:`LoopExecutor.request_stop` ends a spin between two callbacks, never inside one:
+a process's signal handler calls it (:mod:`irst_ros.ros.runtime`), so Ctrl-C cannot cut a
+callback in half (a recorder's bag write, say, leaving a half-written MCAP record).
+
 The fast path uses rclpy internals (:data:`PRIVATE_API`); :func:`check_rclpy` says at
 once, naming them, if an rclpy release has changed one.
 """
@@ -149,6 +153,12 @@ class LoopExecutor(SingleThreadedExecutor):
         self.batch_period = 0.0
         self._rate = 0.0  # smoothed messages per second of a batching node's busiest topic
         self._last_wake = time.monotonic()
+        self.stop_requested = False
+
+    def request_stop(self) -> None:
+        """End :meth:`spin_for` once the callback running now has returned (for good: a
+        stopped executor spins no more). Safe to call from a signal handler."""
+        self.stop_requested = True
 
     def _hot(self) -> tuple[list[Subscription], list[Timer]]:
         subs: list[Subscription] = []
@@ -178,6 +188,8 @@ class LoopExecutor(SingleThreadedExecutor):
         # more cheaply (in lockstep the next state is always about to arrive, and this
         # loop took 39 % of a controller's time before it handed back).
         for _ in range(50):
+            if self.stop_requested:
+                return
             handler, entity, _node = self.wait_for_ready_callbacks(timeout_sec=0)
             handler()
             error = handler.exception()
@@ -204,12 +216,13 @@ class LoopExecutor(SingleThreadedExecutor):
         self.spin_for(float('inf'))
 
     def spin_for(self, seconds: float) -> None:
-        """Spin for ``seconds`` of wall time (or until shutdown)."""
+        """Spin for ``seconds`` of wall time, until shutdown, or until
+        :meth:`request_stop`."""
         end = time.monotonic() + seconds
         subs, timers = self._hot()
         wait_set = None
         next_slow = 0.0
-        while self._context.ok() and not self._is_shutdown:
+        while self._context.ok() and not self._is_shutdown and not self.stop_requested:
             now = time.monotonic()
             if now >= end:
                 return
@@ -243,6 +256,8 @@ class LoopExecutor(SingleThreadedExecutor):
                         taken = max(taken, self._drain(sub))
                 ready_timers = wait_set.get_ready_entities('timer')
                 for tmr in timers:
+                    if self.stop_requested:
+                        return
                     if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
                         tmr.handle.call_timer()
                         tmr.callback()
@@ -268,7 +283,7 @@ class LoopExecutor(SingleThreadedExecutor):
             sub.callback
         with_info = sub._callback_type is not Subscription.CallbackType.MessageOnly
         count = 0
-        while True:
+        while not self.stop_requested:
             try:
                 taken = take(msg_type, raw)
             except RuntimeError as exc:
@@ -282,3 +297,4 @@ class LoopExecutor(SingleThreadedExecutor):
                 callback(*taken)
             else:
                 callback(taken[0])
+        return count

@@ -1,11 +1,17 @@
 """Running one node as a process: Jazzy start-up and shutdown, one-line errors, --help.
 
-Shutdown is clean under any signal pattern: the first SIGINT or SIGTERM ends the spin
-(a KeyboardInterrupt in the main thread; rclpy's own handler is not installed); from then on
-both are ignored while the node flushes what it published and is destroyed, so a
-second signal (``ros2 launch`` forwards Ctrl-C to a process group that the terminal
-already signalled) cannot interrupt the clean-up with a traceback. The flush is
-bounded (:data:`FLUSH_S`), within launch's SIGTERM-to-SIGKILL grace.
+Shutdown is clean under any signal pattern. While the nodes spin, the first SIGINT or
+SIGTERM asks the executor to stop (:meth:`~irst_ros.ros.executor.LoopExecutor.request_stop`;
+rclpy's own handler is not installed): the callback running then completes, so no
+callback is ever cut in half (a recorder's bag write, interrupted inside an MCAP record,
+once left a bag whose last chunk could not be read). Only a signal that comes more than
+:data:`STUCK_S` after the first, with a callback still running, interrupts it
+(KeyboardInterrupt), so a callback that never returns cannot hold the process. From the
+end of the spin both signals are ignored while the node flushes what it published and
+is destroyed, so a second signal (``ros2 launch`` forwards Ctrl-C to a process group
+that the terminal already signalled) cannot interrupt the clean-up with a traceback. The
+flush is bounded (:data:`FLUSH_S`), within launch's SIGTERM-to-SIGKILL grace. During
+start-up, before any callback runs, a signal is a KeyboardInterrupt.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ import re
 import signal
 import sys
 import time
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import rclpy
 from rclpy.exceptions import (
@@ -117,8 +123,8 @@ def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str
     try:
         # No rclpy signal handler: it shuts the context down from its own thread while
         # this one may be inside rcl (a wait, a take, a publish), a race that ended a
-        # process by SIGSEGV at Ctrl-C. Python's handler raises KeyboardInterrupt here,
-        # in the main thread, between two calls; the executor's waits last at most its
+        # process by SIGSEGV at Ctrl-C. Python's handler runs here, in the main thread,
+        # between two calls (_stop_on_signals); the executor's waits last at most its
         # slow period (0.1 s), so a signal is taken within that.
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
@@ -140,10 +146,11 @@ def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str
     if signal.sigpending() & HELD:
         _end(nodes)
         return 0
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
     executor = LoopExecutor()
     for node in nodes:
         executor.add_node(node)
+    _stop_on_signals(executor)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
     try:
         executor.spin()
     except (NodeFinished, KeyboardInterrupt, ExternalShutdownException):
@@ -156,6 +163,24 @@ def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str
         executor.shutdown()
         _end(nodes)
     return 0
+
+
+STUCK_S = 2.0
+"""Seconds after the first signal from which another one interrupts a running callback."""
+
+
+def _stop_on_signals(executor: LoopExecutor) -> None:
+    """Make SIGINT and SIGTERM stop ``executor`` between callbacks (see the module's notes)."""
+    first: list[float] = []
+
+    def on_signal(signum: int, frame: Any) -> None:
+        if first and time.monotonic() - first[0] > STUCK_S:
+            raise KeyboardInterrupt   # a callback has not returned since the first signal
+        if not first:
+            first.append(time.monotonic())
+        executor.request_stop()
+    for sig in HELD:
+        signal.signal(sig, on_signal)
 
 
 FLUSH_S = 3.5
