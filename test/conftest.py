@@ -70,8 +70,19 @@ PROCESS_FIXTURES = {'harness', 'recorded_run'}
 stack tier (ros, slow) whatever its module says."""
 
 
+SHARED_RUNS = 'recorded_run'
+"""The xdist group of every test that reads a :func:`recorded_run`: one worker runs them
+all, so each run is made once in the suite, not once per worker."""
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        if PROCESS_FIXTURES & set(getattr(item, 'fixturenames', ())):
+        fixtures = set(getattr(item, 'fixturenames', ()))
+        if PROCESS_FIXTURES & fixtures:
             item.add_marker(pytest.mark.ros)
             item.add_marker(pytest.mark.slow)
+        # Under --dist loadgroup (setup.cfg): a module's tests on one worker, as loadfile
+        # would (its module-scoped fixtures are made once), except the shared runs'.
+        if not item.get_closest_marker('xdist_group'):
+            group = SHARED_RUNS if 'recorded_run' in fixtures else item.module.__name__
+            item.add_marker(pytest.mark.xdist_group(group))

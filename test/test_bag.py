@@ -532,3 +532,26 @@ def test_a_recorder_that_cannot_create_its_bag_stops_with_one_line(tmp_path):
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and str(blocker / 'bag') in lines[0] and 'cannot create' in lines[0]
+
+
+
+def test_a_bag_is_flushed_once_the_messages_stop(tmp_path):
+    """What the recorder's idle check does every 0.1 s: a finished or paused run is on
+    disk at once, not at the next heartbeat."""
+    path = tmp_path / 'bag'
+    bag = BagWriter(path, flush_period=1e9)
+    bag.add_topic(JS, 'sensor_msgs/msg/JointState')
+
+    def on_disk() -> int:
+        return {n: c for n, _, c in info(path).topics}.get(JS, 0)
+    for k in range(10):
+        bag.write(JS, serialize_message(joint_state(k)), k * 1_000_000)
+    assert not bag.flush_if_idle()   # messages came since the last look: not idle
+    assert on_disk() == 0
+    assert bag.flush_if_idle() and on_disk() == 10 and bag.pending == 0
+    assert not bag.flush_if_idle()   # nothing new to flush
+    bag.write(JS, serialize_message(joint_state(10)), 10_000_000)
+    assert not bag.flush_if_idle() and on_disk() == 10
+    assert bag.flush_if_idle() and on_disk() == 11
+    bag.close()
+    assert len(read_joint_states(path)['t']) == 11

@@ -393,7 +393,8 @@ def test_the_measured_frequency_response_of_the_running_stack_overlays_the_predi
     closed-loop response measured by H1 is within 1 dB and 5 deg of the linear sampled
     loop wherever coherence exceeds 0.9, over the sweep's band."""
     out = tmp_path / 'frf'
-    done = irst('up', 'frf', '--output', str(out), timeout=600)
+    # The run's own report is the headless run's to test (frf is one of HEADLESS).
+    done = irst('up', 'frf', '--no-report', '--output', str(out), timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     done = irst('analyze', str(out / 'bag'), '--frf', timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr

@@ -101,6 +101,9 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._last_flush = time.monotonic()
+        self.written = 0   # messages written, in every file
+        self.pending = 0   # of them, written since the last flush
+        self._written_at_look = 0   # written, at the last flush_if_idle
         self._open_file()
 
     def _open_file(self) -> None:
@@ -161,6 +164,8 @@ class BagWriter:
         self._writer.add_message(channel, log_time=log_time_ns, data=data, publish_time=sent,
                                  sequence=self.topics[topic].message_count)
         self.topics[topic].message_count += 1
+        self.written += 1
+        self.pending += 1
         current.count += 1
         current.start_ns = log_time_ns if current.start_ns is None else min(current.start_ns,
                                                                             log_time_ns)
@@ -183,6 +188,18 @@ class BagWriter:
             self._writer.flush()
             self._write_metadata()
         self._last_flush = time.monotonic()
+        self.pending = 0
+
+    def flush_if_idle(self) -> bool:
+        """Flush if nothing was written since the previous call and something is unflushed;
+        return whether it flushed. Called periodically, it puts a stream that has stopped
+        on disk within two periods."""
+        idle = self.written == self._written_at_look
+        self._written_at_look = self.written
+        if idle and self.pending:
+            self.flush()
+            return True
+        return False
 
     def _close_file(self) -> None:
         if self._writer is not None:

@@ -545,7 +545,8 @@ class Plant(Node):
         self.get_logger().info(
             f'stop_after reached: {self._step} steps, t = {self._step * self._cfg.dt:.6g} s')
         self._publish_diagnostics()
-        self.create_timer(FINISH_GRACE_S, self._exit, clock=self._steady)
+        # Hot: a cold timer waits for the executor's slow path (every 0.1 s) twice over.
+        make_hot(self, self.create_timer(FINISH_GRACE_S, self._exit, clock=self._steady))
 
     def _exit(self) -> None:
         raise NodeFinished

@@ -3,8 +3,10 @@
 Subscribes in raw mode to the topics it is told to record (``topics``, a ``regex``,
 or all; minus ``exclude``), with QoS matched to what their publishers offer (KEEP_ALL,
 so nothing is overwritten while Python catches up), and writes the CDR bytes as they
-come. The bag is flushed at least every second; after ``kill -9``, ``irst bag recover``
-rebuilds it up to the last flush.
+come. The bag is flushed at least every second, and within :data:`IDLE_FLUSH_S` twice
+over of the messages stopping (the run ended or paused), so the bag on disk holds all of
+a finished run at once; after ``kill -9``, ``irst bag recover`` rebuilds it up to the
+last flush.
 
 With ``frames_hz`` > 0 it also writes ``/tf`` (tf2_msgs/TFMessage, the gimbal's frames
 of :mod:`irst_ros.core.frames`) from the states, at that simulated rate: tf2_msgs has
@@ -155,6 +157,9 @@ BATCH_PERIOD_S = 0.005
 """Wall time the recorder lets messages gather between takes: nothing waits on it."""
 
 
+IDLE_FLUSH_S = 0.1
+"""Wall seconds without a new message after which the recorder flushes what it wrote."""
+
 READY_TIMEOUT_S = 10.0
 """Longest the recorder waits for a publisher of every expected topic before it says
 ``recorder/ready`` anyway (naming those it did not see)."""
@@ -215,6 +220,7 @@ class Recorder(Node):
         # Wall time: discovery and flushing must go on while simulated time stands.
         self.create_timer(0.2, self._discover, clock=self._steady)
         self.create_timer(1.0, self._heartbeat, clock=self._steady)
+        self.create_timer(IDLE_FLUSH_S, self._flush_when_idle, clock=self._steady)
         self._discover()
         self.get_logger().info(f'recording to {cfg.output}')
 
@@ -326,6 +332,14 @@ class Recorder(Node):
                                f'{self._errors} errors' if self._errors else 'recording',
                                {'output': self._cfg.output, 'topics': len(counts),
                                 'messages': sum(counts.values()), 'errors': self._errors})))
+
+    def _flush_when_idle(self) -> None:
+        """Flush once no message came for a whole check period and some are unflushed."""
+        try:
+            self._bag.flush_if_idle()
+        except OSError as exc:
+            self._errors += 1
+            self.get_logger().error(f'flushing the bag failed: {exc}', throttle_duration_sec=5.0)
 
     def _drain(self) -> int:
         """Write what the readers still hold: when ``ros2 launch`` stops every node at
