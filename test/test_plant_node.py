@@ -61,8 +61,8 @@ class Responder:
         if len(self.states) - 1 in self._corrupt:
             axis, value = self._corrupt[len(self.states) - 1]
             u[axis] = value
-        for pub, value in zip(self._pubs, u):
-            pub.publish(Float64(data=float(value)))
+        for pub, value in zip(self._pubs, u):   # bytes: sent as they are, raw
+            pub.publish(value if isinstance(value, bytes) else Float64(data=float(value)))
         if self._also is not None:
             self._also(len(self.states) - 1, msg)
 
@@ -171,21 +171,23 @@ def test_non_finite_torque_is_refused_counted_and_not_integrated(harness):
     statuses = plant_statuses(harness)
     harness.start('plant', LOCKSTEP_TORQUES_ONLY | {'initial_position': X0[:3]})
     responder = Responder(harness, corrupt={10: (1, math.nan), 20: (2, math.inf),
-                                            30: (0, 1e12)})
+                                            30: (0, 1e12), 40: (1, b'\x00\x01\x00\x00')})
     harness.spin_until(lambda: len(responder.states) >= 60, 60, '60 states')
     got = as_array(responder.states[:60])
     assert np.all(np.isfinite(got))
     # The refused command is replaced by 0 N*m for exactly that step.
+    # A command that is not a Float64 at all (4 bytes: the CDR header alone) likewise.
     assert got[11, 7] == 0.0 and got[21, 8] == 0.0 and got[31, 6] == 0.0
-    assert got[12, 7] != 0.0
+    assert got[41, 7] == 0.0
+    assert got[12, 7] != 0.0 and got[42, 7] != 0.0
 
-    harness.spin_until(lambda: any(sum(s.refused.values()) == 3 for s in statuses), 10,
-                       'plant/status counting 3 refused inputs')
-    refused = next(s.refused for s in statuses if sum(s.refused.values()) == 3)
-    assert refused == {'azimuth/torque_cmd': 1, 'pitch/torque_cmd': 1,
+    harness.spin_until(lambda: any(sum(s.refused.values()) == 4 for s in statuses), 10,
+                       'plant/status counting 4 refused inputs')
+    refused = next(s.refused for s in statuses if sum(s.refused.values()) == 4)
+    assert refused == {'azimuth/torque_cmd': 1, 'pitch/torque_cmd': 2,
                        'roll/torque_cmd': 1, 'disturbance': 0}
     # ... and the diagnostics tell people (a warning, with the count in words).
-    harness.spin_until(lambda: any(s.name == '/irst/plant' and '3 inputs refused' in s.message
+    harness.spin_until(lambda: any(s.name == '/irst/plant' and '4 inputs refused' in s.message
                                    for s in diags), 10, 'the warning for people')
     last = [s for s in diags if s.name == '/irst/plant'][-1]
     assert last.level == b'\x01'
@@ -430,3 +432,70 @@ def test_on_a_moving_base_the_sensors_read_the_line_of_sight(harness):
         truth, seen = inertial[stamp], measured[stamp]
         assert list(seen.velocity) == list(truth.velocity)
         assert list(seen.position) == [math.floor(q / step) * step for q in truth.position]
+
+
+def test_the_followers_of_the_states_ignore_garbage_count_it_and_answer_the_next(harness):
+    """A controller, the disturbance and the monitor read joint_states as raw CDR: bytes
+    that are not a JointState, or a JointState without their joint, are ignored and
+    counted (diagnostics), and the good state after them is answered."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    diags: list = []
+    harness.node.create_subscription(DiagnosticArray, '/diagnostics',
+                                     lambda m: diags.extend(m.status), 10)
+    answers: dict[str, list] = {'pitch/torque_cmd': [], 'disturbance': []}
+    harness.node.create_subscription(Float64, 'pitch/torque_cmd',
+                                     answers['pitch/torque_cmd'].append, qos.STATE_SUBSCRIPTION)
+    harness.node.create_subscription(JointState, 'disturbance', answers['disturbance'].append,
+                                     qos.STATE_SUBSCRIPTION)
+    harness.start('controller', {'axis': 'pitch'}, name='pitch_controller')
+    harness.start('disturbance', {})
+    harness.start('stability_monitor', {'controlled_axes': ['pitch']})
+    states = harness.node.create_publisher(JointState, 'joint_states', qos.STATE)
+
+    def state(ns: int) -> JointState:
+        msg = JointState(name=['azimuth', 'pitch', 'roll'], position=[0.0, 0.05, 0.0],
+                         velocity=[0.0, 0.1, 0.0], effort=[0.0] * 3)
+        msg.header.stamp.nanosec = ns
+        return msg
+
+    # State 0 until both answer: every reader has matched this writer (the stream is
+    # volatile: what is sent before that is not theirs).
+    def answered(ns: int) -> bool:
+        return bool(answers['disturbance']) and answers['disturbance'][-1].header.stamp \
+            .nanosec == ns and len(answers['pitch/torque_cmd']) == len(answers['disturbance'])
+    harness.spin_until(lambda: states.get_subscription_count() >= 3, 30, 'three readers')
+    while not answered(0):
+        states.publish(state(0))
+        harness.spin_until(lambda: harness.node.count_publishers('disturbance') > 0, 30,
+                           'the disturbance')
+        harness.spin_for(0.2)
+        assert len(answers['disturbance']) <= 1, 'state 0 answered twice'
+    def count(name: str, key: str = 'bad_states') -> int:
+        last = [s for s in diags if s.name == name]
+        values = dict((v.key, v.value) for v in last[-1].values) if last else {}
+        return int(values.get(key, 0))
+
+    # One at a time: the answering nodes read only the newest state (a burst would leave
+    # them the last). Each is counted before the next is sent.
+    bad = [b'\x00\x01\x00\x00', b'\x00\x01\x00\x00' + bytes(range(40)),
+           b'\x01\x00\x00\x00' + bytes(60),   # big-endian CDR: not what ROS 2 sends
+           state(1_000_000)]
+    bad[-1].name = ['yaw']   # not this gimbal's: decodes, and has no pitch
+    bad[-1].position, bad[-1].velocity, bad[-1].effort = [0.0], [0.0], []
+    for k, data in enumerate(bad, start=1):
+        states.publish(data)
+        undecodable = min(k, 3)   # the disturbance answers any JointState: yaw's too
+        harness.spin_until(lambda: count('/irst/pitch_controller') == k
+                           and count('/irst/stability_monitor') == k
+                           and count('/irst/disturbance') == undecodable, 20,
+                           f'bad state {k} counted by every follower')
+    states.publish(state(2_000_000))
+    harness.spin_until(lambda: len(answers['pitch/torque_cmd']) == 2
+                       and answers['disturbance'][-1].header.stamp.nanosec == 2_000_000, 30,
+                       'the answers to the good state')
+    # None answered the bad states, and the yaw state got the disturbance's answer only.
+    assert [len(a) for a in answers.values()] == [2, 3]
+    assert any(s.name == '/irst/pitch_controller' and '4 bad states ignored' in s.message
+               for s in diags)
+    for proc in harness.procs:
+        assert proc.poll() is None, proc.output()

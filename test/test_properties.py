@@ -116,3 +116,93 @@ def test_the_stamp_filter_answers_each_new_stamp_once(stamps):
             answered.append(s)
     # A repeat of the stamp just answered is never answered twice in a row.
     assert all(a != b for a, b in zip(answered, answered[1:]))
+
+
+ros_text = st.text(st.characters(exclude_characters='\x00', exclude_categories=('Cs',)),
+                   max_size=6)   # what a ROS string holds: UTF-8, no NUL
+joint_names = st.lists(ros_text, max_size=4)
+doubles = st.lists(st.floats(allow_nan=False), max_size=4)
+
+
+def _joint_state(stamp_ns: int, frame_id: str, names, position, velocity, effort):
+    from sensor_msgs.msg import JointState
+    msg = JointState(name=list(names), position=list(position), velocity=list(velocity),
+                     effort=list(effort))
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.header.frame_id = frame_id
+    return msg
+
+
+STAMPS = st.integers(0, 2**31 * 10**9 - 1)
+READER = None
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None, max_examples=300)
+@given(messages=st.lists(st.tuples(STAMPS, ros_text, joint_names, doubles, doubles,
+                                   doubles), min_size=1, max_size=4))
+def test_the_fast_joint_state_reader_reads_what_rclpy_wrote(messages):
+    """One reader over a sequence of messages whose layouts change or not: each read as
+    rclpy serialized it (the kept layout is used only where it still holds)."""
+    from rclpy.serialization import serialize_message
+    from irst_ros.bag.cdr import JointStateReader
+    global READER
+    READER = READER or JointStateReader()   # kept across examples too
+    for stamp, frame_id, names, p, v, e in messages:
+        row = READER.read(serialize_message(_joint_state(stamp, frame_id, names, p, v, e)))
+        assert row == (stamp, tuple(names), tuple(p), tuple(v), tuple(e))
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(stamp=STAMPS, frame_id=ros_text, names=joint_names,
+       counts=st.tuples(*[st.integers(0, 4)] * 3), data=st.data())
+def test_the_joint_state_writer_writes_what_rclpy_reads(stamp, frame_id, names, counts, data):
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from irst_ros.bag.cdr import JointStateWriter
+    arrays = [data.draw(st.lists(st.floats(allow_nan=False), min_size=n, max_size=n))
+              for n in counts]
+    msg = deserialize_message(
+        JointStateWriter(names, frame_id=frame_id, counts=counts).encode(stamp, *arrays),
+        JointState)
+    assert (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, msg.header.frame_id,
+            list(msg.name)) == (stamp, frame_id, names)
+    assert [list(msg.position), list(msg.velocity), list(msg.effort)] == arrays
+
+
+@settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(cut=st.integers(0, 200), noise=st.binary(max_size=64), at=st.integers(0, 200))
+def test_garbage_for_a_joint_state_is_refused_as_such(cut, noise, at):
+    """Truncated or overwritten bytes: a BagError naming it, or a message that decodes,
+    never another exception; the reader keeps working after it."""
+    from rclpy.serialization import serialize_message
+    from irst_ros.bag.cdr import JointStateReader
+    reader = JointStateReader()
+    good = serialize_message(_joint_state(5, '', ['azimuth', 'pitch', 'roll'], [1.0] * 3,
+                                          [2.0] * 3, [3.0] * 3))
+    reader.read(good)
+    for bad in (good[:cut], good[:at] + noise + good[at + len(noise):], noise):
+        try:
+            reader.read(bad)
+        except BagError as exc:
+            assert str(exc)
+    assert reader.read(good).velocity == (2.0, 2.0, 2.0)
+
+
+@given(value=st.floats(allow_nan=True, allow_infinity=True), stamp=STAMPS)
+def test_float64_and_clock_bytes_are_rclpys(value, stamp):
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import Float64
+    from irst_ros.bag.cdr import clock_cdr, float64_cdr, read_float64
+    back = deserialize_message(float64_cdr(value), Float64).data
+    assert back == value or (math.isnan(back) and math.isnan(value))
+    read = read_float64(serialize_message(Float64(data=value)))
+    assert read == value or (math.isnan(read) and math.isnan(value))
+    clock = deserialize_message(clock_cdr(stamp), Clock).clock
+    assert clock.sec * 10**9 + clock.nanosec == stamp
+    for bad in (b'', b'\x00\x01\x00\x00', float64_cdr(value) + b'\x00', b'\x01' * 12):
+        try:
+            read_float64(bad)
+        except BagError:
+            continue
+        raise AssertionError(f'{bad!r} read as a Float64')

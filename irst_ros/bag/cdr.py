@@ -2,6 +2,12 @@
 JointState and stamp reading that the bag tools, the recorder and the runner do on raw
 bytes without deserializing.
 
+On the loop's hot path the nodes read and write their JointState, Float64 and Clock
+messages as CDR bytes too (:class:`JointStateReader`, :class:`JointStateWriter`,
+:func:`float64_cdr`): rclpy's conversion between a message object and its C struct cost
+far more than the message (taking a JointState 24-28 us as an object against 4-5 us as
+bytes and 1-2 us to decode them; measured 2026-12-22), and a step moves several.
+
 tf2_msgs has no wheel on PyPI, so rclpy cannot publish ``/tf``; the recorder and the
 Foxglove bridge write it themselves, as bytes, in the layout rmw_fastrtps gives any
 ROS 2 message: little-endian plain CDR behind the 4-byte encapsulation header
@@ -13,7 +19,7 @@ uint32 count and its elements.
 from __future__ import annotations
 
 import struct
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 from irst_ros.bag.errors import BagError
 from irst_ros.core.frames import FrameTransform, frame_transforms
@@ -91,6 +97,147 @@ def joint_state_row(buf: bytes) -> tuple[float, list[float], list[float]]:
     return stamp * 1e-9, three(q) + three(qd), three(e)
 
 
+class JointStateRow(NamedTuple):
+    """A sensor_msgs/JointState as :class:`JointStateReader` reads it (stamp in ns)."""
+
+    stamp_ns: int
+    name: tuple[str, ...]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+_STAMP = struct.Struct('<iI')
+
+
+class JointStateReader:
+    """Decodes CDR sensor_msgs/JointStates, fast when each one has the frame id, names
+    and array lengths of the one before, as every message of a publisher of the stack
+    has: the layout of the last is kept, and a message whose bytes that fix it (its
+    size, the frame id, the names and the three counts) are the same is read at the
+    same offsets; any other is decoded in full, and its layout kept in turn.
+
+    Raises BagError for bytes that are not a little-endian CDR JointState.
+    """
+
+    def __init__(self) -> None:
+        self._size = -1
+        self._fixed_end = 0
+        self._fixed = b''     # bytes 12 to the position data: frame id, names, count
+        self._counts: tuple[tuple[int, bytes], ...] = ()   # velocity's, effort's
+        self._name: tuple[str, ...] = ()
+        self._arrays: tuple[tuple[struct.Struct, int], ...] = ()
+
+    def read(self, buf: bytes) -> JointStateRow:
+        """The message in ``buf`` (CDR with its encapsulation header)."""
+        if (len(buf) != self._size or buf[12:self._fixed_end] != self._fixed
+                or buf[:4] != ENCAPSULATION
+                or any(buf[at:at + 4] != word for at, word in self._counts)):
+            self._learn(buf)
+        sec, nsec = _STAMP.unpack_from(buf, 4)
+        (p, p_at), (v, v_at), (e, e_at) = self._arrays
+        return JointStateRow(sec * 1_000_000_000 + nsec, self._name, p.unpack_from(buf, p_at),
+                             v.unpack_from(buf, v_at), e.unpack_from(buf, e_at))
+
+    def _learn(self, buf: bytes) -> None:
+        if len(buf) < 16 or buf[:4] != ENCAPSULATION:
+            raise BagError('not a little-endian CDR message')
+        layout = joint_state_layout(buf)   # raises BagError for what does not decode
+        off, size, names = 12, len(buf), []   # off: the frame id's length
+        length = struct.unpack_from('<I', buf, off)[0]
+        off = _aligned(off + 4 + length, 4)
+        count = struct.unpack_from('<I', buf, off)[0]
+        off += 4
+        for _ in range(count):
+            length = struct.unpack_from('<I', buf, off)[0]
+            raw = buf[off + 4:off + 4 + length]
+            if not raw or raw[-1] != 0:
+                raise BagError('a JointState name is not a NUL-terminated string')
+            try:
+                names.append(raw[:-1].decode('utf-8'))
+            except UnicodeDecodeError as exc:
+                raise BagError(f'a JointState name is not UTF-8: {exc}') from None
+            off = _aligned(off + 4 + length, 4)
+        (p_at, n_p), (v_at, n_v), _ = layout
+        # Each count word where the data before it ends, aligned to 4.
+        p_count = _aligned(off, 4)
+        v_count = _aligned(p_at + 8 * n_p, 4)
+        e_count = _aligned(v_at + 8 * n_v, 4)
+        self._size = size
+        self._fixed_end = p_count + 4
+        self._fixed = buf[12:self._fixed_end]
+        self._counts = ((v_count, buf[v_count:v_count + 4]), (e_count, buf[e_count:e_count + 4]))
+        self._name = tuple(names)
+        self._arrays = tuple((struct.Struct(f'<{n}d'), at) for at, n in layout)
+
+
+def _aligned(off: int, n: int) -> int:
+    """``off`` (from the start of the buffer) rounded up to ``n`` counted from the end of
+    the encapsulation header."""
+    return 4 + ((off - 4 + n - 1) & ~(n - 1))
+
+
+class JointStateWriter:
+    """Encodes sensor_msgs/JointStates of fixed names, frame id and array lengths as CDR
+    bytes, for rclpy's raw publish: one struct pack per message.
+
+    ``counts``: the lengths of position, velocity and effort (default: one value per
+    name in each)."""
+
+    def __init__(self, names: Sequence[str], *, frame_id: str = '',
+                 counts: Sequence[int] | None = None) -> None:
+        n_p, n_v, n_e = counts if counts is not None else (len(names),) * 3
+        self.counts = (n_p, n_v, n_e)
+        buf = _Buffer()
+        buf.time(0)
+        mark = len(buf.parts)
+        buf.string(frame_id)
+        buf.uint32(len(names))
+        for name in names:
+            buf.string(name)
+        fmt = ['<4siI']
+        pieces: list[bytes] = []
+        for n in self.counts:
+            buf.uint32(n)
+            if n:
+                buf.align(8)
+            fmt.append(f'{len(buf.parts) - mark}s{n}d')
+            pieces.append(bytes(buf.parts[mark:]))
+            buf.parts += b'\x00' * (8 * n)
+            mark = len(buf.parts)
+        self._struct = struct.Struct(''.join(fmt))
+        self._pieces = pieces
+
+    def encode(self, stamp_ns: int, position: Sequence[float], velocity: Sequence[float],
+               effort: Sequence[float]) -> bytes:
+        """The CDR bytes of the message stamped ``stamp_ns`` (ns, >= 0); each array of
+        its length (``counts``), or struct.error."""
+        a, b, c = self._pieces
+        return self._struct.pack(ENCAPSULATION, stamp_ns // 1_000_000_000,
+                                 stamp_ns % 1_000_000_000, a, *position, b, *velocity, c,
+                                 *effort)
+
+
+_FLOAT64 = struct.Struct('<4sd')
+
+
+def float64_cdr(value: float) -> bytes:
+    """The CDR bytes of a std_msgs/Float64."""
+    return _FLOAT64.pack(ENCAPSULATION, value)
+
+
+def read_float64(buf: bytes) -> float:
+    """The value of a CDR std_msgs/Float64; BagError for bytes that are not one."""
+    if len(buf) != 12 or buf[:4] != ENCAPSULATION:
+        raise BagError(f'not a CDR std_msgs/Float64 ({len(buf)} bytes)')
+    return _FLOAT64.unpack(buf)[1]
+
+
+def clock_cdr(stamp_ns: int) -> bytes:
+    """The CDR bytes of a rosgraph_msgs/Clock at ``stamp_ns`` (ns, >= 0)."""
+    return ENCAPSULATION + _STAMP.pack(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+
+
 class _Buffer:
     def __init__(self) -> None:
         self.parts = bytearray(ENCAPSULATION)
@@ -150,12 +297,13 @@ class FrameSampler:
         self.moving_base = moving_base
         self.prefix = prefix
         self._next_ns = 0
-        self._base: list[float] | None = None
-        self._state: tuple[int | None, list[float]] = (None, [])
+        self._base: Sequence[float] | None = None
+        self._state: tuple[int | None, Sequence[float]] = (None, ())
+        self._states, self._bases = JointStateReader(), JointStateReader()
 
     def state(self, data: bytes) -> tuple[int, bytes] | None:
         """A state arrived; raises BagError for one that does not decode."""
-        stamp, q = decode_joint_state(data)[:2]
+        stamp, _, q = self._states.read(data)[:3]
         if len(q) < 3:
             raise BagError(f'a state with {len(q)} positions has no frames')
         self._state = (stamp, q[:3])
@@ -163,7 +311,7 @@ class FrameSampler:
 
     def base(self, data: bytes) -> tuple[int, bytes] | None:
         """A base motion arrived (angles in ``position``); raises BagError as state()."""
-        stamp, angles = decode_joint_state(data)[:2]
+        stamp, _, angles = self._bases.read(data)[:3]
         if len(angles) < 3:
             raise BagError(f'a base motion with {len(angles)} angles has no frames')
         self._base = angles[:3]

@@ -224,11 +224,11 @@ class StampFilter:
         return self.NEW, (stamp_ns - last) * 1e-9
 
 
-def check_joint_state(names: list[str], position: list[float], velocity: list[float],
-                      axis: str) -> str | None:
+def check_joint_state(names: Sequence[str], position: Sequence[float],
+                      velocity: Sequence[float], axis: str) -> str | None:
     """Return why a JointState cannot drive ``axis``'s law, or None if it can."""
     if axis not in names:
-        return f'joint_states has no joint {axis!r} (names: {names})'
+        return f'joint_states has no joint {axis!r} (names: {list(names)})'
     if len(position) != len(names) or len(velocity) != len(names):
         return (f'joint_states lengths disagree: {len(names)} names, {len(position)} '
                 f'positions, {len(velocity)} velocities')

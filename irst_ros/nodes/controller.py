@@ -17,6 +17,8 @@ from std_msgs.msg import Float64
 
 from typing import Any
 
+from irst_ros.bag.cdr import JointStateReader, float64_cdr
+from irst_ros.bag.errors import BagError
 from irst_ros.core.control import (
     CONTROLLER_SPECS, OPEN_LOOP, TUNABLE, ControllerConfig, LawState, control_step)
 from irst_ros.core.inputs import StampFilter, check_joint_state, torque_topic
@@ -30,7 +32,7 @@ from irst_ros.ros.executor import make_hot
 from irst_ros.ros.answers import HeldPublisher
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.types import stamp_ns, state_time
+from irst_ros.ros.types import state_time
 from irst_ros.names import NAMESPACE, controller_name, fqn
 
 class Controller(Node):
@@ -57,13 +59,16 @@ class Controller(Node):
         self._last_refusal = ''
         self._saturated = 0
         self._window = 0
-        self._cmd = Float64()
         self._pub = HeldPublisher(self, Float64, torque_topic(axis), qos.COMMAND,
                                   readers=int(self.get_parameter('answer_readers').value))
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        # Raw: the state's bytes, decoded here (irst_ros.bag.cdr), cost a fifth of the
+        # message object rclpy would build.
+        self._reader = JointStateReader()
         make_hot(self, self.create_subscription(
-            JointState, self._cfg.state_topic, self._on_state, qos.STATE_SUBSCRIPTION))
+            JointState, self._cfg.state_topic, self._on_state, qos.STATE_SUBSCRIPTION,
+            raw=True))
         for gain in TUNABLE:
             self.create_subscription(Float64, f'{axis}/tune/{gain}', self._tuner(gain),
                                      qos.TUNING)
@@ -93,16 +98,20 @@ class Controller(Node):
         self._cfg = cfg
         self._op.tau = float(self.get_parameter('operating_point.time_constant').value)
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, data: bytes) -> None:
         cfg = self._cfg
-        reason = check_joint_state(list(msg.name), list(msg.position), list(msg.velocity),
-                                   cfg.axis)
-        if reason is not None:
+        try:
+            msg = self._reader.read(data)
+        except BagError as exc:
+            msg, reason = None, f'joint_states does not decode: {exc}'
+        else:
+            reason = check_joint_state(msg.name, msg.position, msg.velocity, cfg.axis)
+        if reason is not None or msg is None:
             self._bad_states += 1
             self.get_logger().warning(f'ignored a state: {reason} ({self._bad_states} so far)',
                                       throttle_duration_sec=1.0)
             return
-        stamp = stamp_ns(msg)
+        stamp = msg.stamp_ns
         kind, dt = self._stamps.classify(stamp, cfg.period)
         if kind == StampFilter.DUPLICATE:
             # Sent again: the plant misses an answer; ours, if a reader matched since it
@@ -113,9 +122,9 @@ class Controller(Node):
         if kind == StampFilter.RESTART:
             self.get_logger().info('simulated time went back: the plant restarted; law reset')
             self._state = LawState()
-        names = list(msg.name)
+        names = msg.name
         i = names.index(cfg.axis)
-        if len(names) == 3 and names == list(AXES):
+        if names == AXES:
             self._op.update(msg.position[ANGLE['pitch']], msg.position[ANGLE['roll']],
                             msg.velocity[ANGLE['azimuth']], dt)
         try:
@@ -135,8 +144,7 @@ class Controller(Node):
                 throttle_duration_sec=1.0)
             return
         self._state = state
-        self._cmd.data = torque
-        self._pub.publish(self._cmd)
+        self._pub.publish(float64_cdr(torque))
         self._answered += 1
         self._answered_stamp = stamp
         self._window += 1

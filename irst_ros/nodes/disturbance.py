@@ -16,6 +16,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from irst_ros.bag.cdr import JointStateReader, JointStateWriter
+from irst_ros.bag.errors import BagError
 from irst_ros.core.disturbance import (
     COMPONENT_FIELDS, INTEGER_FIELDS, DisturbanceConfig, Lookahead)
 from irst_ros.core.inputs import DISTURBANCE_INPUT, StampFilter
@@ -26,7 +28,7 @@ from irst_ros.core.schema import ANSWER_READERS, ParamSpec
 from irst_ros.ros.answers import HeldPublisher
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.types import stamp_ns, state_time
+from irst_ros.ros.types import state_time
 from irst_ros.names import DISTURBANCE, NAMESPACE, STATE_TOPIC
 
 
@@ -66,11 +68,15 @@ class Disturbance(Node):
         self._answered = 0
         self._pub = HeldPublisher(self, JointState, DISTURBANCE_INPUT, qos.COMMAND,
                                   readers=int(self.get_parameter('answer_readers').value))
-        self._out = JointState(name=list(AXES))
+        # Raw on both sides (irst_ros.bag.cdr): of a state it uses the stamp alone, but
+        # answers only what decodes as a JointState.
+        self._reader = JointStateReader()
+        self._writer = JointStateWriter(AXES, counts=(0, 0, len(AXES)))
+        self._bad_states = 0
         self._diag_pub = self.create_publisher(
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         make_hot(self, self.create_subscription(
-            JointState, STATE_TOPIC, self._on_state, qos.STATE_SUBSCRIPTION))
+            JointState, STATE_TOPIC, self._on_state, qos.STATE_SUBSCRIPTION, raw=True))
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._last = [0.0, 0.0, 0.0]
 
@@ -78,8 +84,14 @@ class Disturbance(Node):
         self._cfg = cfg
         self._ahead: Lookahead | None = None  # new signals from the next state on
 
-    def _on_state(self, msg: JointState) -> None:
-        stamp = stamp_ns(msg)
+    def _on_state(self, data: bytes) -> None:
+        try:
+            stamp = self._reader.read(data).stamp_ns
+        except BagError as exc:
+            self._bad_states += 1
+            self.get_logger().warning(f'ignored a state: joint_states does not decode: {exc} '
+                                      f'({self._bad_states} so far)', throttle_duration_sec=1.0)
+            return
         kind, _ = self._stamps.classify(stamp, self._nominal)
         if kind == StampFilter.DUPLICATE:
             # Sent again: the plant misses an answer; ours, if a reader matched since.
@@ -88,20 +100,22 @@ class Disturbance(Node):
         if self._ahead is None:
             self._ahead = Lookahead(self._cfg.axes, round(self._nominal * 1e9))
         self._last = self._ahead(stamp) if self._cfg.enabled else [0.0, 0.0, 0.0]
-        self._out.header.stamp = msg.header.stamp
-        self._out.effort = self._last
-        self._pub.publish(self._out)
+        self._pub.publish(self._writer.encode(stamp, (), (), self._last))
         self._answered += 1
 
     def _publish_diagnostics(self) -> None:
-        values: dict[str, Any] = {'enabled': self._cfg.enabled, 'answered': self._answered}
+        values: dict[str, Any] = {'enabled': self._cfg.enabled, 'answered': self._answered,
+                                  'bad_states': self._bad_states}
         for axis, signal, last in zip(AXES, self._cfg.axes, self._last):
             values[f'{axis}.components'] = ', '.join(c.kind for c in signal.components)
             values[f'{axis}.last_torque'] = last
         self._diag_pub.publish(diagnostics.array(
             state_time(self._stamps.last, self),
-            diagnostics.status(self.get_fully_qualified_name(), diagnostics.OK,
-                               'on' if self._cfg.enabled else 'off', values)))
+            diagnostics.status(self.get_fully_qualified_name(),
+                               diagnostics.WARN if self._bad_states else diagnostics.OK,
+                               ('on' if self._cfg.enabled else 'off') + (
+                                   f'; {self._bad_states} bad states ignored'
+                                   if self._bad_states else ''), values)))
 
 
 node_factory = Disturbance

@@ -25,6 +25,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, Float64, Float64MultiArray, String
 from std_srvs.srv import SetBool, Trigger
 
+from irst_ros.bag.cdr import (
+    JointStateReader, JointStateWriter, clock_cdr, read_float64)
+from irst_ros.bag.errors import BagError
 from irst_ros.core.base import BASE_AXES, BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.frames import ROBOT_DESCRIPTION_TOPIC, urdf
 from irst_ros.core.friction import FRICTION_TOPIC
@@ -45,7 +48,7 @@ from irst_ros.ros.answers import refused_writers
 from irst_ros.ros.executor import make_hot
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import NodeFinished, main_for
-from irst_ros.ros.types import labelled_layout, stamp, stamp_ns
+from irst_ros.ros.types import labelled_layout, stamp
 from irst_ros.names import NAMESPACE, PLANT, STATE_TOPIC, frame_prefix
 
 FINISH_GRACE_S = 0.05
@@ -53,6 +56,14 @@ FINISH_GRACE_S = 0.05
 messages are delivered by the flush at exit (irst_ros.ros.runtime.flush_publishers),
 which waits for every reader's acknowledgement (a tenth of a second with the stack's
 heartbeat, config/fastdds.xml)."""
+
+
+STATE_CDR = JointStateWriter(AXES)
+"""joint_states and its measured and inertial twins: q (rad), q' (rad/s), effort (N m)."""
+EFFORT_CDR = JointStateWriter(AXES, counts=(0, 0, len(AXES)))
+"""The motor currents (A) and friction torques (N m): effort only."""
+BASE_CDR = JointStateWriter(BASE_AXES, counts=(3, 3, 0))
+"""The base motion: Euler angles (rad) and body rates (rad/s)."""
 
 
 class Plant(Node):
@@ -69,7 +80,6 @@ class Plant(Node):
         self._current_pub: Any = None    # created with the motor model on
         self._description_pub: Any = None
         self._description = ''
-        self._current_msg = JointState(name=list(AXES))
         self._guard = ParameterGuard(self, PLANT_SPECS, PlantConfig.from_values,
                                      self._configure)
         cfg = self._guard.config
@@ -98,11 +108,11 @@ class Plant(Node):
         self._lost = [False, False, False]
         self._lost_events = 0
         self._safety_stop = ''
-        self._msg = JointState(name=list(AXES))
-        self._friction_msg = JointState(name=list(AXES))
-        self._measured_msg = JointState(name=list(AXES))
-        self._inertial_msg = JointState(name=list(AXES))
-        self._base_msg = JointState(name=list(BASE_AXES))
+        # What a retransmission sends again: the last state's CDR bytes, and those of its
+        # measured and inertial readings (irst_ros.bag.cdr: the stack's messages are
+        # written and read as bytes on the loop's path).
+        self._state_cdr = self._measured_cdr = self._inertial_cdr = b''
+        self._disturbance_reader = JointStateReader()
 
         self._js_pub = self.create_publisher(JointState, STATE_TOPIC, qos.STATE)
         self._diag_pub = self.create_publisher(
@@ -117,15 +127,15 @@ class Plant(Node):
         for topic in TORQUE_INPUTS:
             make_hot(self, self.create_subscription(
                 Float64, topic, self._input_callback(topic), qos.COMMAND_SUBSCRIPTION,
-                event_callbacks=refused_writers(self, topic)))
+                event_callbacks=refused_writers(self, topic), raw=True))
         make_hot(self, self.create_subscription(
             JointState, DISTURBANCE_INPUT, self._on_disturbance, qos.COMMAND_SUBSCRIPTION,
-            event_callbacks=refused_writers(self, DISTURBANCE_INPUT)))
+            event_callbacks=refused_writers(self, DISTURBANCE_INPUT), raw=True))
         for topic in SYNC_TOPICS:
             if topic in cfg.wait_for:
                 make_hot(self, self.create_subscription(
                     Float64, topic, self._sync_callback(topic), qos.SYNC_SUBSCRIPTION,
-                    event_callbacks=refused_writers(self, topic)))
+                    event_callbacks=refused_writers(self, topic), raw=True))
         self.create_service(Trigger, '~/reset', self._on_reset)
         # Simulation control, in the spirit of ROS simulation_interfaces.
         self._paused = bool(self.get_parameter('start_paused').value)
@@ -245,22 +255,28 @@ class Plant(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def _input_callback(self, topic: str):  # type: ignore[no-untyped-def]
-        def callback(msg: Float64) -> None:
-            self._on_input(topic, msg.data)
+        def callback(data: bytes) -> None:
+            try:
+                value = read_float64(data)
+            except BagError as exc:
+                self._on_input(topic, math.nan, f'it does not decode: {exc}')
+            else:
+                self._on_input(topic, value)
         return callback
 
     def _sync_callback(self, topic: str):  # type: ignore[no-untyped-def]
-        def callback(msg: Float64) -> None:
+        def callback(data: bytes) -> None:   # its arrival is all that counts
             if self._cfg.mode == 'lockstep' and not self._finished and self._gate.offer(topic) \
                     and self._gate.complete:
                 self._proceed()
         return callback
 
-    def _on_input(self, topic: str, value: float) -> None:
+    def _on_input(self, topic: str, value: float, reason: str | None = None) -> None:
+        """A torque input arrived; ``reason``: why it cannot be read, if so."""
         self._received[topic] += 1
         if topic in self._command_ns:
             self._command_ns[topic] = time.monotonic_ns()
-        reason = check_input(value, self._cfg.max_input_magnitude)
+        reason = reason or check_input(value, self._cfg.max_input_magnitude)
         if reason is not None:
             self._refuse(topic, reason)
             value = 0.0
@@ -268,15 +284,22 @@ class Plant(Node):
             self._latest[topic] = value
         self._answer(topic)
 
-    def _on_disturbance(self, msg: JointState) -> None:
+    def _on_disturbance(self, data: bytes) -> None:
         topic = DISTURBANCE_INPUT
         self._received[topic] += 1
-        if self._cfg.mode == 'lockstep' and not self._finished and topic in self._gate.expected:
-            if stamp_ns(msg) != self._t0_ns + self._step * self._cfg.period_ns:
+        try:
+            msg = self._disturbance_reader.read(data)
+        except BagError as exc:
+            # Unreadable: refused whole, as a message with a bad value is; the torques stay.
+            torques, reason = self._disturbance, f'it does not decode: {exc}'
+        else:
+            if (self._cfg.mode == 'lockstep' and not self._finished
+                    and topic in self._gate.expected
+                    and msg.stamp_ns != self._t0_ns + self._step * self._cfg.period_ns):
                 self._gate.duplicates += 1  # an earlier state's answer, from the history
                 return
-        torques, reason = disturbance_torques(msg.name, msg.effort, self._disturbance,
-                                              self._cfg.max_input_magnitude)
+            torques, reason = disturbance_torques(msg.name, msg.effort, self._disturbance,
+                                                  self._cfg.max_input_magnitude)
         if reason is not None:
             self._refuse(topic, reason)
         if self._this_steps(topic):
@@ -470,52 +493,38 @@ class Plant(Node):
             self._finish()
 
     def _publish_state(self) -> None:
-        now = stamp(self._t0_ns + self._step * self._cfg.period_ns)
+        now = self._t0_ns + self._step * self._cfg.period_ns
         if self._clock_pub is not None:
-            self._clock_pub.publish(ClockMsg(clock=now))
-        msg = self._msg
-        msg.header.stamp = now
-        msg.position = self._x[0:3]
-        msg.velocity = self._x[VELOCITY]
-        msg.effort = self._effort
-        self._js_pub.publish(msg)
+            self._clock_pub.publish(clock_cdr(now))
+        x, effort = self._x, self._effort
+        self._state_cdr = STATE_CDR.encode(now, x[POSITION], x[VELOCITY], effort)
+        self._js_pub.publish(self._state_cdr)
         cfg = self._cfg
         if self._measured_pub is not None:
-            measured = self._measured_msg
-            measured.header.stamp = now
             # On a moving base the gyros read the line of sight's inertial rates, and the
             # angles are an attitude reference's; on a fixed base, the joints'.
             seen = ([*self._integrator.los, *self._integrator.los_rate] if cfg.base.enabled
-                    else self._x)
+                    else x)
             if self._sensors is not None:
-                measured.position, measured.velocity = self._sensors.read(seen)
+                angles, rates = self._sensors.read(seen)
             else:   # ideal sensors, read for a gyro fault
-                measured.position, measured.velocity = list(seen[POSITION]), list(seen[VELOCITY])
+                angles, rates = list(seen[POSITION]), list(seen[VELOCITY])
             if self._faults.reads_rate():
-                measured.velocity = self._faults.at(self._step).read(measured.velocity)
-            measured.effort = self._effort
-            self._measured_pub.publish(measured)
+                rates = self._faults.at(self._step).read(rates)
+            self._measured_cdr = STATE_CDR.encode(now, angles, rates, effort)
+            self._measured_pub.publish(self._measured_cdr)
         if cfg.base.enabled:
-            inertial, base = self._inertial_msg, self._base_msg
-            inertial.header.stamp = base.header.stamp = now
-            inertial.position = self._integrator.los
-            inertial.velocity = self._integrator.los_rate
-            inertial.effort = self._effort
-            self._inertial_pub.publish(inertial)
+            self._inertial_cdr = STATE_CDR.encode(now, self._integrator.los,
+                                                  self._integrator.los_rate, effort)
+            self._inertial_pub.publish(self._inertial_cdr)
             t = self._step * self._cfg.dt
-            base.position = self._cfg.base.angles([t])[0].tolist()
-            base.velocity = list(self._cfg.base.rates(t)[:3])
-            self._base_pub.publish(base)
+            self._base_pub.publish(BASE_CDR.encode(now, self._cfg.base.angles([t])[0],
+                                                   self._cfg.base.rates(t)[:3], ()))
         if cfg.motor.enabled:
-            current = self._current_msg
-            current.header.stamp = now
-            current.effort = self._integrator.current
-            self._current_pub.publish(current)
+            self._current_pub.publish(EFFORT_CDR.encode(now, (), (), self._integrator.current))
         if cfg.friction.enabled:
-            friction = self._friction_msg
-            friction.header.stamp = now
-            friction.effort = self._integrator.friction_torque
-            self._friction_pub.publish(friction)
+            self._friction_pub.publish(EFFORT_CDR.encode(now, (), (),
+                                                         self._integrator.friction_torque))
         self._published_ns = time.monotonic_ns()
         self._answered = set()
         self._waiting_since = self._sent_at = self._steady.now()
@@ -532,11 +541,11 @@ class Plant(Node):
         overdue = float(self.get_parameter('lockstep.retransmit_after').value)
         now = self._steady.now()
         if (now - self._sent_at).nanoseconds * 1e-9 >= overdue:
-            self._js_pub.publish(self._msg)
+            self._js_pub.publish(self._state_cdr)
             if self._measured_pub is not None:
-                self._measured_pub.publish(self._measured_msg)   # the same reading again
+                self._measured_pub.publish(self._measured_cdr)   # the same reading again
             if self._cfg.base.enabled:
-                self._inertial_pub.publish(self._inertial_msg)
+                self._inertial_pub.publish(self._inertial_cdr)
             self._sent_at = now
             self._resent += 1
 

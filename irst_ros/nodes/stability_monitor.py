@@ -26,6 +26,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
+from irst_ros.bag.cdr import JointStateReader, JointStateRow
+from irst_ros.bag.errors import BagError
 from irst_ros.core.inputs import StampFilter
 from irst_ros.core.linearize import OperatingPointFilter
 from irst_ros.core.margins import LOOP_KINDS, MARGIN_FIELDS, AxisMargins, axis_margins
@@ -40,7 +42,7 @@ from irst_ros.ros.executor import make_hot, set_batch_period
 from irst_ros.ros.gains import GainTracker, controllers_for
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.types import labelled_layout, stamp_ns, state_time
+from irst_ros.ros.types import labelled_layout, state_time
 from irst_ros.core.inputs import (
     EIGENVALUES_TOPIC, LAWS_TOPIC, MARGINS_TOPIC, MAX_REAL_TOPIC, STATUS_TOPIC)
 from irst_ros.names import MONITOR, NAMESPACE, STATE_TOPIC
@@ -74,7 +76,9 @@ class StabilityMonitor(Node):
         self._tracker = GainTracker(self, controllers_for(list(self._cfg.controlled_axes)),
                                     on_change=self._gains_changed)
         self._stamps = StampFilter()
-        self._held: list[JointState] = []
+        self._held: list[JointStateRow] = []
+        self._reader = JointStateReader()   # the states are taken raw (irst_ros.bag.cdr)
+        self._bad_states = 0
         self._report: StabilityReport | None = None
         self._since = 0
         self._history: deque[tuple[float, ...]] = deque()   # (t, *RATE_AXES' angles)
@@ -97,7 +101,7 @@ class StabilityMonitor(Node):
             diagnostics.DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         # Gain events first: taken in one wake-up with a state, they are applied before it.
         make_hot(self, self._tracker.subscription, self.create_subscription(
-            JointState, STATE_TOPIC, self._on_state, qos.STATE_RECORDING))
+            JointState, STATE_TOPIC, self._on_state, qos.STATE_RECORDING, raw=True))
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self.create_timer(STATUS_PERIOD_S, self._publish_status, clock=self._steady)
         self._publish_laws()
@@ -120,9 +124,18 @@ class StabilityMonitor(Node):
             for msg in held:
                 self._answer(msg)
 
-    def _on_state(self, msg: JointState) -> None:
-        if len(msg.position) < 3 or len(msg.velocity) < 3 or list(msg.name)[:3] != list(AXES):
-            self.get_logger().warning('ignored a joint_states without azimuth, pitch, roll',
+    def _on_state(self, data: bytes) -> None:
+        try:
+            msg = self._reader.read(data)
+        except BagError as exc:
+            reason = f'a joint_states that does not decode: {exc}'
+        else:
+            reason = ('a joint_states without azimuth, pitch, roll'
+                      if len(msg.position) < 3 or len(msg.velocity) < 3 or msg.name[:3] != AXES
+                      else '')
+        if reason:
+            self._bad_states += 1
+            self.get_logger().warning(f'ignored {reason} ({self._bad_states} so far)',
                                       throttle_duration_sec=1.0)
             return
         if not self._tracker.complete:
@@ -130,9 +143,9 @@ class StabilityMonitor(Node):
             return
         self._answer(msg)
 
-    def _answer(self, msg: JointState) -> None:
+    def _answer(self, msg: JointStateRow) -> None:
         cfg = self._cfg
-        stamp = stamp_ns(msg)
+        stamp = msg.stamp_ns
         kind, dt = self._stamps.classify(stamp, cfg.period)
         if kind == StampFilter.DUPLICATE:
             return
@@ -232,14 +245,16 @@ class StabilityMonitor(Node):
             line = diagnostics.status(
                 self.get_fully_qualified_name(), diagnostics.WARN,
                 f'waiting for the laws of {", ".join(missing)}' if missing else
-                'waiting for joint_states', {'answered': self._answered})
+                'waiting for joint_states', {'answered': self._answered,
+                                             'bad_states': self._bad_states})
         else:
             level = {'asymptotically stable': diagnostics.OK,
                      'marginally stable': diagnostics.WARN}.get(report.verdict, diagnostics.ERROR)
             values: dict[str, Any] = {
                 **{k: v for k, v in status.to_json().items() if k != 'paper_eq33_eigenvalues'},
                 'lyapunov': report.lyapunov.message,
-                'eigenvalues': _complex_text(report.eigenvalues)}
+                'eigenvalues': _complex_text(report.eigenvalues),
+                'bad_states': self._bad_states}
             if self._margins is not None:
                 for axis, m in self._margins.sampled.items():
                     values[f'margins.{axis}'] = m.summary()

@@ -75,13 +75,14 @@ class HeldPublisher:
         return len(self._held)
 
     def publish(self, msg: Any) -> None:
-        """Publish ``msg`` (the node may reuse it at once), or hold a copy of it."""
+        """Publish ``msg``, a message (the node may reuse it at once) or its CDR bytes, or
+        hold a copy of it."""
         if self._open:
             self.publisher.publish(msg)
             if self._sent < YOUNG_ANSWERS:
-                self._note(serialize_message(msg))
+                self._note(msg if isinstance(msg, bytes) else serialize_message(msg))
             return
-        self._held.append(serialize_message(msg))
+        self._held.append(msg if isinstance(msg, bytes) else serialize_message(msg))
         self._release()
 
     def resend_if_joined(self) -> bool:
