@@ -42,6 +42,8 @@ def run(quick: bool = False) -> list[Row]:
     composed_floor = _bare('loop', steps, 'composed')
     # The same with what the stack sends beyond it: /clock and the stamped disturbance.
     own_floor = _bare('loop', steps, 'composed', '--clock', '--stamped')
+    # ... and written and read as CDR bytes, as the stack's nodes do: the floor of its design.
+    raw_floor = _bare('loop', steps, 'composed', '--clock', '--stamped', '--raw')
     duration = 3.0 if quick else 10.0
     separate = stack('scan', duration, layout='separate').loop
     loop = stack('scan', duration).loop
@@ -66,8 +68,13 @@ def run(quick: bool = False) -> list[Row]:
             'the disturbance a stamped JointState)', own_floor, 'steps/s',
             'the composed floor, same run', composed_floor),
         Row(NAME, 'full stack, composed, against the floor of its own messages',
-            loop['steps_per_s'], 'steps/s', 'that floor, same run', own_floor,
-            note='what is left is the logic and the node adapters'),
+            loop['steps_per_s'], 'steps/s', 'that floor, same run', own_floor),
+        Row(NAME, "the composed floor of the stack's own messages as CDR bytes (raw "
+            'publish and take, decoded by irst_ros.bag.cdr, as the nodes do)', raw_floor,
+            'steps/s', 'the same as message objects, same run', own_floor),
+        Row(NAME, 'full stack, composed, against the floor of its own messages as bytes',
+            loop['steps_per_s'], 'steps/s', 'that floor, same run', raw_floor,
+            note='what is left is the physics, the laws and the node adapters'),
         Row(NAME, 'full stack, single layout (one process)', single['steps_per_s'], 'steps/s',
             'separate layout, same run', separate['steps_per_s'],
             note=f'CPU: {cpu(single)}'),

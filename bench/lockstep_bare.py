@@ -23,6 +23,10 @@ them, so each can be priced in the same run:
 - ``--stamped``: the last echo answers with a sensor_msgs/JointState (one effort per
   axis, stamped), as the disturbance node does, not a Float64.
 
+``--raw``: every message is written and read as CDR bytes (irst_ros.bag.cdr), as the
+stack's nodes do on the loop's path, not as rclpy message objects: the floor of that
+design.
+
     python bench/lockstep_bare.py --steps 3000 [--executor default|loop] [--topology stack]
         [--clock] [--stamped]
 """
@@ -79,10 +83,20 @@ def _step_of(msg) -> int:  # type: ignore[no-untyped-def]
     return msg.header.stamp.nanosec if hasattr(msg, 'header') else int(msg.data)
 
 
-def echo(index: int, kind: str, topology: str, stamped: bool = False) -> None:
+def echo(index: int, kind: str, topology: str, stamped: bool = False,
+         raw: bool = False) -> None:
     import rclpy
     rclpy.init()
-    _spin_until_stopped([echo_node(index, topology, stamped=stamped)], kind)
+    _spin_until_stopped([echo_node(index, topology, stamped=stamped, raw=raw)], kind)
+
+
+def _raw_step_of(data: bytes, topology: str) -> int:
+    from irst_ros.bag.cdr import cdr_stamp_ns, read_float64
+    return int(read_float64(data)) if len(data) == 12 and topology == 'bare' else \
+        cdr_stamp_ns(data)
+
+
+_AXES = ('azimuth', 'pitch', 'roll')
 
 
 def _answer_type(stamped: bool):  # type: ignore[no-untyped-def]
@@ -92,18 +106,20 @@ def _answer_type(stamped: bool):  # type: ignore[no-untyped-def]
 
 
 def echo_node(index: int, topology: str, context=None,  # type: ignore[no-untyped-def]
-              stamped: bool = False):
+              stamped: bool = False, raw: bool = False):
     """A node that answers each state with a Float64 of its step (``stamped``: a
     JointState stamped with it, three efforts, as the disturbance node answers)."""
     from rclpy.node import Node
 
+    from irst_ros.bag.cdr import JointStateReader, JointStateWriter, float64_cdr
     from irst_ros.ros.executor import make_hot
 
     node = Node(f'echo{index}', context=context)
     pub = node.create_publisher(_answer_type(stamped), f'pong{index}', _qos().COMMAND)
     out = _answer_type(stamped)()
     if stamped:
-        out.name = ['azimuth', 'pitch', 'roll']
+        out.name = list(_AXES)
+    reader, writer = JointStateReader(), JointStateWriter(_AXES, counts=(0, 0, 3))
 
     def answer(msg) -> None:  # type: ignore[no-untyped-def]
         if stamped:
@@ -112,8 +128,17 @@ def echo_node(index: int, topology: str, context=None,  # type: ignore[no-untype
         else:
             out.data = float(_step_of(msg))
         pub.publish(out)
-    make_hot(node, node.create_subscription(_state_type(topology), 'ping', answer,
-                                            _qos().STATE_SUBSCRIPTION))
+
+    def answer_raw(data: bytes) -> None:   # decoded in full, as a controller does
+        if topology == 'bare':
+            pub.publish(float64_cdr(float(_raw_step_of(data, topology))))
+            return
+        step = reader.read(data).stamp_ns
+        pub.publish(writer.encode(step, (), (), (0.1, 0.2, 0.3)) if stamped else
+                    float64_cdr(float(step)))
+    make_hot(node, node.create_subscription(_state_type(topology), 'ping',
+                                            answer_raw if raw else answer,
+                                            _qos().STATE_SUBSCRIPTION, raw=raw))
     return node
 
 
@@ -145,9 +170,11 @@ def follower_node(role: str, topology: str,  # type: ignore[no-untyped-def]
 
 
 def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
-          clock: bool = False, stamped: bool = False) -> float:
+          clock: bool = False, stamped: bool = False, raw: bool = False) -> float:
     """Run ``steps`` lockstep steps; return steps per second of wall time. ``clock``,
-    ``stamped``: the module's options."""
+    ``stamped``, ``raw``: the module's options."""
+    from irst_ros.bag.cdr import (
+        JointStateWriter, cdr_stamp_ns, clock_cdr, float64_cdr, read_float64)
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
@@ -158,7 +185,8 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
     echoes, followers = TOPOLOGIES[topology]
     stamped = stamped and topology != 'bare'
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id))
-    common = ['--executor', kind, '--topology', topology, *(['--stamped'] if stamped else [])]
+    common = ['--executor', kind, '--topology', topology, *(['--stamped'] if stamped else []),
+              *(['--raw'] if raw else [])]
     in_process = topology == 'composed'   # the echoes share the driver's process
     procs = [] if in_process else [
         subprocess.Popen([sys.executable, __file__, '--echo', str(i), *common], env=env)
@@ -169,7 +197,7 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     node = Node('driver', context=context)
-    helpers = [echo_node(i, topology, context, stamped=stamped and i == echoes - 1)
+    helpers = [echo_node(i, topology, context, stamped=stamped and i == echoes - 1, raw=raw)
                for i in range(echoes)] if in_process else []
     state_type = _state_type(topology)
     pub = node.create_publisher(state_type, 'ping', _qos().STATE)
@@ -180,7 +208,16 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
     if topology != 'bare':
         msg.name = ['azimuth', 'pitch', 'roll']
 
+    writer = JointStateWriter(_AXES)
+
     def send() -> None:
+        if raw:
+            if clock_pub is not None:
+                clock_pub.publish(clock_cdr(state['k']))
+            pub.publish(float64_cdr(float(state['k'])) if topology == 'bare' else
+                        writer.encode(state['k'], (0.1, 0.2, 0.3), (0.1, 0.2, 0.3),
+                                      (0.1, 0.2, 0.3)))
+            return
         if topology != 'bare':
             msg.header.stamp.nanosec = state['k']
             msg.position = msg.velocity = msg.effort = [0.1, 0.2, 0.3]
@@ -196,7 +233,9 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
 
     def on_pong(i: int):  # type: ignore[no-untyped-def]
         def callback(m) -> None:  # type: ignore[no-untyped-def]
-            if _step_of(m) != state['k']:
+            step = (int(read_float64(m)) if len(m) == 12 else cdr_stamp_ns(m)) if raw \
+                else _step_of(m)
+            if step != state['k']:
                 return
             state['got'].add(i)
             if len(state['got']) == echoes:
@@ -209,7 +248,8 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
         return callback
     answer = [_answer_type(stamped and i == echoes - 1) for i in range(echoes)]
     pongs = [node.create_subscription(answer[i], f'pong{i}', on_pong(i),
-                                      _qos().COMMAND_SUBSCRIPTION) for i in range(echoes)]
+                                      _qos().COMMAND_SUBSCRIPTION, raw=raw)
+             for i in range(echoes)]
     make_hot(node, *pongs)
 
     def start() -> None:
@@ -248,19 +288,21 @@ def main() -> None:
     parser.add_argument('--clock', action='store_true', help='publish /clock with each state')
     parser.add_argument('--stamped', action='store_true',
                         help='the last echo answers with a stamped JointState')
+    parser.add_argument('--raw', action='store_true',
+                        help='write and read every message as CDR bytes, as the stack does')
     parser.add_argument('--echo', type=int, default=None, help=argparse.SUPPRESS)
     parser.add_argument('--follow', default=None, help=argparse.SUPPRESS)  # roles, a,b
     parser.add_argument('--domain-id', type=int, default=None)
     args = parser.parse_args()
     if args.echo is not None:
-        echo(args.echo, args.executor, args.topology, args.stamped)
+        echo(args.echo, args.executor, args.topology, args.stamped, args.raw)
         return
     if args.follow is not None:
         follow(args.follow, args.executor, args.topology, args.stamped)
         return
     domain = args.domain_id if args.domain_id is not None else 100 + os.getpid() % 100
     rate = drive(args.steps, args.executor, domain, args.topology, clock=args.clock,
-                 stamped=args.stamped)
+                 stamped=args.stamped, raw=args.raw)
     print(f'{rate:.0f} steps/s')
 
 
