@@ -130,9 +130,10 @@ class JointStateReader:
 
     def read(self, buf: bytes) -> JointStateRow:
         """The message in ``buf`` (CDR with its encapsulation header)."""
+        (v_at, v_word), (e_at, e_word) = self._counts or ((0, b''), (0, b''))
         if (len(buf) != self._size or buf[12:self._fixed_end] != self._fixed
-                or buf[:4] != ENCAPSULATION
-                or any(buf[at:at + 4] != word for at, word in self._counts)):
+                or buf[:4] != ENCAPSULATION or buf[v_at:v_at + 4] != v_word
+                or buf[e_at:e_at + 4] != e_word):
             self._learn(buf)
         sec, nsec = _STAMP.unpack_from(buf, 4)
         (p, p_at), (v, v_at), (e, e_at) = self._arrays
