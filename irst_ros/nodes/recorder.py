@@ -19,7 +19,7 @@ from __future__ import annotations
 import re
 import time
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -319,11 +319,7 @@ class Recorder(Node):
         return callback
 
     def _heartbeat(self) -> None:
-        try:
-            self._bag.flush()
-        except OSError as exc:
-            self._errors += 1
-            self.get_logger().error(f'flushing the bag failed: {exc}', throttle_duration_sec=5.0)
+        self._flush(self._bag.flush)
         counts = {t.name: t.message_count for t in self._bag.topics.values()}
         self._diag_pub.publish(diagnostics.array(
             self.get_clock().now().to_msg(),
@@ -335,8 +331,12 @@ class Recorder(Node):
 
     def _flush_when_idle(self) -> None:
         """Flush once no message came for a whole check period and some are unflushed."""
+        self._flush(self._bag.flush_if_idle)
+
+    def _flush(self, flush: Callable[[], Any]) -> None:
+        """Run one of the bag's flushes; a failure (a full disk) is counted and said."""
         try:
-            self._bag.flush_if_idle()
+            flush()
         except OSError as exc:
             self._errors += 1
             self.get_logger().error(f'flushing the bag failed: {exc}', throttle_duration_sec=5.0)
