@@ -90,10 +90,11 @@ def echo(index: int, kind: str, topology: str, stamped: bool = False,
     _spin_until_stopped([echo_node(index, topology, stamped=stamped, raw=raw)], kind)
 
 
-def _raw_step_of(data: bytes, topology: str) -> int:
+def _raw_step_of(data: bytes) -> int:
+    """The step a message's CDR bytes carry: a Float64's value, or a JointState's stamp
+    (never 12 bytes long)."""
     from irst_ros.bag.cdr import cdr_stamp_ns, read_float64
-    return int(read_float64(data)) if len(data) == 12 and topology == 'bare' else \
-        cdr_stamp_ns(data)
+    return int(read_float64(data)) if len(data) == 12 else cdr_stamp_ns(data)
 
 
 _AXES = ('azimuth', 'pitch', 'roll')
@@ -131,7 +132,7 @@ def echo_node(index: int, topology: str, context=None,  # type: ignore[no-untype
 
     def answer_raw(data: bytes) -> None:   # decoded in full, as a controller does
         if topology == 'bare':
-            pub.publish(float64_cdr(float(_raw_step_of(data, topology))))
+            pub.publish(float64_cdr(float(_raw_step_of(data))))
             return
         step = reader.read(data).stamp_ns
         pub.publish(writer.encode(step, (), (), (0.1, 0.2, 0.3)) if stamped else
@@ -173,8 +174,7 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
           clock: bool = False, stamped: bool = False, raw: bool = False) -> float:
     """Run ``steps`` lockstep steps; return steps per second of wall time. ``clock``,
     ``stamped``, ``raw``: the module's options."""
-    from irst_ros.bag.cdr import (
-        JointStateWriter, cdr_stamp_ns, clock_cdr, float64_cdr, read_float64)
+    from irst_ros.bag.cdr import JointStateWriter, clock_cdr, float64_cdr
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
@@ -233,8 +233,7 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
 
     def on_pong(i: int):  # type: ignore[no-untyped-def]
         def callback(m) -> None:  # type: ignore[no-untyped-def]
-            step = (int(read_float64(m)) if len(m) == 12 else cdr_stamp_ns(m)) if raw \
-                else _step_of(m)
+            step = _raw_step_of(m) if raw else _step_of(m)
             if step != state['k']:
                 return
             state['got'].add(i)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from common import ROOT, machine, table
 
-BENCHES = ('plant_core', 'monitor', 'bags', 'lockstep', 'realtime', 'atlas', 'montecarlo',
-           'viewer')
+BENCHES = ('plant_core', 'monitor', 'messages', 'bags', 'lockstep', 'realtime', 'atlas',
+           'montecarlo', 'viewer')
 LONG = ('endurance',)  # run only when named
 
 

@@ -5,8 +5,8 @@ bytes without deserializing.
 On the loop's hot path the nodes read and write their JointState, Float64 and Clock
 messages as CDR bytes too (:class:`JointStateReader`, :class:`JointStateWriter`,
 :func:`float64_cdr`): rclpy's conversion between a message object and its C struct cost
-far more than the message (taking a JointState 24-28 us as an object against 4-5 us as
-bytes and 1-2 us to decode them; measured 2026-12-22), and a step moves several.
+far more than the message (taking a JointState 26 us as an object against 4 us as bytes
+and 2 us to decode them: ``./irst bench messages``), and a step moves several.
 
 tf2_msgs has no wheel on PyPI, so rclpy cannot publish ``/tf``; the recorder and the
 Foxglove bridge write it themselves, as bytes, in the layout rmw_fastrtps gives any
@@ -43,6 +43,14 @@ def joint_state_layout(buf: bytes) -> list[tuple[int, int]]:
     Little-endian CDR with the 4-byte encapsulation header; alignment counts from
     the end of that header. Raises BagError where a length runs past the buffer.
     """
+    return _walk_joint_state(buf)[2]
+
+
+def _walk_joint_state(buf: bytes) -> tuple[list[tuple[int, int]], list[int],
+                                           list[tuple[int, int]]]:
+    """A CDR JointState's layout: (offset, length, its NUL included) of each name's
+    bytes, the offsets of the three arrays' count words, and (offset, count) of the
+    arrays. Raises BagError as :func:`joint_state_layout`."""
     size = len(buf)
 
     def count(off: int) -> int:
@@ -50,30 +58,35 @@ def joint_state_layout(buf: bytes) -> list[tuple[int, int]]:
             raise BagError(f'JointState CDR truncated at byte {off} of {size}')
         return int(struct.unpack_from('<I', buf, off)[0])
 
-    def string(off: int) -> int:
-        return off + 4 + count(off)
-
-    def align(off: int, n: int) -> int:
-        return 4 + ((off - 4 + n - 1) & ~(n - 1))
-    off = align(string(12), 4)                    # after frame_id
+    off = _aligned(12 + 4 + count(12), 4)         # after frame_id
     n = count(off)                                # name: sequence<string>
     off += 4
     if n > size:
         raise BagError(f'JointState CDR names {n} joints in {size} bytes')
+    names = []
     for _ in range(n):
-        off = align(string(off), 4)
-    out = []
+        length = count(off)
+        names.append((off + 4, length))
+        off = _aligned(off + 4 + length, 4)
+    counts, arrays = [], []
     for _ in range(3):
-        off = align(off, 4)
+        off = _aligned(off, 4)
+        counts.append(off)
         m = count(off)
         off += 4
         if m:
-            off = align(off, 8)
+            off = _aligned(off, 8)
         if off + 8 * m > size:
             raise BagError(f'JointState CDR holds {m} doubles past its {size} bytes')
-        out.append((off, m))
+        arrays.append((off, m))
         off += 8 * m
-    return out
+    return names, counts, arrays
+
+
+def _aligned(off: int, n: int) -> int:
+    """``off`` (from the start of the buffer) rounded up to ``n`` counted from the end of
+    the encapsulation header."""
+    return 4 + ((off - 4 + n - 1) & ~(n - 1))
 
 
 def decode_joint_state(buf: bytes) -> tuple[int, list[float], list[float], list[float]]:
@@ -143,39 +156,22 @@ class JointStateReader:
     def _learn(self, buf: bytes) -> None:
         if len(buf) < 16 or buf[:4] != ENCAPSULATION:
             raise BagError('not a little-endian CDR message')
-        layout = joint_state_layout(buf)   # raises BagError for what does not decode
-        off, size, names = 12, len(buf), []   # off: the frame id's length
-        length = struct.unpack_from('<I', buf, off)[0]
-        off = _aligned(off + 4 + length, 4)
-        count = struct.unpack_from('<I', buf, off)[0]
-        off += 4
-        for _ in range(count):
-            length = struct.unpack_from('<I', buf, off)[0]
-            raw = buf[off + 4:off + 4 + length]
+        names, (p_count, v_count, e_count), layout = _walk_joint_state(buf)
+        decoded = []
+        for at, length in names:
+            raw = buf[at:at + length]
             if not raw or raw[-1] != 0:
                 raise BagError('a JointState name is not a NUL-terminated string')
             try:
-                names.append(raw[:-1].decode('utf-8'))
+                decoded.append(raw[:-1].decode('utf-8'))
             except UnicodeDecodeError as exc:
                 raise BagError(f'a JointState name is not UTF-8: {exc}') from None
-            off = _aligned(off + 4 + length, 4)
-        (p_at, n_p), (v_at, n_v), _ = layout
-        # Each count word where the data before it ends, aligned to 4.
-        p_count = _aligned(off, 4)
-        v_count = _aligned(p_at + 8 * n_p, 4)
-        e_count = _aligned(v_at + 8 * n_v, 4)
-        self._size = size
+        self._size = len(buf)
         self._fixed_end = p_count + 4
         self._fixed = buf[12:self._fixed_end]
         self._counts = ((v_count, buf[v_count:v_count + 4]), (e_count, buf[e_count:e_count + 4]))
-        self._name = tuple(names)
+        self._name = tuple(decoded)
         self._arrays = tuple((struct.Struct(f'<{n}d'), at) for at, n in layout)
-
-
-def _aligned(off: int, n: int) -> int:
-    """``off`` (from the start of the buffer) rounded up to ``n`` counted from the end of
-    the encapsulation header."""
-    return 4 + ((off - 4 + n - 1) & ~(n - 1))
 
 
 class JointStateWriter:
