@@ -24,7 +24,7 @@ from irst_ros.scenario import LAYOUTS
 
 
 def _parse_set(items: Sequence[str]) -> dict[str, Any]:
-    import yaml
+    from irst_ros import yaml_io
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition(':=')
@@ -32,7 +32,12 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
             key, sep, value = item.partition('=')
         if not sep or not key:
             raise IrstError(f'--set expects NAME=VALUE (e.g. gimbal.k2=6.0), got {item!r}')
-        out[key] = yaml.safe_load(value)
+        try:
+            out[key] = yaml_io.load(value)
+        except yaml_io.YAMLError as exc:
+            problem = str(exc).splitlines()[0]
+            raise IrstError(f'--set {item}: {value!r} is not a YAML value ({problem}); quote a '
+                            f'string, e.g. --set "{key}=\'{value}\'"') from None
     return out
 
 

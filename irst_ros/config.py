@@ -16,26 +16,11 @@ import re
 from pathlib import Path
 from typing import Any, Iterable, MutableMapping
 
-import yaml
-
+from irst_ros import yaml_io
 from irst_ros.errors import ConfigError
 
 PACKAGE = 'irst_ros'
 DEFAULTS_FILE = 'gimbal.yaml'
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """A SafeLoader that refuses a repeated key instead of keeping only the last."""
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f'key {key!r} appears twice', key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep)
 
 
 DDS_PROFILES_FILE = 'fastdds.xml'
@@ -113,8 +98,8 @@ def read_parameter_file(path: str | Path) -> list[tuple[str, dict[str, Any]]]:
     except OSError as exc:
         raise ConfigError(f'cannot read parameter file {path}: {exc.strerror}') from None
     try:
-        doc = yaml.load(text, Loader=_UniqueKeyLoader)
-    except yaml.YAMLError as exc:
+        doc = yaml_io.load(text, unique_keys=True)
+    except yaml_io.YAMLError as exc:
         raise ConfigError(f'{path} is not valid YAML: {exc}') from None
     if not isinstance(doc, dict):
         raise ConfigError(f'{path} is not a ROS 2 parameter file (expected a mapping of '
@@ -167,6 +152,6 @@ def write_overrides(path: str | Path, fqn: str, values: dict[str, Any]) -> Path:
         return list(value) if isinstance(value, tuple) else value
     path = Path(path)
     body = {k: normal(v) for k, v in values.items()}
-    path.write_text(yaml.safe_dump({fqn: {'ros__parameters': body}},
-                                   default_flow_style=None, sort_keys=False))
+    path.write_text(yaml_io.dump({fqn: {'ros__parameters': body}},
+                                 default_flow_style=None, sort_keys=False))
     return path

@@ -36,6 +36,8 @@ def test_specific_sections_outrank_general_ones_whatever_the_order(tmp_path):
 @pytest.mark.parametrize('text, match', [
     ('[1, 2', 'not valid YAML'), ('- 1\n', 'not a ROS 2 parameter file'),
     ('/**:\n  params: {}\n', 'has no ros__parameters'),
+    ('/**:\n  ros__parameters:\n    g: {k: 1}\n    x: 1\n    g: {k: 2}\n', "'g' appears twice"),
+    ('/**:\n  ros__parameters:\n    g: {k: 1, k: 2}\n', "'k' appears twice"),
 ])
 def test_bad_files_are_named(tmp_path, text, match):
     path = tmp_path / 'bad.yaml'
@@ -44,6 +46,24 @@ def test_bad_files_are_named(tmp_path, text, match):
         read_parameter_file(path)
     with pytest.raises(ConfigError, match='cannot read'):
         read_parameter_file(tmp_path / 'missing.yaml')
+
+
+def test_the_fast_yaml_reads_every_config_file_as_pyyamls_own_parser_does():
+    """The project parses YAML with libyaml (irst_ros.yaml_io); PyYAML's pure-Python
+    parser, an independent implementation, must read every shipped file the same, and
+    the emitter must write what PyYAML's writes."""
+    import yaml
+
+    from irst_ros import yaml_io
+    from irst_ros.config import config_dir
+    assert yaml_io.SafeLoader is getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+    files = sorted(config_dir().rglob('*.yaml'))
+    assert len(files) > 10
+    for path in files:
+        text = path.read_text()
+        assert yaml_io.load(text, unique_keys=True) == yaml.load(text, Loader=yaml.SafeLoader)
+        doc = yaml.safe_load(text)
+        assert yaml_io.dump(doc, sort_keys=False) == yaml.safe_dump(doc, sort_keys=False)
 
 
 def test_default_plant_config_is_valid():

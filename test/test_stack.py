@@ -214,6 +214,7 @@ def test_a_realtime_run(tmp_path):
     (['up', 'case2', '--leave-out', 'tracker'], 'cannot leave out tracker'),
     (['up', 'case2', '--leave-out', 'plant'], 'plant cannot be left out'),
     (['up', 'case2', '--set', 'k2'], 'NAME=VALUE'),
+    (['up', 'case2', '--set', 'gimbal.k2=[6'], 'is not a YAML value'),
 ])
 def test_user_mistakes_give_one_line_and_a_non_zero_exit(args, message):
     done = irst(*args, timeout=60)

@@ -76,7 +76,7 @@ class CampaignSpec:
     def load(cls, path: str | Path) -> CampaignSpec:
         """Read a campaign file, or one of the package's by name (``tolerances``: see
         :func:`available`); raise ConfigError naming what is wrong."""
-        import yaml
+        from irst_ros import yaml_io
         path = Path(path)
         if path.suffix not in ('.yaml', '.yml') and not path.is_file():
             named = campaigns_dir() / f'{path}.yaml'
@@ -87,8 +87,8 @@ class CampaignSpec:
         if not path.is_file():
             raise ConfigError(f'campaign file {path} does not exist')
         try:
-            values = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
+            values = yaml_io.load(path.read_text())
+        except yaml_io.YAMLError as exc:
             raise ConfigError(f'{path}: not YAML ({exc})') from None
         try:
             return cls.from_mapping(values)
@@ -648,9 +648,8 @@ def _scale(name: str) -> tuple[float, str]:
 
 
 def _plots(spec: CampaignSpec, results: Mapping[str, np.ndarray], out: Path) -> list[str]:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from irst_ros.analysis.figures import save, use_agg
+    plt = use_agg()
     ok = results['status'] == OK
     shown = [m for m in spec.metrics if np.isfinite(results[f'metric.{m}'][ok]).any()]
     written = []
@@ -672,10 +671,8 @@ def _plots(spec: CampaignSpec, results: Mapping[str, np.ndarray], out: Path) -> 
             ax.set_xlabel(f'{name} ({unit})', fontsize=8)
         for ax in list(axes.flat)[len(shown):]:
             ax.set_visible(False)
-        fig.suptitle(f'{spec.scenario}: {int(ok.sum())} samples')
-        fig.tight_layout()
-        fig.savefig(out / f'{kind}.png', dpi=90)
-        plt.close(fig)
+        save(fig, out / f'{kind}.png', title=f'{spec.scenario}: {int(ok.sum())} samples',
+             title_size=12, dpi=90)
         written.append(f'{kind}.png')
     return written
 

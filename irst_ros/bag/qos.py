@@ -16,8 +16,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import yaml
 
+from irst_ros import yaml_io
 from irst_ros.bag.errors import BagError
 
 KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan', 'liveliness',
@@ -43,7 +43,7 @@ def duration(ns: int) -> dict[str, int]:
 
 def profiles_yaml(profiles: list[dict[str, Any]]) -> str:
     """Return ``profiles`` as the YAML string of an MCAP channel's ``offered_qos_profiles``."""
-    return yaml.safe_dump(list(profiles), sort_keys=False)  # [] as '[]', as yaml-cpp dumps it
+    return yaml_io.dump(list(profiles), sort_keys=False)  # [] as '[]', as yaml-cpp dumps it
 
 
 def _policy(key: str, value: Any) -> str:
@@ -71,8 +71,8 @@ def parse_profiles(value: Any) -> list[dict[str, Any]]:
         return []
     if isinstance(value, str):
         try:
-            value = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
+            value = yaml_io.load(value)
+        except yaml_io.YAMLError as exc:
             raise BagError(f'offered_qos_profiles is not YAML: {exc}') from None
         if value is None:
             return []

@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
-import yaml
 
+from irst_ros import yaml_io
 from irst_ros.bag.cdr import joint_state_row
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.fastread import channel_messages, decode_joint_states
@@ -49,7 +49,7 @@ def info(path: str | Path) -> BagInfo:
         raise BagError(f'{path} is not a bag: it has no metadata.yaml (if a recording was '
                        f'killed, try `irst bag recover {path}`)')
     try:
-        doc = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+        doc = yaml_io.load(meta.read_text())['rosbag2_bagfile_information']
         topics = tuple((t['topic_metadata']['name'], t['topic_metadata']['type'],
                         int(t['message_count'])) for t in doc['topics_with_message_count'])
         files = tuple(doc['relative_file_paths'])
@@ -61,7 +61,7 @@ def info(path: str | Path) -> BagInfo:
                        int(doc['duration']['nanoseconds']), int(doc['message_count']), topics,
                        size, str((doc.get('custom_data') or {}).get('mcap_chunk_compression',
                                                                      '')), qos)
-    except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+    except (yaml_io.YAMLError, KeyError, TypeError, ValueError) as exc:
         raise BagError(f'{meta} is not rosbag2 metadata: {exc}') from None
 
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import yaml
 
 from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Schema
@@ -23,6 +22,7 @@ from irst_ros.bag.errors import BagError
 from irst_ros.bag.msgdefs import type_hash
 from irst_ros.bag.qos import parse_profiles, profiles_yaml
 from irst_ros.bag.writer import COMPRESSION, TopicInfo, bag_metadata, write_metadata
+from irst_ros import yaml_io
 
 
 def _mcap_files(path: Path) -> list[Path]:
@@ -100,7 +100,7 @@ def recover(path: str | Path, compression: str = 'zstd') -> tuple[int, int]:
             for m in messages:
                 writer.add_message(channel_ids[m.channel_id], m.log_time, m.data,
                                    m.publish_time, m.sequence)
-            writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(
+            writer.add_metadata('rosbag2', {'serialized_metadata': yaml_io.dump(
                 metadata, sort_keys=False)})
             writer.finish()
         tmp.replace(file)

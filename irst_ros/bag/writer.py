@@ -24,9 +24,9 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
-import yaml
 from mcap.writer import CompressionType, Writer
 
+from irst_ros import yaml_io
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.msgdefs import full_definition, type_hash
 from irst_ros.bag.qos import profiles_yaml
@@ -204,7 +204,7 @@ class BagWriter:
     def _close_file(self) -> None:
         if self._writer is not None:
             # What rosbag2's MCAP plugin writes at close (update_metadata) and reads back.
-            self._writer.add_metadata('rosbag2', {'serialized_metadata': yaml.safe_dump(
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': yaml_io.dump(
                 self._metadata(), sort_keys=False)})
             self._writer.finish()
             assert self._stream is not None
@@ -267,5 +267,5 @@ def bag_metadata(topics: list[TopicInfo], files: list[tuple[str, int | None, int
 def write_metadata(path: Path, info: dict[str, Any]) -> None:
     """Write ``metadata.yaml`` for the BagMetadata ``info`` (see :func:`bag_metadata`)."""
     tmp = path / 'metadata.yaml.tmp'
-    tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
+    tmp.write_text(yaml_io.dump({'rosbag2_bagfile_information': info}, sort_keys=False))
     tmp.replace(path / 'metadata.yaml')
