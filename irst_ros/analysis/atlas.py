@@ -145,9 +145,8 @@ def _simulated_rows(p: GimbalParams, k_v: Array, omega: Array, k_v_roll: float,
 
 def plot_atlas(atlas: Atlas, path: Path) -> Path:
     """Write the two heat maps side by side with the case boundaries; return ``path``."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from irst_ros.analysis.figures import save, use_agg
+    plt = use_agg()
     from matplotlib.colors import TwoSlopeNorm
 
     p = atlas.params
@@ -178,9 +177,6 @@ def plot_atlas(atlas: Atlas, path: Path) -> Path:
         ax.set_xlabel('pitch k_v (N m s/rad)')
     axes[0].set_ylabel('azimuth rate Omega (rad/s)')
     fig.colorbar(image, ax=axes, label='growth rate of pitch/roll (1/s)')
-    fig.suptitle(f'Stability atlas: roll k_v = {atlas.k_v_roll:g}, azimuth rate loop kp = '
-                 f'{atlas.azimuth_kp:g}; '
-                 f'largest |simulated - predicted| {atlas.agreement:.3g} 1/s')
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path, title=f'Stability atlas: roll k_v = {atlas.k_v_roll:g}, azimuth '
+                f'rate loop kp = {atlas.azimuth_kp:g}; largest |simulated - predicted| '
+                f'{atlas.agreement:.3g} 1/s', title_size=12, dpi=110)

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from irst_ros.analysis.figures import save, use_agg
 from irst_ros.analysis.loops import LoopSetup
 from irst_ros.bag.errors import BagError
 from irst_ros.bag.reader import bag_namespace, info, read_joint_states
@@ -119,10 +120,7 @@ def write_frf_report(bag: Path, out: Path, setup: LoopSetup, torque_limit: float
                      namespace: str | None = None) -> dict[str, Any]:
     """Write ``frf.png``, ``frf.md`` and ``frf.json`` into ``out``; return the figures.
     ``namespace``: the stack's in the bag (default: the one it recorded)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = use_agg()
     names = {name for name, _, _ in info(bag).topics}
     ns = namespace if namespace is not None else bag_namespace(bag)
     for topic in (fqn(STATE_TOPIC, ns), fqn(DISTURBANCE_INPUT, ns)):
@@ -157,9 +155,7 @@ def write_frf_report(bag: Path, out: Path, setup: LoopSetup, torque_limit: float
     a_mag.set_title(f'{rec.axis}: measured and predicted (PS: N m -> {unit}; L: loop)\n'
                     f'saturation share {100 * m.saturation_share:.1f} %')
     a_mag.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / 'frf.png', dpi=100)
-    plt.close(fig)
+    save(fig, out / 'frf.png', dpi=100)
     figures = {'axis': rec.axis, 'points': int(f.size), 'coherent_points': n_ok,
                'band_hz': [float(f[0]), float(f[-1])],
                'ps_max_error_db': ps_db, 'ps_max_error_deg': ps_deg,

@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from irst_ros.analysis.figures import save, use_agg
 from irst_ros.config import defaults_file, parameters_for
 from irst_ros.core.control import OPEN_LOOP, Gains
 from irst_ros.core.linearize import OperatingPoint
@@ -190,12 +191,9 @@ def _responses(setup: LoopSetup, axis: str, omega: np.ndarray, **kw: Any) -> dic
 
 
 def _save(fig: Any, path: Path) -> None:
-    """Lay the figure out by hand (``tight_layout`` took half the report's time) and save."""
-    import matplotlib.pyplot as plt
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25,
-                        hspace=0.35)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    """Every loop figure: laid out by hand (``tight_layout`` took half the report's time)."""
+    save(fig, path, margins=dict(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25,
+                                 hspace=0.35))
 
 
 FIGURES = ('bode', 'nyquist', 'gang_of_four', 'singular_values')
@@ -211,10 +209,7 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
     ``cross_check`` adds python-control's figures for the continuous loops beside ours
     (about 3 s, mostly its import).
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = use_agg()
     out.mkdir(parents=True, exist_ok=True)
     coupled, siso = margins_of(setup), margins_of(setup, coupled=False)
     omega = frequency_grid(period=setup.period, points=800)

@@ -8,6 +8,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from irst_ros.analysis.figures import save, use_agg
 from irst_ros.analysis.report import load_record
 from irst_ros.core.control import Gains
 from irst_ros.core.linearize import OperatingPoint, paper_eigenvalues
@@ -20,9 +21,7 @@ PAPER_SCENARIOS = ('fig2', 'case1', 'case2', 'case3')
 
 
 def _plot(records: Sequence[tuple[str, dict[str, np.ndarray]]], title: str, path: Path) -> None:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = use_agg()
     fig, axes = plt.subplots(2, 1, figsize=(6.5, 4.8), sharex=True)
     for label, rec in records:
         axes[0].plot(rec['t'], np.degrees(rec['x'][:, ANGLE['pitch']]), label=label)
@@ -34,10 +33,8 @@ def _plot(records: Sequence[tuple[str, dict[str, np.ndarray]]], title: str, path
         ax.grid(True, alpha=0.3)
     if len(records) > 1:
         axes[0].legend(fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=72)
-    plt.close(fig)
+    save(fig, path, title=title, dpi=72,
+         margins=dict(left=0.13, right=0.97, bottom=0.11, top=0.9, hspace=0.12))
 
 
 def _fmt(z: complex) -> str:

@@ -9,6 +9,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from irst_ros.analysis.figures import save, use_agg
 from irst_ros.core.metrics import (
     URAD, envelope_rate, los_spectrum, rms, settling_time, stick_slip)
 from irst_ros.core.monitor_status import MonitorStatus
@@ -57,9 +58,7 @@ def metrics(rec: dict[str, np.ndarray], rate_setpoint: float | None,
 
 def plot_run(rec: dict[str, np.ndarray], title: str, path: Path) -> Path:
     """Write q2 and q3 over time (as the paper's figures 2-7) and the azimuth rate."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = use_agg()
     t, x = rec['t'], rec['x']
     fig, axes = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
     axes[0].plot(t, np.degrees(x[:, ANGLE['pitch']]), color='tab:blue')
@@ -71,11 +70,8 @@ def plot_run(rec: dict[str, np.ndarray], title: str, path: Path) -> Path:
     axes[2].set_xlabel('simulated time (s)')
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return save(fig, path, title=title, margins=dict(left=0.13, right=0.97, bottom=0.08,
+                                                     top=0.93, hspace=0.12))
 
 
 def plot_los(rec: dict[str, np.ndarray], setpoints: dict[str, float] | None, title: str,
@@ -86,9 +82,7 @@ def plot_los(rec: dict[str, np.ndarray], setpoints: dict[str, float] | None, tit
     late = t >= t[0] + 0.25 * (t[-1] - t[0])
     if late.sum() < 64:
         return None
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = use_agg()
     fig, (a_psd, a_cum) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     span = float(t[late][-1] - t[late][0])
     for name, col, color in (('pitch', 1, 'tab:blue'), ('roll', 2, 'tab:red')):
@@ -107,11 +101,8 @@ def plot_los(rec: dict[str, np.ndarray], setpoints: dict[str, float] | None, tit
         a.grid(True, alpha=0.3)
         if a.get_legend_handles_labels()[0]:
             a.legend(fontsize=8)
-    fig.suptitle(f'{title}: line-of-sight error', fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return save(fig, path, title=f'{title}: line-of-sight error',
+                margins=dict(left=0.12, right=0.97, bottom=0.09, top=0.92, hspace=0.15))
 
 
 def friction_metrics(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | None,
@@ -152,9 +143,7 @@ def plot_friction(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | 
                   rate_setpoint: float | None, title: str, path: Path) -> Path:
     """Write the azimuth rate against its setpoint with the stuck spans shaded, and the
     friction torque of every axis (N m) when the bag holds it."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = use_agg()
     t, x = rec['t'], rec['x']
     rows = 2 if friction is not None and friction['t'].size else 1
     fig, axes = plt.subplots(rows, 1, figsize=(8, 3 + 2.5 * (rows - 1)), sharex=True,
@@ -178,7 +167,7 @@ def plot_friction(rec: dict[str, np.ndarray], friction: dict[str, np.ndarray] | 
     axes[-1, 0].set_xlabel('t (s)')
     for a in axes[:, 0]:
         a.grid(True, alpha=0.3)
-    return _finish(fig, f'{title}: friction', path)
+    return save(fig, path, title=f'{title}: friction')
 
 
 SHARE_FIGURES = (('rate_error_rms_azimuth', 'azimuth rate error RMS', 'rad/s'),
@@ -286,9 +275,7 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     amplitude spectral density (``sensors.png`` in ``directory``), and with
     ``noise_jitter`` (pitch, roll RMS, rad, of :func:`irst_ros.core.loops.noise_jitter`)
     the share of the line-of-sight error the gyro noise alone explains."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = use_agg()
     from scipy.signal import welch
     figures = sensor_metrics(rec, measured, truth)
     t = rec['t']
@@ -310,8 +297,8 @@ def sensor_section(rec: dict[str, np.ndarray], measured: dict[str, np.ndarray],
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
-    png = _finish(fig, f'{title}: what the gyros read, less the true rate',
-                  directory / 'sensors.png')
+    png = save(fig, directory / 'sensors.png',
+               title=f'{title}: what the gyros read, less the true rate')
     lines = ['### Sensors', '',
              'The loops closed on `measured/joint_states` (gyro rates, encoder angles). '
              'Against the truth (`joint_states`; on a moving base the line of sight in '
@@ -354,16 +341,6 @@ def _base_series(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
     return keep, los, motion, los_attitudes(motion[keep, :3], locked[keep]), sp
 
 
-def _finish(fig: Any, title: str, path: Path) -> Path:
-    """Title, lay out, write and close a figure; return its path."""
-    import matplotlib.pyplot as plt
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
-
-
 def base_metrics(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
                  base: dict[str, np.ndarray], setpoints: dict[str, float] | None,
                  rate_setpoint: float | None) -> dict[str, float]:
@@ -396,9 +373,7 @@ def base_section(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
     """The report's moving-base lines: :func:`base_metrics` and ``isolation.png`` (in
     ``directory``): the line of sight's error spectrum beside the free one's, and
     their ratio against frequency."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = use_agg()
     from scipy.signal import welch
 
     figures = base_metrics(rec, inertial, base, setpoints, rate_setpoint)
@@ -427,8 +402,8 @@ def base_section(rec: dict[str, np.ndarray], inertial: dict[str, np.ndarray],
     for a in (a_asd, a_iso):
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8)
-    png = _finish(fig, f'{title}: line of sight in inertial space',
-                  directory / 'isolation.png')
+    png = save(fig, directory / 'isolation.png',
+               title=f'{title}: line of sight in inertial space')
     lines = ['### Moving base', '',
              'The line of sight in inertial space (`inertial/joint_states`: elevation and '
              'roll of the camera), over the last three quarters, beside a line of sight '
@@ -509,15 +484,14 @@ def plot_eigenvalues(rec: dict[str, np.ndarray], paper: np.ndarray | None,
     eig = rec.get('eigenvalues')
     if eig is None or eig.size == 0:
         return None
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = use_agg()
     n = eig.shape[1] // 2
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    step = max(1, eig.shape[0] // 400)
-    colors = np.linspace(0, 1, eig[::step].shape[0])
-    for row, c in zip(eig[::step], colors):
-        ax.scatter(row[:n], row[n:], s=6, color=plt.cm.viridis(c))
+    shown = eig[::max(1, eig.shape[0] // 400)]
+    # One collection of every point (not one per sample: 400 collections drew 4x slower),
+    # coloured by its sample's time.
+    ax.scatter(shown[:, :n].ravel(), shown[:, n:].ravel(), s=6, cmap='viridis',
+               c=np.repeat(np.linspace(0.0, 1.0, shown.shape[0]), n), vmin=0.0, vmax=1.0)
     ax.scatter(eig[-1, :n], eig[-1, n:], s=40, facecolors='none', edgecolors='k',
                label='live linearization (end)')
     if paper is not None:
@@ -528,11 +502,8 @@ def plot_eigenvalues(rec: dict[str, np.ndarray], paper: np.ndarray | None,
     ax.set_ylabel('imaginary part (rad/s)')
     ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
-    ax.set_title('closed-loop eigenvalues (colour: time)', fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return save(fig, path, title='closed-loop eigenvalues (colour: time)',
+                margins=dict(left=0.15, right=0.97, bottom=0.11, top=0.92))
 
 
 def _fmt(v: Any) -> str:
