@@ -176,3 +176,22 @@ def test_case_tolerance(gimbal):
     assert axis_cases(gimbal, laws) == ('I', 'I', 'I')
     laws = [OFF.with_values(k_v=c * (1 + 1e-8)) for c in gimbal.damping]
     assert axis_cases(gimbal, laws) == ('III', 'III', 'III')
+
+
+def test_the_operating_point_filter_is_a_first_order_lag_seeded_by_its_first_sample():
+    from irst_ros.core.linearize import OperatingPointFilter
+    folded, updated = OperatingPointFilter(0.5), OperatingPointFilter(0.5)
+    assert folded.point == OperatingPoint()
+    samples = [(0.2, -0.1, 6.0)] + [(0.0, 0.0, 0.0)] * 200
+    for k, m in enumerate(samples):
+        folded.fold(*m, dt=0.01)
+        got = updated.update(*m, dt=0.01)
+        assert got == folded.point
+        if k == 0:
+            assert got == OperatingPoint(theta=0.2, phi=-0.1, omega=6.0)
+    # After 200 samples of 0 at dt/tau = 0.02, what is left of the first is 0.98^200.
+    assert folded.point.omega == pytest.approx(6.0 * 0.98 ** 200, rel=1e-12)
+    jump = OperatingPointFilter(0.001)      # dt beyond tau: the lag is capped at one step
+    jump.fold(1.0, 1.0, 1.0, dt=0.0)
+    jump.fold(2.0, 3.0, 4.0, dt=0.01)
+    assert jump.point == OperatingPoint(theta=2.0, phi=3.0, omega=4.0)

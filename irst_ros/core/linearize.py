@@ -272,12 +272,19 @@ class OperatingPointFilter:
 
     def update(self, theta: float, phi: float, omega: float, dt: float) -> OperatingPoint:
         """Fold in one measurement taken ``dt`` s after the previous; return the estimate."""
-        if self._v is None:
-            self._v = [theta, phi, omega]
-        else:
-            a = min(1.0, dt / self.tau)
-            self._v = [v + a * (m - v) for v, m in zip(self._v, (theta, phi, omega))]
+        self.fold(theta, phi, omega, dt)
         return self.point
+
+    def fold(self, theta: float, phi: float, omega: float, dt: float) -> None:
+        """:meth:`update` without building the estimate (every state of a controller,
+        which reads :attr:`point` only when its gate runs): pitch, roll (rad), azimuth
+        rate (rad/s), ``dt`` (s)."""
+        v = self._v
+        if v is None:
+            self._v = [theta, phi, omega]
+            return
+        a = min(1.0, dt / self.tau)
+        self._v = [v[0] + a * (theta - v[0]), v[1] + a * (phi - v[1]), v[2] + a * (omega - v[2])]
 
     @property
     def point(self) -> OperatingPoint:

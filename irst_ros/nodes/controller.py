@@ -125,8 +125,8 @@ class Controller(Node):
         names = msg.name
         i = names.index(cfg.axis)
         if names == AXES:
-            self._op.update(msg.position[ANGLE['pitch']], msg.position[ANGLE['roll']],
-                            msg.velocity[ANGLE['azimuth']], dt)
+            self._op.fold(msg.position[ANGLE['pitch']], msg.position[ANGLE['roll']],
+                          msg.velocity[ANGLE['azimuth']], dt)
         try:
             torque, state, saturated = control_step(
                 cfg.gains, self._state, msg.position[i], msg.velocity[i], dt, cfg.damping,

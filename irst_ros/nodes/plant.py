@@ -146,10 +146,10 @@ class Plant(Node):
         self.create_service(Trigger, '~/step', self._on_step)
         self.create_timer(1.0, self._publish_diagnostics, clock=self._steady)
         self._resent = 0
-        self._sent_at = self._steady.now()
+        self._sent_at = time.monotonic_ns()   # steady ns: the hot path reads no rclpy Time
         retransmit = float(self.get_parameter('lockstep.retransmit_after').value)
         self.create_timer(min(retransmit, 0.05), self._retransmit_overdue, clock=self._steady)
-        self._waiting_since = self._steady.now()
+        self._waiting_since = time.monotonic_ns()
         self._ready: set[str] = set()
         for topic in cfg.wait_ready:
             self.create_subscription(Empty, topic, lambda _msg, t=topic: self._ready.add(t),
@@ -527,7 +527,7 @@ class Plant(Node):
                                                          self._integrator.friction_torque))
         self._published_ns = time.monotonic_ns()
         self._answered = set()
-        self._waiting_since = self._sent_at = self._steady.now()
+        self._waiting_since = self._sent_at = self._published_ns
 
     def _retransmit_overdue(self) -> None:
         """Send the state again if its lockstep answers are overdue, or while paused: a
@@ -539,8 +539,8 @@ class Plant(Node):
         if not (waiting or self._paused):
             return
         overdue = float(self.get_parameter('lockstep.retransmit_after').value)
-        now = self._steady.now()
-        if (now - self._sent_at).nanoseconds * 1e-9 >= overdue:
+        now = time.monotonic_ns()
+        if (now - self._sent_at) * 1e-9 >= overdue:
             self._js_pub.publish(self._state_cdr)
             if self._measured_pub is not None:
                 self._measured_pub.publish(self._measured_cdr)   # the same reading again
@@ -586,7 +586,7 @@ class Plant(Node):
         if refused:
             level = diagnostics.WARN
             problems.append(f'{refused} inputs refused')
-        waited = (self._steady.now() - self._waiting_since).nanoseconds * 1e-9
+        waited = (time.monotonic_ns() - self._waiting_since) * 1e-9
         missing = self._gate.missing if cfg.mode == 'lockstep' and not self._finished else []
         if not self._started:
             short = cfg.min_subscribers - self._js_pub.get_subscription_count()

@@ -154,6 +154,14 @@ class LoopExecutor(SingleThreadedExecutor):
         self._rate = 0.0  # smoothed messages per second of a batching node's busiest topic
         self._last_wake = time.monotonic()
         self.stop_requested = False
+        # Whether the context has shut down, as its shutdown callbacks say: Context.ok()
+        # takes two locks, and the fast path asked it twice per wake-up (2 % of a composed
+        # loop process). The slow path still asks it, in case a context ends otherwise.
+        self._context_down = not self._context.ok()
+        self._context.on_shutdown(self._on_context_shutdown)
+
+    def _on_context_shutdown(self) -> None:
+        self._context_down = True
 
     def request_stop(self) -> None:
         """End :meth:`spin_for` once the callback running now has returned (for good: a
@@ -222,11 +230,14 @@ class LoopExecutor(SingleThreadedExecutor):
         subs, timers = self._hot()
         wait_set = None
         next_slow = 0.0
-        while self._context.ok() and not self._is_shutdown and not self.stop_requested:
+        while not (self._context_down or self._is_shutdown or self.stop_requested):
             now = time.monotonic()
             if now >= end:
                 return
             if now >= next_slow:
+                if not self._context.ok():
+                    self._context_down = True
+                    break
                 try:
                     self._spin_slow({id(e) for e in (*subs, *timers)})
                 except TimeoutException:
@@ -245,7 +256,7 @@ class LoopExecutor(SingleThreadedExecutor):
             wait_set.add_guard_condition(self._guard.handle)
             wait_set.add_guard_condition(self._sigint_gc.handle)
             wait_set.wait(int((min(next_slow, end) - now) * 1e9))
-            if self._is_shutdown or not self._context.ok():
+            if self._is_shutdown or self._context_down:
                 raise ExternalShutdownException()
             # Messages before timers: a realtime step uses every input that has arrived.
             ready = wait_set.get_ready_entities('subscription')
