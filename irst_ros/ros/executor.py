@@ -229,6 +229,9 @@ class LoopExecutor(SingleThreadedExecutor):
         end = time.monotonic() + seconds
         subs, timers = self._hot()
         wait_set = None
+        hot_subs: list[tuple[Subscription, Any, int]] = []    # set on the first turn
+        hot_timers: list[tuple[Timer, Any, int]] = []
+        guards: tuple[Any, ...] = ()
         next_slow = 0.0
         while not (self._context_down or self._is_shutdown or self.stop_requested):
             now = time.monotonic()
@@ -245,16 +248,22 @@ class LoopExecutor(SingleThreadedExecutor):
                 subs, timers = self._hot()
                 wait_set = _rclpy.WaitSet(len(subs), 2, len(timers), 0, 0, 0,
                                           self._context.handle)
+                # The entities' handles, read once per slow period: each ``.handle`` is a
+                # property and each ``.pointer`` a pybind11 call (3 % of a composed loop
+                # process when read at every wake-up).
+                hot_subs = [(sub, sub.handle, sub.handle.pointer) for sub in subs]
+                hot_timers = [(tmr, tmr.handle, tmr.handle.pointer) for tmr in timers]
+                guards = (self._guard.handle, self._sigint_gc.handle)
                 next_slow = time.monotonic() + self.slow_period
                 continue
             assert wait_set is not None
             wait_set.clear_entities()
-            for sub in subs:
-                wait_set.add_subscription(sub.handle)
-            for tmr in timers:
-                wait_set.add_timer(tmr.handle)
-            wait_set.add_guard_condition(self._guard.handle)
-            wait_set.add_guard_condition(self._sigint_gc.handle)
+            for _, handle, _ in hot_subs:
+                wait_set.add_subscription(handle)
+            for _, handle, _ in hot_timers:
+                wait_set.add_timer(handle)
+            for guard in guards:
+                wait_set.add_guard_condition(guard)
             wait_set.wait(int((min(next_slow, end) - now) * 1e9))
             if self._is_shutdown or self._context_down:
                 raise ExternalShutdownException()
@@ -262,15 +271,15 @@ class LoopExecutor(SingleThreadedExecutor):
             ready = wait_set.get_ready_entities('subscription')
             taken = 0
             try:
-                for sub in subs:
-                    if sub.handle.pointer in ready:
+                for sub, _, pointer in hot_subs:
+                    if pointer in ready:
                         taken = max(taken, self._drain(sub))
                 ready_timers = wait_set.get_ready_entities('timer')
-                for tmr in timers:
+                for tmr, handle, pointer in hot_timers:
                     if self.stop_requested:
                         return
-                    if tmr.handle.pointer in ready_timers and tmr.handle.is_timer_ready():
-                        tmr.handle.call_timer()
+                    if pointer in ready_timers and handle.is_timer_ready():
+                        handle.call_timer()
                         tmr.callback()
             except RuntimeError:
                 # A signal shuts the context down under a running callback (rclpy's
