@@ -555,3 +555,63 @@ def test_a_bag_is_flushed_once_the_messages_stop(tmp_path):
     assert bag.flush_if_idle() and on_disk() == 11
     bag.close()
     assert len(read_joint_states(path)['t']) == 11
+
+
+def _mcap_file(path: Path, times: list[int], *, chunk_size: int, indexed: bool = True) -> Path:
+    """An MCAP file of two topics, message i at log time ``times[i]`` with payload i;
+    ``indexed`` False: chunk indexes without message indexes."""
+    from mcap.writer import IndexType, Writer
+    with open(path, 'wb') as stream:
+        writer = Writer(stream, chunk_size=chunk_size,
+                        index_types=IndexType.ALL if indexed else IndexType.CHUNK)
+        writer.start('ros2', 'irst test')
+        schema = writer.register_schema('std_msgs/msg/Float64', 'ros2msg', b'float64 data')
+        channels = [writer.register_channel(topic, 'cdr', schema)
+                    for topic in ('/a', '/b')]
+        for i, t in enumerate(times):
+            writer.add_message(channels[i % 2], log_time=t, data=i.to_bytes(4, 'little'),
+                               publish_time=t)
+        writer.finish()
+    return path
+
+
+def _library_order(path: Path, topics: set[str] | None = None) -> list[tuple]:
+    from mcap.reader import make_reader
+    with open(path, 'rb') as stream:
+        return [(c.topic, s.name, m.data, m.log_time) for s, c, m in
+                make_reader(stream).iter_messages(topics=topics and list(topics),
+                                                  log_time_order=True)]
+
+
+@pytest.mark.parametrize('case', ['one chunk, shuffled', 'chunk per message, ties',
+                                  'no message index'])
+def test_the_chunk_by_chunk_reader_keeps_the_mcap_librarys_log_time_order(tmp_path, case):
+    """fastread.log_ordered (iter_raw's fast path) against the mcap library's heap merge:
+    the same messages in the same order, ties in file order, within a chunk out of order,
+    across chunks that touch at one time."""
+    from irst_ros.bag.fastread import log_ordered
+    rng = np.random.default_rng(3)
+    if case == 'chunk per message, ties':
+        times = sorted(int(t) for t in rng.integers(0, 20, 60))   # touching chunks
+    else:
+        times = [int(t) for t in rng.integers(0, 20, 60)]         # repeats, out of order
+    path = _mcap_file(tmp_path / 'f.mcap', times, chunk_size=1 if 'ties' in case else 1 << 20,
+                      indexed=case != 'no message index')
+    for topics in (None, {'/b'}):
+        got = log_ordered(path, topics)
+        assert got is not None
+        assert list(got) == _library_order(path, topics)
+    assert len(_library_order(path)) == 60
+
+
+def test_chunks_that_overlap_in_time_go_to_the_librarys_merge(tmp_path):
+    from irst_ros.bag.fastread import log_ordered
+    path = _mcap_file(tmp_path / 'f.mcap', list(range(30, 0, -1)), chunk_size=1)
+    assert log_ordered(path) is None
+    # iter_raw over a bag of that file: merged by the library, in log-time order.
+    bag = tmp_path / 'bag'
+    with BagWriter(bag) as writer:
+        writer.add_topic('/a', 'std_msgs/msg/Float64')
+    (bag / 'bag_0.mcap').write_bytes(path.read_bytes())
+    got = list(iter_raw(bag))
+    assert got == _library_order(path) and [m[3] for m in got] == list(range(1, 31))

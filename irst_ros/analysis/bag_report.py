@@ -14,7 +14,7 @@ from irst_ros.analysis.report import (
     base_section, friction_section, friction_shares, metrics, monitor_table, motor_section,
     plot_eigenvalues, plot_los, plot_run, sensor_section)
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.cdr import joint_state_row
+from irst_ros.bag.cdr import joint_state_row, read_float64
 from irst_ros.bag.reader import bag_namespace, info, iter_raw
 from irst_ros.core.base import BASE_TOPIC, INERTIAL_TOPIC
 from irst_ros.core.friction import FRICTION_TOPIC
@@ -123,7 +123,11 @@ def read_bag(path: Path, torque_limit: float, namespace: str | None = None
             except ValueError as exc:   # a bag of another version, or garbage
                 unread[topic] = str(exc)
         elif topic in torques:
-            commands.setdefault(torques[topic], []).append(deserialize_message(data, Float64).data)
+            try:
+                value = read_float64(data)   # 1 us against rclpy's 8, for every command
+            except BagError:                 # another encapsulation (big-endian, say)
+                value = deserialize_message(data, Float64).data
+            commands.setdefault(torques[topic], []).append(value)
         elif topic == '/parameter_events':
             event = deserialize_message(data, ParameterEvent)
             if event.node == fqn(controller_name('azimuth'), ns):

@@ -12,7 +12,7 @@ import numpy as np
 from irst_ros import yaml_io
 from irst_ros.bag.cdr import joint_state_row
 from irst_ros.bag.errors import BagError
-from irst_ros.bag.fastread import channel_messages, decode_joint_states
+from irst_ros.bag.fastread import channel_messages, decode_joint_states, log_ordered
 from irst_ros.bag.qos import parse_profiles
 from irst_ros.names import STATE_TOPIC, fqn
 
@@ -67,20 +67,25 @@ def info(path: str | Path) -> BagInfo:
 
 def iter_raw(path: str | Path, topics: set[str] | None = None
              ) -> Iterator[tuple[str, str, bytes, int]]:
-    """Yield ``(topic, type, cdr_bytes, log_time_ns)`` in log-time order per file."""
+    """Yield ``(topic, type, cdr_bytes, log_time_ns)`` in log-time order per file (ties
+    in file order)."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
     bag = info(path)
     for name in bag.files:
         file = Path(path) / name
         try:
+            ordered = log_ordered(file, topics)
+            if ordered is not None:   # chunks apart in time: read one by one
+                yield from ordered
+                continue
             with open(file, 'rb') as stream:
                 reader = make_reader(stream)
                 for schema, channel, message in reader.iter_messages(
                         topics=list(topics) if topics else None, log_time_order=True):
                     yield (channel.topic, schema.name if schema else '', message.data,
                            message.log_time)
-        except (McapError, OSError, struct.error, EOFError) as exc:
+        except (McapError, OSError, struct.error, EOFError, ValueError) as exc:
             raise _damaged(file, path, exc) from None
 
 
