@@ -78,11 +78,12 @@ def run_scenario(scenario: Scenario, directory: Path, *, domain_id: int,
     NodeDied
         Naming the node and its exit status; every other process is stopped first.
     """
-    directory.mkdir(parents=True, exist_ok=True)
     # This runner reads the states too: state 0 waits for it as for the stack's readers.
+    # Planned first: a plan refused (a node left out that is not there) leaves no directory.
     stack = plan(scenario, mode=mode, leave_out=leave_out, overrides=overrides, run=run,
                  bag=directory / 'bag', observers=1, layout=layout, view_port=view_port,
                  namespace=namespace)
+    directory.mkdir(parents=True, exist_ok=True)
     follower = Follower(stack.namespace, domain_id)
     supervisor = Supervisor(stack, directory, ros_env(domain_id))
     start = time.monotonic()

@@ -216,10 +216,11 @@ def test_a_realtime_run(tmp_path):
     (['up', 'case2', '--set', 'k2'], 'NAME=VALUE'),
     (['up', 'case2', '--set', 'gimbal.k2=[6'], 'is not a YAML value'),
 ])
-def test_user_mistakes_give_one_line_and_a_non_zero_exit(args, message):
-    done = irst(*args, timeout=60)
+def test_user_mistakes_give_one_line_and_a_non_zero_exit(tmp_path, args, message):
+    done = irst(*args, '--output', str(tmp_path / 'run'), timeout=60)
     assert done.returncode == 2 and message in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / 'run').exists()   # nothing left behind
 
 
 def test_launch_arguments_plan_what_irst_up_plans_and_refuse_mistakes(tmp_path):
