@@ -15,10 +15,11 @@ import yaml
 
 YAMLError = yaml.YAMLError
 
-SafeLoader: type[yaml.SafeLoader] = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
-"""The safe loader (libyaml's when PyYAML has it)."""
+SafeLoader: type = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+"""The safe loader: libyaml's ``CSafeLoader`` when PyYAML has it (not a subclass of
+``yaml.SafeLoader``, the same constructor and resolver), else ``yaml.SafeLoader``."""
 
-SafeDumper: type[yaml.SafeDumper] = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+SafeDumper: type = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
 """The safe dumper (libyaml's when PyYAML has it)."""
 
 

@@ -615,3 +615,34 @@ def test_chunks_that_overlap_in_time_go_to_the_librarys_merge(tmp_path):
     (bag / 'bag_0.mcap').write_bytes(path.read_bytes())
     got = list(iter_raw(bag))
     assert got == _library_order(path) and [m[3] for m in got] == list(range(1, 31))
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4'])
+def test_a_chunk_that_does_not_decompress_is_named_and_recovered_up_to(tmp_path, compression):
+    """A finished bag (with its summary) whose third chunk is overwritten: the readers
+    give one line naming the file and `irst bag recover`, which keeps the chunks before
+    it, after which the bag reads again."""
+    from mcap.reader import make_reader
+    path = tmp_path / 'bag'
+    write_bag(path, n=2000, compression=compression, chunk_size=8192)
+    mcap = path / 'bag_0.mcap'
+    with open(mcap, 'rb') as stream:
+        chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
+                        key=lambda c: c.chunk_start_offset)
+    assert len(chunks) > 4
+    bad = chunks[2]
+    raw = bytearray(mcap.read_bytes())
+    middle = bad.chunk_start_offset + bad.chunk_length // 2
+    raw[middle:middle + 256] = b'\xa5' * 256
+    mcap.write_bytes(bytes(raw))
+    with pytest.raises(BagError, match='damaged.*recover'):
+        read_joint_states(path)
+    with pytest.raises(BagError, match='damaged.*recover'):
+        list(iter_raw(path))
+    done = subprocess.run([sys.executable, '-m', 'irst_ros.cli', 'bag', 'recover', str(path)],
+                          cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and 'Traceback' not in done.stderr, done.stderr
+    states = read_joint_states(path)
+    assert 0 < states['t'].size < 2000
+    # Every state kept is the one written, in order, from the first on.
+    np.testing.assert_array_equal(states['t'], np.arange(states['t'].size) * 1_000_000 * 1e-9)

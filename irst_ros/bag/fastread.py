@@ -31,15 +31,20 @@ _MESSAGE = struct.Struct('<HIQQ')
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    """A chunk's records. BagError for an unknown compression; ValueError for a chunk
+    that does not decompress, which the readers report as a damaged file."""
     if compression == '':
         return data
-    if compression == 'zstd':
-        import zstandard
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == 'lz4':
+    if compression not in ('zstd', 'lz4'):
+        raise BagError(f'unsupported MCAP chunk compression {compression!r}')
+    try:
+        if compression == 'zstd':
+            import zstandard
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
         import lz4.frame
         return lz4.frame.decompress(data)
-    raise BagError(f'unsupported MCAP chunk compression {compression!r}')
+    except Exception as exc:   # zstandard.ZstdError, lz4's RuntimeError: the bytes are bad
+        raise ValueError(f'a chunk does not decompress ({compression}: {exc})') from None
 
 
 def _summary(stream: BinaryIO) -> Any:

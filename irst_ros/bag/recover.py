@@ -32,6 +32,13 @@ def _mcap_files(path: Path) -> list[Path]:
     return sorted(path.glob('*.mcap'), key=index)
 
 
+def _decompression_errors() -> tuple[type[BaseException], ...]:
+    """What the ``mcap`` reader raises for a chunk whose bytes do not decompress: zstd's
+    ZstdError, and lz4's RuntimeError."""
+    import zstandard
+    return zstandard.ZstdError, RuntimeError
+
+
 def recover(path: str | Path, compression: str = 'zstd') -> tuple[int, int]:
     """Rebuild the bag at ``path`` in place; return (messages kept, files).
 
@@ -60,8 +67,10 @@ def recover(path: str | Path, compression: str = 'zstd') -> tuple[int, int]:
                         channels[record.id] = record
                     elif isinstance(record, Message):
                         messages.append(record)
-            except (McapError, EOFError, ValueError, OSError, IndexError, KeyError):
-                pass  # the damaged tail: keep what came before it
+            except (McapError, EOFError, ValueError, OSError, IndexError, KeyError,
+                    *_decompression_errors()):
+                pass  # the damaged tail, or a chunk that does not decompress: keep what
+                # came before it
         messages = [m for m in messages if m.channel_id in channels]
         for c in channels.values():
             if c.topic not in topics:
