@@ -180,9 +180,53 @@ def run(quick: bool = False) -> list[Row]:
                     rate_ours, 'msg/s', 'rosbags AnyReader + deserialize, same bag',
                     rate_theirs, '>= 2x rosbags', rate_ours >= 2 * rate_theirs,
                     note='identical arrays' if same else 'ARRAYS DIFFER'))
+    rows.append(_ordered_row(work / 'mixed', n, quick))
     os.environ.get('IRST_KEEP_BENCH') or _cleanup(work, flood['bag'].parent,
                                                   paced['bag'].parent)
     return rows
+
+
+def _ordered_row(bag: Path, n: int, quick: bool) -> Row:
+    """Every message of a bag of states and torques, in log-time order: iter_raw (chunk by
+    chunk, irst_ros.bag.fastread.log_ordered) against the mcap library's merge."""
+    from mcap.reader import make_reader
+
+    from irst_ros.bag.cdr import float64_cdr
+    from irst_ros.bag.reader import info, iter_raw
+    from irst_ros.bag.writer import BagWriter
+    torques = [f'/irst/{axis}/torque_cmd' for axis in ('azimuth', 'pitch', 'roll')]
+    writer = BagWriter(str(bag), compression='zstd')
+    writer.add_topic('/irst/joint_states', 'sensor_msgs/msg/JointState')
+    for topic in torques:
+        writer.add_topic(topic, 'std_msgs/msg/Float64')
+    for k, data in enumerate(_states(n)):
+        writer.write('/irst/joint_states', data, k * 1_000_000)
+        for i, topic in enumerate(torques):   # the answers, as a stack logs them
+            writer.write(topic, float64_cdr(0.1 * i), k * 1_000_000 + 1 + i)
+    writer.close()
+
+    def library() -> list:
+        out = []
+        for name in info(bag).files:
+            with open(bag / name, 'rb') as stream:
+                out += [(c.topic, s.name if s else '', m.data, m.log_time) for s, c, m in
+                        make_reader(stream).iter_messages(log_time_order=True)]
+        return out
+    timings = {}
+    for label, fn in (('ours', lambda: list(iter_raw(bag))), ('library', library)):
+        best = float('inf')
+        for _ in range(1 if quick else 3):
+            start = time.perf_counter()
+            got = fn()
+            best = min(best, time.perf_counter() - start)
+        timings[label] = (best, got)
+    count = len(timings['ours'][1])
+    return Row(NAME, f'every message in log-time order ({count}: states and three torques, '
+               'zstd MCAP)', count / timings['ours'][0], 'msg/s',
+               'mcap iter_messages(log_time_order=True), same bag',
+               count / timings['library'][0],
+               note='the same messages in the same order'
+               if timings['ours'][1] == timings['library'][1] else 'ORDER DIFFERS')
 
 
 def _cleanup(*dirs: Path) -> None:
