@@ -50,3 +50,24 @@ def test_the_steps_a_scenario_takes_are_its_setpoints_away_from_the_initial_stat
     setpoints, steps = targets_of(laws, [0.0, 0.0, 0.0], [6.0, 0.0, 0.0])
     assert setpoints == {'pitch': 0.01, 'roll': 0.0}
     assert steps == {'pitch': (1, 0.01)}
+
+
+def test_log_axes_over_three_decades_get_thin_minor_ticks_and_narrow_ones_keep_theirs(tmp_path):
+    """irst_ros.analysis.figures.save: the thinning that halves a Bode figure's drawing
+    must not take a narrow log axis' labelled minor ticks (2, 3, 4 x 10^k) away."""
+    from matplotlib.ticker import LogLocator
+
+    from irst_ros.analysis.figures import LOG_MINOR_SUBS, save, use_agg
+    plt = use_agg()
+    fig, (wide, narrow) = plt.subplots(2, 1, figsize=(8, 6))   # room for every decade
+    f = np.logspace(-2, 3, 50)
+    wide.loglog(f, 1.0 / f)
+    narrow.semilogy(f, 0.2 + 0.2 * np.exp(-f))          # 0.2 to 0.4: under a decade
+    minor_before = narrow.yaxis.get_minor_locator()
+    save(fig, tmp_path / 'f.png')
+    for axis in (wide.xaxis, wide.yaxis):
+        assert isinstance(axis.get_minor_locator(), LogLocator)
+        ticks = axis.get_minorticklocs()
+        assert sorted(t for t in ticks if 1.0 < t < 10.0) == list(LOG_MINOR_SUBS)
+    assert narrow.yaxis.get_minor_locator() is minor_before
+    assert (tmp_path / 'f.png').stat().st_size > 1000

@@ -5,7 +5,8 @@ Two things cost most of a report's drawing time, measured on ``irst up``'s figur
 the line-of-sight figure when laid out by hand), and the minor ticks of a log axis,
 eight per decade, each a tick object with its lines (a Bode figure over five decades:
 0.75 -> 0.45 s with two per decade). So the figures drawn on every run lay themselves
-out with fixed margins, and every log axis keeps its minor ticks at 2 and 5 only.
+out with fixed margins, and every log axis over three decades or more keeps its minor
+ticks at 2 and 5 only.
 """
 
 from __future__ import annotations
@@ -25,12 +26,24 @@ def use_agg() -> Any:
     return plt
 
 
+THIN_FROM_DECADES = 3.0
+"""A log axis spanning at least this many decades gets :data:`LOG_MINOR_SUBS`; a
+narrower one keeps matplotlib's minor ticks (over less than a decade they are the
+labelled ticks: 2, 3, 4 x 10^k)."""
+
+
 def thin_log_ticks(fig: Any) -> None:
-    """Give every log axis of ``fig`` minor ticks at :data:`LOG_MINOR_SUBS` only."""
+    """Give every log axis of ``fig`` that spans :data:`THIN_FROM_DECADES` or more
+    minor ticks at :data:`LOG_MINOR_SUBS` only (call it once the data are drawn)."""
+    import math
+
     from matplotlib.ticker import LogLocator
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
-            if axis.get_scale() == 'log':
+            if axis.get_scale() != 'log':
+                continue
+            lo, hi = sorted(axis.get_view_interval())
+            if lo > 0.0 and math.log10(hi / lo) >= THIN_FROM_DECADES:
                 axis.set_minor_locator(LogLocator(subs=LOG_MINOR_SUBS))
 
 
@@ -56,4 +69,4 @@ def save(fig: Any, path: Path, *, title: str | None = None, title_size: float = 
     return path
 
 
-__all__ = ['LOG_MINOR_SUBS', 'save', 'thin_log_ticks', 'use_agg']
+__all__ = ['LOG_MINOR_SUBS', 'THIN_FROM_DECADES', 'save', 'thin_log_ticks', 'use_agg']
