@@ -190,10 +190,11 @@ def _responses(setup: LoopSetup, axis: str, omega: np.ndarray, **kw: Any) -> dic
     return {'L': L, 'P': P, 'S': S, 'T': L * S, 'PS': P * S, 'CS': (L / P) * S}
 
 
-def _save(fig: Any, path: Path) -> None:
-    """Every loop figure: laid out by hand (``tight_layout`` took half the report's time)."""
-    save(fig, path, margins=dict(left=0.07, right=0.98, bottom=0.08, top=0.9, wspace=0.25,
-                                 hspace=0.35))
+def _save(fig: Any, path: Path, **margins: float) -> None:
+    """Every loop figure: laid out by hand (``tight_layout`` took half the report's time);
+    ``margins`` override the defaults (fractions of the figure)."""
+    save(fig, path, margins=dict(dict(left=0.07, right=0.98, bottom=0.08, top=0.9,
+                                      wspace=0.25, hspace=0.35), **margins))
 
 
 FIGURES = ('bode', 'nyquist', 'gang_of_four', 'singular_values')
@@ -301,7 +302,8 @@ def write_loops_report(setup: LoopSetup, out: Path, *, cross_check: bool = True,
             a.set_xlabel('frequency (rad/s)')
             a.grid(True, lw=0.3)
         a1.legend(fontsize=7)
-        _save(fig, out / 'singular_values.png')
+        # A shorter figure than the others: more of it under the axes for their label.
+        _save(fig, out / 'singular_values.png', bottom=0.12, top=0.92)
 
     draw = {'bode': draw_bode, 'nyquist': draw_nyquist, 'gang_of_four': draw_gang_of_four,
             'singular_values': draw_singular_values}
