@@ -646,3 +646,39 @@ def test_a_chunk_that_does_not_decompress_is_named_and_recovered_up_to(tmp_path,
     assert 0 < states['t'].size < 2000
     # Every state kept is the one written, in order, from the first on.
     np.testing.assert_array_equal(states['t'], np.arange(states['t'].size) * 1_000_000 * 1e-9)
+
+
+def test_the_bags_yaml_is_the_text_pyyamls_own_emitter_writes(tmp_path):
+    """metadata.yaml, the MCAP rosbag2 record's serialized_metadata and each channel's
+    offered_qos_profiles go through libyaml (irst_ros.yaml_io); each must be the text
+    PyYAML's pure-Python emitter writes for the same document, which the rosbag2 checks
+    (rosbag2_rules) were written against."""
+    import yaml
+    from mcap.reader import make_reader
+
+    from irst_ros.nodes.recorder import offered_profiles
+    from irst_ros.ros import qos
+    path = tmp_path / 'bag'
+    with BagWriter(path) as bag:   # topics with the QoS profiles the recorder writes
+        bag.add_topic(JS, 'sensor_msgs/msg/JointState', offered_profiles([qos.STATE]))
+        bag.add_topic('/irst/pitch/torque_cmd', 'std_msgs/msg/Float64',
+                      offered_profiles([qos.COMMAND, qos.COMMAND]))
+        for k in range(20):
+            bag.write(JS, serialize_message(joint_state(k)), k * 1_000_000)
+            bag.write('/irst/pitch/torque_cmd', serialize_message(Float64(data=0.5)),
+                      k * 1_000_000 + 1)
+    text = (path / 'metadata.yaml').read_text()
+    assert text == yaml.safe_dump(yaml.load(text, Loader=yaml.SafeLoader), sort_keys=False)
+    with open(path / 'bag_0.mcap', 'rb') as stream:
+        reader = make_reader(stream)
+        records = list(reader.iter_metadata())
+        channels = reader.get_summary().channels.values()
+    serialized = next(r.metadata['serialized_metadata'] for r in records if r.name == 'rosbag2')
+    assert serialized == yaml.safe_dump(yaml.load(serialized, Loader=yaml.SafeLoader),
+                                        sort_keys=False)
+    assert len(channels) == 2
+    for channel in channels:
+        profiles = channel.metadata['offered_qos_profiles']
+        assert 'reliability' in profiles
+        assert profiles == yaml.safe_dump(yaml.load(profiles, Loader=yaml.SafeLoader),
+                                          sort_keys=False)

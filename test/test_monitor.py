@@ -11,7 +11,6 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from irst_ros.core.margins import MARGIN_FIELDS, AxisMargins
 from irst_ros.core.monitor_status import STATUS_FIELDS, MonitorStatus, laws_from_values
-from irst_ros.ros.types import stamp_ns
 from irst_ros.ros import qos
 
 from conftest import default_gimbal
@@ -56,7 +55,8 @@ def test_eigenvalues_follow_a_gain_change_within_one_control_period(harness):
     harness.spin_until(lambda: plant.poll() == 0, 120, 'the run to end')
     # The monitor's status says, as data, when it has answered the last state and how
     # many eigenvalue messages it published before: the reader has them all then.
-    last = stamp_ns(states[-1])
+    head = states[-1].header.stamp
+    last = head.sec * 1_000_000_000 + head.nanosec
 
     def caught_up() -> bool:
         final = MonitorStatus.from_values(status[-1].data) if status else MonitorStatus()

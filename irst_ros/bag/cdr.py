@@ -28,12 +28,16 @@ ENCAPSULATION = b'\x00\x01\x00\x00'
 """CDR_LE: little-endian plain CDR."""
 
 
+_STAMP = struct.Struct('<iI')
+"""A builtin_interfaces/Time: int32 sec, uint32 nanosec."""
+
+
 def cdr_stamp_ns(buf: bytes) -> int:
     """The builtin_interfaces/Time (ns) that opens a CDR message: a Header's stamp, or a
     rosgraph_msgs/Clock. Raises BagError if ``buf`` is not little-endian CDR."""
     if len(buf) < 12 or buf[1] != 1:
         raise BagError('not a little-endian CDR message')
-    sec, nsec = struct.unpack_from('<iI', buf, 4)
+    sec, nsec = _STAMP.unpack_from(buf, 4)
     return sec * 1_000_000_000 + nsec
 
 
@@ -118,9 +122,6 @@ class JointStateRow(NamedTuple):
     position: tuple[float, ...]
     velocity: tuple[float, ...]
     effort: tuple[float, ...]
-
-
-_STAMP = struct.Struct('<iI')
 
 
 class JointStateReader:
@@ -249,7 +250,7 @@ class _Buffer:
 
     def time(self, ns: int) -> None:
         self.align(4)
-        self.parts += struct.pack('<iI', ns // 1_000_000_000, ns % 1_000_000_000)
+        self.parts += _STAMP.pack(ns // 1_000_000_000, ns % 1_000_000_000)
 
     def string(self, text: str) -> None:
         data = text.encode('utf-8')

@@ -22,11 +22,6 @@ def stamp(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def stamp_ns(msg: Any) -> int:
-    """Return the header stamp of ``msg`` in nanoseconds (the inverse of :func:`stamp`)."""
-    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
 def state_time(last_stamp_ns: int | None, node: Any) -> Time:
     """Return the simulated time a node has reached: the stamp of the newest state it
     handled, or its node clock before the first.
