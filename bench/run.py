@@ -17,7 +17,7 @@ from pathlib import Path
 
 from common import ROOT, machine, table
 
-BENCHES = ('plant_core', 'monitor', 'messages', 'bags', 'lockstep', 'realtime', 'atlas',
+BENCHES = ('plant_core', 'monitor', 'messages', 'report', 'bags', 'lockstep', 'realtime', 'atlas',
            'montecarlo', 'viewer')
 LONG = ('endurance',)  # run only when named
 

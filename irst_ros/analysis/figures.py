@@ -1,12 +1,12 @@
 """How every figure of the reports is finished and written (matplotlib, Agg).
 
-Two things cost most of a report's drawing time, measured on ``irst up``'s figures:
-``tight_layout``, which lays the figure out by drawing it once more (0.45 -> 0.33 s for
-the line-of-sight figure when laid out by hand), and the minor ticks of a log axis,
-eight per decade, each a tick object with its lines (a Bode figure over five decades:
-0.75 -> 0.45 s with two per decade). So the figures drawn on every run lay themselves
-out with fixed margins, and every log axis over three decades or more keeps its minor
-ticks at 2 and 5 only.
+Two things cost most of a report's drawing time, measured on ``irst up``'s figures
+(``./irst bench report``): ``tight_layout``, which lays the figure out by drawing it once
+more (the line-of-sight figure takes 0.59 of its time when laid out by hand), and the
+minor ticks of a log axis, eight per decade, each a tick object with its lines (a Bode
+figure over five decades takes 0.66 of its time with two per decade). So the figures
+drawn on every run lay themselves out with fixed margins, and every log axis over three
+decades or more keeps its minor ticks at 2 and 5 only.
 """
 
 from __future__ import annotations
