@@ -22,6 +22,41 @@ def _per_call(fn, n: int) -> float:  # type: ignore[no-untyped-def]
     return (time.perf_counter() - start) / n * 1e6
 
 
+def _gil_row(publisher, data: bytes, seconds: float) -> Row:  # type: ignore[no-untyped-def]
+    """Whether rclpy's publish lets another Python thread run: a counting thread's speed
+    while this one publishes flat out, against its speed alone and beside Python work."""
+    import threading
+
+    def counted(main_work) -> float:  # type: ignore[no-untyped-def]
+        counts, stop = [], threading.Event()
+
+        def count() -> None:
+            n = 0
+            while not stop.is_set():
+                n += 1
+            counts.append(n)
+        thread = threading.Thread(target=count)
+        thread.start()
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            main_work()
+        stop.set()
+        thread.join()
+        return counts[0] / seconds
+
+    def python() -> None:
+        total = 0
+        for i in range(200):
+            total += i
+    alone = counted(lambda: time.sleep(0.01))
+    beside_python = counted(python)
+    beside_publish = counted(lambda: publisher.publish(data))
+    return Row(NAME, "a Python thread's speed while another publishes Float64 bytes flat out",
+               beside_publish / alone, 'of its speed alone', 'beside a thread running Python',
+               beside_python / alone,
+               note='near 1 if publish released the GIL, near the reference if it holds it')
+
+
 def run(quick: bool = False) -> list[Row]:
     import rclpy
     from rclpy.context import Context
@@ -84,6 +119,8 @@ def run(quick: bool = False) -> list[Row]:
                     'as an rclpy message object, same run', us(False, 1),
                     note=f'{taken[True]} and {taken[False]} of {sent} taken'),
             ]
+        rows.append(_gil_row(ways[(Float64, True)][0], serialize_message(torque),
+                             0.5 if quick else 2.0))
         reader, writer = JointStateReader(), JointStateWriter(('azimuth', 'pitch', 'roll'))
         data, float_data = serialize_message(state), serialize_message(torque)
         rows += [
