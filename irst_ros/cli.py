@@ -167,7 +167,8 @@ def cmd_up(args: argparse.Namespace) -> int:
     if args.view is not None:
         from irst_ros.view import viewer_defaults
         print(f'  Foxglove: ws://{viewer_defaults()["host"]}:{args.view} (open a Foxglove '
-              f'WebSocket connection; layout docs/foxglove/irst.json)')
+              f'WebSocket connection; layout docs/foxglove/irst.json, in Lichtblick '
+              f'docs/lichtblick/irst.json)')
     results = _run_all(scenario, out, domain, mode, tuple(args.leave_out), overrides,
                        args.layout, view_port=args.view, namespace=args.namespace)
     if args.no_report:

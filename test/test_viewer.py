@@ -504,24 +504,52 @@ def _walk(node):
 
 
 def test_the_foxglove_layout_shows_what_the_viewer_serves(viewed):
-    """docs/foxglove/irst.json is what tools/foxglove_layout.py writes, holds the panels
-    the issue asks for, and every topic it reads (panels and scripts) is served."""
+    """docs/foxglove/irst.json and docs/lichtblick/irst.json are what
+    tools/foxglove_layout.py writes, hold the panels the issue asks for, and every topic
+    they read (panels and scripts) is served."""
     import re
     sys.path.insert(0, str(REPO / 'tools'))
-    from foxglove_layout import layout as make_layout
-    text = (REPO / 'docs' / 'foxglove' / 'irst.json').read_text()
-    assert text == make_layout().to_json() + '\n'
-    doc = json.loads(text)
-    panels = [n for n in _walk(doc['content']) if n.get('type') == 'panel']
-    assert {'Plot', 'ThreeDee', 'Parameters', 'StateTransitions', 'DiagnosticsSummary'} <= \
-        {p['panelType'] for p in panels}, {p['panelType'] for p in panels}
-    paths = {v for n in _walk(doc['content']) for k, v in n.items()
-             if k in ('value', 'topic') and isinstance(v, str) and v.startswith('/')}
-    outputs = {s['sourceCode'].split('export const output = "')[1].split('"')[0]
-               for s in doc['userScripts'].values()}
-    read = {p.split('.')[0] for p in paths if p.split('.')[0] not in outputs}
-    for script in doc['userScripts'].values():
-        read |= set(re.findall(r'"(/[^"]+)"', re.search(
-            r'export const inputs = \[([^\]]*)\]', script['sourceCode']).group(1)))
+    from foxglove_layout import files
     served = {c['topic'] for c in viewed['reader'].received.channels.values()}
-    assert read and read <= served, read - served
+    for name, expected in files().items():
+        text = (REPO / name).read_text()
+        assert text == expected, f'{name} is stale: run python tools/foxglove_layout.py'
+        doc = json.loads(text)
+        if 'content' in doc:       # Foxglove: a tree of panels
+            panels = {n['panelType'] for n in _walk(doc['content']) if n.get('type') == 'panel'}
+            scripts, configs = doc['userScripts'], doc['content']
+            assert {'Plot', 'ThreeDee', 'Parameters', 'StateTransitions',
+                    'DiagnosticsSummary'} <= panels, panels
+        else:                      # Lichtblick: panels by id, a tree of their ids
+            panels = {panel_id.split('!')[0] for panel_id in doc['configById']}
+            scripts, configs = doc['userNodes'], doc['configById']
+            assert {'Plot', '3D', 'Parameters', 'StateTransitions',
+                    'DiagnosticSummary'} <= panels, panels
+            leaves = set(_leaves(doc['layout']))
+            assert leaves == set(doc['configById']), leaves ^ set(doc['configById'])
+        paths = {v for n in _walk(configs) for k, v in n.items()
+                 if k in ('value', 'topic') and isinstance(v, str) and v.startswith('/')}
+        outputs = {s['sourceCode'].split('export const output = "')[1].split('"')[0]
+                   for s in scripts.values()}
+        read = {p.split('.')[0] for p in paths if p.split('.')[0] not in outputs}
+        for script in scripts.values():
+            read |= set(re.findall(r'"(/[^"]+)"', re.search(
+                r'export const inputs = \[([^\]]*)\]', script['sourceCode']).group(1)))
+        assert read and read <= served, (name, read - served)
+        # What each script's output is read at is a field the script returns.
+        for output in outputs:
+            fields = {p.split('.')[1].split('[')[0] for p in paths if p.startswith(output + '.')}
+            source = next(s['sourceCode'] for s in scripts.values()
+                          if f'export const output = "{output}"' in s['sourceCode'])
+            returned = set(re.findall(r'(\w+)(?=:)', source.split('type Output = ')[1]
+                                      .split(';\n')[0]))
+            assert fields and fields <= returned, (name, output, fields - returned)
+
+
+def _leaves(node):
+    """The panel ids of a Lichtblick layout tree."""
+    if isinstance(node, str):
+        yield node
+    else:
+        yield from _leaves(node['first'])
+        yield from _leaves(node['second'])
