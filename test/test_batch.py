@@ -121,3 +121,31 @@ def test_latency_histogram_percentiles():
     h.add(1.0)
     assert h.overflow == 1 and h.max == 1.0 and math.isinf(h.percentile(100))
     assert math.isnan(LatencyHistogram().percentile(50))
+
+
+def test_the_paper_kernel_is_the_terms_of_eq_13_collected():
+    """eom.paper_kernel (the scalar plant's and the batch's paper-model RK4) gives
+    eom.terms' accelerations, on floats and on arrays of gimbals, over wide states."""
+    from math import cos, sin
+
+    from irst_ros.core.eom import paper_kernel, terms
+    rng = np.random.default_rng(7)
+    n = 500
+    base = default_gimbal()
+    groups = (('I3A',), ('I1B', 'I2B', 'I3B'), ('I1C', 'I2C', 'I3C'), ('c1',), ('c2',),
+              ('c3',), ('k2',), ('k3',))      # a body's moments scale together
+    batch = batch_from([base.with_values(**{k: getattr(base, k) * f
+                                            for names, f in zip(groups, rng.uniform(0.5, 2.0, 8))
+                                            for k in names}) for _ in range(n)])
+    q2, q3 = rng.uniform(-1.5, 1.5, n), rng.uniform(-1.5, 1.5, n)
+    w = rng.uniform(-10.0, 10.0, (3, n))
+    u = rng.uniform(-20.0, 20.0, (3, n))
+    want = terms(batch, q2, q3, *w, *u, np.sin(q2), np.cos(q2))[17:20]
+    got = paper_kernel(batch)(q2, q3, *w, *u, np.sin(q2), np.cos(q2))
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    for i in range(0, n, 50):   # and one gimbal on Python floats, as the plant node runs it
+        g, args = batch.gimbal(i), (q2[i], q3[i], *w[:, i], *u[:, i])
+        want_i = terms(g, *args, sin(q2[i]), cos(q2[i]))[17:20]
+        got_i = paper_kernel(g)(*(float(a) for a in args), sin(q2[i]), cos(q2[i]))
+        assert all(isinstance(a, float) for a in got_i)
+        np.testing.assert_allclose(got_i, want_i, rtol=1e-12, atol=1e-12)

@@ -3,10 +3,10 @@
 Every quantity is an array over gimbals, shape ``(n,)``; a state batch is ``(6, n)``
 (rows q1, q2, q3, q1', q2', q3'), so each row is contiguous. The terms are
 :func:`irst_ros.core.eom.terms`, the one statement the scalar plant and the reference
-use too, but for the paper model's RK4 kernel (:func:`_paper_accel`), which restates
-them rearranged for fewer array operations (tests hold it to the scalar plant to
-rounding). Work is done in blocks of :data:`BLOCK` gimbals so that the temporaries
-stay in cache, and in place where numpy allows.
+use too, and for the paper model's RK4 :func:`irst_ros.core.eom.paper_kernel`, the same
+terms collected for fewer operations, which the scalar plant steps with too (tests hold
+the batch to the scalar plant to rounding). Work is done in blocks of :data:`BLOCK`
+gimbals so that the temporaries stay in cache, and in place where numpy allows.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from irst_ros.core.control import TUNABLE, law_output
-from irst_ros.core.eom import terms
+from irst_ros.core.eom import paper_kernel, terms
 from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.errors import ParameterError
 from irst_ros.core.state import POSITION, VELOCITY
@@ -105,11 +105,8 @@ class BatchPlant:
         self._exact = model == 'exact' and bool(np.any(g.I2C != g.I3C))
         self._general = self._exact or not paper_kernel
         self._e = g.I2C - g.I3C
-        # Paper model: m11 = m11_0 + s2 sin^2 q2, m22 constant.
-        self._m11_0 = g.I3A + g.I3B + g.I3C
-        self._s2 = g.I1B + g.I1C - g.I3B - g.I3C
-        self._m22 = g.I2B + g.I2C
         self._blocks: dict[tuple[int, int], GimbalBatch] = {}
+        self._kernels: dict[tuple[int, int], Any] = {}   # eom.paper_kernel per block
 
     def derivative(self, x: Array, u: Array) -> Array:
         """Return dx/dt, shape (6, n), for states ``x`` (6, n) and torques ``u`` (3, n)."""
@@ -121,10 +118,7 @@ class BatchPlant:
 
     def _deriv(self, x: Array, u: Array, lo: int, hi: int) -> Array:
         """dx/dt of the block lo:hi from the one statement of the terms (eom.terms)."""
-        key = (lo, hi)
-        g = self._blocks.get(key)
-        if g is None:
-            g = self._blocks[key] = self.gimbals.block(lo, hi)
+        g = self._block(lo, hi)
         q2, q3 = x[1], x[2]
         trig = (np.sin(q3), np.cos(q3)) if self._exact else (None, None)
         k = terms(g, q2, q3, x[3], x[4], x[5], u[0], u[1], u[2], np.sin(q2), np.cos(q2),
@@ -133,6 +127,13 @@ class BatchPlant:
         out[POSITION] = x[VELOCITY]
         out[3], out[4], out[5] = k[17:20]   # a1, a2, a3 (eom.TERMS)
         return out
+
+    def _block(self, lo: int, hi: int) -> GimbalBatch:
+        """The parameters of gimbals lo:hi, made once."""
+        g = self._blocks.get((lo, hi))
+        if g is None:
+            g = self._blocks[(lo, hi)] = self.gimbals.block(lo, hi)
+        return g
 
     def integrate_period(self, x: Array, u: Array, dt: float, substeps: int) -> Array:
         """Advance every gimbal one control period ``dt`` (s), torques ``u`` (3, n) (N m)
@@ -167,26 +168,23 @@ class BatchPlant:
                    hi: int) -> None:
         """RK4 of the paper model, in place on the rows of ``x`` (6, b).
 
-        The algebra is eq 13's, rearranged for fewer array operations (about 260 per
-        step; each costs about 0.4 ns per gimbal once the block spills to L2): with
-        D = m11_0 + (s2 - I1C) sin^2 q2, the 2x2 solve of axes 1 and 3 is
-        q1'' = (b1 + sin q2 b3) / D and q3'' = b3 / I1C + sin q2 q1''. One sine and
-        cosine of q2 per step (from tan(q2/2), half the cost of numpy's sin and cos);
-        each stage's come by angle addition from the stage's small offset of q2.
+        Each stage's accelerations come from :func:`irst_ros.core.eom.paper_kernel`
+        (eq 13's terms collected for fewer array operations; each costs about 0.4 ns per
+        gimbal once the block spills to L2). One sine and cosine of q2 per step (from
+        tan(q2/2), half the cost of numpy's sin and cos); each stage's come by angle
+        addition from the stage's small offset of q2.
         """
-        g = self.gimbals
-        blk = slice(lo, hi)
-        s2, I1C = self._s2[blk], g.I1C[blk]
-        consts = (s2, I1C, 1.0 / I1C, self._m11_0[blk], s2 - I1C, 1.0 / self._m22[blk],
-                  g.c1[blk], g.c2[blk], g.c3[blk], g.k2[blk], g.k3[blk], u[0], u[1], u[2])
-        accel = _paper_accel
+        accel = self._kernels.get((lo, hi))
+        if accel is None:
+            accel = self._kernels[(lo, hi)] = paper_kernel(self._block(lo, hi))
+        u1, u2, u3 = u
         _, q2, q3, w1, w2, w3 = x
         h = dt / substeps
         h6, hh6 = h / 6.0, h * h / 6.0
         t = np.empty_like(q2)
         for _ in range(substeps):
             s0, c0 = _sincos(q2)
-            stages = [accel(consts, q2, q3, w1, w2, w3, s0, c0, t)]
+            stages = [accel(q2, q3, w1, w2, w3, u1, u2, u3, s0, c0)]
             v2, v3 = w2, w3
             for a in (0.5 * h, 0.5 * h, h):
                 a1, a2, a3 = stages[-1]
@@ -207,7 +205,7 @@ class BatchPlant:
                 v2 += w2
                 v3 = a * a3
                 v3 += w3
-                stages.append(accel(consts, d, e, v1, v2, v3, s, c, t))
+                stages.append(accel(d, e, v1, v2, v3, u1, u2, u3, s, c))
             # For q' = w, RK4 gives q + h w + h^2/6 (a_1 + a_2 + a_3) and
             # w + h/6 (a_1 + 2 a_2 + 2 a_3 + a_4), a_i the stages' accelerations.
             for axis in range(3):
@@ -224,55 +222,6 @@ class BatchPlant:
                 k2 += k4
                 k2 *= h6
                 w += k2
-
-
-def _paper_accel(consts: tuple[Array, ...], q2: Array, q3: Array, w1: Array, w2: Array,
-                 w3: Array, s: Array, c: Array, t: Array) -> tuple[Array, Array, Array]:
-    """Accelerations (rad/s^2) of the paper model, arrays (b,); ``t`` is scratch.
-
-    m11 = m11_0 + s2 sin^2 q2, m13 = -I1C sin q2, m33 = I1C, m12 = 0, m22 constant;
-    the Coriolis terms of eq 13 collect to b1 = u1 - c1 w1 - cos q2 w2 (2A - T),
-    b2 = u2 - c2 w2 - k2 q2 + cos q2 w1 (A - T) and b3 = u3 - c3 w3 - k3 q3 +
-    I1C cos q2 w1 w2, with A = s2 sin q2 w1 and T = I1C w3.
-    """
-    s2, I1C, inv_I1C, m11_0, e2, inv_m22, c1, c2, c3, k2, k3, u1, u2, u3 = consts
-    mul, sub = np.multiply, np.subtract
-    A = s2 * s
-    A *= w1
-    T = I1C * w3
-    cw1 = c * w1
-    P = A - T
-    b1 = P + A
-    b1 *= c
-    b1 *= w2
-    mul(c1, w1, out=t)
-    b1 += t
-    sub(u1, b1, out=b1)
-    P *= cw1
-    a2 = c2 * w2
-    sub(u2, a2, out=a2)
-    mul(k2, q2, out=t)
-    a2 -= t
-    a2 += P
-    a2 *= inv_m22
-    a3 = c3 * w3
-    sub(u3, a3, out=a3)
-    mul(k3, q3, out=t)
-    a3 -= t
-    cw1 *= w2
-    cw1 *= I1C
-    a3 += cw1
-    inv_d = s * s
-    inv_d *= e2
-    inv_d += m11_0
-    np.divide(1.0, inv_d, out=inv_d)
-    a1 = s * a3
-    a1 += b1
-    a1 *= inv_d
-    a3 *= inv_I1C
-    mul(s, a1, out=t)
-    a3 += t
-    return a1, a2, a3
 
 
 def _sincos(q: Array) -> tuple[Array, Array]:

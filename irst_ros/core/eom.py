@@ -8,13 +8,15 @@ loop), arrays of any shape (:mod:`irst_ros.core.dynamics`, the reference) and ar
 of gimbals with arrays of parameters (:class:`irst_ros.core.batch.BatchPlant`). The
 callers take the sines and cosines with their own library (math or numpy).
 
-Only the batch integrator's paper-model kernel (``batch._paper_accel``) states the
-same terms again, rearranged for fewer array operations; a test holds it to this one.
+:func:`paper_kernel` states the paper model's terms once more, collected for the fewest
+operations: the scalar plant's and the batch integrator's RK4 of that model, the hot
+paths, step with it (a 2.5 times faster step than through :func:`terms`); tests hold it
+to :func:`terms`.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
 TERMS = ('m11', 'm12', 'm13', 'm22', 'm33', 'b1', 'b2', 'b3', 'h1', 'h2', 'h3',
          'm11_2', 'm11_3', 'm12_2', 'm12_3', 'm13_2', 'm22_3', 'a1', 'a2', 'a3')
@@ -74,3 +76,40 @@ def terms(p: Any, q2: Any, q3: Any, w1: Any, w2: Any, w3: Any, u1: Any, u2: Any,
     a3 = (-m13 * m22 * b1 + m12 * m13 * b2 + (m11 * m22 - m12 * m12) * b3) / det
     return (m11, m12, m13, m22, m33, b1, b2, b3, h1, h2, h3,
             m11_2, m11_3, m12_2, m12_3, m13_2, m22_3, a1, a2, a3)
+
+
+PaperAccel = Callable[..., tuple[Any, Any, Any]]
+"""``accel(q2, q3, w1, w2, w3, u1, u2, u3, s, c) -> (q1'', q2'', q3'')`` (rad/s^2)."""
+
+
+def paper_kernel(p: Any) -> PaperAccel:
+    """The paper model's accelerations for the gimbal(s) ``p`` (GimbalParams, or any object
+    with its attributes as floats or arrays), as a function of the state, the torques
+    and ``s, c`` = sin q2, cos q2 (plain arithmetic: floats, or arrays that broadcast).
+
+    These are :func:`terms`' a1, a2, a3 for the paper model, collected: with
+    m11 = m11_0 + s2 sin^2 q2 (m11_0 = I3A + I3B + I3C, s2 = I1B + I1C - I3B - I3C),
+    m13 = -I1C sin q2, m33 = I1C, m12 = 0 and m22 = I2B + I2C, the Coriolis terms of
+    eq 13 collect to b1 = u1 - c1 w1 - cos q2 w2 (2A - T), b2 = u2 - c2 w2 - k2 q2 +
+    cos q2 w1 (A - T) and b3 = u3 - c3 w3 - k3 q3 + I1C cos q2 w1 w2, with
+    A = s2 sin q2 w1 and T = I1C w3; the 2x2 solve of axes 1 and 3 is
+    q1'' = (b1 + sin q2 b3) / D, D = m11_0 + (s2 - I1C) sin^2 q2, and
+    q3'' = b3 / I1C + sin q2 q1''.
+    """
+    s2 = p.I1B + p.I1C - p.I3B - p.I3C
+    m11_0 = p.I3A + p.I3B + p.I3C
+    e2 = s2 - p.I1C
+    I1C, inv_I1C, inv_m22 = p.I1C, 1.0 / p.I1C, 1.0 / (p.I2B + p.I2C)
+    c1, c2, c3, k2, k3 = p.c1, p.c2, p.c3, p.k2, p.k3
+
+    def accel(q2: Any, q3: Any, w1: Any, w2: Any, w3: Any, u1: Any, u2: Any, u3: Any,
+              s: Any, c: Any) -> tuple[Any, Any, Any]:
+        A = s2 * s * w1
+        T = I1C * w3
+        cw1 = c * w1
+        b1 = u1 - c1 * w1 - c * w2 * (A + A - T)
+        a2 = (u2 - c2 * w2 - k2 * q2 + cw1 * (A - T)) * inv_m22
+        b3 = u3 - c3 * w3 - k3 * q3 + I1C * cw1 * w2
+        a1 = (b1 + s * b3) / (m11_0 + e2 * s * s)
+        return a1, a2, b3 * inv_I1C + s * a1
+    return accel

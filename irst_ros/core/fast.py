@@ -3,7 +3,9 @@
 :mod:`irst_ros.core.dynamics` is the reference (vectorized, written for reading);
 numpy's per-call overhead on three-element arrays costs tens of microseconds per
 derivative, so the plant node steps with the same terms (:mod:`irst_ros.core.eom`,
-one text for floats and arrays) on plain Python floats.
+one text for floats and arrays) on plain Python floats: the paper model's collected
+kernel (:func:`irst_ros.core.eom.paper_kernel`, shared with the batch integrator), the
+exact model's full terms.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from irst_ros.core.eom import terms
+from irst_ros.core.eom import paper_kernel, terms
 from irst_ros.core.params import GimbalParams, check_model
 
 
@@ -31,6 +33,7 @@ class FastPlant:
         self.params = p
         self.model = check_model(model)
         self._exact = model == 'exact' and p.I2C != p.I3C
+        self._accel = paper_kernel(p)        # the exact model's too when I2C = I3C
 
     def derivative(self, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """Return dx/dt for state ``x`` (6,) and torques ``u`` (3,), as floats."""
@@ -52,9 +55,8 @@ class FastPlant:
         if self._exact:
             k = terms(self.params, q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2),
                       sin(q3), cos(q3))
-        else:
-            k = terms(self.params, q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2))
-        return w1, w2, w3, k[17], k[18], k[19]   # a1, a2, a3 (eom.TERMS)
+            return w1, w2, w3, k[17], k[18], k[19]   # a1, a2, a3 (eom.TERMS)
+        return (w1, w2, w3) + self._accel(q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2))
 
     def integrate_period(self, x: Sequence[float], u: Sequence[float], dt: float,
                          substeps: int) -> NDArray[np.float64]:
@@ -80,6 +82,8 @@ class FastPlant:
             The state after the period, as Python floats (the plant's hot loop keeps
             them so; numpy's scalar overhead would cost more than the arithmetic).
         """
+        if not self._exact:
+            return self._step_paper(x, u, dt, substeps)
         f = self._deriv
         u1, u2, u3 = float(u[0]), float(u[1]), float(u[2])
         x0, x1, x2, x3, x4, x5 = (float(v) for v in x)
@@ -99,4 +103,33 @@ class FastPlant:
             x3 += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
             x4 += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
             x5 += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+        return [x0, x1, x2, x3, x4, x5]
+
+    def _step_paper(self, x: Sequence[float], u: Sequence[float], dt: float,
+                    substeps: int) -> list[float]:
+        """:meth:`step` of the paper model: the rates are the state's, so each stage only
+        computes its accelerations."""
+        accel = self._accel
+        u1, u2, u3 = float(u[0]), float(u[1]), float(u[2])
+        x0, x1, x2, x3, x4, x5 = (float(v) for v in x)
+        h = dt / substeps
+        h2, h6 = 0.5 * h, h / 6.0
+        for _ in range(substeps):
+            # Stage k: the rates (w1..w3) it starts from, and its accelerations.
+            a1, a2, a3 = accel(x1, x2, x3, x4, x5, u1, u2, u3, sin(x1), cos(x1))
+            y3, y4, y5 = x3 + h2 * a1, x4 + h2 * a2, x5 + h2 * a3
+            y1, y2 = x1 + h2 * x4, x2 + h2 * x5
+            b1, b2, b3 = accel(y1, y2, y3, y4, y5, u1, u2, u3, sin(y1), cos(y1))
+            z3, z4, z5 = x3 + h2 * b1, x4 + h2 * b2, x5 + h2 * b3
+            z1, z2 = x1 + h2 * y4, x2 + h2 * y5
+            c1, c2, c3 = accel(z1, z2, z3, z4, z5, u1, u2, u3, sin(z1), cos(z1))
+            v3, v4, v5 = x3 + h * c1, x4 + h * c2, x5 + h * c3
+            v1, v2 = x1 + h * z4, x2 + h * z5
+            d1, d2, d3 = accel(v1, v2, v3, v4, v5, u1, u2, u3, sin(v1), cos(v1))
+            x0 += h6 * (x3 + 2.0 * (y3 + z3) + v3)
+            x1 += h6 * (x4 + 2.0 * (y4 + z4) + v4)
+            x2 += h6 * (x5 + 2.0 * (y5 + z5) + v5)
+            x3 += h6 * (a1 + 2.0 * (b1 + c1) + d1)
+            x4 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
+            x5 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
         return [x0, x1, x2, x3, x4, x5]
