@@ -682,3 +682,28 @@ def test_the_bags_yaml_is_the_text_pyyamls_own_emitter_writes(tmp_path):
         assert 'reliability' in profiles
         assert profiles == yaml.safe_dump(yaml.load(profiles, Loader=yaml.SafeLoader),
                                           sort_keys=False)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_every_nodes_diagnostics_are_stamped_on_the_stacks_time(recorded_run):
+    """In lockstep the stack's time is the states' (simulated from 0): every node's
+    /diagnostics header says it (the recorder's once said the wall clock's), read with
+    rosbags."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    out = recorded_run('case2', 12.0)
+    stamps: dict[str, list[float]] = {}
+    with Reader(out / 'bag') as bag:
+        conns = [c for c in bag.connections if c.topic == '/diagnostics']
+        for conn, _, raw in bag.messages(connections=conns):
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            for status in msg.status:
+                stamps.setdefault(status.name, []).append(t)
+    assert {'/irst/plant', '/irst/recorder', '/irst/stability_monitor',
+            '/irst/pitch_controller'} <= set(stamps), set(stamps)
+    for name, ts in stamps.items():
+        later = ts[1:]   # the first of a node may come before the first state
+        assert later and max(later) <= 12.0 + 1.0, (name, max(later))

@@ -40,7 +40,7 @@ from irst_ros.ros.executor import make_hot, set_batch_period
 from irst_ros.core.schema import ParamSpec
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.types import message_class
+from irst_ros.ros.types import message_class, state_time
 from irst_ros.names import NAMESPACE, RECORDER, STATE_TOPIC, fqn, frame_prefix
 
 RECORDER_SPECS = [
@@ -322,7 +322,7 @@ class Recorder(Node):
         self._flush(self._bag.flush)
         counts = {t.name: t.message_count for t in self._bag.topics.values()}
         self._diag_pub.publish(diagnostics.array(
-            self.get_clock().now().to_msg(),
+            state_time(self._last_state_stamp, self),   # the stack's time, as every node's
             diagnostics.status(self.get_fully_qualified_name(),
                                diagnostics.ERROR if self._errors else diagnostics.OK,
                                f'{self._errors} errors' if self._errors else 'recording',

@@ -51,7 +51,7 @@ from irst_ros.ros.executor import make_cold, make_hot, set_batch_period
 from irst_ros.core.schema import ParamSpec
 from irst_ros.ros.params import ParameterGuard
 from irst_ros.ros.runtime import main_for
-from irst_ros.ros.types import message_class
+from irst_ros.ros.types import message_class, state_time
 from irst_ros.view.channels import ChannelTable
 from irst_ros.names import CONTROLLER_NAMES, NAMESPACE, STATE_TOPIC, VIEWER, fqn, frame_prefix
 
@@ -479,7 +479,7 @@ class Viewer(Node):
     def _heartbeat(self) -> None:
         bridged = sorted(self._types)
         self._diag_pub.publish(diagnostics.array(
-            self.get_clock().now().to_msg(),
+            state_time(self._stamp_ns or None, self),   # the stack's time, as every node's
             diagnostics.status(
                 self.get_fully_qualified_name(),
                 diagnostics.WARN if self.errors + self.params.errors else diagnostics.OK,
