@@ -78,11 +78,12 @@ def terms(p: Any, q2: Any, q3: Any, w1: Any, w2: Any, w3: Any, u1: Any, u2: Any,
             m11_2, m11_3, m12_2, m12_3, m13_2, m22_3, a1, a2, a3)
 
 
-PaperAccel = Callable[..., tuple[Any, Any, Any]]
-"""``accel(q2, q3, w1, w2, w3, u1, u2, u3, s, c) -> (q1'', q2'', q3'')`` (rad/s^2)."""
+Accel = Callable[..., tuple[Any, Any, Any]]
+"""``accel(q2, q3, w1, w2, w3, u1, u2, u3, s, c) -> (q1'', q2'', q3'')`` (rad/s^2), with
+``s, c`` = sin q2, cos q2."""
 
 
-def paper_kernel(p: Any) -> PaperAccel:
+def paper_kernel(p: Any) -> Accel:
     """The paper model's accelerations for the gimbal(s) ``p`` (GimbalParams, or any object
     with its attributes as floats or arrays), as a function of the state, the torques
     and ``s, c`` = sin q2, cos q2 (plain arithmetic: floats, or arrays that broadcast).

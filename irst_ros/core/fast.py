@@ -16,7 +16,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from irst_ros.core.eom import paper_kernel, terms
+from irst_ros.core.eom import Accel, paper_kernel, terms
 from irst_ros.core.params import GimbalParams, check_model
 
 
@@ -33,11 +33,18 @@ class FastPlant:
         self.params = p
         self.model = check_model(model)
         self._exact = model == 'exact' and p.I2C != p.I3C
-        self._accel = paper_kernel(p)        # the exact model's too when I2C = I3C
+        # The paper kernel serves the exact model too when I2C = I3C (the two agree).
+        self._accel = _exact_kernel(p) if self._exact else paper_kernel(p)
 
     def derivative(self, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """Return dx/dt for state ``x`` (6,) and torques ``u`` (3,), as floats."""
-        return list(self._deriv(x[1], x[2], x[3], x[4], x[5], u[0], u[1], u[2]))
+        return [x[3], x[4], x[5], *self.accelerations(x[1], x[2], x[3], x[4], x[5], *u)]
+
+    def accelerations(self, q2: float, q3: float, w1: float, w2: float, w3: float,
+                      u1: float, u2: float, u3: float) -> tuple[float, float, float]:
+        """q'' (rad/s^2) at pitch and roll ``q2, q3`` (rad), rates ``w`` (rad/s) and
+        torques ``u`` (N m)."""
+        return self._accel(q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2))
 
     def terms(self, q2: float, q3: float, w1: float, w2: float, w3: float,
               u1: float, u2: float, u3: float) -> tuple[float, ...]:
@@ -49,14 +56,6 @@ class FastPlant:
         trig = (sin(q3), cos(q3)) if self._exact else (None, None)
         return terms(self.params, q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2),
                      *trig)[:8]
-
-    def _deriv(self, q2: float, q3: float, w1: float, w2: float, w3: float,
-               u1: float, u2: float, u3: float) -> tuple[float, ...]:
-        if self._exact:
-            k = terms(self.params, q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2),
-                      sin(q3), cos(q3))
-            return w1, w2, w3, k[17], k[18], k[19]   # a1, a2, a3 (eom.TERMS)
-        return (w1, w2, w3) + self._accel(q2, q3, w1, w2, w3, u1, u2, u3, sin(q2), cos(q2))
 
     def integrate_period(self, x: Sequence[float], u: Sequence[float], dt: float,
                          substeps: int) -> NDArray[np.float64]:
@@ -82,40 +81,14 @@ class FastPlant:
             The state after the period, as Python floats (the plant's hot loop keeps
             them so; numpy's scalar overhead would cost more than the arithmetic).
         """
-        if not self._exact:
-            return self._step_paper(x, u, dt, substeps)
-        f = self._deriv
-        u1, u2, u3 = float(u[0]), float(u[1]), float(u[2])
-        x0, x1, x2, x3, x4, x5 = (float(v) for v in x)
-        h = dt / substeps
-        h2, h6 = 0.5 * h, h / 6.0
-        for _ in range(substeps):
-            k1 = f(x1, x2, x3, x4, x5, u1, u2, u3)
-            k2 = f(x1 + h2 * k1[1], x2 + h2 * k1[2], x3 + h2 * k1[3], x4 + h2 * k1[4],
-                   x5 + h2 * k1[5], u1, u2, u3)
-            k3 = f(x1 + h2 * k2[1], x2 + h2 * k2[2], x3 + h2 * k2[3], x4 + h2 * k2[4],
-                   x5 + h2 * k2[5], u1, u2, u3)
-            k4 = f(x1 + h * k3[1], x2 + h * k3[2], x3 + h * k3[3], x4 + h * k3[4],
-                   x5 + h * k3[5], u1, u2, u3)
-            x0 += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
-            x1 += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
-            x2 += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
-            x3 += h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
-            x4 += h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
-            x5 += h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
-        return [x0, x1, x2, x3, x4, x5]
-
-    def _step_paper(self, x: Sequence[float], u: Sequence[float], dt: float,
-                    substeps: int) -> list[float]:
-        """:meth:`step` of the paper model: the rates are the state's, so each stage only
-        computes its accelerations."""
         accel = self._accel
         u1, u2, u3 = float(u[0]), float(u[1]), float(u[2])
         x0, x1, x2, x3, x4, x5 = (float(v) for v in x)
         h = dt / substeps
         h2, h6 = 0.5 * h, h / 6.0
         for _ in range(substeps):
-            # Stage k: the rates (w1..w3) it starts from, and its accelerations.
+            # Each stage: its state (the rates are the positions' derivatives), then its
+            # accelerations.
             a1, a2, a3 = accel(x1, x2, x3, x4, x5, u1, u2, u3, sin(x1), cos(x1))
             y3, y4, y5 = x3 + h2 * a1, x4 + h2 * a2, x5 + h2 * a3
             y1, y2 = x1 + h2 * x4, x2 + h2 * x5
@@ -133,3 +106,13 @@ class FastPlant:
             x4 += h6 * (a2 + 2.0 * (b2 + c2) + d2)
             x5 += h6 * (a3 + 2.0 * (b3 + c3) + d3)
         return [x0, x1, x2, x3, x4, x5]
+
+
+def _exact_kernel(p: GimbalParams) -> Accel:
+    """The exact model's accelerations, as :func:`irst_ros.core.eom.paper_kernel`'s are
+    called: from :func:`irst_ros.core.eom.terms` with the sines of q3 too."""
+    def accel(q2: float, q3: float, w1: float, w2: float, w3: float, u1: float, u2: float,
+              u3: float, s: float, c: float) -> tuple[float, float, float]:
+        k = terms(p, q2, q3, w1, w2, w3, u1, u2, u3, s, c, sin(q3), cos(q3))
+        return k[17], k[18], k[19]   # a1, a2, a3 (eom.TERMS)
+    return accel

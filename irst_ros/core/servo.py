@@ -156,8 +156,8 @@ class ServoPlant:
         if not any(self.stuck):
             # Friction is then a known torque: the ideal plant's own solve.
             f = self._forces(x[3:6])
-            a = self._eq._deriv(x[1], x[2], x[3], x[4], x[5],
-                                u[0] + f[0], u[1] + f[1], u[2] + f[2])[3:]
+            a = self._eq.accelerations(x[1], x[2], x[3], x[4], x[5],
+                                       u[0] + f[0], u[1] + f[1], u[2] + f[2])
             return list(a), f, [0.0, 0.0, 0.0]
         key = (*x, *u, *self.stuck, *self.direction)
         if key == self._last_key:
