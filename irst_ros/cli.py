@@ -372,9 +372,9 @@ def cmd_atlas(args: argparse.Namespace) -> int:
 
     for name in ('k_v', 'omega'):
         lo, hi, n = getattr(args, name)
-        if not (hi > lo and n >= 2 and n == int(n)):
-            raise IrstError(f'--{name.replace("_", "-")} takes MIN MAX N with MAX > MIN and '
-                            f'N >= 2 whole, got {lo:g} {hi:g} {n:g}')
+        if not (all(map(math.isfinite, (lo, hi, n))) and hi > lo and n >= 2 and n == int(n)):
+            raise IrstError(f'--{name.replace("_", "-")} takes MIN MAX N, finite, with MAX > '
+                            f'MIN and N >= 2 whole, got {lo:g} {hi:g} {n:g}')
     if not args.duration > 0:
         raise IrstError(f'--duration must be positive, got {args.duration:g}')
     scenario = Scenario.load(args.scenario)

@@ -61,6 +61,7 @@ def test_a_controller_uses_a_state_only_when_it_can(names, position, velocity, a
 
 @settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
 @given(key=st.sampled_from(sorted(PLANT)), value=anything)
+@example(key='substeps', value=math.inf)
 def test_any_plant_parameter_value_is_accepted_or_named(key, value):
     try:
         cfg = PlantConfig.from_values({**PLANT, key: value})
@@ -72,6 +73,8 @@ def test_any_plant_parameter_value_is_accepted_or_named(key, value):
 
 @settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)
 @given(key=st.sampled_from(sorted(CONTROLLER)), value=anything)
+@example(key='answer_readers', value=math.inf)   # an integer's inf once raised OverflowError
+@example(key='answer_readers', value=-math.inf)
 def test_any_controller_parameter_value_is_accepted_or_named(key, value):
     try:
         cfg = ControllerConfig.from_values({**CONTROLLER, key: value})

@@ -215,6 +215,8 @@ def test_a_realtime_run(tmp_path):
     (['up', 'case2', '--leave-out', 'plant'], 'plant cannot be left out'),
     (['up', 'case2', '--set', 'k2'], 'NAME=VALUE'),
     (['up', 'case2', '--set', 'gimbal.k2=[6'], 'is not a YAML value'),
+    (['atlas', '--k-v', '0', '1', 'inf'], 'finite'),     # once an OverflowError traceback
+    (['atlas', '--omega', '0', 'inf', '5'], 'finite'),
 ])
 def test_user_mistakes_give_one_line_and_a_non_zero_exit(tmp_path, args, message):
     done = irst(*args, '--output', str(tmp_path / 'run'), timeout=60)

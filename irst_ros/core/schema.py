@@ -43,7 +43,7 @@ class ParamSpec:
         try:
             if self.kind == 'double' and not isinstance(value, bool):
                 return float(value)
-            if self.kind == 'integer' and float(value) == int(value):
+            if self.kind == 'integer' and math.isfinite(value) and float(value) == int(value):
                 return int(value)
             if self.kind == 'double_array':
                 return [float(v) for v in value]
@@ -61,7 +61,8 @@ class ParamSpec:
         """Why ``value`` is not a value of this parameter (type or range), or None."""
         if self.kind in ('double', 'integer'):
             whole = self.kind == 'integer'
-            if not is_real(value) or math.isnan(value) or (whole and value != int(value)):
+            if not is_real(value) or math.isnan(value) or (
+                    whole and not (math.isfinite(value) and value == int(value))):
                 return (f'{self.name} must be {"a whole number" if whole else "a number"}, '
                         f'got {value!r}')
             lo = -math.inf if self.lo is None else self.lo
