@@ -18,7 +18,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from irst_ros.core.control import TUNABLE, law_output
-from irst_ros.core.eom import paper_kernel, terms
+from irst_ros.core import eom
+from irst_ros.core.eom import terms
 from irst_ros.core.params import GimbalParams, check_model
 from irst_ros.errors import ParameterError
 from irst_ros.core.state import POSITION, VELOCITY
@@ -106,7 +107,7 @@ class BatchPlant:
         self._general = self._exact or not paper_kernel
         self._e = g.I2C - g.I3C
         self._blocks: dict[tuple[int, int], GimbalBatch] = {}
-        self._kernels: dict[tuple[int, int], Any] = {}   # eom.paper_kernel per block
+        self._kernels: dict[tuple[int, int], eom.Accel] = {}   # eom.paper_kernel per block
 
     def derivative(self, x: Array, u: Array) -> Array:
         """Return dx/dt, shape (6, n), for states ``x`` (6, n) and torques ``u`` (3, n)."""
@@ -176,7 +177,7 @@ class BatchPlant:
         """
         accel = self._kernels.get((lo, hi))
         if accel is None:
-            accel = self._kernels[(lo, hi)] = paper_kernel(self._block(lo, hi))
+            accel = self._kernels[(lo, hi)] = eom.paper_kernel(self._block(lo, hi))
         u1, u2, u3 = u
         _, q2, q3, w1, w2, w3 = x
         h = dt / substeps
