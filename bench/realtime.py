@@ -13,7 +13,8 @@ from lockstep import stack
 NAME = 'realtime'
 
 
-def _rows(result, rate_hz: float) -> list[Row]:  # type: ignore[no-untyped-def]
+def _rows(result, rate_hz: float, floor: dict[str, float]) -> list[Row]:  # type: ignore[no-untyped-def]
+    """The stack's rows; ``floor``: :func:`timer_floor` of the same rate, same run."""
     plant = result.plant   # the plant's last plant/status
     period_us = 1e6 / rate_hz
     cycles = plant.step
@@ -29,10 +30,16 @@ def _rows(result, rate_hz: float) -> list[Row]:  # type: ignore[no-untyped-def]
             f'<= {period_us:g} us', p99 <= period_us,
             note=f'max {1e6 * plant.answer_latency_max_s:.0f} us over '
                  f'{plant.answers_timed} answered states'),
+        # Issue 14's target (it replaced issue 7's <= 0.1 %, below this machine's own floor):
+        # within one percentage point of the ticks a bare sleep loop loses, same run.
         Row(NAME, f'{at}: cycles whose answers missed the next tick', 100.0 * missed / cycles,
-            '%', target='<= 0.1 %', met=missed <= 0.001 * cycles, note=f'{missed} of {cycles}'),
+            '%', "the bare sleep loop's lost ticks", 100.0 * floor['lost_share'],
+            "within 1 point of the bare loop's lost ticks",
+            100.0 * missed / cycles <= 100.0 * floor['lost_share'] + 1.0,
+            note=f'{missed} of {cycles}'),
         Row(NAME, f'{at}: ticks more than a period after the previous one',
-            100.0 * late / cycles, '%', target='<= 0.1 %', met=late <= 0.001 * cycles,
+            100.0 * late / cycles, '%', "the bare sleep loop's, same run",
+            100.0 * floor['late_share'],
             note=f'{late} of {cycles}; real-time factor {result.real_time_factor:.2f}'),
         Row(NAME, f'{at}: CPU of the stack', sum(result.loop['cpu'].values()), 'cores',
             note=cpu),
@@ -75,5 +82,5 @@ def run(quick: bool = False) -> list[Row]:
                              f'of ticks lost; wake-up lateness p99 {1e6 * floor["p99"]:.0f} '
                              f'us, max {1e6 * floor["max"]:.0f} us'))
         rows += _rows(stack('scan', 5.0 if quick else 20.0, mode='realtime', rate_hz=rate),
-                      rate)
+                      rate, floor)
     return rows
