@@ -535,6 +535,11 @@ def test_the_foxglove_layout_shows_what_the_viewer_serves(viewed):
         for script in scripts.values():
             read |= set(re.findall(r'"(/[^"]+)"', re.search(
                 r'export const inputs = \[([^\]]*)\]', script['sourceCode']).group(1)))
+            # What the app's compiler refused, seen in Lichtblick 1.24.3: a message cast
+            # to a type of the script's own (TS2352: a float64[] is a Float64Array there)
+            # and an import of "./types.ts" (TS5097). Either leaves the script not running.
+            assert ' as {' not in script['sourceCode'], script['name']
+            assert '"./types.ts"' not in script['sourceCode'], script['name']
         assert read and read <= served, (name, read - served)
         # What each script's output is read at is a field the script returns.
         for output in outputs:
