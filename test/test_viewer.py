@@ -385,6 +385,21 @@ def test_tuning_from_foxglove_goes_through_the_gate_and_follows_changes_elsewher
             c.pump(0.2)
             return any(p['name'] == kd for a in r.parameters for p in a['parameters'])
         c.until(listed, 30, 'the controllers mirrored')
+        # A latched topic (the monitor's laws: sent at its start, transient local) reaches
+        # a client that subscribes long after, and a second one while the first reads it.
+        from irst_ros.core.monitor_status import LAW_FIELDS
+        laws = '/irst/stability/laws'
+        late = FoxgloveClient(f'ws://127.0.0.1:{port}', timeout=60)
+        for client in (c, late):
+            client.until(lambda r: laws in {ch['topic'] for ch in r.channels.values()}, 20,
+                         'the laws advertised')
+            client.subscribe(laws)
+            client.until(lambda r, client=client: client.messages(laws), 15, 'the laws')
+            values = TYPES.deserialize_cdr(client.messages(laws)[-1][1],
+                                           'std_msgs/msg/Float64MultiArray').data
+            # the azimuth law's rate setpoint: the scan's 1 Hz
+            assert values[LAW_FIELDS.index('rate_setpoint')] == pytest.approx(2 * math.pi)
+        late.close()
         # A value of the wrong type: the controller refuses it, and the answer gives the
         # value it left.
         c.set_parameters({kd: 'six'}, 'wrong-type')
@@ -547,7 +562,7 @@ def test_the_foxglove_layout_shows_what_the_viewer_serves(viewed):
             source = next(s['sourceCode'] for s in scripts.values()
                           if f'export const output = "{output}"' in s['sourceCode'])
             returned = set(re.findall(r'(\w+)(?=:)', source.split('type Output = ')[1]
-                                      .split(';\n')[0]))
+                                      .split('};')[0]))
             assert fields and fields <= returned, (name, output, fields - returned)
 
 

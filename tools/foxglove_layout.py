@@ -18,6 +18,13 @@ from typing import Any
 
 import foxglove.layouts as fl
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from irst_ros.core.monitor_status import LAW_FIELDS  # noqa: E402 - the repository's own
+from irst_ros.core.state import AXES  # noqa: E402
+
+RATE_SETPOINT = AXES.index('azimuth') * len(LAW_FIELDS) + LAW_FIELDS.index('rate_setpoint')
+"""Where ``stability/laws`` ([axis][field], the monitor's) holds the azimuth rate setpoint."""
+
 NS = '/irst'
 STATE = f'{NS}/joint_states'
 MONITOR = f'{NS}/stability_monitor'
@@ -26,18 +33,29 @@ EIGEN = '/studio_script/irst_eigenvalues'
 
 LOOP_SCRIPT = f"""import {{ Input }} from "./types";
 
-type Output = {{ pitch_urad: number; roll_urad: number; limit: number[]; low: number[] }};
+type Output = {{
+  pitch_urad: number;
+  roll_urad: number;
+  limit: number[];
+  low: number[];
+  rate_setpoint: number;
+}};
 
 let limit: number[] = [];
+let rateSetpoint = NaN;
 
-export const inputs = ["{STATE}", "{NS}/robot_description"];
+export const inputs = ["{STATE}", "{NS}/robot_description", "{NS}/stability/laws"];
 export const output = "{LOOP}";
 
 export default function script(
-  event: Input<"{STATE}"> | Input<"{NS}/robot_description">,
+  event: Input<"{STATE}"> | Input<"{NS}/robot_description"> | Input<"{NS}/stability/laws">,
 ): Output | undefined {{
   if (event.topic === "{NS}/robot_description") {{
     limit = [...event.message.data.matchAll(/effort="([^"]+)"/g)].map((m) => Number(m[1]));
+    return undefined;
+  }}
+  if (event.topic === "{NS}/stability/laws") {{
+    rateSetpoint = event.message.data[{RATE_SETPOINT}] ?? NaN;
     return undefined;
   }}
   const q = event.message.position;
@@ -46,6 +64,7 @@ export default function script(
     roll_urad: (q[2] ?? NaN) * 1e6,
     limit,
     low: limit.map((v) => -v),
+    rate_setpoint: rateSetpoint,
   }};
 }}
 """
@@ -97,8 +116,8 @@ def column(*contents: object) -> fl.SplitContainer:
 def layout() -> fl.Layout:
     errors = plot('LOS error (urad): pitch and roll',
                   [(f'{LOOP}.pitch_urad', 'pitch'), (f'{LOOP}.roll_urad', 'roll')])
-    rate = plot("Azimuth rate (rad/s); its setpoint is the Parameters panel's rate_setpoint",
-                [(f'{STATE}.velocity[0]', 'azimuth rate')])
+    rate = plot('Azimuth rate and its setpoint (rad/s)',
+                [(f'{STATE}.velocity[0]', 'azimuth rate'), (f'{LOOP}.rate_setpoint', 'setpoint')])
     torques = plot('Torques (N*m) and their limit', [
         (f'{STATE}.effort[0]', 'azimuth'), (f'{STATE}.effort[1]', 'pitch'),
         (f'{STATE}.effort[2]', 'roll'), (f'{LOOP}.limit[1]', 'pitch limit'),
@@ -137,7 +156,7 @@ def layout() -> fl.Layout:
 
 
 WATCHED = (STATE, '/tf', f'{NS}/robot_description', f'{NS}/stability/max_real',
-           f'{NS}/stability/eigenvalues', '/diagnostics')
+           f'{NS}/stability/eigenvalues', f'{NS}/stability/laws', '/diagnostics')
 """The topics the layout's panels and scripts read (the benchmark's watcher subscribes
 to these; the test finds them in the file independently)."""
 

@@ -36,6 +36,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterEvent, ParameterType
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -331,8 +332,13 @@ class Viewer(Node):
         self._description_topic = fqn(ROBOT_DESCRIPTION_TOPIC, ns)
         self._stamp_ns = 0        # the newest state's stamp: log time of what follows it
         self._sent_stamp = -1
-        self._description: bytes | None = None
-        self._resend_description = False
+        # Topics every publisher of which offers TRANSIENT_LOCAL (the description, the
+        # monitor's laws and status, the plant's status): read so, so that a reader made
+        # when a client subscribes gets what they last sent; the newest message of each,
+        # while its reader is open; and those a new client subscribed to, to send again.
+        self._latched: set[str] = set()
+        self._last: dict[str, bytes] = {}
+        self._resend: set[str] = set()
         self._subscribers: dict[str, int] = {}   # Foxglove subscriptions per topic
         self._types: dict[str, str] = {}         # the topics advertised, and their types
         self._subs: dict[str, Any] = {}          # the DDS readers now open
@@ -389,6 +395,10 @@ class Viewer(Node):
                 self.get_logger().warning(f'cannot bridge {topic} ({types[0]}): {exc}')
                 continue
             self._types[topic] = types[0]
+            infos = self.get_publishers_info_by_topic(topic)
+            if infos and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                             for i in infos):
+                self._latched.add(topic)
             if topic == self._state_topic and self._tf is not None:
                 self._frames = FrameSampler(round(1e9 / self._cfg.frames_hz),
                                             moving_base=self._base_topic in dict(graph),
@@ -405,7 +415,8 @@ class Viewer(Node):
             wanted = topic in self._always or self._subscribers.get(topic, 0) > 0
             sub = self._subs.get(topic)
             if wanted and sub is None:
-                profile = qos.DESCRIPTION if topic == self._description_topic else qos.VIEW
+                profile = (qos.DESCRIPTION if topic == self._description_topic else
+                           qos.VIEW_LATCHED if topic in self._latched else qos.VIEW)
                 sub = self.create_subscription(
                     message_class(type_name), topic,
                     self._forward(topic, self._table.channels[topic]), profile, raw=True)
@@ -415,18 +426,19 @@ class Viewer(Node):
                 make_cold(self, sub)
                 self.destroy_subscription(sub)
                 del self._subs[topic]
+                self._last.pop(topic, None)   # a new reader will get what is newest then
 
     def _forward(self, topic: str, channel: Any):  # type: ignore[no-untyped-def]
         is_state = topic == self._state_topic
         is_base = topic == self._base_topic
-        is_description = topic == self._description_topic
+        latched = topic in self._latched
 
         def callback(data: bytes) -> None:
             try:
                 if is_state:
                     self._stamp_ns = cdr_stamp_ns(data)
-                elif is_description:
-                    self._description = data
+                elif latched:
+                    self._last[topic] = data
                 channel.log(data, log_time=self._stamp_ns)
                 self.forwarded += 1
                 if self._frames is not None and (is_state or is_base):
@@ -441,10 +453,11 @@ class Viewer(Node):
 
     # -- Foxglove -------------------------------------------------------------------------
     def subscribed(self, topic: str, change: int) -> None:
-        """A client (un)subscribed ``topic``; a new one gets the robot description."""
+        """A client (un)subscribed ``topic``; a new one gets a latched topic's newest
+        message (the description, the laws), as a late ROS reader would."""
         self._subscribers[topic] = max(0, self._subscribers.get(topic, 0) + change)
-        if topic == self._description_topic and change > 0:
-            self._resend_description = True
+        if topic in self._latched and change > 0:
+            self._resend.add(topic)
 
     def guarded(self, what: str, call: Any) -> Any:
         """Run a client's request; log and count whatever goes wrong (None then)."""
@@ -471,10 +484,11 @@ class Viewer(Node):
         if self._stamp_ns != self._sent_stamp:
             self._sent_stamp = self._stamp_ns
             self.server.broadcast_time(self._stamp_ns)
-        if self._resend_description and self._description is not None:
-            self._resend_description = False
-            self._table.channels[self._description_topic].log(self._description,
-                                                              log_time=self._stamp_ns)
+        while self._resend:
+            topic = self._resend.pop()
+            data = self._last.get(topic)
+            if data is not None:
+                self._table.channels[topic].log(data, log_time=self._stamp_ns)
 
     def _heartbeat(self) -> None:
         bridged = sorted(self._types)
