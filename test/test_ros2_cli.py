@@ -363,23 +363,32 @@ def test_launch_moves_the_sweep_to_the_axis_it_is_told(ros2, tmp_path):
 
 def test_launch_with_view_serves_the_stack_to_foxglove(ros2, tmp_path):
     """view:=true adds the viewer the plan adds for irst up --view, among the followers,
-    and a Foxglove client sees the launched stack's states."""
+    and a Foxglove client sees the launched stack's states and the monitor's latched laws;
+    ``ros2 topic info -v`` shows the viewer reading the laws transient-local, as their
+    writer offers them."""
     import socket
     from foxglove_client import FoxgloveClient
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
         port = s.getsockname()[1]
     out = tmp_path / 'run'
-    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:=scan duration:=4 '
-                      f'view:=true view_port:={port} output:={out}', tmp_path / 'launch.log')
+    proc = ros2.start(f'ros2 launch irst_ros irst.launch.py scenario:=scan duration:=8 '
+                      f'mode:=realtime view:=true view_port:={port} output:={out}',
+                      tmp_path / 'launch.log')
+    laws = '/irst/stability/laws'
     try:
         client = FoxgloveClient(f'ws://127.0.0.1:{port}', timeout=60)
         launched = _launched(proc.pid)
-        client.until(lambda r: any(c['topic'] == '/irst/joint_states'
-                                   for c in r.channels.values()), 30, 'the states advertised')
+        client.until(lambda r: {'/irst/joint_states', laws} <= {
+            c['topic'] for c in r.channels.values()}, 30, 'the states and laws advertised')
         client.subscribe('/irst/joint_states')
         client.until(lambda r: len(client.messages('/irst/joint_states')) > 100, 30,
                      'states through Foxglove')
+        client.subscribe(laws)      # sent once, at the monitor's start: long before
+        client.until(lambda r: client.messages(laws), 15, 'the latched laws')
+        info = ros2.run(f'ros2 topic info -v {laws}', timeout=60).stdout
+        viewer = info.split('Node name: viewer')[1].split('Node name:')[0]
+        assert 'Endpoint type: SUBSCRIPTION' in viewer and 'TRANSIENT_LOCAL' in viewer, info
         rc = proc.wait(timeout=120)
     finally:
         if proc.poll() is None:
@@ -387,8 +396,8 @@ def test_launch_with_view_serves_the_stack_to_foxglove(ros2, tmp_path):
     log = (tmp_path / 'launch.log').read_text()
     assert rc == 0, log[-4000:]
     no_traceback(log)
-    planned = _planned('scan', tmp_path, out / 'bag', overrides={'plant': {'stop_after': 4.0}},
-                       view_port=port)
+    planned = _planned('scan', tmp_path, out / 'bag', overrides={'plant': {'stop_after': 8.0}},
+                       mode='realtime', view_port=port)
     assert sorted(launched) == sorted(planned) and '/irst/viewer' in launched
     assert launched['/irst/viewer'][1]['port'] == port
 

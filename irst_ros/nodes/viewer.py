@@ -415,8 +415,7 @@ class Viewer(Node):
             wanted = topic in self._always or self._subscribers.get(topic, 0) > 0
             sub = self._subs.get(topic)
             if wanted and sub is None:
-                profile = (qos.DESCRIPTION if topic == self._description_topic else
-                           qos.VIEW_LATCHED if topic in self._latched else qos.VIEW)
+                profile = qos.VIEW_LATCHED if topic in self._latched else qos.VIEW
                 sub = self.create_subscription(
                     message_class(type_name), topic,
                     self._forward(topic, self._table.channels[topic]), profile, raw=True)

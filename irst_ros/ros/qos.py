@@ -123,8 +123,8 @@ VIEW_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATUS.depth,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """The Foxglove bridge's reader of a topic whose every writer is TRANSIENT_LOCAL (the
-monitor's laws and status, the plant's status): what they last sent reaches a client that
-subscribes late, as foxglove_bridge reads such topics."""
+description, the monitor's laws and status, the plant's status): what they last sent
+reaches a client that subscribes late, as foxglove_bridge reads such topics."""
 
 VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_HISTORY,
                   reliability=ReliabilityPolicy.RELIABLE,
