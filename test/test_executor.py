@@ -130,6 +130,46 @@ def test_a_batching_node_sleeps_only_among_followers(context):
     loop.destroy_node()
 
 
+
+def test_in_process_answers_are_taken_without_a_wait_per_message(context, monkeypatch):
+    """A composed loop's messages to its own process are there when their publish
+    returns: the executor takes them in its next pass and waits only when a pass finds
+    nothing, so a ping-pong of 2000 messages costs a handful of waits, not 2000."""
+    import irst_ros.ros.executor as executor_module
+
+    real = executor_module._rclpy.WaitSet
+    waits = [0]
+
+    class CountingWaitSet(real):
+        def wait(self, timeout_ns):
+            waits[0] += 1
+            return super().wait(timeout_ns)
+    monkeypatch.setattr(executor_module._rclpy, 'WaitSet', CountingWaitSet)
+
+    ping, pong = Node('ping', context=context), Node('pong', context=context)
+    to_pong = ping.create_publisher(Float64, 'to_pong', qos.COMMAND)
+    to_ping = pong.create_publisher(Float64, 'to_ping', qos.COMMAND)
+    count = [0]
+
+    def on_ping(msg: Float64) -> None:   # ping's side: send the next until 2000
+        count[0] += 1
+        if count[0] < 2000:
+            to_pong.publish(Float64(data=msg.data + 1.0))
+    make_hot(ping, ping.create_subscription(Float64, 'to_ping', on_ping, qos.COMMAND))
+    make_hot(pong, pong.create_subscription(
+        Float64, 'to_pong', lambda m: to_ping.publish(Float64(data=m.data)), qos.COMMAND))
+    executor = LoopExecutor(context=context)
+    executor.add_node(ping)
+    executor.add_node(pong)
+    executor.spin_for(0.2)   # matched
+    waits[0] = 0
+    to_pong.publish(Float64(data=0.0))
+    spin_until(executor, lambda: count[0] >= 2000, 30.0, '2000 round trips')
+    assert waits[0] < 100, f'{waits[0]} waits for 2000 round trips in one process'
+    executor.shutdown()
+    ping.destroy_node()
+    pong.destroy_node()
+
 def test_importing_a_node_module_changes_no_environment():
     import os
     import subprocess

@@ -6,8 +6,10 @@ more than the work of a control step. :class:`LoopExecutor` keeps that general
 path, run every ``slow_period`` seconds, and between those waits only on the
 entities a node registered with :func:`make_hot` (the state and command
 subscriptions, the realtime step timer), taking every message that is ready at each
-wake-up. Callbacks run on one thread, as with
-:class:`rclpy.executors.SingleThreadedExecutor`.
+wake-up. After a pass that ran callbacks it takes again at once, without waiting: what
+those callbacks published to readers in the same process is already there (Fast DDS
+delivers in-process during the publish), so a composed loop's step is one pass and no
+wait. Callbacks run on one thread, as with :class:`rclpy.executors.SingleThreadedExecutor`.
 
 A node off the loop's critical path (the recorder, an asynchronous monitor) sets a
 batch period with :func:`set_batch_period`: after each wake-up the executor sleeps
@@ -233,6 +235,7 @@ class LoopExecutor(SingleThreadedExecutor):
         hot_timers: list[tuple[Timer, Any, int]] = []
         guards: tuple[Any, ...] = ()
         next_slow = 0.0
+        repoll = False   # whether the next pass takes without waiting first
         while not (self._context_down or self._is_shutdown or self.stop_requested):
             now = time.monotonic()
             if now >= end:
@@ -257,30 +260,40 @@ class LoopExecutor(SingleThreadedExecutor):
                 next_slow = time.monotonic() + self.slow_period
                 continue
             assert wait_set is not None
-            wait_set.clear_entities()
-            for _, handle, _ in hot_subs:
-                wait_set.add_subscription(handle)
-            for _, handle, _ in hot_timers:
-                wait_set.add_timer(handle)
-            for guard in guards:
-                wait_set.add_guard_condition(guard)
-            wait_set.wait(int((min(next_slow, end) - now) * 1e9))
-            if self._is_shutdown or self._context_down:
-                raise ExternalShutdownException()
+            if repoll:
+                # The last pass ran callbacks: what they published to this process's own
+                # hot readers is already there (Fast DDS delivers in-process during the
+                # publish), so take it without a wait, and wait only once a pass finds
+                # nothing. In the composed loop a step is then one pass: no wait at all.
+                ready = ready_timers = None
+            else:
+                wait_set.clear_entities()
+                for _, handle, _ in hot_subs:
+                    wait_set.add_subscription(handle)
+                for _, handle, _ in hot_timers:
+                    wait_set.add_timer(handle)
+                for guard in guards:
+                    wait_set.add_guard_condition(guard)
+                wait_set.wait(int((min(next_slow, end) - now) * 1e9))
+                if self._is_shutdown or self._context_down:
+                    raise ExternalShutdownException()
+                ready = wait_set.get_ready_entities('subscription')
+                ready_timers = wait_set.get_ready_entities('timer')
             # Messages before timers: a realtime step uses every input that has arrived.
-            ready = wait_set.get_ready_entities('subscription')
-            taken = 0
+            taken = ran = 0
             try:
                 for sub, _, pointer in hot_subs:
-                    if pointer in ready:
-                        taken = max(taken, self._drain(sub))
-                ready_timers = wait_set.get_ready_entities('timer')
+                    if ready is None or pointer in ready:
+                        count = self._drain(sub)
+                        taken, ran = max(taken, count), ran + count
                 for tmr, handle, pointer in hot_timers:
                     if self.stop_requested:
                         return
-                    if pointer in ready_timers and handle.is_timer_ready():
+                    if (ready_timers is None or pointer in ready_timers) \
+                            and handle.is_timer_ready():
                         handle.call_timer()
                         tmr.callback()
+                        ran += 1
             except RuntimeError:
                 # A signal shuts the context down under a running callback (rclpy's
                 # handler, on its own thread): its next publish raises RCLError
@@ -288,7 +301,7 @@ class LoopExecutor(SingleThreadedExecutor):
                 if self._is_shutdown or not self._context.ok():
                     raise ExternalShutdownException() from None
                 raise
-            if self.batch_period > 0.0:
+            if self.batch_period > 0.0:   # a follower: gather messages, never re-poll
                 now = time.monotonic()
                 if taken:
                     self._rate += RATE_SMOOTHING * (
@@ -296,6 +309,8 @@ class LoopExecutor(SingleThreadedExecutor):
                 self._last_wake = now
                 if self._rate * self.batch_period < BATCH_MARGIN:
                     time.sleep(min(self.batch_period, max(0.0, end - now)))
+            else:
+                repoll = ran > 0
 
     def _drain(self, sub: Subscription) -> int:
         """Take and handle every message ready on ``sub``; return how many."""
