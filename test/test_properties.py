@@ -137,22 +137,26 @@ def _joint_state(stamp_ns: int, frame_id: str, names, position, velocity, effort
 
 
 STAMPS = st.integers(0, 2**31 * 10**9 - 1)
-READER = None
+READERS: list = []
 
 
 @settings(suppress_health_check=[HealthCheck.too_slow], deadline=None, max_examples=300)
-@given(messages=st.lists(st.tuples(STAMPS, ros_text, joint_names, doubles, doubles,
-                                   doubles), min_size=1, max_size=4))
-def test_the_fast_joint_state_reader_reads_what_rclpy_wrote(messages):
-    """One reader over a sequence of messages whose layouts change or not: each read as
-    rclpy serialized it (the kept layout is used only where it still holds)."""
+@given(messages=st.lists(st.tuples(STAMPS, ros_text, joint_names, doubles, doubles, doubles,
+                                   st.lists(st.integers(0, 2), min_size=1, max_size=3)),
+                         min_size=1, max_size=4))
+def test_the_fast_joint_state_readers_read_what_rclpy_wrote(messages):
+    """Three readers, as in a composed process (the controllers' and the disturbance
+    node's), over a sequence of messages whose layouts change or not, each message read
+    by some of them, in any order, some twice: each read as rclpy serialized it (the
+    kept layout and the process's last decoded message are used only where they hold)."""
     from rclpy.serialization import serialize_message
     from irst_ros.bag.cdr import JointStateReader
-    global READER
-    READER = READER or JointStateReader()   # kept across examples too
-    for stamp, frame_id, names, p, v, e in messages:
-        row = READER.read(serialize_message(_joint_state(stamp, frame_id, names, p, v, e)))
-        assert row == (stamp, tuple(names), tuple(p), tuple(v), tuple(e))
+    READERS[:] = READERS or [JointStateReader() for _ in range(3)]   # kept across examples
+    for stamp, frame_id, names, p, v, e, readers in messages:
+        buf = serialize_message(_joint_state(stamp, frame_id, names, p, v, e))
+        for r in readers:
+            row = READERS[r].read(bytes(bytearray(buf)))   # a new bytes object, as a take's
+            assert row == (stamp, tuple(names), tuple(p), tuple(v), tuple(e))
 
 
 @settings(suppress_health_check=[HealthCheck.too_slow], deadline=None)

@@ -131,8 +131,14 @@ class JointStateReader:
     size, the frame id, the names and the three counts) are the same is read at the
     same offsets; any other is decoded in full, and its layout kept in turn.
 
+    The last message read by any reader of the process and its row are kept too: in a
+    composed loop the three controllers and the disturbance node read the same state,
+    which is then decoded once (the row is immutable, a function of the bytes alone).
+
     Raises BagError for bytes that are not a little-endian CDR JointState.
     """
+
+    _last: tuple[bytes, JointStateRow | None] = (b'', None)
 
     def __init__(self) -> None:
         self._size = -1
@@ -144,6 +150,9 @@ class JointStateReader:
 
     def read(self, buf: bytes) -> JointStateRow:
         """The message in ``buf`` (CDR with its encapsulation header)."""
+        last, row = JointStateReader._last
+        if row is not None and buf == last:
+            return row
         (v_at, v_word), (e_at, e_word) = self._counts or ((0, b''), (0, b''))
         if (len(buf) != self._size or buf[12:self._fixed_end] != self._fixed
                 or buf[:4] != ENCAPSULATION or buf[v_at:v_at + 4] != v_word
@@ -151,8 +160,10 @@ class JointStateReader:
             self._learn(buf)
         sec, nsec = _STAMP.unpack_from(buf, 4)
         (p, p_at), (v, v_at), (e, e_at) = self._arrays
-        return JointStateRow(sec * 1_000_000_000 + nsec, self._name, p.unpack_from(buf, p_at),
-                             v.unpack_from(buf, v_at), e.unpack_from(buf, e_at))
+        row = JointStateRow(sec * 1_000_000_000 + nsec, self._name, p.unpack_from(buf, p_at),
+                            v.unpack_from(buf, v_at), e.unpack_from(buf, e_at))
+        JointStateReader._last = (bytes(buf), row)
+        return row
 
     def _learn(self, buf: bytes) -> None:
         if len(buf) < 16 or buf[:4] != ENCAPSULATION:
