@@ -271,7 +271,11 @@ def drive(steps: int, kind: str, domain_id: int, topology: str = 'bare', *,
         for p in procs:
             p.terminate()
         for p in procs:
-            p.wait(timeout=10)
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:   # stuck in Fast DDS's teardown (seen once)
+                p.kill()
+                p.wait()
         executor.shutdown()
         for each in (node, *helpers):
             each.destroy_node()

@@ -306,3 +306,49 @@ def test_a_callback_that_never_returns_yields_to_a_later_signal():
     assert code == 0, out
     assert 'steps=' in out and 'steps=1000000000000000' not in out, out
     assert time.monotonic() - start > STUCK_S
+
+
+STUCK_TEARDOWN_NODE = '''
+import sys, time
+from rclpy.node import Node
+from irst_ros.ros.runtime import NodeFinished, run_many
+
+class Writer(Node):
+    """Ends at once; its bag (a file here) is closed before the teardown, which then hangs
+    as Fast DDS's participant destruction once did."""
+    def __init__(self):
+        super().__init__('writer')
+        self.create_timer(0.01, self.done)
+    def done(self):
+        raise NodeFinished
+    def close(self):
+        with open(sys.argv[1], 'w') as f:
+            f.write('closed')
+    def destroy_node(self):
+        time.sleep(float(sys.argv[2]))
+        super().destroy_node()
+
+sys.exit(run_many([Writer], 'writer'))
+'''
+
+
+@pytest.mark.parametrize('hang_s', [0.0, 60.0])
+def test_a_teardown_that_hangs_ends_the_process_after_the_bags_are_closed(tmp_path, hang_s):
+    import os
+    import subprocess
+    import sys
+    from irst_ros.procs import ros_env
+    from irst_ros.ros.runtime import TEARDOWN_S
+    closed = tmp_path / 'bag'
+    start = time.monotonic()
+    out = subprocess.run([sys.executable, '-c', STUCK_TEARDOWN_NODE, str(closed), str(hang_s)],
+                         capture_output=True, text=True, timeout=60,
+                         env=ros_env(fresh_domain_id(), dict(os.environ)))
+    took = time.monotonic() - start
+    assert closed.read_text() == 'closed'
+    if hang_s:
+        assert out.returncode == 1, out
+        assert 'Timeout' in out.stderr and 'destroy_node' in out.stderr, out.stderr
+        assert TEARDOWN_S <= took < hang_s, took
+    else:
+        assert out.returncode == 0, out

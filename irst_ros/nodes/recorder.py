@@ -356,10 +356,18 @@ class Recorder(Node):
                 continue
         return count
 
+    _closed = False
+
+    def close(self) -> None:
+        """Write what is still queued, then close the bag (summary and metadata); once."""
+        if not self._closed:
+            self._closed = True
+            self._drain()
+            self._bag.close()
+
     def destroy_node(self) -> None:
-        """Write what is still queued, then close the bag (summary and metadata)."""
-        self._drain()
-        self._bag.close()
+        """:meth:`close`, then the node."""
+        self.close()
         super().destroy_node()
 
 

@@ -504,11 +504,19 @@ class Viewer(Node):
                  'parameters_refused': self.params.refused,
                  'errors': self.errors + self.params.errors})))
 
+    _closed = False
+
+    def close(self) -> None:
+        """Stop the server (clients see it close) and close its tables; once."""
+        if not self._closed:
+            self._closed = True
+            self.server.stop()
+            self.params.close()
+            self._table.close()
+
     def destroy_node(self) -> None:
-        """Stop the server (clients see it close), then the node."""
-        self.server.stop()
-        self.params.close()
-        self._table.close()
+        """:meth:`close`, then the node."""
+        self.close()
         super().destroy_node()
 
 

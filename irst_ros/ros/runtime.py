@@ -10,12 +10,14 @@ once left a bag whose last chunk could not be read). Only a signal that comes mo
 end of the spin both signals are ignored while the node flushes what it published and
 is destroyed, so a second signal (``ros2 launch`` forwards Ctrl-C to a process group
 that the terminal already signalled) cannot interrupt the clean-up with a traceback. The
-flush is bounded (:data:`FLUSH_S`), within launch's SIGTERM-to-SIGKILL grace. During
+flush is bounded (:data:`FLUSH_S`), within launch's SIGTERM-to-SIGKILL grace, and so is
+the teardown after it (:data:`TEARDOWN_S`), once every bag is closed. During
 start-up, before any callback runs, a signal is a KeyboardInterrupt.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import importlib
 import re
 import signal
@@ -109,13 +111,33 @@ def run_many(factories: Sequence[Callable[[], Node]], name: str,
         return 0
 
 
+TEARDOWN_S = 5.0
+"""Longest the nodes' destruction and rclpy's shutdown may take, once every node has
+closed what it writes: past it the process ends with 1, every thread's traceback on
+stderr. Fast DDS 2.14 can livelock there: a participant's destruction spun in
+``DomainParticipant::set_listener`` for minutes, holding the GIL, while its receive
+threads waited on a lock (seen in a bench follower whose peers all left at once). So
+the watchdog is faulthandler's, a C thread that needs no GIL; 5 s keeps the exit within
+``ros2 launch``'s SIGTERM-to-SIGKILL grace."""
+
+
 def _end(nodes: list[Node]) -> None:
-    """Destroy the nodes and shut rclpy down, signals ignored from here on."""
+    """Close what the nodes write (a recorder's bag: their ``close()``, if they have
+    one), then destroy them and shut rclpy down, bounded by :data:`TEARDOWN_S`; signals
+    are ignored from here on."""
     _ignore_signals()
     for node in nodes:
-        node.destroy_node()
-    nodes.clear()
-    rclpy.try_shutdown()
+        close = getattr(node, 'close', None)
+        if callable(close):
+            close()
+    faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
+    try:
+        for node in nodes:
+            node.destroy_node()
+        nodes.clear()
+        rclpy.try_shutdown()
+    finally:
+        faulthandler.cancel_dump_traceback_later()
 
 
 def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str] | None,
