@@ -44,19 +44,27 @@ def run(quick: bool = False) -> list[Row]:
     own_floor = _bare('loop', steps, 'composed', '--clock', '--stamped')
     # ... and written and read as CDR bytes, as the stack's nodes do: the floor of its design.
     raw_floor = _bare('loop', steps, 'composed', '--clock', '--stamped', '--raw')
-    duration = 3.0 if quick else 10.0
-    separate = stack('scan', duration, layout='separate').loop
-    loop = stack('scan', duration).loop
+    # The two layouts in turn, so that the machine's drift (its speed moves by 20-40 %
+    # within an hour) falls on both alike: the ratio is the median of the pairs'.
+    duration, pairs = (3.0, 1) if quick else (6.0, 3)
+    runs = [(stack('scan', duration, layout='separate').loop, stack('scan', duration).loop)
+            for _ in range(pairs)]
+    separate, loop = sorted(runs, key=lambda r: r[1]['steps_per_s'] / r[0]['steps_per_s']
+                            )[len(runs) // 2]
+    pair_note = ('pairs (separate, composed, ratio): ' + '; '.join(
+        f"{s['steps_per_s']:.0f}, {c['steps_per_s']:.0f}, "
+        f"{c['steps_per_s'] / s['steps_per_s']:.2f}" for s, c in runs))
     single = stack('scan', duration, layout='single').loop
 
     def cpu(result: dict) -> str:
         return ', '.join(f'{k} {100 * v:.0f}%' for k, v in result['cpu'].items())
     rows = [
-        Row(NAME, 'full stack, composed layout (default): loop process + followers process',
-            loop['steps_per_s'], 'steps/s', 'the same stack, separate layout, same run',
+        Row(NAME, 'full stack, composed layout (default): loop process + followers process '
+            f'(the median of {pairs} pairs run in turn)',
+            loop['steps_per_s'], 'steps/s', 'the same stack, separate layout, same pair',
             separate['steps_per_s'], '>= 2x separate and >= 1500 steps/s',
             loop['steps_per_s'] >= max(2.0 * separate['steps_per_s'], 1500.0),
-            note=f'CPU share of one core: {cpu(loop)}'),
+            note=f'CPU share of one core: {cpu(loop)}; {pair_note}'),
         Row(NAME, "the composed layout's no-logic floor (the stack's messages in its three "
             'processes, no physics, no logic)', composed_floor, 'steps/s',
             note='driver + 4 echoes in one process, recorder and monitor followers in '
