@@ -46,7 +46,7 @@ def run(quick: bool = False) -> list[Row]:
     raw_floor = _bare('loop', steps, 'composed', '--clock', '--stamped', '--raw')
     # The two layouts in turn, so that the machine's drift (its speed moves by 20-40 %
     # within an hour) falls on both alike: the ratio is the median of the pairs'.
-    duration, pairs = (3.0, 1) if quick else (6.0, 3)
+    duration, pairs = (3.0, 1) if quick else (10.0, 3)
     runs = [(stack('scan', duration, layout='separate').loop, stack('scan', duration).loop)
             for _ in range(pairs)]
     separate, loop = sorted(runs, key=lambda r: r[1]['steps_per_s'] / r[0]['steps_per_s']
