@@ -57,6 +57,80 @@ def _gil_row(publisher, data: bytes, seconds: float) -> Row:  # type: ignore[no-
                note='near 1 if publish released the GIL, near the reference if it holds it')
 
 
+REMOTE_READER = """
+import sys, time, rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from irst_ros.ros import qos
+context = Context()
+rclpy.init(context=context, domain_id=int(sys.argv[1]))
+node = Node('bench_messages_remote', context=context)
+sub = node.create_subscription(Float64, sys.argv[2], lambda m: None, qos.STATE_RECORDING,
+                               raw=True)
+print('ready', flush=True)
+while sys.stdin.readline():   # a line: take what came; end of input: leave
+    while sub.handle.take_message(Float64, True) is not None:
+        pass
+    print('taken', flush=True)
+"""
+
+
+def _remote_row(node, way, data: bytes, rounds: int, batch: int) -> Row:  # type: ignore[no-untyped-def]
+    """Publishing Float64 bytes (``way``'s type) to a reader in this process and one in
+    another (the recorder's place in the composed layout), against a reader in this
+    process alone; each on a fresh topic."""
+    import subprocess
+    import sys
+
+    from irst_ros.ros import qos
+    topic, msg_type = 'Float64_remote', way[0].msg_type
+    pub, local_pub = (node.create_publisher(msg_type, t, qos.STATE)
+                      for t in (topic, 'Float64_local'))
+    sub, local_sub = (node.create_subscription(msg_type, t, lambda m: None, qos.STATE, raw=True)
+                      for t in (topic, 'Float64_local'))
+    helper = subprocess.Popen([sys.executable, '-c', REMOTE_READER,
+                               str(node.context.get_domain_id()), topic],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert helper.stdin is not None and helper.stdout is not None
+        helper.stdout.readline()
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() < 2:
+            if time.monotonic() > deadline:
+                raise RuntimeError("the other process's reader never matched")
+            time.sleep(0.01)
+        time.sleep(0.5)
+        spent = {'remote': 0.0, 'local': 0.0}
+        for _ in range(rounds):   # the two in turn
+            for kind, (p, s) in (('remote', (pub, sub)), ('local', (local_pub, local_sub))):
+                start = time.perf_counter()
+                for _ in range(batch):
+                    p.publish(data)
+                    s.handle.take_message(msg_type, True)
+                spent[kind] += time.perf_counter() - start
+            helper.stdin.write('\n')
+            helper.stdin.flush()
+            helper.stdout.readline()
+        us = {k: v / (rounds * batch) * 1e6 for k, v in spent.items()}
+        return Row(NAME, 'publish and take Float64 bytes with a reader in another process too',
+                   us['remote'], 'us', 'with the in-process reader alone, same run',
+                   us['local'], note='the price of each message a composed loop sends out '
+                   '(to the followers and the runner)')
+    finally:
+        if helper.stdin is not None:
+            helper.stdin.close()
+        try:
+            helper.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            helper.kill()
+            helper.wait()
+        for each in (pub, local_pub):
+            node.destroy_publisher(each)
+        for each in (sub, local_sub):
+            node.destroy_subscription(each)
+
+
 def run(quick: bool = False) -> list[Row]:
     import rclpy
     from rclpy.context import Context
@@ -121,12 +195,24 @@ def run(quick: bool = False) -> list[Row]:
             ]
         rows.append(_gil_row(ways[(Float64, True)][0], serialize_message(torque),
                              0.5 if quick else 2.0))
+        rows.append(_remote_row(node, ways[(Float64, True)], serialize_message(torque),
+                                rounds, batch))
         reader, writer = JointStateReader(), JointStateWriter(('azimuth', 'pitch', 'roll'))
         data, float_data = serialize_message(state), serialize_message(torque)
+        # Two states in turn: each read decodes (the process's last message is kept).
+        state.header.stamp.sec = 1
+        later = serialize_message(state)
+        states = [data, later] * (5 * n)
+        readers = [JointStateReader() for _ in range(4)]
+        copies = [bytes(bytearray(data)) for _ in readers]   # four takes' bytes objects
         rows += [
             Row(NAME, 'decode a JointState (JointStateReader, layout kept)',
-                _per_call(lambda: reader.read(data), 10 * n), 'us',
+                _per_call(lambda: reader.read(states.pop()), 10 * n), 'us',
                 note='the bytes a raw take gives'),
+            Row(NAME, 'four readers of one state in one process (a composed loop: the '
+                'controllers and the disturbance node)',
+                _per_call(lambda: [r.read(c) for r, c in zip(readers, copies)], 10 * n), 'us',
+                note='decoded once, the others find the last message kept'),
             Row(NAME, 'encode a JointState (JointStateWriter)',
                 _per_call(lambda: writer.encode(12_000_000_345, (0.1, 0.2, 0.3),
                                                 (1.0, 2.0, 3.0), (4.0, 5.0, 6.0)), 10 * n),
