@@ -50,6 +50,18 @@ def run(quick: bool = False) -> list[Row]:
     t_margins = timed(lambda kp: axis_margins(p, op, with_kp(kp), period=period))
     t_one = timed(lambda kp: loop_margins(broken_loop(p, op, with_kp(kp), 'pitch',
                                                       period=period)))
+    # A quarter of the grid: what the figure owes to the points, not to the calls.
+    import irst_ros.core.margins as margins_module
+    points = margins_module.GRID_POINTS
+    margins_module.GRID_POINTS = points // 4
+    margins_module._grid.cache_clear()
+    margins_module._grid_points.cache_clear()
+    try:
+        t_coarse = timed(lambda kp: axis_margins(p, op, with_kp(kp), period=period))
+    finally:
+        margins_module.GRID_POINTS = points
+        margins_module._grid.cache_clear()
+        margins_module._grid_points.cache_clear()
 
     def one_by_one(kp: float) -> None:  # the path axis_margins replaced: six loop builds
         g = with_kp(kp)
@@ -77,6 +89,10 @@ def run(quick: bool = False) -> list[Row]:
         Row(NAME, 'the same six loops built and decomposed one by one (before: six loop '
             'builds and eigendecompositions instead of two closed loops)', 1e6 * t_one_by_one,
             'us', 'six loops from two closed loops', 1e6 * t_margins),
+        Row(NAME, f'the six loops on a grid of {points // 4} points instead of {points}',
+            1e6 * t_coarse, 'us', f'on {points} points, same run', 1e6 * t_margins,
+            note='not a design: what the cost owes to the points (a coarser grid takes '
+                 'more refinement steps)'),
         Row(NAME, 'margins of one sampled loop (pitch)', 1e6 * t_one, 'us'),
         Row(NAME, 'python-control 0.10.2 stability_margins, one continuous loop (GM, PM '
             'only), for comparison', 1e6 * t_control, 'us'),
