@@ -44,6 +44,7 @@ def run(quick: bool = False) -> list[Row]:
     own_floor = _bare('loop', steps, 'composed', '--clock', '--stamped')
     # ... and written and read as CDR bytes, as the stack's nodes do: the floor of its design.
     raw_floor = _bare('loop', steps, 'composed', '--clock', '--stamped', '--raw')
+    separate_floor = _bare('loop', steps, 'stack', '--clock', '--stamped', '--raw')
     # The two layouts in turn, so that the machine's drift (its speed moves by 20-40 %
     # within an hour) falls on both alike: the ratio is the median of the pairs'.
     duration, pairs = (3.0, 1) if quick else (10.0, 3)
@@ -98,5 +99,8 @@ def run(quick: bool = False) -> list[Row]:
             separate['steps_per_s'],
             note='JointState to 4 echoes and 3 batching followers; the floor of this '
                  'topology'),
+        Row(NAME, 'full stack, separate, against the floor of its own messages as bytes '
+            '(8 processes)', separate['steps_per_s'], 'steps/s', 'that floor, same run',
+            separate_floor, note='the composed row above is the same against its own'),
     ]
     return rows

@@ -298,7 +298,11 @@ def main() -> None:
     parser.add_argument('--domain-id', type=int, default=None)
     args = parser.parse_args()
     if args.echo is not None:
-        echo(args.echo, args.executor, args.topology, args.stamped, args.raw)
+        # Only the last echo answers stamped, as the disturbance node (and as the echoes
+        # of the composed topology, in the driver's process, do).
+        echoes = TOPOLOGIES[args.topology][0]
+        echo(args.echo, args.executor, args.topology,
+             args.stamped and args.echo == echoes - 1, args.raw)
         return
     if args.follow is not None:
         follow(args.follow, args.executor, args.topology, args.stamped)
