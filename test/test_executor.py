@@ -308,6 +308,50 @@ def test_a_callback_that_never_returns_yields_to_a_later_signal():
     assert time.monotonic() - start > STUCK_S
 
 
+def test_a_due_timer_waits_for_the_answers_its_messages_made(context):
+    """Messages before timers, also across passes: a realtime plant's tick that falls due
+    while a controller of its process is answering must run after the plant has taken
+    that answer (which lands in a reader the pass had already passed), not before: else
+    every such state counts as unanswered."""
+    plant, controller = Node('plant', context=context), Node('controller', context=context)
+    to_controller = plant.create_publisher(Float64, 'state', qos.COMMAND)
+    to_plant = controller.create_publisher(Float64, 'command', qos.COMMAND)
+    seen = {'sent': 0, 'answered': 0, 'unanswered': 0}
+
+    def on_command(msg: Float64) -> None:
+        seen['answered'] = int(msg.data)
+        if seen['answered'] >= 100:
+            executor.request_stop()
+
+    def tick() -> None:   # counted from the first answer on (before it, discovery)
+        if seen['answered'] and seen['answered'] < seen['sent']:
+            seen['unanswered'] += 1
+        seen['sent'] += 1
+        to_controller.publish(Float64(data=float(seen['sent'])))
+
+    def on_state(msg: Float64) -> None:   # longer than a period: the next tick falls due
+        end = time.perf_counter() + 0.003
+        while time.perf_counter() < end:
+            pass
+        to_plant.publish(Float64(data=msg.data))
+    # The plant's reader first: in the pass where the controller answers, it is passed.
+    make_hot(plant, plant.create_subscription(Float64, 'command', on_command, qos.COMMAND))
+    make_hot(plant, plant.create_timer(0.002, tick))
+    make_hot(controller, controller.create_subscription(Float64, 'state', on_state,
+                                                        qos.COMMAND))
+    # One spin, and rclpy's general path (the slow one, which keeps an order of its own)
+    # out of the way after its first turn.
+    executor = LoopExecutor(context=context, slow_period=60.0)
+    executor.add_node(plant)
+    executor.add_node(controller)
+    executor.spin_for(30.0)
+    assert seen['answered'] >= 100, seen
+    assert seen['unanswered'] == 0, seen
+    executor.shutdown()
+    plant.destroy_node()
+    controller.destroy_node()
+
+
 STUCK_TEARDOWN_NODE = '''
 import sys, time
 from rclpy.node import Node

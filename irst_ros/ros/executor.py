@@ -137,6 +137,9 @@ def check_rclpy(executor: Any = None, subscription: Any = None) -> None:
                            'Jazzy, or update LoopExecutor.')
 
 
+MAX_DEFERRALS = 3
+"""Passes in a row that may take messages before the timers that are due run."""
+
 BATCH_MARGIN = STATE_HISTORY // 16
 """Messages of one topic a batch period may gather: a sixteenth of its writer's history."""
 
@@ -236,6 +239,7 @@ class LoopExecutor(SingleThreadedExecutor):
         guards: tuple[Any, ...] = ()
         next_slow = 0.0
         repoll = False   # whether the next pass takes without waiting first
+        deferrals = 0    # passes in a row whose timers waited for the messages' answers
         while not (self._context_down or self._is_shutdown or self.stop_requested):
             now = time.monotonic()
             if now >= end:
@@ -280,20 +284,28 @@ class LoopExecutor(SingleThreadedExecutor):
                 ready = wait_set.get_ready_entities('subscription')
                 ready_timers = wait_set.get_ready_entities('timer')
             # Messages before timers: a realtime step uses every input that has arrived.
+            # A pass that took messages may have made more (an answer now waiting in a
+            # reader this pass had already passed), so its timers wait for the next
+            # pass, at most MAX_DEFERRALS passes in a row (a flood cannot starve them).
             taken = ran = 0
             try:
                 for sub, _, pointer in hot_subs:
                     if ready is None or pointer in ready:
                         count = self._drain(sub)
                         taken, ran = max(taken, count), ran + count
-                for tmr, handle, pointer in hot_timers:
-                    if self.stop_requested:
-                        return
-                    if (ready_timers is None or pointer in ready_timers) \
-                            and handle.is_timer_ready():
-                        handle.call_timer()
-                        tmr.callback()
-                        ran += 1
+                if ran and deferrals < MAX_DEFERRALS and hot_timers and self.batch_period == 0.0:
+                    deferrals += 1
+                else:
+                    deferrals = 0
+                    for tmr, handle, pointer in hot_timers:
+                        if self.stop_requested:
+                            return
+                        # After a deferral the pass is a re-poll: readiness asked directly.
+                        if (ready_timers is None or pointer in ready_timers) \
+                                and handle.is_timer_ready():
+                            handle.call_timer()
+                            tmr.callback()
+                            ran += 1
             except RuntimeError:
                 # A signal shuts the context down under a running callback (rclpy's
                 # handler, on its own thread): its next publish raises RCLError
