@@ -9,7 +9,11 @@ subscriptions, the realtime step timer), taking every message that is ready at e
 wake-up. After a pass that ran callbacks it takes again at once, without waiting: what
 those callbacks published to readers in the same process is already there (Fast DDS
 delivers in-process during the publish), so a composed loop's step is one pass and no
-wait. Callbacks run on one thread, as with :class:`rclpy.executors.SingleThreadedExecutor`.
+wait. Messages come before timers, across passes too: the timers of a pass that took
+messages wait for the next pass (at most :data:`MAX_DEFERRALS` in a row), so a realtime
+tick that falls due while a controller answers runs after the plant has taken the
+answer. Callbacks run on one thread, as with
+:class:`rclpy.executors.SingleThreadedExecutor`.
 
 A node off the loop's critical path (the recorder, an asynchronous monitor) sets a
 batch period with :func:`set_batch_period`: after each wake-up the executor sleeps
