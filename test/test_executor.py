@@ -355,13 +355,14 @@ def test_a_due_timer_waits_for_the_answers_its_messages_made(context):
 STUCK_TEARDOWN_NODE = '''
 import sys, time
 from rclpy.node import Node
-from irst_ros.ros.runtime import NodeFinished, run_many
+from irst_ros.ros.runtime import NodeFinished, close_before_teardown, run_many
 
 class Writer(Node):
     """Ends at once; its bag (a file here) is closed before the teardown, which then hangs
     as Fast DDS's participant destruction once did."""
     def __init__(self):
         super().__init__('writer')
+        close_before_teardown(self, Writer.close)
         self.create_timer(0.01, self.done)
     def done(self):
         raise NodeFinished

@@ -39,7 +39,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_hot, set_batch_period
 from irst_ros.core.schema import ParamSpec
 from irst_ros.ros.params import ParameterGuard
-from irst_ros.ros.runtime import main_for
+from irst_ros.ros.runtime import close_before_teardown, main_for
 from irst_ros.ros.types import message_class, state_time
 from irst_ros.names import NAMESPACE, RECORDER, STATE_TOPIC, fqn, frame_prefix
 
@@ -171,6 +171,7 @@ class Recorder(Node):
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
         super().__init__(options.pop('name', RECORDER), namespace=NAMESPACE, **options)
+        close_before_teardown(self, Recorder.close)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, RECORDER_SPECS, RecorderConfig.from_values,
                                      self._configure)

@@ -51,7 +51,7 @@ from irst_ros.ros import diagnostics, qos
 from irst_ros.ros.executor import make_cold, make_hot, set_batch_period
 from irst_ros.core.schema import ParamSpec
 from irst_ros.ros.params import ParameterGuard
-from irst_ros.ros.runtime import main_for
+from irst_ros.ros.runtime import close_before_teardown, main_for
 from irst_ros.ros.types import message_class, state_time
 from irst_ros.view.channels import ChannelTable
 from irst_ros.names import CONTROLLER_NAMES, NAMESPACE, STATE_TOPIC, VIEWER, fqn, frame_prefix
@@ -322,6 +322,7 @@ class Viewer(Node):
     def __init__(self, **options: Any) -> None:
         """``options``: rclpy node options (``name``, ``cli_args``, ``context``, ...)."""
         super().__init__(options.pop('name', VIEWER), namespace=NAMESPACE, **options)
+        close_before_teardown(self, Viewer.close)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._guard = ParameterGuard(self, VIEWER_SPECS, ViewerConfig.from_values,
                                      self._configure)

@@ -24,6 +24,7 @@ import signal
 import sys
 import time
 from typing import Any, Callable, Sequence
+from weakref import WeakKeyDictionary
 
 import rclpy
 from rclpy.exceptions import (
@@ -121,15 +122,25 @@ the watchdog is faulthandler's, a C thread that needs no GIL; 5 s keeps the exit
 ``ros2 launch``'s SIGTERM-to-SIGKILL grace."""
 
 
+_CLOSERS: WeakKeyDictionary[Node, Callable[[Node], None]] = WeakKeyDictionary()
+
+
+def close_before_teardown(node: Node, close: Callable[[Node], None]) -> None:
+    """Register what ``node`` writes and must close at exit (a recorder's bag, a server):
+    the process calls ``close(node)`` before it destroys any node, outside the teardown's
+    bound (:data:`TEARDOWN_S`), so that bound never cuts a file short. ``close`` must be
+    safe to call again (``destroy_node`` calls it too, for nodes run elsewhere)."""
+    _CLOSERS[node] = close
+
+
 def _end(nodes: list[Node]) -> None:
-    """Close what the nodes write (a recorder's bag: their ``close()``, if they have
-    one), then destroy them and shut rclpy down, bounded by :data:`TEARDOWN_S`; signals
-    are ignored from here on."""
+    """Close what the nodes write (:func:`close_before_teardown`), then destroy them and
+    shut rclpy down, bounded by :data:`TEARDOWN_S`; signals are ignored from here on."""
     _ignore_signals()
     for node in nodes:
-        close = getattr(node, 'close', None)
-        if callable(close):
-            close()
+        close = _CLOSERS.get(node)
+        if close is not None:
+            close(node)
     faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
     try:
         for node in nodes:
