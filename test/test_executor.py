@@ -353,32 +353,37 @@ def test_a_due_timer_waits_for_the_answers_its_messages_made(context):
 
 
 STUCK_TEARDOWN_NODE = '''
-import sys, time
+import ctypes, sys
 from rclpy.node import Node
 from irst_ros.ros.runtime import NodeFinished, close_before_teardown, run_many
 
 class Writer(Node):
-    """Ends at once; its bag (a file here) is closed before the teardown, which then hangs
-    as Fast DDS's participant destruction once did."""
+    """Ends at once (its job done, or a callback's error); its bag (a file here) is closed
+    before the teardown, which then hangs inside a C call that keeps the GIL, as Fast
+    DDS's destruction of a participant or a node once did."""
     def __init__(self):
         super().__init__('writer')
         close_before_teardown(self, Writer.close)
         self.create_timer(0.01, self.done)
     def done(self):
+        if sys.argv[3] == 'crash':
+            raise RuntimeError('the law raised')
         raise NodeFinished
     def close(self):
         with open(sys.argv[1], 'w') as f:
             f.write('closed')
     def destroy_node(self):
-        time.sleep(float(sys.argv[2]))
+        ctypes.PyDLL(None).sleep(int(sys.argv[2]))  # the GIL held all along
         super().destroy_node()
 
 sys.exit(run_many([Writer], 'writer'))
 '''
 
 
-@pytest.mark.parametrize('hang_s', [0.0, 60.0])
-def test_a_teardown_that_hangs_ends_the_process_after_the_bags_are_closed(tmp_path, hang_s):
+@pytest.mark.parametrize(('hang_s', 'end', 'status'),
+                         [(0, 'done', 0), (60, 'done', 0), (0, 'crash', 1), (60, 'crash', 1)])
+def test_a_teardown_that_hangs_ends_the_process_with_its_status_after_the_bags_are_closed(
+        tmp_path, hang_s, end, status):
     import os
     import subprocess
     import sys
@@ -386,14 +391,16 @@ def test_a_teardown_that_hangs_ends_the_process_after_the_bags_are_closed(tmp_pa
     from irst_ros.ros.runtime import TEARDOWN_S
     closed = tmp_path / 'bag'
     start = time.monotonic()
-    out = subprocess.run([sys.executable, '-c', STUCK_TEARDOWN_NODE, str(closed), str(hang_s)],
-                         capture_output=True, text=True, timeout=60,
+    out = subprocess.run([sys.executable, '-c', STUCK_TEARDOWN_NODE, str(closed), str(hang_s),
+                          end], capture_output=True, text=True, timeout=60,
                          env=ros_env(fresh_domain_id(), dict(os.environ)))
     took = time.monotonic() - start
     assert closed.read_text() == 'closed'
+    assert out.returncode == status, out
+    # A callback's error is told before the teardown, so a hang there cannot lose it.
+    assert ('RuntimeError: the law raised' in out.stderr) == (end == 'crash'), out.stderr
     if hang_s:
-        assert out.returncode == 1, out
         assert 'Timeout' in out.stderr and 'destroy_node' in out.stderr, out.stderr
         assert TEARDOWN_S <= took < hang_s, took
     else:
-        assert out.returncode == 0, out
+        assert 'Timeout' not in out.stderr, out.stderr

@@ -23,6 +23,7 @@ import re
 import signal
 import sys
 import time
+import traceback
 from typing import Any, Callable, Sequence
 from weakref import WeakKeyDictionary
 
@@ -41,6 +42,7 @@ from irst_ros.entry import HELD
 from irst_ros import names
 from irst_ros.errors import IrstError
 from irst_ros.procs import NODE_MODULES
+from irst_ros.ros import deadline
 from irst_ros.ros.executor import LoopExecutor
 from irst_ros.core.schema import ParamSpec
 
@@ -108,18 +110,21 @@ def run_many(factories: Sequence[Callable[[], Node]], name: str,
     try:
         return _run_many(factories, name, args, nodes)
     except KeyboardInterrupt:  # between two steps of start-up or shutdown
-        _end(nodes)
-        return 0
+        return _end(nodes)
 
 
-TEARDOWN_S = 5.0
+TEARDOWN_S = 3.0
 """Longest the nodes' destruction and rclpy's shutdown may take, once every node has
-closed what it writes: past it the process ends with 1, every thread's traceback on
-stderr. Fast DDS 2.14 can livelock there: a participant's destruction spun in
-``DomainParticipant::set_listener`` for minutes, holding the GIL, while its receive
-threads waited on a lock (seen in a bench follower whose peers all left at once). So
-the watchdog is faulthandler's, a C thread that needs no GIL; 5 s keeps the exit within
-``ros2 launch``'s SIGTERM-to-SIGKILL grace."""
+closed what it writes. Fast DDS 2.14 can hang there, rarely, when the peers leave at the
+same moment: a participant's destruction spun in ``DomainParticipant::set_listener`` for
+minutes (a bench follower), a node's destruction sat in ``destroy_node`` (a follower
+process at a ``ros2 launch`` Ctrl-C in CI), each inside rcl, holding the GIL. Past the
+bound the process writes every thread's traceback to stderr (faulthandler's
+``Timeout (0:00:03)!``) and ends with the status it was going to end with: everything
+it wrote is closed and flushed by then, and only the middleware's clean-up is cut (its
+peers drop it when its lease expires). Both watchdogs are C threads that need no GIL
+(:mod:`irst_ros.ros.deadline`). 3 s plus the flush keeps the whole stop within
+``ros2 launch``'s 5 s from SIGINT to SIGTERM."""
 
 
 _CLOSERS: WeakKeyDictionary[Node, Callable[[Node], None]] = WeakKeyDictionary()
@@ -133,15 +138,20 @@ def close_before_teardown(node: Node, close: Callable[[Node], None]) -> None:
     _CLOSERS[node] = close
 
 
-def _end(nodes: list[Node]) -> None:
+def _end(nodes: list[Node], status: int = 0) -> int:
     """Close what the nodes write (:func:`close_before_teardown`), then destroy them and
-    shut rclpy down, bounded by :data:`TEARDOWN_S`; signals are ignored from here on."""
+    shut rclpy down, bounded by :data:`TEARDOWN_S`; return ``status``, the process's exit
+    status, which a teardown past the bound ends it with. Signals are ignored from here
+    on."""
     _ignore_signals()
     for node in nodes:
         close = _CLOSERS.get(node)
         if close is not None:
             close(node)
-    faulthandler.dump_traceback_later(TEARDOWN_S, exit=True)
+    exit_later = deadline.available()
+    faulthandler.dump_traceback_later(TEARDOWN_S, exit=not exit_later)
+    stop = (deadline.ExitDeadline(seconds=TEARDOWN_S + DUMP_S, status=status)
+            if exit_later else None)
     try:
         for node in nodes:
             node.destroy_node()
@@ -149,6 +159,13 @@ def _end(nodes: list[Node]) -> None:
         rclpy.try_shutdown()
     finally:
         faulthandler.cancel_dump_traceback_later()
+        if stop is not None:
+            stop.cancel()
+    return status
+
+
+DUMP_S = 0.25
+"""Time the tracebacks get to be written between the teardown's bound and the exit."""
 
 
 def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str] | None,
@@ -170,32 +187,33 @@ def _run_many(factories: Sequence[Callable[[], Node]], name: str, args: list[str
     except STARTUP_ERRORS as exc:
         _ignore_signals()
         print(f'{name}: {startup_message(exc)}', file=sys.stderr)
-        _end(nodes)
-        return EXIT_CONFIG
+        return _end(nodes, EXIT_CONFIG)
     except (KeyboardInterrupt, ExternalShutdownException):
-        _end(nodes)
-        return 0
+        return _end(nodes)
     # Signals held since start-up (irst_ros.entry): one that came meanwhile ends it here.
     if signal.sigpending() & HELD:
-        _end(nodes)
-        return 0
+        return _end(nodes)
     executor = LoopExecutor()
     for node in nodes:
         executor.add_node(node)
     _stop_on_signals(executor)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, HELD)
+    status = 1
     try:
         executor.spin()
+        status = 0
     except (NodeFinished, KeyboardInterrupt, ExternalShutdownException):
-        pass
+        status = 0
+    except Exception:  # noqa: BLE001 - a callback's error: told now, before the teardown
+        traceback.print_exc()
     finally:
         _ignore_signals()
-        deadline = time.monotonic() + FLUSH_S
+        flush_by = time.monotonic() + FLUSH_S
         for node in nodes:
-            flush_publishers(node, max(0.0, deadline - time.monotonic()))
+            flush_publishers(node, max(0.0, flush_by - time.monotonic()))
         executor.shutdown()
-        _end(nodes)
-    return 0
+        _end(nodes, status)
+    return status
 
 
 STUCK_S = 2.0
