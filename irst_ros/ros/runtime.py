@@ -123,8 +123,9 @@ bound the process writes every thread's traceback to stderr (faulthandler's
 ``Timeout (0:00:03)!``) and ends with the status it was going to end with: everything
 it wrote is closed and flushed by then, and only the middleware's clean-up is cut (its
 peers drop it when its lease expires). Both watchdogs are C threads that need no GIL
-(:mod:`irst_ros.ros.deadline`). 3 s plus the flush keeps the whole stop within
-``ros2 launch``'s 5 s from SIGINT to SIGTERM."""
+(:mod:`irst_ros.ros.deadline`; without glibc's timers, faulthandler ends it, with 1).
+3 s plus the flush keeps the whole stop within ``ros2 launch``'s 5 s from SIGINT to
+SIGTERM."""
 
 
 _CLOSERS: WeakKeyDictionary[Node, Callable[[Node], None]] = WeakKeyDictionary()
@@ -148,10 +149,12 @@ def _end(nodes: list[Node], status: int = 0) -> int:
         close = _CLOSERS.get(node)
         if close is not None:
             close(node)
-    exit_later = deadline.available()
-    faulthandler.dump_traceback_later(TEARDOWN_S, exit=not exit_later)
-    stop = (deadline.ExitDeadline(seconds=TEARDOWN_S + DUMP_S, status=status)
-            if exit_later else None)
+    try:
+        stop: deadline.ExitDeadline | None = deadline.ExitDeadline(
+            seconds=TEARDOWN_S + DUMP_S, status=status)
+    except OSError:  # no glibc timers here: faulthandler ends it, with 1
+        stop = None
+    faulthandler.dump_traceback_later(TEARDOWN_S, exit=stop is None)
     try:
         for node in nodes:
             node.destroy_node()
