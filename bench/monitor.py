@@ -63,6 +63,22 @@ def run(quick: bool = False) -> list[Row]:
         margins_module._grid.cache_clear()
         margins_module._grid_points.cache_clear()
 
+    # Where the six loops' time goes: the two closed loops built and decomposed (the
+    # sensitivities' modal form), and the grid pass alone on their result.
+    from irst_ros.core.loops import _open_at, linear_plant
+    views = ((None, 0), (period, 0))
+    plant = linear_plant(p, op)
+
+    def decomposed(kp: float) -> list:  # type: ignore[type-arg]
+        g = with_kp(kp)
+        return margins_module._input_sensitivity(
+            [_open_at(p, op, g, range(3), 'paper', per, delay, True, plant)
+             for per, delay in views])
+    t_decomposed = timed(decomposed)
+    solved = margins_module._Loops([kind for kind, _ in decomposed(kps[0])], inverse=True)
+    grids = [margins_module._grid(per) for per, _ in views]
+    t_grid = timed(lambda kp: solved.grid(grids))
+
     def one_by_one(kp: float) -> None:  # the path axis_margins replaced: six loop builds
         g = with_kp(kp)
         for axis in ('azimuth', 'pitch', 'roll'):
@@ -93,6 +109,11 @@ def run(quick: bool = False) -> list[Row]:
             1e6 * t_coarse, 'us', f'on {points} points, same run', 1e6 * t_margins,
             note='not a design: what the cost owes to the points (a coarser grid takes '
                  'more refinement steps)'),
+        Row(NAME, 'of which: the two closed loops built and decomposed (modal form of the '
+            'six sensitivities)', 1e6 * t_decomposed, 'us', 'the six loops', 1e6 * t_margins),
+        Row(NAME, f'of which: the six sensitivities on the {points}-point grids',
+            1e6 * t_grid, 'us', 'the six loops', 1e6 * t_margins,
+            note='the rest: locating and refining the crossings and peaks, and the figures'),
         Row(NAME, 'margins of one sampled loop (pitch)', 1e6 * t_one, 'us'),
         Row(NAME, 'python-control 0.10.2 stability_margins, one continuous loop (GM, PM '
             'only), for comparison', 1e6 * t_control, 'us'),
