@@ -116,9 +116,11 @@ def run_many(factories: Sequence[Callable[[], Node]], name: str,
 TEARDOWN_S = 3.0
 """Longest the nodes' destruction and rclpy's shutdown may take, once every node has
 closed what it writes. Fast DDS 2.14 can hang there, rarely, when the peers leave at the
-same moment: a participant's destruction spun in ``DomainParticipant::set_listener`` for
-minutes (a bench follower), a node's destruction sat in ``destroy_node`` (a follower
-process at a ``ros2 launch`` Ctrl-C in CI), each inside rcl, holding the GIL. Past the
+same moment, in the destruction of the process's participant (rmw_fastrtps does it in
+the last node's ``destroy_node``: ``destroy_participant`` first waits in
+``DomainParticipant::set_listener`` for the discovery callbacks under way): for minutes
+in a bench follower, past the bound in a follower process at a ``ros2 launch`` Ctrl-C
+in CI, each time inside rcl, holding the GIL. Past the
 bound the process writes every thread's traceback to stderr (faulthandler's
 ``Timeout (0:00:03)!``) and ends with the status it was going to end with: everything
 it wrote is closed and flushed by then, and only the middleware's clean-up is cut (its
