@@ -372,6 +372,7 @@ class Writer(Node):
     def close(self):
         with open(sys.argv[1], 'w') as f:
             f.write('closed')
+        print('printed before the teardown')  # block-buffered: a pipe
     def destroy_node(self):
         ctypes.PyDLL(None).sleep(int(sys.argv[2]))  # the GIL held all along
         super().destroy_node()
@@ -391,12 +392,14 @@ def test_a_teardown_that_hangs_ends_the_process_with_its_status_after_the_bags_a
     from irst_ros.ros.runtime import TEARDOWN_S
     closed = tmp_path / 'bag'
     start = time.monotonic()
+    env = ros_env(fresh_domain_id(), dict(os.environ))
+    del env['PYTHONUNBUFFERED']  # as under a plain `ros2 launch`: stdout block-buffered
     out = subprocess.run([sys.executable, '-c', STUCK_TEARDOWN_NODE, str(closed), str(hang_s),
-                          end], capture_output=True, text=True, timeout=60,
-                         env=ros_env(fresh_domain_id(), dict(os.environ)))
+                          end], capture_output=True, text=True, timeout=60, env=env)
     took = time.monotonic() - start
     assert closed.read_text() == 'closed'
     assert out.returncode == status, out
+    assert 'printed before the teardown' in out.stdout, out
     # A callback's error is told before the teardown, so a hang there cannot lose it.
     assert ('RuntimeError: the law raised' in out.stderr) == (end == 'crash'), out.stderr
     if hang_s:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import math
+import sys
 
 _CLOCK_MONOTONIC = 1
 _SIGEV_THREAD = 2
@@ -27,7 +28,7 @@ class _SigevUnion(ctypes.Union):
 
 
 class _Sigevent(ctypes.Structure):
-    """glibc's ``struct sigevent`` (64 bytes)."""
+    """Linux's ``struct sigevent`` (64 bytes)."""
     _fields_ = [('value', ctypes.c_void_p), ('signo', ctypes.c_int),
                 ('notify', ctypes.c_int), ('un', _SigevUnion)]
 
@@ -53,7 +54,7 @@ def _libc() -> ctypes.CDLL | None:
         return None
 
 
-_LIBC = _libc() if ctypes.sizeof(_Sigevent) == 64 else None
+_LIBC = _libc() if sys.platform.startswith('linux') else None  # the layouts above are Linux's
 
 
 def available() -> bool:

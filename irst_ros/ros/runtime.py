@@ -151,6 +151,8 @@ def _end(nodes: list[Node], status: int = 0) -> int:
         close = _CLOSERS.get(node)
         if close is not None:
             close(node)
+    for stream in (sys.stdout, sys.stderr):  # an exit past the bound skips Python's flush
+        stream.flush()
     try:
         stop: deadline.ExitDeadline | None = deadline.ExitDeadline(
             seconds=TEARDOWN_S + DUMP_S, status=status)
