@@ -360,7 +360,7 @@ from irst_ros.ros.runtime import NodeFinished, close_before_teardown, run_many
 class Writer(Node):
     """Ends at once (its job done, or a callback's error); its bag (a file here) is closed
     before the teardown, which then hangs inside a C call that keeps the GIL, as Fast
-    DDS's destruction of a participant or a node once did."""
+    DDS's destruction of the participant (in the last node's destroy_node) once did."""
     def __init__(self):
         super().__init__('writer')
         close_before_teardown(self, Writer.close)
