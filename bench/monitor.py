@@ -79,6 +79,20 @@ def run(quick: bool = False) -> list[Row]:
     grids = [margins_module._grid(per) for per, _ in views]
     t_grid = timed(lambda kp: solved.grid(grids))
 
+    # What a gain change costs in calls (the cost is per call, not per point): calls into
+    # functions written in C (numpy's, besides the array operators) and Python calls.
+    import sys
+    calls = {'c_call': 0, 'call': 0}
+
+    def count(frame, event, arg):  # type: ignore[no-untyped-def]
+        if event in calls:
+            calls[event] += 1
+    sys.setprofile(count)
+    try:
+        axis_margins(p, op, with_kp(kps[0] + 0.5), period=period)
+    finally:
+        sys.setprofile(None)
+
     def one_by_one(kp: float) -> None:  # the path axis_margins replaced: six loop builds
         g = with_kp(kp)
         for axis in ('azimuth', 'pitch', 'roll'):
@@ -89,13 +103,13 @@ def run(quick: bool = False) -> list[Row]:
 
     import control
     loop = broken_loop(p, op, laws, 'pitch')
-    sys = control.ss(loop.A, loop.B, loop.C, loop.D)
+    system = control.ss(loop.A, loop.B, loop.C, loop.D)
     start = time.perf_counter()
     reps = 5 if quick else 20
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
         for _ in range(reps):
-            control.stability_margins(sys)
+            control.stability_margins(system)
     t_control = (time.perf_counter() - start) / reps
     well_under = 0.5 * period
     return [
@@ -114,6 +128,9 @@ def run(quick: bool = False) -> list[Row]:
         Row(NAME, f'of which: the six sensitivities on the {points}-point grids',
             1e6 * t_grid, 'us', 'the six loops', 1e6 * t_margins,
             note='the rest: locating and refining the crossings and peaks, and the figures'),
+        Row(NAME, "calls per gain change into functions written in C (numpy's; the array "
+            'operators not counted)', calls['c_call'], 'calls',
+            note=f"and {calls['call']} Python calls (sys.setprofile, one gain change)"),
         Row(NAME, 'margins of one sampled loop (pitch)', 1e6 * t_one, 'us'),
         Row(NAME, 'python-control 0.10.2 stability_margins, one continuous loop (GM, PM '
             'only), for comparison', 1e6 * t_control, 'us'),

@@ -120,14 +120,13 @@ same moment, in the destruction of the process's participant (rmw_fastrtps does 
 the last node's ``destroy_node``: ``destroy_participant`` first waits in
 ``DomainParticipant::set_listener`` for the discovery callbacks under way): for minutes
 in a bench follower, past the bound in a follower process at a ``ros2 launch`` Ctrl-C
-in CI, each time inside rcl, holding the GIL. Past the
-bound the process writes every thread's traceback to stderr (faulthandler's
-``Timeout (0:00:03)!``) and ends with the status it was going to end with: everything
-it wrote is closed and flushed by then, and only the middleware's clean-up is cut (its
-peers drop it when its lease expires). Both watchdogs are C threads that need no GIL
-(:mod:`irst_ros.ros.deadline`; without glibc's timers, faulthandler ends it, with 1).
-3 s plus the flush keeps the whole stop within ``ros2 launch``'s 5 s from SIGINT to
-SIGTERM."""
+in CI, each time inside rcl, holding the GIL. Past the bound the process writes every
+thread's traceback to stderr (faulthandler's ``Timeout (0:00:03)!``) and ends with the
+status it was going to end with: everything it wrote is closed and flushed by then, and
+only the middleware's clean-up is cut (its peers drop it when its lease expires). Both
+watchdogs are C threads that need no GIL (:mod:`irst_ros.ros.deadline`; without glibc's
+timers, faulthandler ends it, with 1). 3 s plus the flush keeps the whole stop within
+``ros2 launch``'s 5 s from SIGINT to SIGTERM."""
 
 
 _CLOSERS: WeakKeyDictionary[Node, Callable[[Node], None]] = WeakKeyDictionary()
