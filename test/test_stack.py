@@ -168,7 +168,8 @@ def test_ctrl_c_or_sigterm_stops_every_node_and_leaves_a_readable_record(tmp_pat
     _wait_for_recorded_states(out, 500)
     proc.send_signal(sig)
     _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == code and word in stderr and 'Traceback' not in stderr
+    assert proc.returncode == code and word in stderr and 'Traceback' not in stderr, \
+        (proc.returncode, stderr[-4000:])
     time.sleep(0.5)
     assert not [label for label, pid in pids.items() if _alive(pid)]
     with np.load(out / 'run.npz') as rec:
